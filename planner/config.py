@@ -80,7 +80,8 @@ SCHEMA = {
     "search": {"bound": _positive},
     "rollout": {"steps": lambda k, v: _integer(k, v, 1), "order": lambda k, v: _integer(k, v)},
     "optimizer": {"name": _string, "seed": lambda k, v: _integer(k, v, 0),
-                  "generations": lambda k, v: _integer(k, v, 0)},
+                  "generations": lambda k, v: _integer(k, v, 0),
+                  "polish_evaluations": lambda k, v: _integer(k, v, 0)},
 }
 
 
@@ -144,7 +145,7 @@ class Settings:
     rollout : dict
         ``steps`` and ``order`` of the Magnus integrator.
     optimizer : dict
-        ``name``, ``seed`` and optionally ``generations``.
+        ``name``, ``seed`` and optionally ``generations`` and ``polish_evaluations``.
     sources : tuple of str
         The files read, in layering order.
     """

@@ -56,7 +56,8 @@ class Plan:
 
 
 def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
-             generations: int | None = None, workers: int = 1, callback=None) -> Plan:
+             generations: int | None = None, workers: int = 1, callback=None,
+             polish_evaluations: int | None = None) -> Plan:
     """Search the coefficients minimizing F.
 
     Parameters
@@ -72,6 +73,9 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         Processes evaluating F; the result is the same for any count.
     callback : callable, optional
         Receives a :class:`planner.optimizers.GenerationInfo` every generation.
+    polish_evaluations : int, optional
+        Budget of the final L-BFGS-B polish of the best point (the optimizer's default, 2000,
+        if None; 0 for the swarm alone). See :mod:`planner.optimizers.polish`.
     """
     try:
         minimize, params_cls = OPTIMIZERS[optimizer]
@@ -83,6 +87,12 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         if isinstance(generations, bool) or int(generations) != generations or generations < 0:
             raise TaskError(f"generations must be an integer >= 0, got {generations}")
         params = dataclasses.replace(params, generations=int(generations))
+    if polish_evaluations is not None:
+        if (isinstance(polish_evaluations, bool) or int(polish_evaluations) != polish_evaluations
+                or polish_evaluations < 0):
+            raise TaskError(f"polish_evaluations must be an integer >= 0, got "
+                            f"{polish_evaluations!r}")
+        params = dataclasses.replace(params, polish_evaluations=int(polish_evaluations))
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise TaskError(f"seed must be an integer >= 0, got {seed!r}")
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:

@@ -95,6 +95,14 @@ def result_document(plan: Plan) -> dict:
         "wall_time_s": float(plan.wall_time_s),
         "history": [] if opt is None else _list(opt.history),
         "swarm_names": [] if opt is None else list(opt.swarm_names),
+        "polish": None if opt is None or opt.polish is None else {
+            "evaluations": int(opt.polish.evaluations),
+            "iterations": int(opt.polish.iterations),
+            "start_fitness": float(opt.polish.start_fun),
+            "fitness": float(opt.polish.fun),
+            "status": opt.polish.status,
+            "message": opt.polish.message,
+        },
         "interrupted": bool(plan.interrupted),
     }
     # The target in the inertial frame: given, or where theta_d puts the end effector with the

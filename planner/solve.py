@@ -50,6 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", help="random seed (default: 0)")
     p.add_argument("--generations", help="generation budget (default: the paper's)")
     p.add_argument("--workers", help="worker processes (default: all cores)")
+    p.add_argument("--no-polish", action="store_true",
+                   help="skip the final L-BFGS-B polish of the best point (the swarm alone)")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out/)")
     p.add_argument("--plots", action="store_true", help="also write OUT/figures/*.png")
     p.add_argument("--quiet", action="store_true", help="no progress or summary")
@@ -117,6 +119,10 @@ def _summary(doc: dict) -> str:
         lines.append(
             f"end effector: {np.linalg.norm(doc['ee_final_error']) * 1e3:.2f} mm from the target "
             f"before correction, {np.linalg.norm(doc['ee_error']) * 1e3:.2e} mm after")
+    if doc.get("polish"):
+        p = doc["polish"]
+        lines.append(f"polish: F {p['start_fitness']:.6f} -> {p['fitness']:.6f} in "
+                     f"{p['evaluations']} evaluations ({p['status']})")
     lines.append(f"{doc['evaluations']} evaluations, {doc['generations']} generations, "
                  f"{doc['wall_time_s']:.2f} s ({doc['status']})")
     return "\n".join(lines)
@@ -157,6 +163,7 @@ def run(argv=None) -> int:
     seed = _int_arg("seed", args.seed, 0) if args.seed is not None else opt.get("seed", 0)
     generations = (_int_arg("generations", args.generations, 0) if args.generations is not None
                    else opt.get("generations"))
+    polish = 0 if args.no_polish else opt.get("polish_evaluations")
     workers = (_int_arg("workers", args.workers, 1) if args.workers is not None
                else default_workers())
     coefficients = None
@@ -196,7 +203,8 @@ def run(argv=None) -> int:
             total = params.generations if generations is None else generations
             progress = _Progress(total, not args.quiet)
             try:
-                plan = optimize(problem, optimizer, seed, generations, workers, progress)
+                plan = optimize(problem, optimizer, seed, generations, workers, progress,
+                                polish_evaluations=polish)
             finally:
                 progress.close()
             if plan.interrupted and plan.optimization.evaluations == 0:

@@ -80,27 +80,76 @@ def calls_per_generation(name):
 
 # --- known-answer problems at the default (paper) budgets -----------------------------------
 
-# Honest tolerances, measured over 20 seeds (docs/paper-notes-optimizers.md): worst seed was
-# mspso 1.9e-7, sapso 1.0e-3, pso 6.1e-10.
-SPHERE_TOLERANCE = {"mspso": 1e-6, "sapso": 1e-2, "pso": 1e-8}
+# Honest tolerances, measured over 20 seeds (docs/paper-notes-optimizers.md). With the final
+# polish (the default) every optimizer ends at the sphere's minimum to about 1e-13 (worst seed
+# 1.6e-13 / 7.0e-14 / 6.8e-11). The swarms alone (polish_evaluations=0): worst seed mspso 1.9e-7,
+# sapso 1.0e-3, pso 6.1e-10.
+SWARM_SPHERE_TOLERANCE = {"mspso": 1e-6, "sapso": 1e-2, "pso": 1e-8}
+
+
+def swarm_only(name, **changes):
+    """The default parameters without the final polish: the paper's methods alone."""
+    return dataclasses.replace(OPTIMIZERS[name][1](), polish_evaluations=0, **changes)
 
 
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_sphere_reaches_minimum(name, seed):
     result = run(name, sphere, SPHERE_BOX, seed)
-    assert result.fun < SPHERE_TOLERANCE[name]
-    assert np.max(np.abs(result.x - SHIFT)) < np.sqrt(SPHERE_TOLERANCE[name])
-    assert result.status == "max_generations"
+    assert result.fun < 1e-9
+    assert np.max(np.abs(result.x - SHIFT)) < 1e-4
+    assert result.status == "max_generations" and result.polish.status == "converged"
 
 
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_rosenbrock_reaches_the_valley(name, seed):
-    # No optimizer reaches f = 0 within its default budget (20-seed range 3.4 .. 11.6); they
-    # all end in the curved valley, far below random search (median 342 for 9800 samples).
-    result = run(name, rosenbrock, ROSENBROCK_BOX, seed)
-    assert result.fun < 15.0
+def test_sphere_swarm_alone_gets_close(name, seed):
+    result = run(name, sphere, SPHERE_BOX, seed, swarm_only(name))
+    assert result.polish is None
+    assert result.fun < SWARM_SPHERE_TOLERANCE[name]
+    assert np.max(np.abs(result.x - SHIFT)) < np.sqrt(SWARM_SPHERE_TOLERANCE[name])
+
+
+def rosenbrock_gradient(x):
+    g = np.zeros_like(x)
+    inner = x[1:] - x[:-1] ** 2
+    g[:-1] = -400.0 * x[:-1] * inner - 2.0 * (1.0 - x[:-1])
+    g[1:] += 200.0 * inner
+    return g
+
+
+# 12-D Rosenbrock has two minima: the global one at x = 1 (f = 0) and a local one near
+# x_1 = -0.993 (f = 3.98662). Measured over seeds 0-19 with the default budgets, the global
+# minimum is reached on 19 (mspso), 15 (sapso, which has 4,000 evaluations) and 17 (pso) seeds;
+# every other seed ends at the local minimum, where the whole swarm had gathered before the
+# polish. Seeds 0-9 reach the global minimum on 10 / 6 / 8 of them (deterministic).
+ROSENBROCK_LOCAL_MINIMUM = 3.98662
+ROSENBROCK_GLOBAL_OF_TEN = {"mspso": 10, "sapso": 6, "pso": 8}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_rosenbrock_reaches_the_minimum(name):
+    reached = 0
+    for seed in range(10):
+        result = run(name, rosenbrock, ROSENBROCK_BOX, seed)
+        assert result.polish.status == "converged"
+        assert np.linalg.norm(rosenbrock_gradient(result.x)) < 1e-2  # a minimum, not a valley
+        if result.fun < 1e-8:
+            np.testing.assert_allclose(result.x, 1.0, atol=1e-3)
+            reached += 1
+        else:
+            assert abs(result.fun - ROSENBROCK_LOCAL_MINIMUM) < 1e-5
+            assert abs(result.x[0] + 0.993) < 1e-2
+    assert reached >= ROSENBROCK_GLOBAL_OF_TEN[name]
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rosenbrock_swarm_alone_reaches_the_valley(name, seed):
+    # The swarms alone do not reach f = 0 within their default budgets (20-seed range
+    # 3.4 .. 11.6); they end in the curved valley, far below random search (median 342).
+    result = run(name, rosenbrock, ROSENBROCK_BOX, seed, swarm_only(name))
+    assert 1.0 < result.fun < 15.0
     assert result.fun < result.history[0].min() / 20.0
 
 
@@ -126,11 +175,13 @@ def test_default_budgets():
         "sapso": 100,
         "pso": 245,
     }
-    assert {n: r.evaluations for n, r in results.items()} == {
+    assert {n: r.evaluations - r.polish.evaluations for n, r in results.items()} == {
         "mspso": 200 + 40 * 240,
         "sapso": 40 + 100 * 40,
         "pso": 40 + 245 * 40,
     }
+    for r in results.values():
+        assert 0 < r.polish.evaluations <= 2000 and r.polish.evaluations % (D + 1) == 0
     assert results["mspso"].swarm_names == (
         "elite",
         "child1",
@@ -155,7 +206,7 @@ def test_with_generations_sets_the_budget():
 
 def test_zero_generations_only_initialises():
     result = minimize_mspso(
-        sphere, *SPHERE_BOX, np.random.default_rng(0), with_generations(MultiSwarmPSOParams(), 0)
+        sphere, *SPHERE_BOX, np.random.default_rng(0), with_generations(swarm_only("mspso"), 0)
     )
     assert result.generations == 0 and result.evaluations == 200
     assert result.history.shape == (1, 6) and result.status == "max_generations"
@@ -179,6 +230,7 @@ def test_elite_initialised_from_best_children_in_a_run():
         c3=0.0,
         mutation_sigma=0.0,
         generations=1,
+        polish_evaluations=0,
     )
     calls = []
 
@@ -480,11 +532,15 @@ def test_objective_sees_big_batches(name):
         sizes.append(len(X))
         return sphere(X)
 
-    run(name, objective, SPHERE_BOX, 0, with_generations(OPTIMIZERS[name][1](), 3))
+    result = run(name, objective, SPHERE_BOX, 0, with_generations(OPTIMIZERS[name][1](), 3))
+    swarm_calls = 7 if name == "mspso" else 4
     if name == "mspso":
-        assert sizes == [200] + [200, 40] * 3
+        assert sizes[:swarm_calls] == [200] + [200, 40] * 3
     else:
-        assert sizes == [40] * 4
+        assert sizes[:swarm_calls] == [40] * 4
+    # then the polish: one call of D + 1 rows per gradient
+    assert len(sizes) > swarm_calls and set(sizes[swarm_calls:]) == {D + 1}
+    assert sum(sizes[swarm_calls:]) == result.polish.evaluations
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -675,13 +731,14 @@ def test_optimizers_import_only_numpy_and_each_other():
     for path in pathlib.Path(mspso_module.__file__).parent.glob("*.py"):
         for name in imported_modules(path):
             ok = name.split(".")[0] in allowed or name.startswith("planner.optimizers")
+            ok = ok or (path.name == "polish.py" and name == "scipy.optimize")
             assert ok, f"{path.name} imports {name}"
 
 
-def test_mspso_reaches_the_rosenbrock_minimum_with_a_larger_budget():
-    """At the paper's 40 generations mspso stops in the valley; given 1000 it reaches the
-    minimum (f = 5e-7 for this seed)."""
-    params = with_generations(MultiSwarmPSOParams(), 1000)
+def test_mspso_alone_reaches_the_rosenbrock_minimum_with_a_larger_budget():
+    """At the paper's 40 generations mspso alone stops in the valley; given 1000 it reaches
+    the minimum without the polish (f = 5e-7 for this seed)."""
+    params = with_generations(swarm_only("mspso"), 1000)
     result = minimize_mspso(rosenbrock, *ROSENBROCK_BOX, np.random.default_rng(0), params)
     assert result.fun < 1e-5
     np.testing.assert_allclose(result.x, 1.0, atol=1e-2)  # the last coordinates are stiff

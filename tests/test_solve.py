@@ -79,10 +79,26 @@ def test_short_search_writes_history_and_figures(tmp_path):
     history = np.array(doc["history"])
     assert history.shape == (3, 6)
     assert np.all(np.diff(history, axis=0) <= 0)          # best-so-far never gets worse
-    assert doc["fitness"] == pytest.approx(history[-1].min())
-    assert doc["evaluations"] == 200 + 2 * 240
+    # the polish starts from the swarms' best and, on this one-basin landscape, reaches the
+    # optimum the full search finds (13.679) from 13.96 after 2 generations
+    polish = doc["polish"]
+    assert polish["start_fitness"] == pytest.approx(history[-1].min(), rel=1e-12)
+    assert doc["fitness"] == pytest.approx(polish["fitness"], rel=1e-12)
+    assert doc["fitness"] < 13.68 < history[-1].min()
+    assert doc["evaluations"] == 200 + 2 * 240 + polish["evaluations"]
+    assert 0 < polish["evaluations"] <= 2000 and polish["status"] == "converged"
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert len(figures) >= 7
+
+
+def test_no_polish_runs_the_swarm_alone(tmp_path):
+    config = tmp_path / "alone.toml"
+    config.write_text("[optimizer]\npolish_evaluations = 0\n")
+    for args in (["--no-polish"], ["--config", str(config)]):
+        doc, _ = solve(tmp_path, "--generations", "2", "--workers", "1", *args)
+        assert doc["polish"] is None
+        assert doc["evaluations"] == 200 + 2 * 240
+        assert doc["fitness"] == pytest.approx(np.min(doc["history"][-1]), rel=1e-12)
 
 
 def test_target_joints_config(tmp_path):

@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Callable, Optional, Protocol, Sequence
+from typing import TYPE_CHECKING, Callable, Optional, Protocol, Sequence
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from planner.optimizers.polish import PolishResult
 
 STATUSES = ("max_generations", "converged", "interrupted")
 """The reasons a run can end, as stored in :attr:`OptimizeResult.status`."""
@@ -66,7 +69,8 @@ class OptimizeResult:
     generations : int
         Completed generations (initialisation not counted).
     evaluations : int
-        Objective evaluations (rows) spent up to the end of the last completed generation.
+        Objective evaluations (rows) spent: up to the end of the last completed generation,
+        plus those of the polish.
     history : numpy.ndarray
         Shape ``(generations + 1, n_swarms)``: row ``k`` is ``swarm_best_f`` after generation
         ``k``; row 0 is after initialisation.
@@ -76,6 +80,11 @@ class OptimizeResult:
         Why the run ended: ``"max_generations"``, ``"converged"`` or ``"interrupted"``.
     message : str
         One readable sentence saying why the run ended.
+    polish : PolishResult or None
+        The local refinement of the swarms' best point that ended the run
+        (:mod:`planner.optimizers.polish`); ``None`` if there was none (budget 0, or the run
+        was interrupted before it). `x`, `fun` and `evaluations` include it; `history` does
+        not, so ``fun <= history[-1].min()``.
     """
 
     x: np.ndarray
@@ -86,6 +95,7 @@ class OptimizeResult:
     swarm_names: tuple[str, ...]
     status: str
     message: str
+    polish: PolishResult | None = None
 
     def __post_init__(self) -> None:
         for name in ("x", "history"):

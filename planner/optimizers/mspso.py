@@ -66,6 +66,7 @@ from planner.optimizers.base import (
     swarm_spread,
     validate_problem,
 )
+from planner.optimizers.polish import polish_result
 from planner.optimizers.pso import constriction_factor, velocity_update
 
 
@@ -114,6 +115,9 @@ class MultiSwarmPSOParams:
         stagnation [objective units] (1e-12).
     convergence_xtol : float
         Largest spread of the elite personal bests counted as collapsed [box widths] (1e-6).
+    polish_evaluations : int
+        Budget of the final L-BFGS-B polish of the best point, in objective evaluations
+        (2000); 0 disables it (see :mod:`planner.optimizers.polish`).
     """
 
     elite_size: int = 40
@@ -131,6 +135,7 @@ class MultiSwarmPSOParams:
     convergence_patience: int | None = 10
     convergence_ftol: float = 1e-12
     convergence_xtol: float = 1e-6
+    polish_evaluations: int = 2000
 
     def __post_init__(self) -> None:
         check_count("elite_size", self.elite_size, 1)
@@ -152,6 +157,7 @@ class MultiSwarmPSOParams:
         check_real("velocity_clamp", self.velocity_clamp, strict=True)
         if self.child_clamp_elite_fraction is not None:
             check_real("child_clamp_elite_fraction", self.child_clamp_elite_fraction, strict=True)
+        check_count("polish_evaluations", self.polish_evaluations, 0)
         check_convergence_fields(
             self.convergence_patience, self.convergence_ftol, self.convergence_xtol
         )
@@ -505,7 +511,7 @@ def minimize_mspso(
     if not isinstance(params, MultiSwarmPSOParams):
         raise TypeError(f"params must be MultiSwarmPSOParams, got {type(params).__name__}")
     swarms = _MultiSwarm(objective, lower, upper, rng, params)
-    return run_generations(
+    result = run_generations(
         swarms.initialise,
         swarms.step,
         params,
@@ -513,3 +519,4 @@ def minimize_mspso(
         fallback_x=(lower + upper) / 2,
         callback=callback,
     )
+    return polish_result(result, objective, lower, upper, params.polish_evaluations)

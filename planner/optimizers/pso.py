@@ -29,6 +29,7 @@ from planner.optimizers.base import (
     swarm_spread,
     validate_problem,
 )
+from planner.optimizers.polish import polish_result
 
 
 def constriction_factor(phi: float) -> float:
@@ -109,6 +110,9 @@ class GlobalBestPSOParams:
         stagnation [objective units] (1e-12).
     convergence_xtol : float
         Largest spread of the personal bests counted as collapsed [box widths] (1e-6).
+    polish_evaluations : int
+        Budget of the final L-BFGS-B polish of the best point, in objective evaluations
+        (2000); 0 disables it (see :mod:`planner.optimizers.polish`).
     """
 
     swarm_size: int = 40
@@ -120,6 +124,7 @@ class GlobalBestPSOParams:
     convergence_patience: int | None = 10
     convergence_ftol: float = 1e-12
     convergence_xtol: float = 1e-6
+    polish_evaluations: int = 2000
 
     def __post_init__(self) -> None:
         check_count("swarm_size", self.swarm_size, 1)
@@ -128,6 +133,7 @@ class GlobalBestPSOParams:
         check_real("c2", self.c2)
         check_count("generations", self.generations, 0)
         check_real("velocity_clamp", self.velocity_clamp, strict=True)
+        check_count("polish_evaluations", self.polish_evaluations, 0)
         check_convergence_fields(
             self.convergence_patience, self.convergence_ftol, self.convergence_xtol
         )
@@ -232,7 +238,7 @@ def minimize_pso(
     if not isinstance(params, GlobalBestPSOParams):
         raise TypeError(f"params must be GlobalBestPSOParams, got {type(params).__name__}")
     swarm = GlobalBestSwarm(objective, lower, upper, rng, params)
-    return run_generations(
+    result = run_generations(
         swarm.initialise,
         swarm.step,
         params,
@@ -240,3 +246,4 @@ def minimize_pso(
         fallback_x=(lower + upper) / 2,
         callback=callback,
     )
+    return polish_result(result, objective, lower, upper, params.polish_evaluations)

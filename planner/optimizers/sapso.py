@@ -33,6 +33,7 @@ from planner.optimizers.base import (
     run_generations,
     validate_problem,
 )
+from planner.optimizers.polish import polish_result
 from planner.optimizers.pso import GlobalBestSwarm, constriction_factor, velocity_update
 
 
@@ -64,6 +65,9 @@ class SimulatedAnnealingPSOParams:
         stagnation [objective units] (1e-12).
     convergence_xtol : float
         Largest spread of the personal bests counted as collapsed [box widths] (1e-6).
+    polish_evaluations : int
+        Budget of the final L-BFGS-B polish of the best point, in objective evaluations
+        (2000); 0 disables it (see :mod:`planner.optimizers.polish`).
     """
 
     swarm_size: int = 40
@@ -76,6 +80,7 @@ class SimulatedAnnealingPSOParams:
     convergence_patience: int | None = 10
     convergence_ftol: float = 1e-12
     convergence_xtol: float = 1e-6
+    polish_evaluations: int = 2000
 
     def __post_init__(self) -> None:
         check_count("swarm_size", self.swarm_size, 1)
@@ -88,6 +93,7 @@ class SimulatedAnnealingPSOParams:
         if self.initial_temperature is not None:
             check_real("initial_temperature", self.initial_temperature, strict=True)
         check_real("velocity_clamp", self.velocity_clamp, strict=True)
+        check_count("polish_evaluations", self.polish_evaluations, 0)
         check_convergence_fields(
             self.convergence_patience, self.convergence_ftol, self.convergence_xtol
         )
@@ -211,7 +217,7 @@ def minimize_sapso(
     if not isinstance(params, SimulatedAnnealingPSOParams):
         raise TypeError(f"params must be SimulatedAnnealingPSOParams, got {type(params).__name__}")
     swarm = _AnnealingSwarm(objective, lower, upper, rng, params)
-    return run_generations(
+    result = run_generations(
         swarm.initialise,
         swarm.step,
         params,
@@ -219,3 +225,4 @@ def minimize_sapso(
         fallback_x=(lower + upper) / 2,
         callback=callback,
     )
+    return polish_result(result, objective, lower, upper, params.polish_evaluations)

@@ -1,0 +1,227 @@
+"""Local refinement of a swarm's best point: bounded L-BFGS-B on batched finite differences.
+
+A particle swarm finds the basin; it is slow at the bottom of a narrow, curved valley. On the
+12-D Rosenbrock function every swarm here ends its default budget in the valley at f = 7-9,
+where a quasi-Newton method needs about a thousand evaluations to reach the minimum. So, like
+``scipy.optimize.differential_evolution(polish=True)``, each optimizer ends by polishing its best
+point with L-BFGS-B (``scipy.optimize.minimize(method="L-BFGS-B")``) inside the search box.
+
+The optimizers see values only, so the gradient is a one-sided finite difference. It is computed
+in **one objective call** of ``D + 1`` rows, the point and one step along each axis, so a polish
+iteration is batched like a swarm generation and a process pool splits it the same way. The step
+in dimension ``d`` is ``sqrt(eps) * max(|x_d|, upper_d - lower_d)``, taken towards the inside of
+the box at the upper wall, so every evaluated point lies in the box.
+
+The polish is deterministic: it draws no random numbers, and its result depends only on the
+start point. It never makes the result worse: the reported point is the best row it evaluated,
+or the start point if no row was better. It stops when L-BFGS-B converges (scipy's default
+tolerances), when the next gradient would exceed the evaluation budget, or at the first
+non-finite value (L-BFGS-B cannot step through ``inf``; a failed rollout marks the edge of the
+region where F is defined).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+from planner.optimizers.base import Objective, OptimizeResult, check_count, evaluate
+
+_RELATIVE_STEP = float(np.sqrt(np.finfo(float).eps))
+
+
+@dataclass(frozen=True)
+class PolishResult:
+    """Outcome of a polish.
+
+    Attributes
+    ----------
+    x : numpy.ndarray
+        Shape ``(D,)``: best point evaluated (the start point if nothing was better).
+    fun : float
+        Objective value at `x`, ``<= start_fun``.
+    start_fun : float
+        Objective value at the start point (the swarm's best).
+    evaluations : int
+        Objective evaluations (rows) spent, a multiple of ``D + 1`` and at most the budget.
+    iterations : int
+        Completed L-BFGS-B iterations.
+    status : str
+        ``"converged"`` (L-BFGS-B's own test), ``"budget"`` (the next gradient would exceed the
+        evaluation budget), ``"non_finite"`` (an evaluated row was not finite), ``"interrupted"``
+        (``KeyboardInterrupt``), ``"skipped"`` (no budget for one gradient, or the start value
+        is not finite) or ``"stopped"`` (L-BFGS-B ended for another reason, e.g. its line search
+        failed).
+    message : str
+        One readable sentence saying why the polish ended.
+    """
+
+    x: np.ndarray
+    fun: float
+    start_fun: float
+    evaluations: int
+    iterations: int
+    status: str
+    message: str
+
+    def __post_init__(self) -> None:
+        x = np.array(self.x, dtype=float)
+        x.setflags(write=False)
+        object.__setattr__(self, "x", x)
+
+
+class _Stop(Exception):
+    """Raised inside the L-BFGS-B callback chain to end the polish (private)."""
+
+    def __init__(self, status: str, message: str):
+        super().__init__(message)
+        self.status, self.message = status, message
+
+
+def difference_steps(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Signed finite-difference steps: ``sqrt(eps) * max(|x|, width)``, inward at the upper wall.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Shape ``(D,)``, inside the box.
+    lower, upper : numpy.ndarray
+        Shape ``(D,)`` search box.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(D,)``: the step along each axis; ``x + step`` lies in the box.
+    """
+    width = upper - lower
+    h = _RELATIVE_STEP * np.maximum(np.abs(x), width)
+    return np.where(x + h <= upper, h, -h)
+
+
+def polish(
+    objective: Objective,
+    x0: np.ndarray,
+    f0: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    max_evaluations: int,
+) -> PolishResult:
+    """Refine `x0` with bounded L-BFGS-B on forward differences, within an evaluation budget.
+
+    Parameters
+    ----------
+    objective : callable
+        ``objective(X) -> f`` for ``X`` of shape ``(n, D)``; called with ``D + 1`` rows at a
+        time. Non-finite values count as ``+inf`` and end the polish.
+    x0 : numpy.ndarray
+        Shape ``(D,)`` start point inside the box.
+    f0 : float
+        Objective value at `x0` (known from the swarm; not evaluated again).
+    lower, upper : numpy.ndarray
+        Shape ``(D,)`` search box.
+    max_evaluations : int
+        Largest number of rows evaluated, ``>= 0``.
+
+    Returns
+    -------
+    PolishResult
+        The best point evaluated and why the polish ended.
+    """
+    check_count("max_evaluations", max_evaluations, 0)
+    x0 = np.clip(np.array(x0, dtype=float), lower, upper)
+    d = x0.size
+    best = {"x": x0.copy(), "f": float(f0)}
+    spent = {"evaluations": 0, "iterations": 0}
+    if max_evaluations < d + 1 or not np.isfinite(f0):
+        why = (f"the budget ({max_evaluations}) is below one gradient ({d + 1} evaluations)"
+               if max_evaluations < d + 1 else "the start value is not finite")
+        return PolishResult(x0, float(f0), float(f0), 0, 0, "skipped", f"skipped: {why}")
+
+    def value_and_gradient(x: np.ndarray) -> tuple[float, np.ndarray]:
+        if spent["evaluations"] + d + 1 > max_evaluations:
+            raise _Stop("budget", f"stopped: the evaluation budget ({max_evaluations}) is spent")
+        step = difference_steps(x, lower, upper)
+        rows = np.vstack([x, x + np.diag(step)])
+        values = evaluate(objective, rows)
+        spent["evaluations"] += d + 1
+        k = int(np.argmin(values))
+        if values[k] < best["f"]:
+            best["x"], best["f"] = rows[k].copy(), float(values[k])
+        if not np.all(np.isfinite(values)):
+            raise _Stop("non_finite", "stopped: the objective was not finite near the point")
+        return float(values[0]), (values[1:] - values[0]) / step
+
+    def count_iteration(_xk: np.ndarray) -> None:
+        spent["iterations"] += 1
+
+    try:
+        found = scipy.optimize.minimize(
+            value_and_gradient,
+            x0,
+            jac=True,
+            method="L-BFGS-B",
+            bounds=scipy.optimize.Bounds(lower, upper),
+            callback=count_iteration,
+            options={"maxiter": 10**9, "maxfun": 10**9},
+        )
+    except _Stop as stop:
+        status, message = stop.status, stop.message
+    except KeyboardInterrupt:
+        status, message = "interrupted", "KeyboardInterrupt; returning the best point so far"
+    else:
+        converged = bool(found.success)
+        status = "converged" if converged else "stopped"
+        message = f"L-BFGS-B: {found.message}"
+    return PolishResult(
+        x=best["x"],
+        fun=best["f"],
+        start_fun=float(f0),
+        evaluations=spent["evaluations"],
+        iterations=spent["iterations"],
+        status=status,
+        message=message,
+    )
+
+
+def polish_result(
+    result: OptimizeResult,
+    objective: Objective,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    max_evaluations: int,
+) -> OptimizeResult:
+    """Polish the best point of a finished swarm run and return the updated result.
+
+    An interrupted run is returned unchanged (a stop request means stop). ``max_evaluations = 0``
+    returns it unchanged too. Otherwise `x`, `fun` and `evaluations` include the polish, which
+    is recorded in :attr:`OptimizeResult.polish`; `history` stays the swarms' own. A
+    ``KeyboardInterrupt`` during the polish keeps the best point so far and sets the status to
+    ``"interrupted"``.
+
+    Parameters
+    ----------
+    result : OptimizeResult
+        The swarm run.
+    objective : callable
+        The objective the swarm minimized.
+    lower, upper : numpy.ndarray
+        Its search box.
+    max_evaluations : int
+        The polish budget (rows), ``>= 0``.
+
+    Returns
+    -------
+    OptimizeResult
+    """
+    if result.interrupted or max_evaluations == 0:
+        return result
+    done = polish(objective, result.x, result.fun, lower, upper, max_evaluations)
+    changes = {"x": done.x, "fun": done.fun, "evaluations": result.evaluations + done.evaluations,
+               "polish": done}
+    if done.status == "interrupted":
+        changes["status"] = "interrupted"
+        changes["message"] = f"KeyboardInterrupt during the polish after {result.message}"
+    return dataclasses.replace(result, **changes)
