@@ -5,9 +5,9 @@ For each of ``mspso`` (multi-swarm PSO: 5 x 40 children, 40 elite, 40 generation
 generations, the multi-swarm budget), over several seeds, through :func:`planner.plan.optimize`
 and :func:`planner.report.result_document` (the numbers ``result.json`` reports): F, the base
 attitude and position errors, the end-effector error after the correction (paper 6.8-6.9), the
-generations to converge (the first generation whose best F is within 1% of the final best) and
-the wall time, beside the paper's claim (multi-swarm F = 4.83 vs Simu-APSO 20.82, F flat after
-about 30 generations).
+generations to converge (the first generation whose best F is within 1% of the final best), the
+F of the swarms before the final polish and the wall time, beside the paper's claim
+(multi-swarm F = 4.83 vs Simu-APSO 20.82, F flat after about 30 generations).
 """
 
 from __future__ import annotations
@@ -35,10 +35,14 @@ def generations_to_converge(history, tolerance: float = 0.01) -> int:
 
 def run(problem, name: str, seeds, workers: int) -> dict:
     """Plan with optimizer ``name`` for each seed; the numbers of each result document."""
-    out = {k: [] for k in ("F", "att", "pos", "ee", "gen", "wall", "evals")}
+    out = {k: [] for k in ("F", "swarm_F", "att", "pos", "ee", "gen", "wall", "evals",
+                           "polish_evals")}
     for seed in seeds:
         doc = result_document(optimize(problem, name, seed=seed, workers=workers))
         out["F"].append(doc["fitness"])
+        polish = doc["polish"] or {"start_fitness": doc["fitness"], "evaluations": 0}
+        out["swarm_F"].append(polish["start_fitness"])
+        out["polish_evals"].append(polish["evaluations"])
         out["att"].append(doc["base_error"]["attitude_deg"])
         out["pos"].append(1e3 * float(np.linalg.norm(doc["base_error"]["position"])))
         out["ee"].append(1e3 * float(np.linalg.norm(doc["ee_error"])))
@@ -62,12 +66,17 @@ def main(argv=None) -> int:
     med = statistics.median
     for name in ("mspso", "sapso", "pso"):
         r = run(problem, name, seeds, args.workers)
-        rows.append([name, int(med(r["evals"])), med(r["F"]), min(r["F"]), med(r["att"]),
+        f5 = "{:.5f}".format
+        rows.append([name, int(med(r["evals"])), int(med(r["polish_evals"])),
+                     f5(med(r["swarm_F"])), f5(max(r["swarm_F"])),
+                     f5(med(r["F"])), f5(min(r["F"])), f5(max(r["F"])), med(r["att"]),
                      med(r["pos"]), med(r["ee"]), med(r["gen"]), max(r["gen"]), med(r["wall"]),
                      PAPER_F[name] if PAPER_F[name] is not None else "–"])
     print(f"## Our optimizers with the paper's settings, {len(seeds)} seeds, {args.workers} "
           "workers\n")
-    print(table(["optimizer", "evaluations", "median F", "best F", "median attitude err [deg]",
+    print(table(["optimizer", "evaluations", "of which polish", "median F before polish",
+                 "worst F before polish", "median F", "best F", "worst F",
+                 "median attitude err [deg]",
                  "median position err [mm]", "median EE err after correction [mm]",
                  "median generations to 1%", "max generations to 1%", "median wall [s]",
                  "paper's F"], rows) + "\n")

@@ -3,7 +3,8 @@
 On the paper's case, with the budget of the paper-settings multi-swarm PSO (9,800 evaluations of
 F), over several seeds:
 
-- our multi-swarm PSO with the paper's settings;
+- our multi-swarm PSO with the paper's settings, alone (``polish_evaluations=0``) and with the
+  final L-BFGS-B polish it runs by default (which spends a few hundred evaluations more);
 - PySwarms' ``GlobalBestPSO``: 40 particles x 245 iterations, Clerc's constriction constants
   (``w = 0.7298``, ``c1 = c2 = 1.49618``), its default boundary handling;
 - pycma's CMA-ES: default population (11), ``sigma0`` = 30% of the box width, start uniform in the
@@ -35,10 +36,15 @@ BUDGET = _PAPER.n_child_swarms * _PAPER.child_size + _PAPER.generations * \
     _PAPER.evaluations_per_generation
 
 
-def run_mspso(objective, problem, seed):
+def run_mspso(objective, problem, seed, polish_evaluations=0):
+    params = MultiSwarmPSOParams(polish_evaluations=polish_evaluations)
     result = minimize_mspso(objective, problem.lower, problem.upper,
-                            np.random.default_rng(seed), MultiSwarmPSOParams())
+                            np.random.default_rng(seed), params)
     return result.x, result.fun
+
+
+def run_mspso_polished(objective, problem, seed):
+    return run_mspso(objective, problem, seed, MultiSwarmPSOParams().polish_evaluations)
 
 
 def run_pyswarms(objective, problem, seed):
@@ -83,7 +89,8 @@ def run_de(objective, problem, seed):
 
 
 METHODS = {
-    "multi-swarm PSO (ours, paper settings)": run_mspso,
+    "multi-swarm PSO (ours, paper settings, swarm alone)": run_mspso,
+    "multi-swarm PSO + L-BFGS-B polish (ours, default)": run_mspso_polished,
     "PySwarms GlobalBestPSO (40 x 245)": run_pyswarms,
     "pycma CMA-ES (popsize 11)": run_cma,
     "scipy differential_evolution (180 x 54)": run_de,
