@@ -13,36 +13,29 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import time
 
 import numpy as np
 
 from planner.optimizers import OPTIMIZERS
+from planner.optimizers.functions import (
+    ROSENBROCK_LOCAL_MINIMUM_12D,
+    rastrigin,
+    rosenbrock,
+    sphere,
+)
 
 from .common import machine, table
 
 D = 12
 SHIFT = np.linspace(-2.0, 3.0, D)
-ROSENBROCK_LOCAL_MINIMUM = 3.98662
 
-
-def sphere(X):
-    return np.sum((X - SHIFT) ** 2, axis=1)
-
-
-def rosenbrock(X):
-    return np.sum(100.0 * (X[:, 1:] - X[:, :-1] ** 2) ** 2 + (1.0 - X[:, :-1]) ** 2, axis=1)
-
-
-def rastrigin(X):
-    Z = X - SHIFT
-    return 10.0 * X.shape[1] + np.sum(Z**2 - 10.0 * np.cos(2.0 * np.pi * Z), axis=1)
-
-
+#: name -> (function, half-width of the box)
 FUNCTIONS = {
-    "sphere": (sphere, 5.12),
+    "sphere": (functools.partial(sphere, shift=SHIFT), 5.12),
     "Rosenbrock": (rosenbrock, 2.048),
-    "Rastrigin": (rastrigin, 5.12),
+    "Rastrigin": (functools.partial(rastrigin, shift=SHIFT), 5.12),
 }
 
 
@@ -80,7 +73,7 @@ def main(argv=None) -> int:
                 row.append(summary(f))
                 if label == "Rosenbrock":
                     f = np.asarray(f)
-                    local = int(np.sum(np.abs(f - ROSENBROCK_LOCAL_MINIMUM) < 1e-5))
+                    local = int(np.sum(np.abs(f - ROSENBROCK_LOCAL_MINIMUM_12D) < 1e-5))
                     row.append(f"{int(np.sum(f < 1e-8))} / {local}")
             row.insert(1, f"{min(evaluations)}–{max(evaluations)}")
             rows.append(row)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import functools
 import pathlib
 
 import numpy as np
@@ -16,6 +17,7 @@ from planner.optimizers import (
     MultiSwarmPSOParams,
     OptimizeResult,
     SimulatedAnnealingPSOParams,
+    functions,
     minimize_mspso,
     minimize_pso,
     minimize_sapso,
@@ -23,6 +25,11 @@ from planner.optimizers import (
 )
 from planner.optimizers import mspso as mspso_module
 from planner.optimizers.base import confine_to_box, has_converged, swarm_spread
+from planner.optimizers.functions import (
+    ROSENBROCK_LOCAL_MINIMUM_12D,
+    rosenbrock,
+    rosenbrock_gradient,
+)
 from planner.optimizers.mspso import (
     child_velocity_limit,
     child_velocity_update,
@@ -38,17 +45,8 @@ SHIFT = np.linspace(-2.0, 3.0, D)  # known minimiser of the shifted sphere and R
 NAMES = tuple(OPTIMIZERS)
 
 
-def sphere(X):
-    return np.sum((X - SHIFT) ** 2, axis=1)
-
-
-def rosenbrock(X):
-    return np.sum(100.0 * (X[:, 1:] - X[:, :-1] ** 2) ** 2 + (1.0 - X[:, :-1]) ** 2, axis=1)
-
-
-def rastrigin(X):
-    Z = X - SHIFT
-    return 10.0 * X.shape[1] + np.sum(Z**2 - 10.0 * np.cos(2.0 * np.pi * Z), axis=1)
+sphere = functools.partial(functions.sphere, shift=SHIFT)
+rastrigin = functools.partial(functions.rastrigin, shift=SHIFT)
 
 
 SPHERE_BOX = (np.full(D, -5.12), np.full(D, 5.12))
@@ -110,20 +108,11 @@ def test_sphere_swarm_alone_gets_close(name, seed):
     assert np.max(np.abs(result.x - SHIFT)) < np.sqrt(SWARM_SPHERE_TOLERANCE[name])
 
 
-def rosenbrock_gradient(x):
-    g = np.zeros_like(x)
-    inner = x[1:] - x[:-1] ** 2
-    g[:-1] = -400.0 * x[:-1] * inner - 2.0 * (1.0 - x[:-1])
-    g[1:] += 200.0 * inner
-    return g
-
-
 # 12-D Rosenbrock has two minima: the global one at x = 1 (f = 0) and a local one near
 # x_1 = -0.993 (f = 3.98662). Measured over seeds 0-19 with the default budgets, the global
 # minimum is reached on 19 (mspso), 15 (sapso, which has 4,000 evaluations) and 17 (pso) seeds;
 # every other seed ends at the local minimum, where the whole swarm had gathered before the
 # polish. Seeds 0-9 reach the global minimum on 10 / 6 / 8 of them (deterministic).
-ROSENBROCK_LOCAL_MINIMUM = 3.98662
 ROSENBROCK_GLOBAL_OF_TEN = {"mspso": 10, "sapso": 6, "pso": 8}
 
 
@@ -138,7 +127,7 @@ def test_rosenbrock_reaches_the_minimum(name):
             np.testing.assert_allclose(result.x, 1.0, atol=1e-3)
             reached += 1
         else:
-            assert abs(result.fun - ROSENBROCK_LOCAL_MINIMUM) < 1e-5
+            assert abs(result.fun - ROSENBROCK_LOCAL_MINIMUM_12D) < 1e-5
             assert abs(result.x[0] + 0.993) < 1e-2
     assert reached >= ROSENBROCK_GLOBAL_OF_TEN[name]
 
