@@ -75,6 +75,7 @@ SCHEMA = {
         "joint_initial": _vector(), "target_position": _vector(3), "target_joints": _vector(),
         "duration": _positive, "rate_limit": _positive, "acceleration_limit": _positive,
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
+        "target_ik": _string,
     },
     "objective": {"K_q": _positive, "K_p": _positive, "K_rate": _positive, "K_acc": _positive},
     "search": {"bound": _positive},

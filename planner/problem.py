@@ -16,7 +16,7 @@ from .lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from .objective import Weights, bound_violation, combine, quaternion_error
 from .robot import FreeFlyingRobot
 from .rollout import Discretization, rollout
-from .task import IKSolution, Task, solve_ik
+from .task import IKSolution, Task, solve_ik, solve_ik_min_base_offset
 from .trajectory import JointTrajectory
 
 #: Default half-width of the search box of each normalized coefficient b_i6, b_i7 [rad].
@@ -187,6 +187,8 @@ def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights
     else:
         ik = solve_ik(robot, task.target_position, task.base_position,
                       task.base_quaternion_wxyz, task.joint_initial)
+        if task.target_ik == "min_base_offset":
+            ik = solve_ik_min_base_offset(robot, task, ik)
         theta_final = ik.joints
     trajectory = JointTrajectory(task.joint_initial, theta_final, robot.lower, robot.upper,
                                  task.duration)

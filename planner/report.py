@@ -14,6 +14,7 @@ from .exceptions import TaskError, UnreachableTargetError
 from .lie import rotation_to_quaternion_wxyz
 from .plan import Plan
 from .rollout import Discretization, rollout
+from .task import base_offset
 
 #: Number of intervals of the sampled trajectory in result.json.
 TRAJECTORY_INTERVALS = 200
@@ -83,6 +84,8 @@ def result_document(plan: Plan) -> dict:
                            2.0 * np.arcsin(min(1.0, ev.terms["attitude"][0]))))},
         "ee_final": _list(ee_final),
         "ik_residual": None if problem.ik is None else problem.ik.residual,
+        "target_ik": None if task.target_joints is not None else task.target_ik,
+        "base_offset": base_offset(robot, task, traj.theta_final),
         "rate_limit": task.rate_limit,
         "acceleration_limit": task.acceleration_limit,
         "search_bound": problem.search_bound,

@@ -1,7 +1,17 @@
 """The planning task: where the system starts, where the end effector must go, and the limits.
 
 The target joint angles ``theta_d`` come from inverse kinematics of the desired end-effector
-position with the base held at its initial pose, as in the paper (section 3).
+position. Two choices (``Task.target_ik``):
+
+- ``"nearest"`` (the paper's, default): the IK solution nearest ``theta_0``, with the base held at
+  its initial pose (:func:`solve_ik`).
+- ``"min_base_offset"``: of all IK solutions with the base at its *desired* final pose, the one
+  that puts the system centre of mass nearest where it is (:func:`solve_ik_min_base_offset`).
+  Momentum conservation keeps the system CoM fixed, so a final configuration whose CoM is
+  elsewhere cannot have the base at its desired pose: that CoM distance (:func:`base_offset`) is
+  the base position error left when the final attitude is exact, whatever the path. The paper's
+  arm is redundant for a position target, and on the paper's case this choice lowers that floor
+  from 39 mm to 22 mm and the optimum of F from 13.68 to about 5.6 (docs/paper-notes.md).
 """
 
 from __future__ import annotations
@@ -10,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+import scipy.optimize
 
 from .exceptions import TaskError, UnreachableTargetError
 from .robot import FreeFlyingRobot
@@ -19,6 +30,8 @@ DEFAULT_DURATION = 8.0
 #: Joint-rate and acceleration bounds of the paper (6.1) [rad/s], [rad/s^2].
 PAPER_RATE_LIMIT = np.deg2rad(60.0)
 PAPER_ACCELERATION_LIMIT = np.deg2rad(60.0)
+#: The ways to choose theta_d from a target position (see the module docstring).
+TARGET_IK_METHODS = ("nearest", "min_base_offset")
 
 
 def _vector(name, value, size=None):
@@ -65,6 +78,9 @@ class Task:
         Base position wanted at t_f [m]; the initial one by default.
     desired_base_quaternion_wxyz : ndarray (4,)
         Base attitude wanted at t_f; the initial one by default.
+    target_ik : str
+        How theta_d is chosen for a target position: ``"nearest"`` (the paper's, default) or
+        ``"min_base_offset"`` (see the module docstring).
     """
 
     base_position: np.ndarray
@@ -77,6 +93,7 @@ class Task:
     acceleration_limit: float = float(PAPER_ACCELERATION_LIMIT)
     desired_base_position: np.ndarray | None = field(default=None)
     desired_base_quaternion_wxyz: np.ndarray | None = field(default=None)
+    target_ik: str = "nearest"
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -104,6 +121,12 @@ class Task:
              if self.desired_base_quaternion_wxyz is None
              else _unit_quaternion("desired_base_quaternion_wxyz",
                                    self.desired_base_quaternion_wxyz))
+        if self.target_ik not in TARGET_IK_METHODS:
+            raise TaskError(f"target_ik must be one of {', '.join(TARGET_IK_METHODS)}, got "
+                            f"{self.target_ik!r}")
+        if self.target_joints is not None and self.target_ik != "nearest":
+            raise TaskError(f"target_ik = '{self.target_ik}' chooses theta_d for a "
+                            "target_position; with target_joints theta_d is given")
 
     def check_robot(self, robot: FreeFlyingRobot) -> None:
         """Raise :class:`TaskError` unless the joint data fit the robot and its limits."""
@@ -199,4 +222,97 @@ def solve_ik(robot: FreeFlyingRobot, target_position, base_position, base_quater
             f"target_position {np.round(target, 4).tolist()} m is out of reach: "
             f"the closest end-effector position found is {best.residual:.4g} m away",
             distance=best.residual)
+    return best
+
+
+def system_com(robot: FreeFlyingRobot, base_position, base_quaternion_wxyz, joints) -> np.ndarray:
+    """Centre of mass of the whole system in the inertial frame [m]."""
+    q = robot.configuration(base_position, base_quaternion_wxyz, joints)
+    return pin.centerOfMass(robot.model, robot.model.createData(), q).copy()
+
+
+def base_offset(robot: FreeFlyingRobot, task: Task, theta_final) -> float:
+    """How far the base must end from its desired pose if the joints end at `theta_final` [m].
+
+    Linear momentum is zero, so the system CoM stays where it starts. With the joints at
+    `theta_final` and the base at its desired pose the CoM would be elsewhere; the distance is
+    the base position error of any path that ends with the desired attitude exactly.
+    """
+    start = system_com(robot, task.base_position, task.base_quaternion_wxyz, task.joint_initial)
+    final = system_com(robot, task.desired_base_position, task.desired_base_quaternion_wxyz,
+                       theta_final)
+    return float(np.linalg.norm(final - start))
+
+
+def solve_ik_min_base_offset(robot: FreeFlyingRobot, task: Task, nearest: IKSolution,
+                             starts: int = 24, seed: int = 0) -> IKSolution:
+    """The IK solution, with the base at its desired pose, whose system CoM is nearest the start.
+
+    Minimizes ``|c(theta) - c_0|^2`` (``c`` the system CoM with the base at the desired pose,
+    ``c_0`` the system CoM at the start, which momentum conservation keeps) subject to the end
+    effector on ``task.target_position``, inside the joint limits: SLSQP with analytic
+    Jacobians from `nearest`, ``theta_0`` and `starts` seeded random configurations; each
+    candidate is finished by :func:`solve_ik` and the one with the smallest offset (ties: the
+    nearest ``theta_0``) is returned. Deterministic for a given `seed`.
+
+    Parameters
+    ----------
+    robot : FreeFlyingRobot
+    task : Task
+        With a ``target_position``.
+    nearest : IKSolution
+        The paper's solution (:func:`solve_ik` from ``theta_0``); returned if nothing better is
+        found.
+
+    Returns
+    -------
+    IKSolution
+    """
+    model = robot.model
+    data = model.createData()
+    target = np.asarray(task.target_position, dtype=float)
+    base = (task.desired_base_position, task.desired_base_quaternion_wxyz)
+    goal = system_com(robot, task.base_position, task.base_quaternion_wxyz, task.joint_initial)
+    margin = 1e-6 * (robot.upper - robot.lower)
+    lo, hi = robot.lower + margin, robot.upper - margin
+    cache: dict = {}
+
+    def kinematics(theta):
+        key = theta.tobytes()
+        if key not in cache:
+            q = robot.configuration(*base, theta)
+            com = pin.centerOfMass(model, data, q).copy()
+            com_jac = pin.jacobianCenterOfMass(model, data, q)[:, 6:].copy()
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            ee = data.oMf[robot.ee_frame_id].translation.copy()
+            ee_jac = pin.getFrameJacobian(model, data, robot.ee_frame_id,
+                                          pin.LOCAL_WORLD_ALIGNED)[:3, 6:].copy()
+            cache.clear()
+            cache[key] = (com, com_jac, ee, ee_jac)
+        return cache[key]
+
+    def offset2(theta):
+        com, com_jac, _, _ = kinematics(theta)
+        return float(np.sum((com - goal) ** 2)), 2.0 * com_jac.T @ (com - goal)
+
+    constraint = {"type": "eq", "fun": lambda t: kinematics(t)[2] - target,
+                  "jac": lambda t: kinematics(t)[3]}
+    rng = np.random.default_rng(seed)
+    candidates = [nearest.joints, task.joint_initial] + [rng.uniform(lo, hi)
+                                                          for _ in range(starts)]
+    best, best_key = nearest, (base_offset(robot, task, nearest.joints), 0.0)
+    for start in candidates:
+        found = scipy.optimize.minimize(
+            offset2, np.clip(start, lo, hi), jac=True, method="SLSQP",
+            bounds=scipy.optimize.Bounds(lo, hi), constraints=[constraint],
+            options={"maxiter": 300, "ftol": 1e-14})
+        try:  # finish on the target exactly (SLSQP meets the constraint only to ~1e-8)
+            ik = solve_ik(robot, target, *base, found.x, restarts=0)
+        except UnreachableTargetError:
+            continue
+        key = (round(base_offset(robot, task, ik.joints), 12),
+               float(np.linalg.norm(ik.joints - task.joint_initial)))
+        if key < best_key:
+            best, best_key = ik, key
     return best

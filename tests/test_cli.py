@@ -234,6 +234,13 @@ CONFIG_CASES = {
                                     ["desired_base_quaternion_wxyz", "unit quaternion"]),
     "target-out-of-reach": ("[task]\ntarget_position = [100.0, 0.0, 0.0]\n",
                             ["target_position", "out of reach", "m away"]),
+    "unknown-target-ik": ("[task]\ntarget_ik = \"closest\"\n",
+                          ["target_ik", "nearest, min_base_offset", "closest"]),
+    "target-ik-with-joints": ("[task]\ntarget_ik = \"min_base_offset\"\n"
+                              "target_joints = [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]\n",
+                              ["target_ik", "target_joints"]),
+    "target-ik-not-a-string": ("[task]\ntarget_ik = 3\n", ["target_ik", "string"]),
+    "polish-negative": ("[optimizer]\npolish_evaluations = -1\n", ["polish_evaluations"]),
 }
 
 

@@ -91,6 +91,20 @@ def test_short_search_writes_history_and_figures(tmp_path):
     assert len(figures) >= 7
 
 
+def test_min_base_offset_target(tmp_path, paper_vector_result):
+    """[task] target_ik = "min_base_offset": another theta_d on the same target, with the
+    smaller unavoidable base offset, and a lower F for the same (zero) coefficients."""
+    config = tmp_path / "offset.toml"
+    config.write_text('[task]\ntarget_ik = "min_base_offset"\n')
+    doc, _ = solve(tmp_path, "--config", str(config), "--coefficients", *["0"] * 12)
+    assert doc["target_ik"] == "min_base_offset" and paper_vector_result["target_ik"] == "nearest"
+    assert doc["base_offset"] == pytest.approx(0.02158, abs=1e-5)
+    assert paper_vector_result["base_offset"] == pytest.approx(0.03885, abs=1e-5)
+    assert doc["ik_residual"] < 1e-9 and np.linalg.norm(doc["ee_error"]) < 1e-8
+    np.testing.assert_allclose(doc["ee_target"], paper_vector_result["ee_target"], atol=1e-12)
+    assert doc["fitness"] < 16.505 - 3.0  # the zero vector on the nearest theta_d: 16.505
+
+
 def test_no_polish_runs_the_swarm_alone(tmp_path):
     config = tmp_path / "alone.toml"
     config.write_text("[optimizer]\npolish_evaluations = 0\n")

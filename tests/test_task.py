@@ -1,12 +1,15 @@
 """Task validation and the inverse kinematics for theta_d."""
 
+import dataclasses
+
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import PAPER_BASE_POSITION, PAPER_TARGET
 
 from planner.exceptions import TaskError, UnreachableTargetError
 from planner.problem import build_problem
-from planner.task import Task, solve_ik
+from planner.task import Task, base_offset, solve_ik
 
 
 def test_ik_reaches_the_paper_target(paper_robot, paper_problem):
@@ -59,3 +62,92 @@ def test_joint_initial_checked_against_robot(paper_robot):
         task = Task(PAPER_BASE_POSITION, [1, 0, 0, 0], joints, target_position=PAPER_TARGET)
         with pytest.raises(TaskError, match=match):
             task.check_robot(paper_robot)
+
+
+# --- theta_d with the smallest base offset (target_ik = "min_base_offset") ------------------
+
+
+@pytest.fixture(scope="module")
+def offset_problem(paper_robot, paper_task):
+    task = dataclasses.replace(paper_task, target_ik="min_base_offset")
+    return build_problem(paper_robot, task)
+
+
+def test_min_base_offset_reaches_the_target_with_a_smaller_offset(
+        paper_robot, paper_problem, offset_problem):
+    theta_d = offset_problem.trajectory.theta_final
+    q = paper_robot.configuration(PAPER_BASE_POSITION, [1, 0, 0, 0], theta_d)
+    assert np.linalg.norm(paper_robot.ee_position(q) - PAPER_TARGET) <= 1e-9
+    nearest = base_offset(paper_robot, paper_problem.task, paper_problem.trajectory.theta_final)
+    smallest = base_offset(paper_robot, offset_problem.task, theta_d)
+    # docs/paper-notes.md: 38.8 mm for the paper's nearest solution, 21.6 mm at best
+    assert nearest == pytest.approx(0.03885, abs=1e-5)
+    assert smallest == pytest.approx(0.02158, abs=1e-5)
+
+
+def test_min_base_offset_is_a_constrained_minimum(paper_robot, offset_problem):
+    """KKT: the gradient of |c - c_0|^2 has no component along the IK's null space (checked
+    with finite differences of the CoM, independently of the solver's analytic Jacobians)."""
+    task, theta = offset_problem.task, offset_problem.trajectory.theta_final
+    inside = (theta > paper_robot.lower + 1e-3) & (theta < paper_robot.upper - 1e-3)
+    assert inside.all()
+
+    def offset2(t):
+        return base_offset(paper_robot, task, t) ** 2
+
+    def ee(t):
+        q = paper_robot.configuration(PAPER_BASE_POSITION, [1, 0, 0, 0], t)
+        return paper_robot.ee_position(q)
+
+    h = 1e-6
+    eye = np.eye(6)
+    grad = np.array([(offset2(theta + h * e) - offset2(theta - h * e)) / (2 * h) for e in eye])
+    jac = np.array([(ee(theta + h * e) - ee(theta - h * e)) / (2 * h) for e in eye]).T
+    null = np.eye(6) - np.linalg.pinv(jac) @ jac
+    assert np.linalg.norm(null @ grad) < 1e-6 * np.linalg.norm(grad)
+    # and it is a minimum along the null space, not a saddle: moving along the self-motion
+    # manifold (projected steps, pulled back onto the target) never lowers the offset
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        step = null @ rng.normal(size=6)
+        moved = solve_ik(paper_robot, PAPER_TARGET, PAPER_BASE_POSITION, [1, 0, 0, 0],
+                         theta + 0.05 * step / np.linalg.norm(step), restarts=0).joints
+        assert offset2(moved) >= offset2(theta) - 1e-12
+
+
+def test_base_offset_is_the_base_error_left_at_the_exact_attitude(paper_robot, offset_problem):
+    """Momentum conservation: the system CoM stays put, so after any path ending at theta_d the
+    base is off its desired position by dp = e + (R_d - R_f) c_b(theta_d), where |e| is the
+    offset and c_b the system CoM in the base frame. Checked on rollouts of random paths."""
+    problem = offset_problem
+    x = np.random.default_rng(5).uniform(problem.lower, problem.upper, (6, problem.dimension))
+    ev = problem.evaluate(x)
+    offset = base_offset(paper_robot, problem.task, problem.trajectory.theta_final)
+    q = paper_robot.configuration(np.zeros(3), [1, 0, 0, 0], problem.trajectory.theta_final)
+    c_b = pin.centerOfMass(paper_robot.model, paper_robot.model.createData(), q)
+    desired = np.eye(3)
+    errors = []
+    for rot, dp in zip(ev.base_rotation, ev.position_error):
+        e = dp - (desired - rot) @ c_b
+        assert np.linalg.norm(e) == pytest.approx(offset, abs=1e-9)
+        errors.append(np.linalg.norm(dp))
+    assert np.ptp(errors) > 1e-3  # the paths differ; the offset does not
+
+
+def test_min_base_offset_is_deterministic(paper_robot, offset_problem):
+    again = build_problem(paper_robot, offset_problem.task)
+    np.testing.assert_array_equal(again.trajectory.theta_final,
+                                  offset_problem.trajectory.theta_final)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(target_ik="closest"), "target_ik must be one of nearest, min_base_offset"),
+    (dict(target_ik="min_base_offset", target_position=None, target_joints=np.zeros(6)),
+     "with target_joints theta_d is given"),
+])
+def test_invalid_target_ik(kwargs, match):
+    args = dict(base_position=PAPER_BASE_POSITION, base_quaternion_wxyz=[1, 0, 0, 0],
+                joint_initial=np.zeros(6), target_position=PAPER_TARGET)
+    args.update(kwargs)
+    with pytest.raises(TaskError, match=match):
+        Task(**args)
