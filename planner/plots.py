@@ -91,9 +91,15 @@ def fitness_figure(result: dict) -> Figure | None:
     fig, ax = _figure()
     for j in range(history.shape[1]):
         ax.plot(generations, history[:, j], lw=1.3, label=str(names[j]))
+    polish = _polish(result)
+    shown = [history.ravel()]
+    if polish is not None:
+        ax.plot([generations[-1]], [polish["fitness"]], "k*", ms=11,
+                label=f"polished (+{polish['evaluations']} ev.)")
+        shown.append([polish["fitness"]])
     ax.plot(generations, _best_so_far(history), "k--", lw=1.6,
             label="best so far")
-    _log_y(ax, history)
+    _log_y(ax, np.concatenate(shown))
     ax.set_xlabel("generation (0: initial swarms)" if generations[0] == 0 else "generation")
     ax.set_ylabel("best fitness F [-]")
     ax.set_title(_title(result, "Best fitness of every swarm"))
@@ -203,17 +209,30 @@ def comparison_figure(results: list) -> Figure | None:
     fig = Figure(figsize=(_SIZE[0] * 1.6, _SIZE[1]), layout="constrained")
     FigureCanvasAgg(fig)
     by_generation, by_evaluation = fig.subplots(1, 2, sharey=True)
+    shown = []
     for result, best in curves:
-        label = _label(result) + f", F = {best[-1]:.4g}"
-        line, = by_generation.plot(_generations(result, best.size), best, lw=1.6, label=label)
+        polish = _polish(result)
+        final = best[-1] if polish is None else min(best[-1], polish["fitness"])
+        label = _label(result) + f", F = {final:.4g}"
+        generations = _generations(result, best.size)
+        line, = by_generation.plot(generations, best, lw=1.6, label=label)
+        color = line.get_color()
+        if polish is not None:
+            by_generation.plot([generations[-1]], [polish["fitness"]], "*", ms=10, color=color)
         evaluations = result.get("evaluations")
         if isinstance(evaluations, (int, float)) and evaluations > 0:
-            spent = evaluations * np.arange(1, best.size + 1) / best.size
-            by_evaluation.plot(spent, best, lw=1.6, color=line.get_color(), label=label)
-    _log_y(by_generation, np.concatenate([best for _, best in curves]))
+            swarm = evaluations - (0 if polish is None else polish["evaluations"])
+            spent = swarm * np.arange(1, best.size + 1) / best.size
+            by_evaluation.plot(spent, best, lw=1.6, color=color, label=label)
+            if polish is not None:  # the polish, drawn as a step after the swarm's budget
+                by_evaluation.plot([swarm, evaluations], [best[-1], polish["fitness"]], ":*",
+                                   ms=10, markevery=[1], color=color)
+        shown += [best] + ([] if polish is None else [[polish["fitness"]]])
+    _log_y(by_generation, np.concatenate(shown))
     by_generation.set_xlabel("generation")
     by_generation.set_ylabel("best fitness so far F [-]")
-    by_evaluation.set_xlabel("objective evaluations (spread evenly over generations)")
+    by_evaluation.set_xlabel("objective evaluations (spread evenly over generations; "
+                             "stars: after the polish)")
     by_generation.legend(fontsize=8)
     for ax in (by_generation, by_evaluation):
         ax.grid(alpha=0.3, which="both")
@@ -265,6 +284,19 @@ def _save(fig: Figure, path: Path) -> Path:
 
 def _traj(result, key) -> np.ndarray:
     return np.asarray(result["trajectory"][key], dtype=float)
+
+
+def _polish(result):
+    """The result's polish record, if it has a usable one (``polish`` in result.json)."""
+    polish = result.get("polish")
+    if not isinstance(polish, dict):
+        return None
+    fitness, evaluations = polish.get("fitness"), polish.get("evaluations")
+    if not isinstance(fitness, (int, float)) or not np.isfinite(fitness):
+        return None
+    if not isinstance(evaluations, (int, float)) or evaluations < 0:
+        return None
+    return polish
 
 
 def _history(result):

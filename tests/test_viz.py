@@ -431,3 +431,26 @@ def test_live_replay_prints_the_url_and_exits_130_on_ctrl_c(paper_result):
     assert "Traceback" not in err
     with pytest.raises(OSError):  # and the server went down with it
         socket.create_connection((url.hostname, url.port), timeout=2).close()
+
+
+def test_the_polish_is_drawn_after_the_swarms(paper_result):
+    result = load(paper_result)
+    swarm_evaluations = result["evaluations"]
+    final = float(np.min(result["history"][-1]))
+    result["polish"] = {"evaluations": 91, "start_fitness": final, "fitness": final - 1.0,
+                        "iterations": 6, "status": "converged", "message": "converged"}
+    result["evaluations"] = swarm_evaluations + 91
+    ax = plots.fitness_figure(result).axes[0]
+    star = [line for line in ax.get_lines() if line.get_marker() == "*"]
+    assert len(star) == 1
+    assert star[0].get_xdata()[0] == ax.get_lines()[0].get_xdata()[-1]  # the last generation
+    assert star[0].get_ydata()[0] == final - 1.0
+    assert "+91" in star[0].get_label()
+    _, by_evaluation = plots.comparison_figure([result]).axes
+    swarm, step = by_evaluation.get_lines()
+    assert swarm.get_xdata()[-1] == pytest.approx(swarm_evaluations)  # not spread over the polish
+    np.testing.assert_allclose(step.get_xdata(), [swarm_evaluations, swarm_evaluations + 91])
+    np.testing.assert_allclose(step.get_ydata(), [final, final - 1.0])
+    result["polish"] = {"fitness": None}  # an unusable record is ignored, not an error
+    assert not [line for line in plots.fitness_figure(result).axes[0].get_lines()
+                if line.get_marker() == "*"]
