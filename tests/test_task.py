@@ -115,17 +115,32 @@ def test_min_base_offset_is_a_constrained_minimum(paper_robot, offset_problem):
         assert offset2(moved) >= offset2(theta) - 1e-12
 
 
-def test_base_offset_is_the_base_error_left_at_the_exact_attitude(paper_robot, offset_problem):
+@pytest.mark.parametrize("desired", ["initial", "moved"])
+def test_base_offset_is_the_base_error_left_at_the_exact_attitude(paper_robot, offset_problem,
+                                                                   desired):
     """Momentum conservation: the system CoM stays put, so after any path ending at theta_d the
-    base is off its desired position by dp = e + (R_d - R_f) c_b(theta_d), where |e| is the
-    offset and c_b the system CoM in the base frame. Checked on rollouts of random paths."""
+    base is off its desired position by dp = (R_d - R_f) c_b(theta_d) - e, where |e| is the
+    offset and c_b the system CoM in the base frame. Checked on rollouts of random paths, with
+    the desired base pose equal to the initial one and moved (2 cm, 5 deg about z)."""
     problem = offset_problem
+    if desired == "moved":
+        angle = np.deg2rad(5.0)
+        task = dataclasses.replace(
+            problem.task, desired_base_position=problem.task.base_position + [0.02, 0, 0],
+            desired_base_quaternion_wxyz=[np.cos(angle / 2), 0, 0, np.sin(angle / 2)])
+        problem = build_problem(paper_robot, task)
+    task = problem.task
     x = np.random.default_rng(5).uniform(problem.lower, problem.upper, (6, problem.dimension))
     ev = problem.evaluate(x)
-    offset = base_offset(paper_robot, problem.task, problem.trajectory.theta_final)
+    offset = base_offset(paper_robot, task, problem.trajectory.theta_final)
     q = paper_robot.configuration(np.zeros(3), [1, 0, 0, 0], problem.trajectory.theta_final)
     c_b = pin.centerOfMass(paper_robot.model, paper_robot.model.createData(), q)
-    desired = np.eye(3)
+    desired = pin.Quaternion(*task.desired_base_quaternion_wxyz).toRotationMatrix()
+    # the end effector is on the target with the base at the desired pose
+    q_d = paper_robot.configuration(task.desired_base_position,
+                                    task.desired_base_quaternion_wxyz,
+                                    problem.trajectory.theta_final)
+    assert np.linalg.norm(paper_robot.ee_position(q_d) - PAPER_TARGET) < 1e-9
     errors = []
     for rot, dp in zip(ev.base_rotation, ev.position_error):
         e = dp - (desired - rot) @ c_b
