@@ -223,5 +223,6 @@ def polish_result(
                "polish": done}
     if done.status == "interrupted":
         changes["status"] = "interrupted"
-        changes["message"] = f"KeyboardInterrupt during the polish after {result.message}"
+        changes["message"] = (f"KeyboardInterrupt during the polish, returning its best point so "
+                              f"far (the swarms had ended: {result.message})")
     return dataclasses.replace(result, **changes)
