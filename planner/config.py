@@ -161,6 +161,28 @@ class Settings:
     sources: tuple
 
 
+@dataclass(frozen=True)
+class SolverSettings:
+    """The ``[optimizer]`` section: what :func:`solve_problem` runs when not told otherwise.
+
+    Attributes
+    ----------
+    name : str
+        Registered optimizer name (``mspso``, ``sapso``, ``pso``, ...).
+    seed : int
+        Seed of the optimizer's ``np.random.Generator``.
+    generations : int or None
+        Generation budget; None for the optimizer's own (the paper's).
+    polish_evaluations : int or None
+        Budget of the final polish; None for the optimizer's default, 0 for none.
+    """
+
+    name: str = "mspso"
+    seed: int = 0
+    generations: int | None = None
+    polish_evaluations: int | None = None
+
+
 def _resolve_robot(value: str, source: Path) -> str:
     if value in STANDARD_ROBOTS:
         return value

@@ -49,6 +49,12 @@ class Plan:
         """The paper's ``a`` (t in seconds): ``[a_16, a_17, a_26, ...]``."""
         return to_paper_coefficients(self.x, self.problem.task.duration)
 
+    def write(self, out_dir):
+        """Write ``OUT_DIR/result.json`` as the command line does; returns its path."""
+        from .api import write_plan
+
+        return write_plan(self, out_dir)
+
     @property
     def interrupted(self) -> bool:
         """Whether the search was stopped before its end."""

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .config import SolverSettings
 from .exceptions import TaskError
 from .lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from .objective import Weights, bound_violation, combine, quaternion_error
@@ -70,6 +71,10 @@ class PlanningProblem:
         The optimizer searches ``[-search_bound, search_bound]^{2n}`` [rad].
     constraint_samples : int
         Grid size of the rate/acceleration checks.
+    solver : SolverSettings
+        The configured optimizer (what :func:`planner.solve_problem` runs by default).
+    config_files : tuple of str
+        The config files the problem was built from (resolved paths), if any.
     """
 
     robot: FreeFlyingRobot
@@ -80,6 +85,8 @@ class PlanningProblem:
     discretization: Discretization = Discretization()
     search_bound: float = DEFAULT_SEARCH_BOUND
     constraint_samples: int = DEFAULT_CONSTRAINT_SAMPLES
+    solver: SolverSettings = SolverSettings()
+    config_files: tuple = ()
 
     def __post_init__(self):
         if not (np.isfinite(self.search_bound) and self.search_bound > 0):

@@ -74,6 +74,9 @@ class FreeFlyingRobot:
         Joint position limits from the URDF [rad].
     base_link : str
         Name of the root link (the free-floating base).
+    urdf_text : str or None
+        The URDF text of a robot composed by :mod:`planner.mount` (its ``urdf_path`` is then a
+        temporary file, gone after loading); None for a robot loaded from a user's file.
     """
 
     model: pin.Model
@@ -84,6 +87,7 @@ class FreeFlyingRobot:
     lower: np.ndarray
     upper: np.ndarray
     base_link: str
+    urdf_text: str | None = None
 
     @property
     def n_joints(self) -> int:

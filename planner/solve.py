@@ -9,25 +9,18 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .config import STANDARD_ROBOTS, load_settings
-from .exceptions import OutputError, PlannerError, TaskError
-from .io import atomic_write_json, atomic_write_text, prepare_output_dir
-from .mount import compose_urdf
-from .objective import Weights
+from .api import problem_from_settings, write_plan
+from .config import load_settings
+from .exceptions import OutputError, PlannerError
 from .optimizers import OPTIMIZERS
 from .parallel import default_workers
 from .plan import evaluate_coefficients, optimize
-from .problem import build_problem
 from .report import result_document
-from .robot import load_robot
-from .rollout import Discretization
-from .task import Task
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -175,49 +168,23 @@ def run(argv=None) -> int:
             raise PlannerError(f"--coefficients must be numbers, got '{bad}'") from None
     write_figures = _figure_writer() if args.plots else None
 
-    with tempfile.TemporaryDirectory() as tmp:
-        urdf_text = None
-        if settings.robot in STANDARD_ROBOTS:
-            urdf_text = compose_urdf(settings.robot)
-            urdf_path = Path(tmp) / f"{settings.robot}_on_satellite.urdf"
-            urdf_path.write_text(urdf_text)
-        else:
-            urdf_path = Path(settings.robot)
-        robot = load_robot(urdf_path, settings.ee_frame)
+    problem = problem_from_settings(settings)
+    if coefficients is not None:
+        plan = evaluate_coefficients(problem, coefficients)
+    else:
+        params = OPTIMIZERS[optimizer][1]()
+        total = params.generations if generations is None else generations
+        progress = _Progress(total, not args.quiet)
         try:
-            task = Task(**settings.task)
-        except TypeError as exc:
-            raise TaskError(f"incomplete [task]: {exc}") from None
-        w = settings.weights
-        weights = Weights(attitude=w["K_q"], position=w["K_p"], rate=w["K_rate"],
-                          acceleration=w["K_acc"])
-        try:
-            disc = Discretization(**settings.rollout)
-        except ValueError as exc:
-            raise PlannerError(f"[rollout]: {exc}") from None
-        problem = build_problem(robot, task, weights, disc, settings.search_bound)
-        if coefficients is not None:
-            plan = evaluate_coefficients(problem, coefficients)
-        else:
-            params = OPTIMIZERS[optimizer][1]()
-            total = params.generations if generations is None else generations
-            progress = _Progress(total, not args.quiet)
-            try:
-                plan = optimize(problem, optimizer, seed, generations, workers, progress,
-                                polish_evaluations=polish)
-            finally:
-                progress.close()
-            if plan.interrupted and plan.optimization.evaluations == 0:
-                raise KeyboardInterrupt  # stopped before any plan was evaluated
-        doc = result_document(plan)
-        prepare_output_dir(out)
-        if urdf_text is not None:
-            final_urdf = out / urdf_path.name
-            atomic_write_text(final_urdf, urdf_text)
-            doc["robot"] = str(final_urdf.resolve())
-    doc["config_files"] = list(settings.sources)
+            plan = optimize(problem, optimizer, seed, generations, workers, progress,
+                            polish_evaluations=polish)
+        finally:
+            progress.close()
+        if plan.interrupted and plan.optimization.evaluations == 0:
+            raise KeyboardInterrupt  # stopped before any plan was evaluated
+    doc = result_document(plan)
     doc["workers"] = workers
-    atomic_write_json(out / "result.json", doc)
+    write_plan(plan, out, doc)
     if write_figures is not None:
         write_figures([doc], out / "figures")
     for warning in doc["warnings"]:

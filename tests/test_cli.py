@@ -408,8 +408,8 @@ class InterruptAtCall(NanForSomeRows):
 def test_interrupt_in_process(at, tmp_path, capfd, monkeypatch):
     import planner.solve
 
-    real_build = planner.solve.build_problem
-    monkeypatch.setattr(planner.solve, "build_problem",
+    real_build = planner.solve.problem_from_settings
+    monkeypatch.setattr(planner.solve, "problem_from_settings",
                         lambda *a, **k: InterruptAtCall(real_build(*a, **k), at))
     out = tmp_path / "out"
     code = main(["--generations", "50", "--workers", "1", "--out", str(out), "--quiet"])
