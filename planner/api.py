@@ -30,7 +30,8 @@ def solver_settings(settings: Settings) -> SolverSettings:
     opt = settings.optimizer
     return SolverSettings(name=opt.get("name", "mspso"), seed=opt.get("seed", 0),
                           generations=opt.get("generations"),
-                          polish_evaluations=opt.get("polish_evaluations"))
+                          polish_evaluations=opt.get("polish_evaluations"),
+                          refine=opt.get("refine", True))
 
 
 def robot_from_settings(settings: Settings) -> FreeFlyingRobot:
@@ -75,9 +76,7 @@ def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = No
         task_value = Task(**values)
     except TypeError as exc:
         raise TaskError(f"incomplete [task]: {exc}") from None
-    w = settings.weights
-    weights = Weights(attitude=w["K_q"], position=w["K_p"], rate=w["K_rate"],
-                      acceleration=w["K_acc"])
+    weights = Weights.from_config(settings.weights)
     try:
         disc = Discretization(**settings.rollout)
     except ValueError as exc:
@@ -104,7 +103,7 @@ def load_problem(config=None, robot=None, **task):
 
 
 def solve_problem(problem, optimizer=None, seed=None, workers=None, generations=None,
-                  polish_evaluations=None, callback=None):
+                  polish_evaluations=None, callback=None, refine=None):
     """Plan: run the optimizer (the configured one by default) and finish the plan.
 
     Parameters
@@ -116,6 +115,8 @@ def solve_problem(problem, optimizer=None, seed=None, workers=None, generations=
         Worker processes; all cores by default. The result does not depend on it.
     callback : callable, optional
         Receives a :class:`planner.optimizers.GenerationInfo` every generation.
+    refine : bool, optional
+        Run the refine stage of exact reach (:mod:`planner.refine`); the config's by default.
 
     Returns
     -------
@@ -130,7 +131,7 @@ def solve_problem(problem, optimizer=None, seed=None, workers=None, generations=
                     cfg.generations if generations is None else generations,
                     default_workers() if workers is None else workers, callback,
                     cfg.polish_evaluations if polish_evaluations is None
-                    else polish_evaluations)
+                    else polish_evaluations, cfg.refine if refine is None else refine)
 
 
 def write_plan(plan, out_dir, document: dict | None = None) -> Path:

@@ -52,6 +52,12 @@ def _integer(key, v, minimum=None):
     return v
 
 
+def _boolean(key, v):
+    if not isinstance(v, bool):
+        raise ConfigError(f"{key} must be true or false, got {v!r}")
+    return v
+
+
 def _string(key, v):
     if not isinstance(v, str) or not v:
         raise ConfigError(f"{key} must be a non-empty string, got {v!r}")
@@ -75,15 +81,27 @@ SCHEMA = {
         "joint_initial": _vector(), "target_position": _vector(3), "target_joints": _vector(),
         "duration": _positive, "rate_limit": _positive, "acceleration_limit": _positive,
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
-        "target_ik": _string,
+        "target_ik": _string, "reach": _string,
     },
-    "objective": {"K_q": _positive, "K_p": _positive, "K_rate": _positive, "K_acc": _positive},
+    "objective": {},  # one positive scale per registered term of F, see _objective_keys
     "search": {"bound": _positive},
     "rollout": {"steps": lambda k, v: _integer(k, v, 1), "order": lambda k, v: _integer(k, v)},
     "optimizer": {"name": _string, "seed": lambda k, v: _integer(k, v, 0),
                   "generations": lambda k, v: _integer(k, v, 0),
-                  "polish_evaluations": lambda k, v: _integer(k, v, 0)},
+                  "polish_evaluations": lambda k, v: _integer(k, v, 0),
+                  "refine": _boolean},
 }
+
+
+def _objective_keys() -> dict:
+    """``[objective]`` keys: the scale of every registered term (planner.objective.TERMS)."""
+    from .objective import TERMS
+
+    return {term.config_key: _positive for term in TERMS.values()}
+
+
+def _section(name: str) -> dict:
+    return _objective_keys() if name == "objective" else SCHEMA[name]
 
 
 def read_toml(path) -> dict:
@@ -105,7 +123,7 @@ def validate(raw: dict, source) -> dict:
     out = {}
     for section, values in raw.items():
         if section not in SCHEMA:
-            home = [name for name, keys in SCHEMA.items() if section in keys]
+            home = [name for name in SCHEMA if section in _section(name)]
             if home and not isinstance(values, dict):
                 raise ConfigError(f"{source}: key '{section}' must be in its section: put it "
                                   f"under [{home[0]}]")
@@ -115,12 +133,13 @@ def validate(raw: dict, source) -> dict:
         if not isinstance(values, dict):
             raise ConfigError(f"{source}: '{section}' must be a [{section}] table")
         checked = {}
+        keys = _section(section)
         for key, value in values.items():
-            if key not in SCHEMA[section]:
+            if key not in keys:
                 raise ConfigError(f"{source}: unknown key '{key}' in [{section}]"
-                                  f"{_did_you_mean(key, SCHEMA[section])}; valid keys: "
-                                  f"{', '.join(SCHEMA[section])}")
-            checked[key] = SCHEMA[section][key](f"{source}: [{section}] {key}", value)
+                                  f"{_did_you_mean(key, keys)}; valid keys: "
+                                  f"{', '.join(keys)}")
+            checked[key] = keys[key](f"{source}: [{section}] {key}", value)
         if section == "task" and {"target_position", "target_joints"} <= checked.keys():
             raise ConfigError(f"{source}: give only one of target_position and target_joints")
         out[section] = checked
@@ -140,7 +159,7 @@ class Settings:
     task : dict
         Keyword arguments of :class:`planner.task.Task`.
     weights : dict
-        ``K_q``, ``K_p``, ``K_rate``, ``K_acc``.
+        The ``[objective]`` scales by config key (``K_q``, ``K_p``, ...).
     search_bound : float
         Half-width of the search box [rad].
     rollout : dict
@@ -175,12 +194,15 @@ class SolverSettings:
         Generation budget; None for the optimizer's own (the paper's).
     polish_evaluations : int or None
         Budget of the final polish; None for the optimizer's default, 0 for none.
+    refine : bool
+        Finish an exact-reach plan with the constrained local stage (planner.refine).
     """
 
     name: str = "mspso"
     seed: int = 0
     generations: int | None = None
     polish_evaluations: int | None = None
+    refine: bool = True
 
 
 def _resolve_robot(value: str, source: Path) -> str:

@@ -8,6 +8,7 @@ managed here.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass
 
@@ -17,6 +18,8 @@ from .exceptions import TaskError
 from .optimizers import OPTIMIZERS, OptimizeResult
 from .parallel import ParallelObjective
 from .problem import PlanningProblem
+from .refine import Refinement
+from .refine import refine as refine_plan
 from .trajectory import from_paper_coefficients, to_paper_coefficients
 
 
@@ -27,15 +30,28 @@ class Plan:
     Attributes
     ----------
     problem : PlanningProblem
-    x : ndarray (2n,)
-        Normalized coefficients [rad].
+    x : ndarray (D,)
+        Decision vector: normalized path coefficients [rad], then (exact reach) the seed of
+        the final joint angles [rad].
     optimizer : str or None
         Optimizer name; None when the coefficients were given.
     seed : int or None
     optimization : OptimizeResult or None
     wall_time_s : float
         Time spent in the search (or the single evaluation) [s].
+    theta_final : ndarray (n,) or None
+        Theta_d when known exactly (after the refine stage of exact reach); None: the
+        decision vector's own (its seed resolved by :meth:`PlanningProblem.resolve`).
+    refinement : Refinement or None
+        The refine stage's record (exact reach), if it ran.
     """
+
+    def evaluation(self):
+        """The problem's :class:`~planner.problem.Evaluation` of this plan (one row)."""
+        if self.theta_final is None:
+            return self.problem.evaluate(self.x[None])
+        m = self.problem.shape_dimension
+        return self.problem.evaluate_path(self.x[None, :m], self.theta_final[None])
 
     problem: PlanningProblem
     x: np.ndarray
@@ -43,11 +59,21 @@ class Plan:
     seed: int | None
     optimization: OptimizeResult | None
     wall_time_s: float
+    theta_final: np.ndarray | None = None
+    refinement: Refinement | None = None
 
     @property
     def coefficients(self) -> np.ndarray:
         """The paper's ``a`` (t in seconds): ``[a_16, a_17, a_26, ...]``."""
-        return to_paper_coefficients(self.x, self.problem.task.duration)
+        return to_paper_coefficients(self.x[:self.problem.shape_dimension],
+                                     self.problem.task.duration)
+
+    @functools.cached_property
+    def outcome(self):
+        """What the plan does when executed (:func:`planner.outcome.finish`), computed once."""
+        from .outcome import finish
+
+        return finish(self)
 
     def write(self, out_dir):
         """Write ``OUT_DIR/result.json`` as the command line does; returns its path."""
@@ -63,7 +89,7 @@ class Plan:
 
 def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
              generations: int | None = None, workers: int = 1, callback=None,
-             polish_evaluations: int | None = None) -> Plan:
+             polish_evaluations: int | None = None, refine: bool = True) -> Plan:
     """Search the coefficients minimizing F.
 
     Parameters
@@ -81,7 +107,10 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         Receives a :class:`planner.optimizers.GenerationInfo` every generation.
     polish_evaluations : int, optional
         Budget of the final L-BFGS-B polish of the best point (the optimizer's default, 2000,
-        if None; 0 for the swarm alone). See :mod:`planner.optimizers.polish`.
+        if None; 0 for the swarm alone). See :mod:`planner.optimizers.polish`. With exact
+        reach the default is 0: the refine stage replaces it.
+    refine : bool
+        With exact reach, finish with the constrained SLSQP of :mod:`planner.refine`.
     """
     try:
         minimize, params_cls = OPTIMIZERS[optimizer]
@@ -103,25 +132,44 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         raise TaskError(f"seed must be an integer >= 0, got {seed!r}")
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise TaskError(f"workers must be an integer >= 1, got {workers!r}")
+    if problem.exact_reach and polish_evaluations is None:
+        # exact reach: the local stage is the constrained refine (planner.refine)
+        params = dataclasses.replace(params, polish_evaluations=0)
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
     with ParallelObjective(problem, workers) as objective:
         result = minimize(objective, problem.lower, problem.upper, rng, params,
                           callback=callback)
-    return Plan(problem=problem, x=np.asarray(result.x, dtype=float), optimizer=optimizer,
-                seed=seed, optimization=result, wall_time_s=time.perf_counter() - start)
+    x = np.asarray(result.x, dtype=float)
+    theta, refinement = None, None
+    if problem.exact_reach and refine and not result.interrupted:
+        ev = problem.evaluate(x[None])
+        refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
+                                 float(ev.fitness[0]))
+        theta = refinement.theta_final
+        x = np.concatenate([refinement.shape, theta])
+    return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
+                wall_time_s=time.perf_counter() - start, theta_final=theta,
+                refinement=refinement)
 
 
 def evaluate_coefficients(problem: PlanningProblem, coefficients) -> Plan:
-    """A plan from the paper's coefficients ``a`` (t in seconds), without optimizing."""
+    """A plan from the paper's coefficients ``a`` (t in seconds), without optimizing.
+
+    With exact reach the final joint angles are seeded at the paper's Theta_d (the IK solution
+    nearest Theta_0) and then made to reach the target exactly.
+    """
     a = np.asarray(coefficients, dtype=float).reshape(-1)
-    if a.size != problem.dimension:
-        raise TaskError(f"expected {problem.dimension} coefficients (a_i6, a_i7 for each of "
-                        f"{problem.dimension // 2} joints), got {a.size}")
+    m = problem.shape_dimension
+    if a.size != m:
+        raise TaskError(f"expected {m} coefficients (a_i6, a_i7 for each of "
+                        f"{m // 2} joints), got {a.size}")
     if not np.all(np.isfinite(a)):
         raise TaskError("coefficients must be finite numbers")
     start = time.perf_counter()
     x = from_paper_coefficients(a, problem.task.duration)
+    if problem.exact_reach:
+        x = np.concatenate([x, problem.trajectory.theta_final])
     problem.objective(x[None])
     return Plan(problem=problem, x=x, optimizer=None, seed=None, optimization=None,
                 wall_time_s=time.perf_counter() - start)

@@ -14,7 +14,8 @@ import numpy as np
 from .config import SolverSettings
 from .exceptions import TaskError
 from .lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
-from .objective import Weights, bound_violation, combine, quaternion_error
+from .objective import TERMS, Context, Weights, bound_violation, combine, quaternion_error
+from .reach import REACH_TOLERANCE, Reach, arm_kinematics, reach_target
 from .robot import FreeFlyingRobot
 from .rollout import Discretization, rollout
 from .task import IKSolution, Task, solve_ik, solve_ik_min_base_offset
@@ -24,25 +25,30 @@ from .trajectory import JointTrajectory
 DEFAULT_SEARCH_BOUND = 5.0
 #: Uniform samples per trajectory at which the rate and acceleration bounds are checked.
 DEFAULT_CONSTRAINT_SAMPLES = 101
+#: Magnus steps of the coarse rollout on which exact reach converges first (planner.reach).
+REACH_COARSE_STEPS = 8
 
 
 @dataclass(frozen=True, eq=False)
 class Evaluation:
-    """Everything the objective computes for a batch of P coefficient vectors.
+    """Everything the objective computes for a batch of P decision vectors.
 
     Attributes
     ----------
     fitness : ndarray (P,)
         F; +inf where any term is not finite.
     terms : dict of ndarray (P,)
-        ``attitude`` ||dq||, ``position`` ||dp|| [m], ``rate`` L_rate [rad/s],
-        ``acceleration`` L_acc [rad/s^2].
+        Each registered term of F by name (:data:`planner.objective.TERMS`).
     quaternion_error : ndarray (P, 4)
-        ``[d_eta, dq]`` of eq 3.15.
+        ``[d_eta, dq]`` of eq. (3.15).
     position_error : ndarray (P, 3)
         ``p_final - p_desired`` [m].
     base_rotation, base_position : ndarray (P, 3, 3), (P, 3)
         Final base pose.
+    theta_final : ndarray (P, n)
+        Final joint angles Theta_d of each plan [rad].
+    reach_miss : ndarray (P,) or None
+        End-effector distance from the target at t_f [m] (exact reach only).
     """
 
     fitness: np.ndarray
@@ -51,30 +57,42 @@ class Evaluation:
     position_error: np.ndarray
     base_rotation: np.ndarray
     base_position: np.ndarray
+    theta_final: np.ndarray
+    reach_miss: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
 class PlanningProblem:
     """A free-floating point-to-point planning problem, ready to evaluate.
 
+    The decision vector is the path shape (the family's free coefficients, ``shape_dimension``
+    of them) followed, with exact reach, by a seed ``z`` of the final joint angles (n values in
+    the joint limits): each plan's Theta_d is the solution near ``z`` that puts the end
+    effector on the target from the base pose the plan itself produces at t_f
+    (:mod:`planner.reach`). With ``reach = "paper"`` (or a joint target) Theta_d is fixed.
+
     Attributes
     ----------
     robot : FreeFlyingRobot
     task : Task
     ik : IKSolution or None
-        How theta_d was obtained (None when the task gives target joints).
+        The IK solution nearest Theta_0 with the base at its initial pose (None when the task
+        gives target joints): the paper's Theta_d.
     trajectory : JointTrajectory
-        Joint trajectory family from theta_0 to theta_d in t_f.
+        Joint trajectory family from theta_0 (to the paper's theta_d) in t_f.
     weights : Weights
+        Scale of each term of F.
     discretization : Discretization
     search_bound : float
-        The optimizer searches ``[-search_bound, search_bound]^{2n}`` [rad].
+        Half-width of the box of each path-shape coefficient [rad].
     constraint_samples : int
         Grid size of the rate/acceleration checks.
     solver : SolverSettings
         The configured optimizer (what :func:`planner.solve_problem` runs by default).
     config_files : tuple of str
         The config files the problem was built from (resolved paths), if any.
+    reach_tolerance : float
+        End-effector tolerance of exact reach [m].
     """
 
     robot: FreeFlyingRobot
@@ -87,25 +105,48 @@ class PlanningProblem:
     constraint_samples: int = DEFAULT_CONSTRAINT_SAMPLES
     solver: SolverSettings = SolverSettings()
     config_files: tuple = ()
+    reach_tolerance: float = REACH_TOLERANCE
 
     def __post_init__(self):
         if not (np.isfinite(self.search_bound) and self.search_bound > 0):
             raise TaskError(f"search_bound must be > 0, got {self.search_bound}")
 
     @property
-    def dimension(self) -> int:
-        """Size D = 2n of the decision vector."""
+    def exact_reach(self) -> bool:
+        """Whether Theta_d is planned with the path (``reach = "exact"`` and a target position)."""
+        return self.task.reach == "exact" and self.task.target_position is not None
+
+    @property
+    def shape_dimension(self) -> int:
+        """Number of path-shape coefficients (2n for the paper's family)."""
         return self.trajectory.dimension
+
+    @property
+    def dimension(self) -> int:
+        """Size D of the decision vector: the shape, then n seed angles with exact reach."""
+        return self.shape_dimension + (self.robot.n_joints if self.exact_reach else 0)
+
+    @functools.cached_property
+    def final_joint_bounds(self) -> tuple:
+        """Bounds of Theta_d and of its seed [rad]: the joint limits less a 1e-6 margin."""
+        margin = 1e-6 * (self.robot.upper - self.robot.lower)
+        return self.robot.lower + margin, self.robot.upper - margin
 
     @property
     def lower(self) -> np.ndarray:
         """Lower corner of the search box."""
-        return np.full(self.dimension, -self.search_bound)
+        return self._box(-1.0)
 
     @property
     def upper(self) -> np.ndarray:
         """Upper corner of the search box."""
-        return np.full(self.dimension, self.search_bound)
+        return self._box(1.0)
+
+    def _box(self, side: float) -> np.ndarray:
+        shape = np.full(self.shape_dimension, side * self.search_bound)
+        if not self.exact_reach:
+            return shape
+        return np.concatenate([shape, self.final_joint_bounds[0 if side < 0 else 1]])
 
     @property
     def initial_rotation(self) -> np.ndarray:
@@ -119,31 +160,88 @@ class PlanningProblem:
         rot.flags.writeable = False
         return rot
 
-    def evaluate(self, x) -> Evaluation:
-        """Roll out and score coefficient vectors ``x`` (P, 2n) or (2n,)."""
+    def _checked(self, x) -> np.ndarray:
         x = np.atleast_2d(np.asarray(x, dtype=float))
         if x.ndim != 2 or x.shape[1] != self.dimension:
-            raise TaskError(f"expected coefficient vectors of length {self.dimension}, "
+            raise TaskError(f"expected decision vectors of length {self.dimension}, "
                             f"got shape {x.shape}")
+        return x
+
+    def final_pose(self, shape, theta_final=None, discretization=None):
+        """Base pose at t_f ``(rotation (P, 3, 3), position (P, 3))`` of paths ``shape``."""
+        motion = rollout(self.robot, self.trajectory, shape, self._initial_rotation,
+                         self.task.base_position, discretization or self.discretization,
+                         theta_final=theta_final)
+        return motion.final_rotation, motion.final_position
+
+    def resolve(self, x) -> Reach:
+        """The plans of decision vectors ``x``: Theta_d, the final base pose and the miss."""
+        x = self._checked(x)
+        shape = x[:, :self.shape_dimension]
+        if not self.exact_reach:
+            rot, pos = self.final_pose(shape)
+            theta = np.broadcast_to(self.trajectory.theta_final, (x.shape[0], self.robot.n_joints))
+            return Reach(joints=theta, rotation=rot, position=pos, miss=None,
+                         rollouts=np.ones(x.shape[0], dtype=int))
+        lower, upper = self.final_joint_bounds
+        coarse = self.coarse_discretization
+        return reach_target(
+            self.robot, lambda rows, theta: self.final_pose(shape[rows], theta),
+            self.task.target_position, x[:, self.shape_dimension:], lower, upper,
+            (self._initial_rotation, self.task.base_position), tol=self.reach_tolerance,
+            coarse_pose=None if coarse is None else
+            (lambda rows, theta: self.final_pose(shape[rows], theta, coarse)))
+
+    @property
+    def coarse_discretization(self) -> Discretization | None:
+        """The cheaper rollout the exact reach converges on first (None if no cheaper one)."""
+        steps = min(REACH_COARSE_STEPS, self.discretization.steps // 2)
+        return None if steps < 2 else Discretization(steps=steps,
+                                                     order=self.discretization.order)
+
+    def evaluate(self, x) -> Evaluation:
+        """Plan and score decision vectors ``x`` (P, D) or (D,)."""
+        x = self._checked(x)
         with np.errstate(all="ignore"):
-            motion = rollout(self.robot, self.trajectory, x, self._initial_rotation,
-                             self.task.base_position, self.discretization)
-            rot, pos = motion.final_rotation, motion.final_position
+            return self._score(x[:, :self.shape_dimension], self.resolve(x))
+
+    def evaluate_path(self, shape, theta_final) -> Evaluation:
+        """Score paths given by their shape (P, m) and their exact final joints (P, n).
+
+        No reach iteration: the miss is what the rollout gives (exact reach only).
+        """
+        shape = np.atleast_2d(np.asarray(shape, dtype=float))
+        theta = np.atleast_2d(np.asarray(theta_final, dtype=float))
+        with np.errstate(all="ignore"):
+            rot, pos = self.final_pose(shape, theta)
+            miss = None
+            if self.exact_reach:
+                ee = pos + np.einsum("pij,pj->pi", rot, self.ee_in_base(theta))
+                miss = np.linalg.norm(ee - self.task.target_position, axis=1)
+            plans = Reach(joints=theta, rotation=rot, position=pos, miss=miss,
+                          rollouts=np.ones(shape.shape[0], dtype=int))
+            return self._score(shape, plans)
+
+    def ee_in_base(self, theta) -> np.ndarray:
+        """End-effector positions (P, 3) in the base frame at joint states (P, n) [m]."""
+        return arm_kinematics(self.robot, theta, with_base=False, with_com=False).ee
+
+    def _score(self, shape: np.ndarray, plans: Reach) -> Evaluation:
+        with np.errstate(all="ignore"):
             dquat = quaternion_error(self.task.desired_base_quaternion_wxyz,
-                                     rotation_to_quaternion_wxyz(rot))
-            dpos = pos - self.task.desired_base_position
-            rate, acc = self._limit_violations(x)
-            terms = {
-                "attitude": np.linalg.norm(dquat[:, 1:], axis=1),
-                "position": np.linalg.norm(dpos, axis=1),
-                "rate": rate,
-                "acceleration": acc,
-            }
+                                     rotation_to_quaternion_wxyz(plans.rotation))
+            dpos = plans.position - self.task.desired_base_position
+            ctx = Context(problem=self, shape=shape,
+                          theta_final=np.asarray(plans.joints), quaternion_error=dquat,
+                          position_error=dpos, reach_miss=plans.miss)
+            terms = {name: term.function(ctx) for name, term in TERMS.items()}
             fitness = combine(terms, self.weights)
         return Evaluation(fitness=fitness, terms=terms, quaternion_error=dquat,
-                          position_error=dpos, base_rotation=rot, base_position=pos)
+                          position_error=dpos, base_rotation=plans.rotation,
+                          base_position=plans.position, theta_final=ctx.theta_final,
+                          reach_miss=plans.miss)
 
-    def _limit_violations(self, x: np.ndarray):
+    def limit_violations(self, shape: np.ndarray, theta_final=None):
         """``L_rate`` and ``L_acc`` (P,) on the grid of ``constraint_samples`` times.
 
         The rates and accelerations (a sine and a cosine per sample and joint: most of the
@@ -153,19 +251,22 @@ class PlanningProblem:
         """
         task = self.task
         t = np.linspace(0.0, task.duration, self.constraint_samples)
-        rate_bound, acc_bound = self.trajectory.peak_derivative_bounds(x, t)
+        theta_final = None if theta_final is None else np.asarray(theta_final)
+        rate_bound, acc_bound = self.trajectory.peak_derivative_bounds(shape, t, theta_final)
         # "not <=" so that a NaN bound sends the row to the full computation too.
         check = ~((rate_bound <= task.rate_limit).all(axis=1)
                   & (acc_bound <= task.acceleration_limit).all(axis=1))
-        rate, acc = np.zeros(x.shape[0]), np.zeros(x.shape[0])
+        rate, acc = np.zeros(shape.shape[0]), np.zeros(shape.shape[0])
         if check.any():
-            _, rates, accs = self.trajectory.evaluate(x[check], t, derivatives=2)
+            rows = None if theta_final is None or theta_final.ndim == 1 else theta_final[check]
+            _, rates, accs = self.trajectory.evaluate(shape[check], t, derivatives=2,
+                                                      theta_final=rows)
             rate[check] = bound_violation(rates, task.rate_limit)
             acc[check] = bound_violation(accs, task.acceleration_limit)
         return rate, acc
 
     def objective(self, x) -> np.ndarray:
-        """F for each row of ``x`` (P, 2n): the array-only function the optimizers see."""
+        """F for each row of ``x`` (P, D): the array-only function the optimizers see."""
         x = np.atleast_2d(np.asarray(x, dtype=float))
         fitness = np.full(x.shape[0], np.inf)
         finite = np.all(np.isfinite(x), axis=1)

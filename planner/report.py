@@ -1,98 +1,34 @@
-"""The plan as the pinned ``result.json`` document.
+"""The plan as the pinned ``result.json`` document (a serializer: the planning is done before).
 
 Field names and meanings are an interface other tools read (see README, "result.json"); add
-fields freely, never rename one.
+fields freely, never rename one. The numbers come from :attr:`planner.plan.Plan.outcome`
+(:mod:`planner.outcome`): the state at the end of everything the user executes.
 """
 
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
-from .correction import correct_end_effector
-from .exceptions import TaskError, UnreachableTargetError
-from .lie import rotation_to_quaternion_wxyz
+from .objective import TERMS
+from .outcome import REACHED_TOLERANCE, TRAJECTORY_INTERVALS
 from .plan import Plan
-from .rollout import Discretization, rollout
 from .task import base_offset
 
-#: Number of intervals of the sampled trajectory in result.json.
-TRAJECTORY_INTERVALS = 200
 #: Fields that change from run to run of the same seed (everything else is reproducible).
 TIMING_FIELDS = ("wall_time_s", "workers")
+
+__all__ = ["TIMING_FIELDS", "TRAJECTORY_INTERVALS", "result_document", "plan_warnings"]
 
 
 def _list(a):
     return np.asarray(a, dtype=float).tolist()
 
 
-def sample_trajectory(plan: Plan, intervals: int = TRAJECTORY_INTERVALS) -> dict:
-    """Joint and base states at ``intervals + 1`` uniform times from 0 to t_f."""
-    problem = plan.problem
-    robot, task = problem.robot, problem.task
-    fine = Discretization(steps=intervals, order=problem.discretization.order)
-    motion = rollout(robot, problem.trajectory, plan.x[None], problem.initial_rotation,
-                     task.base_position, fine, record=True)
-    t = motion.times
-    theta, rate, acc = (a[0] for a in problem.trajectory.evaluate(plan.x, t, derivatives=2))
-    quat = rotation_to_quaternion_wxyz(motion.rotation[0])
-    pos = motion.position[0]
-    data = robot.model.createData()
-    ee, com = [], []
-    for k in range(t.size):
-        q = robot.configuration(pos[k], quat[k], theta[k])
-        ee.append(robot.ee_position(q, data))
-        com.append(pin.centerOfMass(robot.model, data, q).copy())
-    return {"t": _list(t), "joints": _list(theta), "joint_rates": _list(rate),
-            "joint_accelerations": _list(acc), "base_position": _list(pos),
-            "base_quaternion_wxyz": _list(quat), "ee_position": _list(ee),
-            "com_position": _list(com)}
-
-
-def result_document(plan: Plan) -> dict:
-    """Build the ``result.json`` dictionary of a plan."""
-    problem = plan.problem
-    robot, task, traj = problem.robot, problem.task, problem.trajectory
-    ev = problem.evaluate(plan.x[None])
-    rot, pos = ev.base_rotation[0], ev.base_position[0]
-    quat = rotation_to_quaternion_wxyz(rot)
-    ee_final = robot.ee_position(robot.configuration(pos, quat, traj.theta_final))
+def _search(plan: Plan) -> dict:
     opt = plan.optimization
-    doc = {
-        "robot": str(robot.urdf_path),
-        "optimizer": plan.optimizer,
-        "seed": plan.seed,
-        "duration": task.duration,
-        "joint_names": list(robot.joint_names),
-        "joint_lower": _list(robot.lower),
-        "joint_upper": _list(robot.upper),
-        "joint_initial": _list(traj.theta_initial),
-        "joint_final": _list(traj.theta_final),
-        "coefficients": _list(plan.coefficients),
-        "coefficients_normalized": _list(plan.x),
-        "fitness": float(ev.fitness[0]),
-        "terms": {k: float(v[0]) for k, v in ev.terms.items()},
-        "weights": problem.weights.as_dict(),
-        "base_initial": {"position": _list(task.base_position),
-                         "quaternion_wxyz": _list(task.base_quaternion_wxyz)},
-        "base_final": {"position": _list(pos), "quaternion_wxyz": _list(quat)},
-        "base_desired": {"position": _list(task.desired_base_position),
-                         "quaternion_wxyz": _list(task.desired_base_quaternion_wxyz)},
-        "base_error": {"position": _list(ev.position_error[0]),
-                       "quaternion": _list(ev.quaternion_error[0]),
-                       "attitude_deg": float(np.degrees(
-                           2.0 * np.arcsin(min(1.0, ev.terms["attitude"][0]))))},
-        "ee_final": _list(ee_final),
-        "ik_residual": None if problem.ik is None else problem.ik.residual,
-        "target_ik": None if task.target_joints is not None else task.target_ik,
-        "base_offset": base_offset(robot, task, traj.theta_final),
-        "rate_limit": task.rate_limit,
-        "acceleration_limit": task.acceleration_limit,
-        "search_bound": problem.search_bound,
-        "rollout": {"steps": problem.discretization.steps,
-                    "order": problem.discretization.order,
-                    "nodes": problem.discretization.nodes},
-        "evaluations": 1 if opt is None else int(opt.evaluations),
+    refine_evals = 0 if plan.refinement is None else plan.refinement.evaluations
+    return {
+        "evaluations": 1 if opt is None else int(opt.evaluations) + refine_evals,
         "generations": 0 if opt is None else int(opt.generations),
         "status": "evaluated" if opt is None else opt.status,
         "wall_time_s": float(plan.wall_time_s),
@@ -107,31 +43,98 @@ def result_document(plan: Plan) -> dict:
             "message": opt.polish.message,
         },
         "interrupted": bool(plan.interrupted),
+        "refine": None if plan.refinement is None else {
+            "start_fitness": float(opt.fun), "fitness": plan.refinement.fitness,
+            "evaluations": plan.refinement.evaluations, "start": plan.refinement.start},
     }
-    # The target in the inertial frame: given, or where theta_d puts the end effector with the
-    # base at its initial pose (the IK's frame, as in the paper).
-    target = task.target_position if task.target_position is not None else robot.ee_position(
-        robot.configuration(task.base_position, task.base_quaternion_wxyz, traj.theta_final))
-    doc["ee_target"] = _list(target)
-    doc["ee_final_error"] = _list(ee_final - target)
-    try:
-        corr = correct_end_effector(problem, rot, pos, target)
-    except (UnreachableTargetError, TaskError) as exc:
-        # a plan that throws the base far away (e.g. absurd --coefficients): no correction
-        doc["ee_corrected"] = doc["ee_error"] = None
-        doc["correction"] = {"failed": str(exc)}
-    else:
-        doc["ee_corrected"] = _list(corr.ee_position)
-        doc["ee_error"] = _list(corr.error)
-        doc["correction"] = {"joints": _list(corr.joints),
-                             "base_position": _list(corr.base_position),
-                             "base_quaternion_wxyz": _list(corr.base_quaternion_wxyz),
-                             "iterations": corr.iterations}
-    doc["warnings"] = []
-    outside = float(np.max(np.abs(plan.x))) / problem.search_bound
+
+
+def _trajectory(samples: dict) -> dict:
+    keys = ("t", "joints", "joint_rates", "joint_accelerations", "base_position",
+            "base_quaternion_wxyz", "ee_position", "com_position")
+    out = {k: _list(samples[k]) for k in keys}
+    out["segment"] = [int(k) for k in samples["segment"]]
+    return out
+
+
+def plan_warnings(plan: Plan) -> list:
+    """The warnings a user must see about a plan (each one line)."""
+    out, problem = plan.outcome, plan.problem
+    warnings = []
+    if not out.reached:
+        warnings.append(f"the end effector ends {out.ee_miss * 1e3:.3g} mm from the target "
+                        f"(more than {REACHED_TOLERANCE * 1e3:g} mm): not reached")
+    shape = plan.x[:problem.shape_dimension]
+    outside = float(np.max(np.abs(shape))) / problem.search_bound
     if outside > 1.0:
-        doc["warnings"].append(
+        warnings.append(
             f"coefficients reach {outside:.3g} times the search bound ({problem.search_bound} "
             "rad normalized); the rollout resolution is validated inside the search box only")
-    doc["trajectory"] = sample_trajectory(plan)
+    return warnings
+
+
+def result_document(plan: Plan) -> dict:
+    """Build the ``result.json`` dictionary of a plan."""
+    problem = plan.problem
+    robot, task, traj = problem.robot, problem.task, problem.trajectory
+    out = plan.outcome
+    samples = out.samples
+    theta_d = out.segments[0].theta_final
+    ee_end = samples["ee_position"][-1]
+    doc = {
+        "robot": str(robot.urdf_path),
+        "optimizer": plan.optimizer,
+        "seed": plan.seed,
+        "duration": task.duration,
+        "reach": task.reach if task.target_position is not None else "joints",
+        "reached": out.reached,
+        "joint_names": list(robot.joint_names),
+        "joint_lower": _list(robot.lower),
+        "joint_upper": _list(robot.upper),
+        "joint_initial": _list(traj.theta_initial),
+        "joint_final": _list(theta_d),
+        "joint_end": _list(samples["joints"][-1]),
+        "coefficients": _list(plan.coefficients),
+        "coefficients_normalized": _list(plan.x[:problem.shape_dimension]),
+        "decision": _list(plan.x),
+        "fitness": out.fitness,
+        "terms": dict(out.terms),
+        "weights": problem.weights.as_dict(),
+        "term_units": {name: TERMS[name].unit for name in out.terms},
+        "base_initial": {"position": _list(task.base_position),
+                         "quaternion_wxyz": _list(task.base_quaternion_wxyz)},
+        "base_final": dict(out.base_final),
+        "base_desired": {"position": _list(task.desired_base_position),
+                         "quaternion_wxyz": _list(task.desired_base_quaternion_wxyz)},
+        "base_error": {"position": _list(out.position_error),
+                       "quaternion": _list(out.quaternion_error),
+                       "attitude_deg": out.attitude_deg},
+        "base_peak": out.base_peak(),
+        "first_motion": out.first_motion,
+        "ee_target": _list(out.target),
+        "ee_final": _list(ee_end),
+        "ee_final_error": _list(np.asarray(out.first_motion["ee_final"]) - out.target),
+        "ee_corrected": None if out.correction and "failed" in out.correction
+        else _list(ee_end),
+        "ee_error": _list(ee_end - out.target),
+        "ee_miss": out.ee_miss,
+        "correction": out.correction,
+        "segments": [{"kind": s.kind, "start_time": s.start_time,
+                      "duration": s.trajectory.duration,
+                      "joint_initial": _list(s.trajectory.theta_initial),
+                      "joint_final": _list(s.theta_final),
+                      "coefficients_normalized": _list(s.shape)} for s in out.segments],
+        "ik_residual": None if problem.ik is None else problem.ik.residual,
+        "target_ik": None if task.target_joints is not None else task.target_ik,
+        "base_offset": base_offset(robot, task, theta_d),
+        "rate_limit": task.rate_limit,
+        "acceleration_limit": task.acceleration_limit,
+        "search_bound": problem.search_bound,
+        "rollout": {"steps": problem.discretization.steps,
+                    "order": problem.discretization.order,
+                    "nodes": problem.discretization.nodes},
+    }
+    doc.update(_search(plan))
+    doc["warnings"] = plan_warnings(plan)
+    doc["trajectory"] = _trajectory(samples)
     return doc

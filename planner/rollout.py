@@ -10,8 +10,8 @@ integrate ``g' = g xi^`` on SE(3) with a Magnus integrator (Gauss–Legendre nod
 - order 6, three nodes per step (Blanes, Casas & Ros, 2000).
 
 Each step is ``g_{k+1} = g_k exp(Omega_k)``: the pose stays on SE(3) exactly, and the scheme
-has the stated order for this right-invariant equation. The integration is vectorized over
-particles; the steps themselves are a short loop of batched 3x3 products.
+has the stated order for this left-invariant equation (xi is a body twist). The integration
+is vectorized over particles; the steps themselves are a short loop of batched 3x3 products.
 
 Internally twists are laid out component-first, ``(6, ...)`` with ``[v, omega]`` along the first
 axis, so that every operation of the Magnus step, the exponential and the composition runs
@@ -80,29 +80,12 @@ class Discretization:
         return (starts[:, None] + h * _GAUSS_NODES[self.order][None, :]).ravel()
 
 
-def magnus_increment(xi: np.ndarray, h: float, order: int) -> np.ndarray:
-    """Magnus step ``Omega`` for ``g' = g xi^`` from twists at the Gauss nodes.
-
-    Parameters
-    ----------
-    xi : ndarray, shape (..., m, 6)
-        Body twists at the m Gauss–Legendre nodes of the step.
-    h : float
-        Step length [s].
-    order : int
-        4 (m = 2) or 6 (m = 3).
-
-    Returns
-    -------
-    ndarray, shape (..., 6)
-    """
-    xi = np.asarray(xi, dtype=float)
-    nodes = [np.moveaxis(xi[..., j, :], -1, 0) for j in range(xi.shape[-2])]
-    return np.moveaxis(_magnus_components(nodes, h, order), 0, -1)
-
-
 def _magnus_components(nodes, h: float, order: int) -> np.ndarray:
-    """:func:`magnus_increment` on component-first twists: ``nodes[j]`` is (6, ...) at node j."""
+    """Magnus step ``Omega`` for ``g' = g xi^`` from component-first body twists at the nodes.
+
+    ``nodes[j]`` is the twist (6, ...) at Gauss-Legendre node j of the step of length ``h``
+    [s]; ``order`` 4 uses two nodes, 6 three (Blanes, Casas & Ros, 2000).
+    """
     if order == 4:
         a1, a2 = nodes
         return (0.5 * h) * (a1 + a2) + ((np.sqrt(3.0) / 12.0) * h * h) * bracket_components(a1, a2)
@@ -148,7 +131,8 @@ class BaseMotion:
 
 def rollout(robot: FreeFlyingRobot, trajectory: JointTrajectory, x,
             base_rotation=None, base_position=None,
-            discretization: Discretization = Discretization(), record: bool = False) -> BaseMotion:
+            discretization: Discretization = Discretization(), record: bool = False,
+            theta_final=None) -> BaseMotion:
     """Integrate the base pose along the joint trajectories of many coefficient vectors at once.
 
     Parameters
@@ -167,13 +151,16 @@ def rollout(robot: FreeFlyingRobot, trajectory: JointTrajectory, x,
         Steps and order of the Magnus integrator.
     record : bool
         Keep the pose at every step boundary, not only the final one.
+    theta_final : array_like (P, n), optional
+        Per-row final joint angles Theta_d (the trajectory's own by default).
     """
     x = np.atleast_2d(np.asarray(x, dtype=float))
     n_part = x.shape[0]
     disc = discretization
     duration = trajectory.duration
     m = disc.nodes_per_step
-    theta, theta_dot = trajectory.evaluate_by_joint(x, disc.node_times(duration), derivatives=1)
+    theta, theta_dot = trajectory.evaluate_by_joint(x, disc.node_times(duration), derivatives=1,
+                                                    theta_final=theta_final)
     xi = trajectory_twists(robot, theta.transpose(0, 2, 1), theta_dot.transpose(0, 2, 1))
     # (6, P, K) -> per node j of a step, particles innermost: (6, steps, P).
     xi = xi.reshape(6, n_part, disc.steps, m)

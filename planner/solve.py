@@ -1,6 +1,7 @@
 """Command line: ``python -m planner.solve`` plans the paper's case (or a configured one).
 
-Exit codes: 0 success, 2 bad input (one line on stderr, nothing written), 130 interrupted
+Exit codes: 0 success, 2 bad input (one line on stderr, nothing written), 3 plan written but
+flagged (the end effector does not reach the target: one ``warning:`` line), 130 interrupted
 (the best plan so far is written with ``interrupted: true``).
 """
 
@@ -23,6 +24,7 @@ from .plan import evaluate_coefficients, optimize
 from .report import result_document
 
 EXIT_BAD_INPUT = 2
+EXIT_FLAGGED = 3
 EXIT_INTERRUPTED = 130
 
 
@@ -100,18 +102,39 @@ class _Progress:
             sys.stderr.write("\n")
 
 
+def _term_line(doc: dict) -> str:
+    """``F = sum of term / scale``, each term's share named."""
+    shares = [f"{doc['terms'][k] / doc['weights'][k]:.4g} {k}" for k in doc["terms"]]
+    return f"F = {doc['fitness']:.4f} = " + " + ".join(shares)
+
+
 def _summary(doc: dict) -> str:
-    t = doc["terms"]
+    t, peak, err = doc["terms"], doc["base_peak"], doc["base_error"]
+    miss_mm = doc["ee_miss"] * 1e3
+    reach = {"exact": "exact reach", "paper": "paper reach: plan, then the (6.8)-(6.9) "
+             "correction", "joints": "joint target"}[doc["reach"]]
     lines = [
-        f"F = {doc['fitness']:.4f}  (attitude {t['attitude']:.3e}, position {t['position']:.3e} m,"
-        f" rate {t['rate']:.3e} rad/s, acceleration {t['acceleration']:.3e} rad/s^2)",
-        f"base attitude error {doc['base_error']['attitude_deg']:.4f} deg, base position error "
-        f"{np.linalg.norm(doc['base_error']['position']) * 1e3:.3f} mm",
+        _term_line(doc),
+        f"  attitude = ||dq|| = sin(phi/2) = {t['attitude']:.3e}; position = ||dp|| "
+        f"[m]; rate, acceleration = amount over the joint limits (0 = within); reach = "
+        f"end-effector miss over the tolerance [m]",
+        f"base attitude change {err['attitude_deg']:.4f} deg at the end "
+        f"(peak {peak['attitude_deg']:.3f} deg at t = {peak['attitude_t']:.2f} s)",
+        f"base position error {np.linalg.norm(err['position']) * 1e3:.3f} mm at the end "
+        f"(peak {peak['position'] * 1e3:.2f} mm at t = {peak['position_t']:.2f} s)",
+        f"end effector {miss_mm:.3g} mm from the target at the end: "
+        f"{'reached' if doc['reached'] else 'NOT reached'} ({reach})",
     ]
-    if doc.get("ee_error") is not None:
-        lines.append(
-            f"end effector: {np.linalg.norm(doc['ee_final_error']) * 1e3:.2f} mm from the target "
-            f"before correction, {np.linalg.norm(doc['ee_error']) * 1e3:.2e} mm after")
+    if doc["reach"] == "paper" and doc.get("first_motion"):
+        first = doc["first_motion"]
+        lines.append(f"  before the correction: {first['ee_miss'] * 1e3:.2f} mm from the target, "
+                     f"base {first['attitude_deg']:.4f} deg, "
+                     f"{first['position_error'] * 1e3:.3f} mm, F = {first['fitness']:.4f}")
+    if doc.get("refine"):
+        r = doc["refine"]
+        lines.append(f"refine (SLSQP on path and Theta_d): F {r['start_fitness']:.6f} -> "
+                     f"{r['fitness']:.6f} in {r['evaluations']} rollouts (from the {r['start']} "
+                     "start)")
     if doc.get("polish"):
         p = doc["polish"]
         lines.append(f"polish: F {p['start_fitness']:.6f} -> {p['fitness']:.6f} in "
@@ -177,7 +200,8 @@ def run(argv=None) -> int:
         progress = _Progress(total, not args.quiet)
         try:
             plan = optimize(problem, optimizer, seed, generations, workers, progress,
-                            polish_evaluations=polish)
+                            polish_evaluations=polish,
+                            refine=problem.solver.refine and not args.no_polish)
         finally:
             progress.close()
         if plan.interrupted and plan.optimization.evaluations == 0:
@@ -192,7 +216,9 @@ def run(argv=None) -> int:
     if not args.quiet:
         print(_summary(doc))
         print(f"wrote {out / 'result.json'}")
-    return EXIT_INTERRUPTED if doc["interrupted"] else 0
+    if doc["interrupted"]:
+        return EXIT_INTERRUPTED
+    return 0 if doc["reached"] else EXIT_FLAGGED
 
 
 def _figure_writer():

@@ -32,6 +32,11 @@ PAPER_RATE_LIMIT = np.deg2rad(60.0)
 PAPER_ACCELERATION_LIMIT = np.deg2rad(60.0)
 #: The ways to choose theta_d from a target position (see the module docstring).
 TARGET_IK_METHODS = ("nearest", "min_base_offset")
+#: How a plan reaches a target position: ``"exact"`` plans Theta_d with the path so that the end
+#: effector ends on the target from the base pose the plan produces (:mod:`planner.reach`);
+#: ``"paper"`` is section 6: Theta_d by IK at the initial base pose, then the correction motion
+#: of (6.8)-(6.9).
+REACH_MODES = ("exact", "paper")
 
 
 def _vector(name, value, size=None):
@@ -79,8 +84,10 @@ class Task:
     desired_base_quaternion_wxyz : ndarray (4,)
         Base attitude wanted at t_f; the initial one by default.
     target_ik : str
-        How theta_d is chosen for a target position: ``"nearest"`` (the paper's, default) or
-        ``"min_base_offset"`` (see the module docstring).
+        How theta_d is chosen for a target position with ``reach = "paper"``: ``"nearest"``
+        (the paper's, default) or ``"min_base_offset"`` (see the module docstring).
+    reach : str
+        ``"exact"`` (default) or ``"paper"``: see :data:`REACH_MODES`.
     """
 
     base_position: np.ndarray
@@ -94,6 +101,7 @@ class Task:
     desired_base_position: np.ndarray | None = field(default=None)
     desired_base_quaternion_wxyz: np.ndarray | None = field(default=None)
     target_ik: str = "nearest"
+    reach: str = "exact"
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -124,6 +132,8 @@ class Task:
         if self.target_ik not in TARGET_IK_METHODS:
             raise TaskError(f"target_ik must be one of {', '.join(TARGET_IK_METHODS)}, got "
                             f"{self.target_ik!r}")
+        if self.reach not in REACH_MODES:
+            raise TaskError(f"reach must be one of {', '.join(REACH_MODES)}, got {self.reach!r}")
         if self.target_joints is not None and self.target_ik != "nearest":
             raise TaskError(f"target_ik = '{self.target_ik}' chooses theta_d for a "
                             "target_position; with target_joints theta_d is given")

@@ -119,16 +119,30 @@ class JointTrajectory:
         """s_i(t_f) = arcsin((theta_d - D2) / D1)."""
         return np.arcsin((self.theta_final - self.offset) / self.amplitude)
 
-    def polynomial(self, x) -> np.ndarray:
+    def span(self, theta_final=None) -> np.ndarray:
+        """``S = s_d - s_0`` of eqs. (3.8)-(3.10): (n,), or (P, n) for per-row final joints.
+
+        Parameters
+        ----------
+        theta_final : array_like (P, n) or (n,), optional
+            Final joint angles Theta_d of each row, strictly inside the limits; the family's
+            own ``theta_final`` by default.
+        """
+        if theta_final is None:
+            return self.s_final - self.s_initial
+        theta_final = np.asarray(theta_final, dtype=float)
+        return np.arcsin((theta_final - self.offset) / self.amplitude) - self.s_initial
+
+    def polynomial(self, x, theta_final=None) -> np.ndarray:
         """Return the normalized coefficients b_0..b_7 of s, shape (P, n, 8), for x (P, 2n)."""
         x = self._checked(x)
         free = x.reshape(x.shape[0], self.n_joints, 2)
-        span = np.broadcast_to(self.s_final - self.s_initial, free.shape[:2])
+        span = np.broadcast_to(self.span(theta_final), free.shape[:2])
         b = np.stack([span, free[..., 0], free[..., 1]], axis=-1) @ free_coefficient_basis()
         b[..., 0] = self.s_initial
         return b
 
-    def evaluate(self, x, t, derivatives: int = 2):
+    def evaluate(self, x, t, derivatives: int = 2, theta_final=None):
         """Joint angles and their time derivatives.
 
         Parameters
@@ -139,6 +153,8 @@ class JointTrajectory:
             Times [s].
         derivatives : int
             0, 1 or 2: how many time derivatives to return.
+        theta_final : array_like (P, n), optional
+            Per-row final joint angles (see :meth:`span`); the family's own by default.
 
         Returns
         -------
@@ -152,9 +168,10 @@ class JointTrajectory:
         of the result is a few elementwise operations, computed the same way whatever the
         batch (so a row's result does not depend on the rows beside it).
         """
-        return tuple(a.transpose(0, 2, 1) for a in self.evaluate_by_joint(x, t, derivatives))
+        return tuple(a.transpose(0, 2, 1)
+                     for a in self.evaluate_by_joint(x, t, derivatives, theta_final))
 
-    def evaluate_by_joint(self, x, t, derivatives: int = 2):
+    def evaluate_by_joint(self, x, t, derivatives: int = 2, theta_final=None):
         """:meth:`evaluate` with the time axis last: arrays of shape (P, n, T), C-contiguous.
 
         The layout the rollout and the rate/acceleration checks use: reductions over time and
@@ -163,20 +180,21 @@ class JointTrajectory:
         x = self._checked(x)
         tables = _basis_tables(np.asarray(t, dtype=float).reshape(-1), self.duration,
                                derivatives)
-        s = self._phase(x, tables[0], with_start=True)
+        span = self.span(theta_final)
+        s = self._phase(x, tables[0], with_start=True, span=span)
         amplitude = self.amplitude[:, None]
         sin_s = np.sin(s)
         out = [amplitude * sin_s + self.offset[:, None]]
         if derivatives >= 1:
-            s_dot = self._phase(x, tables[1])
+            s_dot = self._phase(x, tables[1], span=span)
             amp_cos = amplitude * np.cos(s)
             out.append(amp_cos * s_dot)
         if derivatives >= 2:
-            s_ddot = self._phase(x, tables[2])
+            s_ddot = self._phase(x, tables[2], span=span)
             out.append(amp_cos * s_ddot - (amplitude * sin_s) * (s_dot * s_dot))
         return tuple(out)
 
-    def peak_derivative_bounds(self, x, t):
+    def peak_derivative_bounds(self, x, t, theta_final=None):
         """Upper bounds of ``max_t |theta_dot|`` and ``max_t |theta_ddot|``, without sin or cos.
 
         ``|theta_dot| = D1 |cos s| |s_dot| <= D1 |s_dot|`` and
@@ -194,8 +212,9 @@ class JointTrajectory:
         x = self._checked(x)
         _, rate_table, acc_table = _basis_tables(np.asarray(t, dtype=float).reshape(-1),
                                                  self.duration, 2)
-        peak_s_dot = np.abs(self._phase(x, rate_table)).max(axis=2)
-        peak_s_ddot = np.abs(self._phase(x, acc_table)).max(axis=2)
+        span = self.span(theta_final)
+        peak_s_dot = np.abs(self._phase(x, rate_table, span=span)).max(axis=2)
+        peak_s_ddot = np.abs(self._phase(x, acc_table, span=span)).max(axis=2)
         amplitude = self.amplitude
         return (amplitude * peak_s_dot,
                 amplitude * peak_s_ddot + amplitude * (peak_s_dot * peak_s_dot))
@@ -207,10 +226,15 @@ class JointTrajectory:
                             f"got {x.shape[-1]}")
         return x
 
-    def _phase(self, x: np.ndarray, table: np.ndarray, with_start: bool = False) -> np.ndarray:
-        """``s`` (or a time derivative, by ``table``) for coefficients x (P, 2n): (P, n, T)."""
+    def _phase(self, x: np.ndarray, table: np.ndarray, with_start: bool = False,
+               span=None) -> np.ndarray:
+        """``s`` (or a time derivative, by ``table``) for coefficients x (P, 2n): (P, n, T).
+
+        ``span`` is ``S`` (n,) or per row (P, n); the family's own by default.
+        """
         phi_span, phi6, phi7 = table
-        fixed = (self.s_final - self.s_initial)[:, None] * phi_span
+        span = self.span() if span is None else span
+        fixed = span[..., None] * phi_span
         if with_start:
             fixed = self.s_initial[:, None] + fixed
         return fixed + x[:, 0::2, None] * phi6 + x[:, 1::2, None] * phi7

@@ -29,7 +29,16 @@ def paper_task():
 
 @pytest.fixture(scope="session")
 def paper_problem(paper_robot, paper_task):
+    """The paper's case with exact reach (the default): Theta_d is planned with the path."""
     return build_problem(paper_robot, paper_task)
+
+
+@pytest.fixture(scope="session")
+def paper_reach_problem(paper_robot):
+    """The paper's case as section 6 plans it: Theta_d fixed by IK at the initial base."""
+    task = Task(PAPER_BASE_POSITION, [1.0, 0.0, 0.0, 0.0], np.zeros(6),
+                target_position=PAPER_TARGET, reach="paper")
+    return build_problem(paper_robot, task)
 
 
 @pytest.fixture

@@ -36,7 +36,7 @@ def test_load_problem_honours_objective_search_and_rollout(tmp_path):
 def test_load_problem_standard_arm_and_write(tmp_path):
     problem = planner.load_problem(robot="ur5")
     assert problem.robot.n_joints == 6 and problem.robot.urdf_text is not None
-    plan = evaluate_coefficients(problem, np.zeros(problem.dimension))
+    plan = evaluate_coefficients(problem, np.zeros(problem.shape_dimension))
     path = plan.write(tmp_path / "out")
     doc = json.loads(path.read_text())
     assert doc["robot"].endswith("ur5_on_satellite.urdf")

@@ -587,7 +587,7 @@ def test_same_seed_same_result_whatever_the_workers(tmp_path):
     docs = {w: json.loads(t) for w, t in texts.items()}
     assert docs[1]["workers"] == 1 and docs[2]["workers"] == 2
     assert docs[1]["generations"] == 3 and docs[1]["seed"] == 7
-    assert docs[1]["polish"]["evaluations"] > 0  # the polish, too, is split over the workers
+    assert docs[1]["refine"]["evaluations"] > 0  # exact reach: the refine stage ran
     timing = tuple(f'  "{field}": ' for field in TIMING_FIELDS)
     stripped = {}
     for w, text in texts.items():

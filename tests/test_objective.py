@@ -14,16 +14,25 @@ def test_weights_are_the_papers():
     assert (w.position, w.rate, w.acceleration) == (2e-3, 0.01, 0.01)
 
 
-def test_each_term_recomputed_from_a_rollout(paper_robot, paper_problem):
-    problem = paper_problem
+@pytest.mark.parametrize("reach", ["exact", "paper"])
+def test_each_term_recomputed_from_a_rollout(reach, paper_robot, paper_problem,
+                                             paper_reach_problem):
+    problem = paper_problem if reach == "exact" else paper_reach_problem
     task, traj = problem.task, problem.trajectory
     rng = np.random.default_rng(11)
-    x = rng.uniform(-problem.search_bound, problem.search_bound, (4, problem.dimension))
-    x[0] = 0.0
-    x[3] = 25.0 * np.sign(x[3])   # far outside the box: large rates and accelerations
+    m = problem.shape_dimension
+    x = rng.uniform(problem.lower, problem.upper, (4, problem.dimension))
+    x[0, :m] = 0.0
+    x[3, :m] = 25.0 * np.sign(x[3, :m])   # far outside the box: large rates and accelerations
+    if reach == "exact":
+        x[:, m:] = problem.ik.joints  # seeds on the branch nearest Theta_0
     ev = problem.evaluate(x)
+    theta_d = ev.theta_final
+    if reach == "paper":
+        np.testing.assert_array_equal(theta_d, np.tile(traj.theta_final, (4, 1)))
+    x = x[:, :m]
     motion = rollout(paper_robot, traj, x, problem.initial_rotation, task.base_position,
-                     problem.discretization)
+                     problem.discretization, theta_final=theta_d)
     t = np.linspace(0, task.duration, problem.constraint_samples)
     for i in range(len(x)):
         # attitude: vector part of conj(Q_desired) * Q_final, with Pinocchio's quaternions
@@ -37,8 +46,10 @@ def test_each_term_recomputed_from_a_rollout(paper_robot, paper_problem):
         # rate/acceleration: per joint, the peak excess over the bound, summed
         rate_excess = acc_excess = 0.0
         for j in range(traj.n_joints):
-            rates = [traj.evaluate(x[i], [tk])[1][0, 0, j] for tk in t]
-            accs = [traj.evaluate(x[i], [tk])[2][0, 0, j] for tk in t]
+            rates = [traj.evaluate(x[i], [tk], theta_final=theta_d[i:i + 1])[1][0, 0, j]
+                     for tk in t]
+            accs = [traj.evaluate(x[i], [tk], theta_final=theta_d[i:i + 1])[2][0, 0, j]
+                    for tk in t]
             rate_excess += max(0.0, max(abs(r) for r in rates) - task.rate_limit)
             acc_excess += max(0.0, max(abs(a) for a in accs) - task.acceleration_limit)
         assert ev.terms["rate"][i] == pytest.approx(rate_excess, abs=1e-12)
@@ -46,6 +57,17 @@ def test_each_term_recomputed_from_a_rollout(paper_robot, paper_problem):
         w = problem.weights
         expected = (ev.terms["attitude"][i] / w.attitude + ev.terms["position"][i] / w.position
                     + rate_excess / w.rate + acc_excess / w.acceleration)
+        if reach == "exact":
+            # every plan ends on the target: the end effector from the rollout's final pose
+            q = paper_robot.configuration(motion.final_position[i],
+                                          pin.Quaternion(motion.final_rotation[i]).coeffs()[
+                                              [3, 0, 1, 2]], theta_d[i])
+            miss = np.linalg.norm(paper_robot.ee_position(q) - task.target_position)
+            assert miss <= problem.reach_tolerance and ev.reach_miss[i] == pytest.approx(
+                miss, abs=1e-12)
+            assert ev.terms["reach"][i] == 0.0
+        else:
+            assert ev.reach_miss is None and ev.terms["reach"][i] == 0.0
         assert ev.fitness[i] == pytest.approx(expected, rel=1e-12)
     assert ev.terms["rate"][3] > 0 and ev.terms["acceleration"][3] > 0
     assert ev.terms["rate"][0] == 0 and ev.terms["acceleration"][0] == 0

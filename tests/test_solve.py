@@ -1,4 +1,5 @@
-"""`python -m planner.solve` end to end: the pinned result.json, the paper's vectors, --plots."""
+"""`python -m planner.solve` end to end with the paper's reach (section 6): the pinned
+result.json, the paper's vectors, --plots. Exact reach is tested in tests/test_reach.py."""
 
 import json
 
@@ -17,9 +18,15 @@ PINNED = ["robot", "optimizer", "seed", "duration", "joint_names", "joint_lower"
           "wall_time_s", "history", "interrupted", "trajectory", "ee_corrected", "ee_error"]
 
 
-def solve(tmp_path, *args):
+PAPER_REACH = '[task]\nreach = "paper"\n'
+
+
+def solve(tmp_path, *args, config=""):
+    """Run the CLI with ``reach = "paper"`` and the config lines ``config``."""
+    path = tmp_path / "paper_reach.toml"
+    path.write_text(PAPER_REACH + config)
     out = tmp_path / "out"
-    assert main([*args, "--out", str(out), "--quiet"]) == 0
+    assert main([*args, "--config", str(path), "--out", str(out), "--quiet"]) == 0
     return json.loads((out / "result.json").read_text()), out
 
 
@@ -32,7 +39,8 @@ def test_result_has_every_pinned_field(paper_vector_result):
     doc = paper_vector_result
     assert not [k for k in PINNED if k not in doc]
     assert set(doc["terms"]) == set(doc["weights"]) == {"attitude", "position", "rate",
-                                                        "acceleration"}
+                                                        "acceleration", "reach"}
+    assert doc["reach"] == "paper" and doc["reached"] is True
     assert set(doc["base_initial"]) == set(doc["base_final"]) == {"position", "quaternion_wxyz"}
     assert {"t", "joints", "base_position", "base_quaternion_wxyz", "ee_position"} <= set(
         doc["trajectory"])
@@ -51,25 +59,39 @@ def test_result_fields_mean_what_they_say(paper_vector_result):
     dp = np.subtract(doc["base_final"]["position"], doc["base_initial"]["position"])
     np.testing.assert_allclose(doc["base_error"]["position"], dp, atol=1e-15)
     traj = doc["trajectory"]
-    assert traj["t"][0] == 0.0 and traj["t"][-1] == pytest.approx(doc["duration"])
+    # paper reach: the planned motion, then the correction motion of the same duration
+    assert [s["kind"] for s in doc["segments"]] == ["plan", "correction"]
+    assert traj["t"][0] == 0.0 and traj["t"][-1] == pytest.approx(2 * doc["duration"])
+    seg = np.array(traj["segment"])
+    assert (seg == 0).sum() == 201 and (seg == 1).sum() == 200
     np.testing.assert_allclose(traj["joints"][0], doc["joint_initial"], atol=1e-12)
-    np.testing.assert_allclose(traj["joints"][-1], doc["joint_final"], atol=1e-12)
+    np.testing.assert_allclose(traj["joints"][200], doc["joint_final"], atol=1e-12)
+    np.testing.assert_allclose(traj["joints"][-1], doc["correction"]["joints"], atol=1e-12)
     np.testing.assert_allclose(traj["base_position"][0], doc["base_initial"]["position"])
     np.testing.assert_allclose(traj["base_position"][-1], doc["base_final"]["position"],
                                atol=1e-9)
     np.testing.assert_allclose(traj["ee_position"][-1], doc["ee_final"], atol=1e-8)
     assert np.ptp(np.array(traj["com_position"]), axis=0).max() < 1e-9
     assert np.linalg.norm(doc["ee_error"]) < 1e-8
-    assert np.linalg.norm(np.subtract(doc["ee_final"], doc["ee_target"])) > 0.01
+    np.testing.assert_allclose(doc["ee_error"], np.subtract(doc["ee_final"], doc["ee_target"]))
+    # the first motion alone misses (its base moved): that is what the correction fixes
+    assert np.linalg.norm(doc["ee_final_error"]) > 0.01
+    assert doc["first_motion"]["ee_miss"] == pytest.approx(np.linalg.norm(doc["ee_final_error"]))
 
 
 def test_paper_vectors_on_our_model(tmp_path, paper_vector_result):
-    """Known answers on our model (docs/paper-notes.md): the zero vector and (6.5)."""
+    """Known answers on our model (docs/paper-notes.md): the zero vector and (6.5).
+
+    The first motion's F is the paper's F(a); the correction motion disturbs the base further,
+    so F at the end of everything is larger (and so are both base errors)."""
     zero, _ = solve(tmp_path, "--coefficients", *["0"] * 12)
-    assert zero["fitness"] == pytest.approx(16.505, abs=1e-3)
-    assert paper_vector_result["fitness"] == pytest.approx(15.067, abs=1e-3)
+    assert zero["first_motion"]["fitness"] == pytest.approx(16.505, abs=1e-3)
+    assert paper_vector_result["first_motion"]["fitness"] == pytest.approx(15.067, abs=1e-3)
     for doc in (zero, paper_vector_result):
+        first = doc["first_motion"]
         assert doc["terms"]["rate"] == doc["terms"]["acceleration"] == 0.0
+        assert doc["fitness"] > first["fitness"]
+        assert doc["base_error"]["attitude_deg"] > first["attitude_deg"]
 
 
 def test_short_search_writes_history_and_figures(tmp_path):
@@ -83,8 +105,9 @@ def test_short_search_writes_history_and_figures(tmp_path):
     # optimum the full search finds (13.679) from 13.96 after 2 generations
     polish = doc["polish"]
     assert polish["start_fitness"] == pytest.approx(history[-1].min(), rel=1e-12)
-    assert doc["fitness"] == pytest.approx(polish["fitness"], rel=1e-12)
-    assert doc["fitness"] < 13.68 < history[-1].min()
+    first = doc["first_motion"]["fitness"]  # the optimizer's F: the first motion's
+    assert first == pytest.approx(polish["fitness"], rel=1e-12)
+    assert first < 13.68 < history[-1].min()
     assert doc["evaluations"] == 200 + 2 * 240 + polish["evaluations"]
     assert 0 < polish["evaluations"] <= 2000 and polish["status"] == "converged"
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
@@ -94,35 +117,33 @@ def test_short_search_writes_history_and_figures(tmp_path):
 def test_min_base_offset_target(tmp_path, paper_vector_result):
     """[task] target_ik = "min_base_offset": another theta_d on the same target, with the
     smaller unavoidable base offset, and a lower F for the same (zero) coefficients."""
-    config = tmp_path / "offset.toml"
-    config.write_text('[task]\ntarget_ik = "min_base_offset"\n')
-    doc, _ = solve(tmp_path, "--config", str(config), "--coefficients", *["0"] * 12)
+    doc, _ = solve(tmp_path, "--coefficients", *["0"] * 12,
+                   config='target_ik = "min_base_offset"\n')
     assert doc["target_ik"] == "min_base_offset" and paper_vector_result["target_ik"] == "nearest"
     assert doc["base_offset"] == pytest.approx(0.02158, abs=1e-5)
     assert paper_vector_result["base_offset"] == pytest.approx(0.03885, abs=1e-5)
     assert doc["ik_residual"] < 1e-9 and np.linalg.norm(doc["ee_error"]) < 1e-8
     np.testing.assert_allclose(doc["ee_target"], paper_vector_result["ee_target"], atol=1e-12)
-    assert doc["fitness"] < 16.505 - 3.0  # the zero vector on the nearest theta_d: 16.505
+    # the zero vector on the nearest theta_d: 16.505
+    assert doc["first_motion"]["fitness"] < 16.505 - 3.0
 
 
 def test_no_polish_runs_the_swarm_alone(tmp_path):
-    config = tmp_path / "alone.toml"
-    config.write_text("[optimizer]\npolish_evaluations = 0\n")
-    for args in (["--no-polish"], ["--config", str(config)]):
-        doc, _ = solve(tmp_path, "--generations", "2", "--workers", "1", *args)
+    for args, config in ((["--no-polish"], ""), ([], "[optimizer]\npolish_evaluations = 0\n")):
+        doc, _ = solve(tmp_path, "--generations", "2", "--workers", "1", *args, config=config)
         assert doc["polish"] is None
         assert doc["evaluations"] == 200 + 2 * 240
-        assert doc["fitness"] == pytest.approx(np.min(doc["history"][-1]), rel=1e-12)
+        assert doc["first_motion"]["fitness"] == pytest.approx(np.min(doc["history"][-1]),
+                                                               rel=1e-12)
 
 
 def test_target_joints_config(tmp_path):
     """A config with target_joints replaces the default target position; the end effector is
     still corrected towards where theta_d puts it with the base at its initial pose."""
-    config = tmp_path / "joints.toml"
-    config.write_text("[task]\ntarget_joints = [0.3, -0.2, 0.1, 0.4, -0.3, 0.2]\n")
-    doc, _ = solve(tmp_path, "--config", str(config), "--coefficients", *["0"] * 12)
+    doc, _ = solve(tmp_path, "--coefficients", *["0"] * 12,
+                   config="target_joints = [0.3, -0.2, 0.1, 0.4, -0.3, 0.2]\n")
     np.testing.assert_allclose(doc["joint_final"], [0.3, -0.2, 0.1, 0.4, -0.3, 0.2])
     assert doc["ik_residual"] is None
     np.testing.assert_allclose(doc["trajectory"]["ee_position"][-1], doc["ee_final"], atol=1e-8)
     assert np.linalg.norm(doc["ee_error"]) < 1e-8
-    assert np.linalg.norm(np.subtract(doc["ee_final"], doc["ee_target"])) > 1e-3
+    assert np.linalg.norm(doc["ee_final_error"]) > 1e-3

@@ -69,7 +69,7 @@ def test_joint_initial_checked_against_robot(paper_robot):
 
 @pytest.fixture(scope="module")
 def offset_problem(paper_robot, paper_task):
-    task = dataclasses.replace(paper_task, target_ik="min_base_offset")
+    task = dataclasses.replace(paper_task, target_ik="min_base_offset", reach="paper")
     return build_problem(paper_robot, task)
 
 
