@@ -6,45 +6,34 @@ Every benchmark builds the problem exactly as ``python -m planner.solve`` does w
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import platform
 import statistics
 import subprocess
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import scipy
 from scipy.integrate import solve_ivp
 
-from planner.config import STANDARD_ROBOTS, load_settings
+from planner.api import load_problem
 from planner.coupling import base_twists
 from planner.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
-from planner.mount import compose_urdf
-from planner.objective import Weights
-from planner.problem import build_problem
-from planner.robot import load_robot
 from planner.rollout import Discretization
-from planner.task import Task
 
 
-def paper_problem(discretization: Discretization | None = None):
-    """The planning problem of ``configs/paper.toml`` (as the CLI builds it without --config)."""
-    settings = load_settings()
-    if settings.robot in STANDARD_ROBOTS:  # pragma: no cover - the paper's case is a URDF
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / f"{settings.robot}.urdf"
-            path.write_text(compose_urdf(settings.robot))
-            robot = load_robot(path, settings.ee_frame)
-    else:
-        robot = load_robot(Path(settings.robot), settings.ee_frame)
-    w = settings.weights
-    weights = Weights(attitude=w["K_q"], position=w["K_p"], rate=w["K_rate"],
-                      acceleration=w["K_acc"])
-    disc = discretization or Discretization(**settings.rollout)
-    return build_problem(robot, Task(**settings.task), weights, disc, settings.search_bound)
+def paper_problem(discretization: Discretization | None = None, reach: str = "paper"):
+    """The planning problem of ``configs/paper.toml``, as the CLI builds it without --config.
+
+    ``reach = "paper"`` (the default here: the engine benchmarks time the paper's own problem,
+    one rollout per evaluation) or ``"exact"`` (the CLI's default).
+    """
+    problem = load_problem(reach=reach)
+    if discretization is not None:
+        problem = dataclasses.replace(problem, discretization=discretization)
+    return problem
 
 
 def box_samples(problem, count: int, seed: int = 7) -> np.ndarray:

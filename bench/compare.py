@@ -1,85 +1,150 @@
-"""Our three optimizers with their paper settings on the paper's case: ``python -m bench.compare``.
+"""Reach paper vs exact, our optimizers and CMA-ES, the paper case: ``python -m bench.compare``.
 
-For each of ``mspso`` (multi-swarm PSO: 5 x 40 children, 40 elite, 40 generations), ``sapso``
-(Simu-APSO: 40 particles, 100 generations) and ``pso`` (global-best PSO: 40 particles, 245
-generations, the multi-swarm budget), over several seeds, through :func:`planner.plan.optimize`
-and :func:`planner.report.result_document` (the numbers ``result.json`` reports): F, the base
-attitude and position errors, the end-effector error after the correction (paper 6.8-6.9), the
-generations to converge (the first generation whose best F is within 1% of the final best), the
-F of the swarms before the final polish and the wall time, beside the paper's claim
-(multi-swarm F = 4.83 vs Simu-APSO 20.82, F flat after about 30 generations).
+For each reach mode (``paper``: section 6, Theta_d by IK at the initial base then the
+(6.8)-(6.9) correction; ``exact``: Theta_d planned with the path, the default) and each of
+``mspso`` (5 x 40 children, 40 elite, 40 generations), ``sapso`` (40 particles, 100
+generations), ``pso`` (40 particles, 245 generations) and pycma's CMA-ES (the multi-swarm's
+budget; needs the ``bench`` extra), over several seeds, through the planner's own path
+(:func:`planner.plan.optimize`, then :attr:`planner.plan.Plan.outcome`: the numbers
+``result.json`` reports, at the end of everything the user executes): F, the final and peak base
+attitude, the base position error, the end-effector miss and the wall time. Exact reach is
+multimodal (IK branches): the table of end configurations groups the final Theta_d of every run
+into branches (joint-space clusters 0.3 rad apart) with their F. The paper's claim: multi-swarm
+F = 4.83 vs Simu-APSO 20.82.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import time
 
 import numpy as np
 
-from planner.plan import optimize
-from planner.report import result_document
+from planner.optimizers import OPTIMIZERS
+from planner.parallel import ParallelObjective
+from planner.plan import Plan, optimize
+from planner.refine import refine
+from planner.task import base_offset, solve_ik_min_base_offset
 
 from .common import machine, paper_problem, table
 
 #: The paper's reported F for each optimizer (section 6), where it gives one.
-PAPER_F = {"mspso": 4.83, "sapso": 20.82, "pso": None}
+PAPER_F = {"mspso": 4.83, "sapso": 20.82}
+#: Evaluations CMA-ES may use: about the multi-swarm's budget.
+CMA_BUDGET = 9800
 
 
-def generations_to_converge(history, tolerance: float = 0.01) -> int:
-    """First generation whose best F (over all swarms) is within ``tolerance`` of the final."""
-    best = np.minimum.accumulate(np.asarray(history).min(axis=1))
-    final = best[-1]
-    return int(np.flatnonzero(best <= final + tolerance * abs(final))[0])
+def plan_cma(problem, seed: int, workers: int, generations: int | None) -> Plan:
+    """Pycma's CMA-ES on the same objective, then (exact reach) the same refine stage."""
+    import cma
+
+    budget = CMA_BUDGET if generations is None else 40 * (generations + 1)
+    rng = np.random.default_rng(seed)
+    start = time.perf_counter()
+    with ParallelObjective(problem, workers) as objective:
+        x0 = rng.uniform(problem.lower, problem.upper)
+        es = cma.CMAEvolutionStrategy(x0, 0.3 * float(np.min(problem.upper - problem.lower)),
+                                      {"bounds": [list(problem.lower), list(problem.upper)],
+                                       "seed": seed + 1, "maxfevals": budget, "verbose": -9})
+        while not es.stop():
+            xs = es.ask()
+            es.tell(xs, list(objective(np.array(xs))))
+    x = np.asarray(es.result.xbest, dtype=float)
+    theta, refinement = None, None
+    if problem.exact_reach:
+        ev = problem.evaluate(x[None])
+        refinement = refine(problem, x[:problem.shape_dimension], ev.theta_final[0],
+                            float(ev.fitness[0]))
+        theta = refinement.theta_final
+        x = np.concatenate([refinement.shape, theta])
+    return Plan(problem=problem, x=x, optimizer="cma", seed=seed, optimization=None,
+                wall_time_s=time.perf_counter() - start, theta_final=theta,
+                refinement=refinement)
 
 
-def run(problem, name: str, seeds, workers: int) -> dict:
-    """Plan with optimizer ``name`` for each seed; the numbers of each result document."""
-    out = {k: [] for k in ("F", "swarm_F", "att", "pos", "ee", "gen", "wall", "evals",
-                           "polish_evals")}
+def run(problem, name: str, seeds, workers: int, generations: int | None) -> dict:
+    """Plan with optimizer ``name`` for each seed; what the outcome of each plan reports."""
+    out = {k: [] for k in ("F", "att", "peak", "pos", "miss", "wall", "theta")}
     for seed in seeds:
-        doc = result_document(optimize(problem, name, seed=seed, workers=workers))
-        out["F"].append(doc["fitness"])
-        polish = doc["polish"] or {"start_fitness": doc["fitness"], "evaluations": 0}
-        out["swarm_F"].append(polish["start_fitness"])
-        out["polish_evals"].append(polish["evaluations"])
-        out["att"].append(doc["base_error"]["attitude_deg"])
-        out["pos"].append(1e3 * float(np.linalg.norm(doc["base_error"]["position"])))
-        out["ee"].append(1e3 * float(np.linalg.norm(doc["ee_error"])))
-        out["gen"].append(generations_to_converge(doc["history"]))
-        out["wall"].append(doc["wall_time_s"])
-        out["evals"].append(doc["evaluations"])
+        if name == "cma":
+            plan = plan_cma(problem, seed, workers, generations)
+        else:
+            plan = optimize(problem, name, seed=seed, workers=workers, generations=generations)
+        outcome = plan.outcome
+        out["F"].append(outcome.fitness)
+        out["att"].append(outcome.attitude_deg)
+        out["peak"].append(outcome.base_peak()["attitude_deg"])
+        out["pos"].append(1e3 * float(np.linalg.norm(outcome.position_error)))
+        out["miss"].append(1e3 * outcome.ee_miss)
+        out["wall"].append(plan.wall_time_s)
+        out["theta"].append(outcome.segments[0].theta_final)
     return out
 
 
+def branches(results: list, radius: float = 0.3) -> list:
+    """Group final joint angles (name, theta, F) into clusters; rows of the branch table."""
+    clusters = []
+    for name, theta, f in results:
+        for c in clusters:
+            if np.linalg.norm(theta - c["theta"]) < radius:
+                c["F"].append(f)
+                c["who"].add(name)
+                break
+        else:
+            clusters.append({"theta": theta, "F": [f], "who": {name}})
+    clusters.sort(key=lambda c: min(c["F"]))
+    return [[" ".join(f"{v:.2f}" for v in c["theta"]), len(c["F"]), min(c["F"]),
+             statistics.median(c["F"]), ", ".join(sorted(c["who"]))] for c in clusters]
+
+
 def main(argv=None) -> int:
-    """Run the benchmark and print its table."""
+    """Run the benchmark and print its tables."""
     parser = argparse.ArgumentParser(prog="python -m bench.compare", description=__doc__)
     parser.add_argument("--seeds", type=int, default=10, help="seeds per optimizer (10)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (2)")
-    parser.add_argument("--quick", action="store_true", help="3 seeds")
+    parser.add_argument("--quick", action="store_true",
+                        help="1 seed, 2 generations, no CMA-ES: checks that it runs")
     args = parser.parse_args(argv)
-    seeds = range(3 if args.quick else args.seeds)
-    problem = paper_problem()
+    seeds = range(1 if args.quick else args.seeds)
+    generations = 2 if args.quick else None
+    names = list(OPTIMIZERS)
+    try:
+        import cma  # noqa: F401
+        if not args.quick:
+            names.append("cma")
+    except ImportError:
+        print("(pycma not installed: pip install -e '.[bench]' for the CMA-ES rows)")
     print(f"Machine: {machine()}\n")
-    rows = []
+    rows, ends, walls = [], [], {}
     med = statistics.median
-    for name in ("mspso", "sapso", "pso"):
-        r = run(problem, name, seeds, args.workers)
-        f5 = "{:.5f}".format
-        rows.append([name, int(med(r["evals"])), int(med(r["polish_evals"])),
-                     f5(med(r["swarm_F"])), f5(max(r["swarm_F"])),
-                     f5(med(r["F"])), f5(min(r["F"])), f5(max(r["F"])), med(r["att"]),
-                     med(r["pos"]), med(r["ee"]), med(r["gen"]), max(r["gen"]), med(r["wall"]),
-                     PAPER_F[name] if PAPER_F[name] is not None else "–"])
-    print(f"## Our optimizers with the paper's settings, {len(seeds)} seeds, {args.workers} "
-          "workers\n")
-    print(table(["optimizer", "evaluations", "of which polish", "median F before polish",
-                 "worst F before polish", "median F", "best F", "worst F",
-                 "median attitude err [deg]",
-                 "median position err [mm]", "median EE err after correction [mm]",
-                 "median generations to 1%", "max generations to 1%", "median wall [s]",
-                 "paper's F"], rows) + "\n")
+    for reach in ("paper", "exact"):
+        problem = paper_problem(reach=reach)
+        for name in names:
+            r = run(problem, name, seeds, args.workers, generations)
+            walls[reach, name] = med(r["wall"])
+            if reach == "exact":
+                ends += [(name, th, f) for th, f in zip(r["theta"], r["F"])]
+            rows.append([reach, name, f"{med(r['F']):.4f}", f"{min(r['F']):.4f}",
+                         f"{med(r['att']):.3f}", f"{med(r['peak']):.2f}",
+                         f"{med(r['pos']):.2f}", f"{max(r['miss']):.2e}",
+                         f"{med(r['wall']):.2f}", PAPER_F.get(name, "-")])
+    print(f"## Reach paper vs exact, {len(seeds)} seeds, {args.workers} workers\n")
+    print(table(["reach", "optimizer", "median F", "best F", "median final attitude [deg]",
+                 "median peak attitude [deg]", "median base position [mm]",
+                 "worst EE miss [mm]", "median wall [s]", "paper's F"], rows) + "\n")
+    ratio = walls["exact", "mspso"] / walls["paper", "mspso"]
+    print(f"Wall time of the exact-reach mspso plan / the paper-reach one (this run): "
+          f"{ratio:.2f}\n")
+    print("## Where exact reach ends: branches of Theta_d over all runs\n")
+    print(table(["Theta_d (rounded) [rad]", "runs", "best F", "median F", "optimizers"],
+                branches(ends), align="lrrrl") + "\n")
+    problem = paper_problem(reach="paper")
+    robot, task = problem.robot, problem.task
+    floor = solve_ik_min_base_offset(robot, task, problem.ik)
+    print(f"Momentum floor of the base position (least offset over the IK solution set): "
+          f"{1e3 * base_offset(robot, task, floor.joints):.2f} mm; the paper's Theta_d: "
+          f"{1e3 * base_offset(robot, task, problem.ik.joints):.2f} mm")
     return 0
 
 

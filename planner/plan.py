@@ -139,7 +139,7 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     start = time.perf_counter()
     with ParallelObjective(problem, workers) as objective:
         result = minimize(objective, problem.lower, problem.upper, rng, params,
-                          callback=callback)
+                          callback=callback, x0=problem.start_point())
     x = np.asarray(result.x, dtype=float)
     theta, refinement = None, None
     if problem.exact_reach and refine and not result.interrupted:

@@ -6,6 +6,7 @@ batch of normalized coefficient vectors; solving it is a separate step (:mod:`pl
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 
@@ -26,7 +27,11 @@ DEFAULT_SEARCH_BOUND = 5.0
 #: Uniform samples per trajectory at which the rate and acceleration bounds are checked.
 DEFAULT_CONSTRAINT_SAMPLES = 101
 #: Magnus steps of the coarse rollout on which exact reach converges first (planner.reach).
-REACH_COARSE_STEPS = 8
+REACH_COARSE_STEPS = 6
+#: Magnus steps of the rollouts the swarm ranks exact-reach plans by (PlanningProblem).
+RANKING_STEPS = 14
+#: End-effector tolerance of the plans the swarm ranks [m] (the final plan: reach_tolerance).
+RANKING_REACH_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,6 +98,12 @@ class PlanningProblem:
         The config files the problem was built from (resolved paths), if any.
     reach_tolerance : float
         End-effector tolerance of exact reach [m].
+    ranking_steps : int or None
+        With exact reach, the Magnus steps of the rollouts behind :meth:`objective` (what the
+        swarm ranks plans by); :meth:`evaluate`, the refine stage and the report use
+        ``discretization``. Fewer steps make each evaluation cheaper at an error far below the
+        differences the swarm ranks by (docs/paper-notes.md, "Exact reach"); the swarm's plans
+        end within :data:`RANKING_REACH_TOLERANCE` of the target. None: the same.
     """
 
     robot: FreeFlyingRobot
@@ -106,6 +117,7 @@ class PlanningProblem:
     solver: SolverSettings = SolverSettings()
     config_files: tuple = ()
     reach_tolerance: float = REACH_TOLERANCE
+    ranking_steps: int | None = RANKING_STEPS
 
     def __post_init__(self):
         if not (np.isfinite(self.search_bound) and self.search_bound > 0):
@@ -147,6 +159,20 @@ class PlanningProblem:
         if not self.exact_reach:
             return shape
         return np.concatenate([shape, self.final_joint_bounds[0 if side < 0 else 1]])
+
+    def start_point(self) -> np.ndarray | None:
+        """A decision vector the search starts from beside its random draws, or None.
+
+        With exact reach, the paper's own start: the path shape 0 (the plain 7th-order
+        polynomial) and the seed at the paper's Theta_d, the IK solution nearest Theta_0
+        with the base held (docs/paper-notes.md: it lies in a basin the random draws often
+        miss). None otherwise: the paper's search is left as published.
+        """
+        if not self.exact_reach or self.ik is None:
+            return None
+        lower, upper = self.final_joint_bounds
+        return np.concatenate([np.zeros(self.shape_dimension),
+                               np.clip(self.ik.joints, lower, upper)])
 
     @property
     def initial_rotation(self) -> np.ndarray:
@@ -196,6 +222,8 @@ class PlanningProblem:
     def coarse_discretization(self) -> Discretization | None:
         """The cheaper rollout the exact reach converges on first (None if no cheaper one)."""
         steps = min(REACH_COARSE_STEPS, self.discretization.steps // 2)
+        if steps >= self.discretization.steps:
+            return None
         return None if steps < 2 else Discretization(steps=steps,
                                                      order=self.discretization.order)
 
@@ -265,13 +293,24 @@ class PlanningProblem:
             acc[check] = bound_violation(accs, task.acceleration_limit)
         return rate, acc
 
+    @functools.cached_property
+    def ranking_problem(self) -> PlanningProblem:
+        """The problem with the rollout :meth:`objective` ranks by (see ``ranking_steps``)."""
+        steps = self.ranking_steps
+        if not self.exact_reach or steps is None or steps >= self.discretization.steps:
+            return self
+        disc = Discretization(steps=steps, order=self.discretization.order)
+        return dataclasses.replace(self, discretization=disc, ranking_steps=None,
+                                   reach_tolerance=max(self.reach_tolerance,
+                                                       RANKING_REACH_TOLERANCE))
+
     def objective(self, x) -> np.ndarray:
         """F for each row of ``x`` (P, D): the array-only function the optimizers see."""
         x = np.atleast_2d(np.asarray(x, dtype=float))
         fitness = np.full(x.shape[0], np.inf)
         finite = np.all(np.isfinite(x), axis=1)
         if finite.any():
-            fitness[finite] = self.evaluate(x[finite]).fitness
+            fitness[finite] = self.ranking_problem.evaluate(x[finite]).fitness
         return fitness
 
     __call__ = objective

@@ -36,6 +36,8 @@ from .robot import FreeFlyingRobot
 REACH_TOLERANCE = 1e-9
 #: Rollouts per row at most (the first included).
 MAX_ROLLOUTS = 10
+#: End-effector tolerance of the coarse phase of :func:`reach_target` [m].
+COARSE_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -254,7 +256,7 @@ def reach_target(robot: FreeFlyingRobot, final_pose, target, seeds, lower, upper
         Rollouts of ``final_pose`` per row at most.
     coarse_pose : callable, optional
         A cheaper ``final_pose`` (a coarser rollout): the iteration first converges on it to
-        ``1e3 tol``, learning B, then finishes on ``final_pose``.
+        :data:`COARSE_TOLERANCE`, learning B, then finishes on ``final_pose``.
     """
     target = np.asarray(target, dtype=float)
     theta = fixed_base_ik(robot, target, *initial_pose, seeds, lower, upper)
@@ -265,7 +267,7 @@ def reach_target(robot: FreeFlyingRobot, final_pose, target, seeds, lower, upper
     good = rows[fixed < 1e-6]
     if coarse_pose is not None and good.size:
         state.observe(good, *coarse_pose(good, theta[good]))
-        state.run(good, coarse_pose, 1e3 * tol, 2 * max_rollouts)
+        state.run(good, coarse_pose, max(tol, COARSE_TOLERANCE), 2 * max_rollouts)
         state.rollouts[:] = 0
     state.observe(rows, *final_pose(rows, state.theta))
     state.run(good, final_pose, tol, max_rollouts - 1)

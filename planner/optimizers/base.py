@@ -265,6 +265,18 @@ def validate_problem(
     return lower, upper
 
 
+def check_start(x0, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
+    """``x0`` as a float array of the box's shape inside the box, or None; else ValueError."""
+    if x0 is None:
+        return None
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != lower.shape:
+        raise ValueError(f"x0 must have shape {lower.shape}, got {x0.shape}")
+    if not (np.all(np.isfinite(x0)) and np.all(x0 >= lower) and np.all(x0 <= upper)):
+        raise ValueError("x0 must be finite and inside the box [lower, upper]")
+    return x0.copy()
+
+
 def evaluate(objective: Objective, positions: np.ndarray) -> np.ndarray:
     """Evaluate all rows of `positions` in one objective call; non-finite values become ``+inf``.
 

@@ -59,6 +59,7 @@ from planner.optimizers.base import (
     check_convergence_fields,
     check_count,
     check_real,
+    check_start,
     clamp_velocity,
     confine_to_box,
     evaluate,
@@ -358,7 +359,8 @@ def mutation(
 class _MultiSwarm:
     """Mutable state of the elite and child swarms during a run (private)."""
 
-    def __init__(self, objective, lower, upper, rng, params: MultiSwarmPSOParams):
+    def __init__(self, objective, lower, upper, rng, params: MultiSwarmPSOParams, x0=None):
+        self.x0 = x0
         self.objective = objective
         self.lower, self.upper = lower, upper
         self.rng = rng
@@ -372,6 +374,8 @@ class _MultiSwarm:
     def initialise(self) -> Snapshot:
         ns, n, d = self.p.n_child_swarms, self.p.child_size, self.lower.size
         self.x = self.lower + self.rng.random((ns, n, d)) * self.width
+        if self.x0 is not None:  # the first particle of the first child swarm
+            self.x[0, 0] = self.x0
         self.v = np.zeros((ns, n, d))
         f = evaluate(self.objective, self.x.reshape(-1, d)).reshape(ns, n)
         self.evaluations += ns * n
@@ -478,6 +482,7 @@ def minimize_mspso(
     rng: np.random.Generator,
     params: MultiSwarmPSOParams = MultiSwarmPSOParams(),
     callback: Callback | None = None,
+    x0: np.ndarray | None = None,
 ) -> OptimizeResult:
     """Minimize `objective` over a box with the paper's multi-swarm PSO.
 
@@ -500,6 +505,9 @@ def minimize_mspso(
     callback : callable, optional
         Called with a :class:`~planner.optimizers.base.GenerationInfo` after initialisation and
         every generation; returning a true value stops the run with status ``"interrupted"``.
+    x0 : array_like (D,), optional
+        A start point in the box: the first particle of the first child swarm (after the
+        draws, so the other particles are those of a run without it).
 
     Returns
     -------
@@ -510,7 +518,7 @@ def minimize_mspso(
     lower, upper = validate_problem(lower, upper, rng)
     if not isinstance(params, MultiSwarmPSOParams):
         raise TypeError(f"params must be MultiSwarmPSOParams, got {type(params).__name__}")
-    swarms = _MultiSwarm(objective, lower, upper, rng, params)
+    swarms = _MultiSwarm(objective, lower, upper, rng, params, check_start(x0, lower, upper))
     result = run_generations(
         swarms.initialise,
         swarms.step,

@@ -22,6 +22,7 @@ from planner.optimizers.base import (
     check_convergence_fields,
     check_count,
     check_real,
+    check_start,
     clamp_velocity,
     confine_to_box,
     evaluate,
@@ -146,18 +147,25 @@ class GlobalBestSwarm:
     (:meth:`_velocity`); Simu-APSO does (:mod:`planner.optimizers.sapso`).
     """
 
-    def __init__(self, objective, lower, upper, rng, params: GlobalBestPSOParams):
+    def __init__(self, objective, lower, upper, rng, params: GlobalBestPSOParams, x0=None):
         self.objective = objective
         self.lower, self.upper = lower, upper
         self.rng = rng
         self.p = params
         self.v_max = params.velocity_clamp * (upper - lower)
         self.evaluations = 0
+        self.x0 = x0
 
     def initialise(self) -> Snapshot:
-        """Draw the swarm uniformly in the box (zero velocities) and evaluate it once."""
+        """Draw the swarm uniformly in the box (zero velocities) and evaluate it once.
+
+        A start point ``x0`` replaces the first particle (after the draws: the other
+        particles are those of a run without it).
+        """
         n, d = self.p.swarm_size, self.lower.size
         self.x = self.lower + self.rng.random((n, d)) * (self.upper - self.lower)
+        if self.x0 is not None:
+            self.x[0] = self.x0
         self.v = np.zeros((n, d))
         f = evaluate(self.objective, self.x)
         self.evaluations += n
@@ -203,6 +211,7 @@ def minimize_pso(
     rng: np.random.Generator,
     params: GlobalBestPSOParams = GlobalBestPSOParams(),
     callback: Callback | None = None,
+    x0: np.ndarray | None = None,
 ) -> OptimizeResult:
     """Minimize `objective` over a box with standard global-best PSO.
 
@@ -228,6 +237,8 @@ def minimize_pso(
     callback : callable, optional
         Called with a :class:`~planner.optimizers.base.GenerationInfo` after initialisation and
         every generation; returning a true value stops the run with status ``"interrupted"``.
+    x0 : array_like (D,), optional
+        A start point in the box, evaluated with the initial swarm (scipy's ``x0``).
 
     Returns
     -------
@@ -237,7 +248,7 @@ def minimize_pso(
     lower, upper = validate_problem(lower, upper, rng)
     if not isinstance(params, GlobalBestPSOParams):
         raise TypeError(f"params must be GlobalBestPSOParams, got {type(params).__name__}")
-    swarm = GlobalBestSwarm(objective, lower, upper, rng, params)
+    swarm = GlobalBestSwarm(objective, lower, upper, rng, params, check_start(x0, lower, upper))
     result = run_generations(
         swarm.initialise,
         swarm.step,

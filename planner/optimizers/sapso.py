@@ -30,6 +30,7 @@ from planner.optimizers.base import (
     check_convergence_fields,
     check_count,
     check_real,
+    check_start,
     run_generations,
     validate_problem,
 )
@@ -151,8 +152,9 @@ def boltzmann_roulette(
 class _AnnealingSwarm(GlobalBestSwarm):
     """Mutable state of the simulated-annealing swarm during a run (private)."""
 
-    def __init__(self, objective, lower, upper, rng, params: SimulatedAnnealingPSOParams):
-        super().__init__(objective, lower, upper, rng, params)
+    def __init__(self, objective, lower, upper, rng, params: SimulatedAnnealingPSOParams,
+                 x0=None):
+        super().__init__(objective, lower, upper, rng, params, x0)
         self.chi = constriction_factor(params.c1 + params.c2)
 
     def initialise(self) -> Snapshot:
@@ -182,6 +184,7 @@ def minimize_sapso(
     rng: np.random.Generator,
     params: SimulatedAnnealingPSOParams = SimulatedAnnealingPSOParams(),
     callback: Callback | None = None,
+    x0: np.ndarray | None = None,
 ) -> OptimizeResult:
     """Minimize `objective` over a box with simulated-annealing PSO.
 
@@ -207,6 +210,8 @@ def minimize_sapso(
     callback : callable, optional
         Called with a :class:`~planner.optimizers.base.GenerationInfo` after initialisation and
         every generation; returning a true value stops the run with status ``"interrupted"``.
+    x0 : array_like (D,), optional
+        A start point in the box, evaluated with the initial swarm (scipy's ``x0``).
 
     Returns
     -------
@@ -216,7 +221,7 @@ def minimize_sapso(
     lower, upper = validate_problem(lower, upper, rng)
     if not isinstance(params, SimulatedAnnealingPSOParams):
         raise TypeError(f"params must be SimulatedAnnealingPSOParams, got {type(params).__name__}")
-    swarm = _AnnealingSwarm(objective, lower, upper, rng, params)
+    swarm = _AnnealingSwarm(objective, lower, upper, rng, params, check_start(x0, lower, upper))
     result = run_generations(
         swarm.initialise,
         swarm.step,
