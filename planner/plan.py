@@ -144,8 +144,9 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     theta, refinement = None, None
     if problem.exact_reach and refine and not result.interrupted:
         ev = problem.evaluate(x[None])
-        refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
-                                 float(ev.fitness[0]))
+        with ParallelObjective(problem.path_values, workers) as values:
+            refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
+                                     float(ev.fitness[0]), values)
         theta = refinement.theta_final
         x = np.concatenate([refinement.shape, theta])
     return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,

@@ -250,6 +250,23 @@ class PlanningProblem:
                           rollouts=np.ones(shape.shape[0], dtype=int))
             return self._score(shape, plans)
 
+    def path_values(self, y) -> np.ndarray:
+        """For rows ``y = [shape, Theta_d]`` (P, m + n): ``[F without reach, ee - target]``.
+
+        The array-only function of the refine stage (:mod:`planner.refine`): F less its reach
+        term (column 0) and the end-effector residual at t_f [m] (columns 1-3), from each
+        path's own rollout; rows are independent, so a worker pool can split them.
+        """
+        y = np.atleast_2d(np.asarray(y, dtype=float))
+        m = self.shape_dimension
+        ev = self.evaluate_path(y[:, :m], y[:, m:])
+        out = np.empty((y.shape[0], 4))
+        out[:, 0] = ev.fitness - ev.terms["reach"] / self.weights["reach"]
+        out[:, 1:] = (ev.base_position + np.einsum("pij,pj->pi", ev.base_rotation,
+                                                   self.ee_in_base(y[:, m:]))
+                      - self.task.target_position)
+        return out
+
     def ee_in_base(self, theta) -> np.ndarray:
         """End-effector positions (P, 3) in the base frame at joint states (P, n) [m]."""
         return arm_kinematics(self.robot, theta, with_base=False, with_com=False).ee

@@ -59,28 +59,21 @@ class Refinement:
 class _Cached:
     """F, the constraint and their forward-difference Jacobians, once per point, when asked.
 
-    F here leaves out the reach term: the equality constraint replaces it.
+    ``values(Y) -> (P, 4)`` is :meth:`PlanningProblem.path_values` (or a worker pool of it):
+    F less its reach term (the equality constraint replaces it), then the constraint.
     """
 
-    def __init__(self, problem):
-        self.problem, self.evaluations = problem, 0
-        self.m = problem.shape_dimension
+    def __init__(self, values):
+        self.values_of, self.evaluations = values, 0
         self.points, self.slopes = {}, {}
-
-    def _rows(self, rows: np.ndarray):
-        ev = self.problem.evaluate_path(rows[:, :self.m], rows[:, self.m:])
-        self.evaluations += rows.shape[0]
-        f = ev.fitness - ev.terms["reach"] / self.problem.weights["reach"]
-        ee = ev.base_position + np.einsum("pij,pj->pi", ev.base_rotation,
-                                          self.problem.ee_in_base(rows[:, self.m:]))
-        return f, ee - self.problem.task.target_position
 
     def value(self, y: np.ndarray):
         """``(F, constraint)`` at y."""
         key = y.tobytes()
         if key not in self.points:
-            f, c = self._rows(y[None])
-            self.points = {key: (f[0], c[0])}
+            v = self.values_of(y[None])[0]
+            self.evaluations += 1
+            self.points = {key: (v[0], v[1:])}
         return self.points[key]
 
     def slope(self, y: np.ndarray):
@@ -89,12 +82,13 @@ class _Cached:
         if key not in self.slopes:
             f0, c0 = self.value(y)
             h = DIFFERENCE_STEP * np.maximum(np.abs(y), 1.0)
-            f, c = self._rows(y + np.diag(h))
-            self.slopes = {key: ((f - f0) / h, ((c - c0) / h[:, None]).T)}
+            v = self.values_of(y + np.diag(h))
+            self.evaluations += y.size
+            self.slopes = {key: ((v[:, 0] - f0) / h, ((v[:, 1:] - c0) / h[:, None]).T)}
         return self.slopes[key]
 
 
-def refine(problem, shape, theta_final, fitness: float) -> Refinement:
+def refine(problem, shape, theta_final, fitness: float, values=None) -> Refinement:
     """Constrained local search from the given plan and from the paper's start.
 
     Parameters
@@ -105,12 +99,15 @@ def refine(problem, shape, theta_final, fitness: float) -> Refinement:
         The swarm's best plan (its Theta_d on the target).
     fitness : float
         Its F; a start's result replaces it only if lower and on the target.
+    values : callable, optional
+        ``problem.path_values`` evaluated elsewhere (e.g. a
+        :class:`planner.parallel.ParallelObjective` of it); the problem's own by default.
     """
     m = problem.shape_dimension
     lo_j, hi_j = problem.final_joint_bounds
     bounds = scipy.optimize.Bounds(np.concatenate([np.full(m, -problem.search_bound), lo_j]),
                                    np.concatenate([np.full(m, problem.search_bound), hi_j]))
-    cached = _Cached(problem)
+    cached = _Cached(problem.path_values if values is None else values)
     best = Refinement(np.asarray(shape, float), np.asarray(theta_final, float), float(fitness),
                       0.0, 0, "none")
     starts = {"swarm": np.concatenate([shape, theta_final])}
