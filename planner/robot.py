@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from .exceptions import RobotDescriptionError
 from .io import read_bytes
+from .validation import check_physics
 
 #: Name of the end-effector frame every planner robot must have.
 DEFAULT_EE_FRAME = "end_effector"
@@ -202,11 +203,13 @@ def load_robot(urdf_path, ee_frame: str = DEFAULT_EE_FRAME) -> FreeFlyingRobot:
     ------
     RobotDescriptionError
         If the file is missing or malformed, has no movable joint, has a joint without finite
-        limits, or has no frame named ``ee_frame``.
+        limits, is physically meaningless (:mod:`planner.validation`), or has no frame named
+        ``ee_frame``.
     """
     path = Path(urdf_path)
     root = _parse_urdf(path)
     _check_joints(root, path)
+    check_physics(root, path)
     failure = None
     with _console_output() as console:
         try:

@@ -114,7 +114,45 @@ URDF_CASES = {
     # Well-formed XML that urdfdom rejects: its own C++ message must not leak onto stderr.
     "missing-child-link": (lambda t: re.sub(r'<child link="[^"]+"/>', '<child link="nolink"/>',
                                             t, count=1), ["nolink"]),
+    # Physically meaningless robots (planner.validation), caught before urdfdom reads them.
+    "negative-link-mass": (lambda t: _link1(t, '<mass value="4.239"/>', '<mass value="-4"/>'),
+                           ["link1", "mass"]),
+    "zero-link-mass": (lambda t: _link1(t, '<mass value="4.239"/>', '<mass value="0"/>'),
+                       ["link1", "mass 0"]),
+    "nan-link-mass": (lambda t: _link1(t, '<mass value="4.239"/>', '<mass value="nan"/>'),
+                      ["link1", "mass"]),
+    "inf-link-mass": (lambda t: _link1(t, '<mass value="4.239"/>', '<mass value="inf"/>'),
+                      ["link1", "mass"]),
+    "zero-base-mass": (lambda t: t.replace('<mass value="500"/>', '<mass value="0"/>'),
+                       ["base link 'base'", "mass"]),
+    "no-base-inertial": (lambda t: re.sub(r"<inertial>.*?</inertial>", "", t, count=1,
+                                          flags=re.S), ["base link 'base'", "<inertial>"]),
+    "no-inertial-at-all": (lambda t: re.sub(r"<inertial>.*?</inertial>", "", t, flags=re.S),
+                           ["base link 'base'", "<inertial>"]),
+    "not-positive-definite": (lambda t: _link1(t, 'ixx="0.0168"', 'ixx="-0.0168"'),
+                              ["link1", "positive definite"]),
+    "triangle-inequality": (lambda t: _link1(t, 'izz="0.0009"', 'izz="0.09"'),
+                            ["link1", "triangle inequality"]),
+    "nan-inertia": (lambda t: _link1(t, 'ixy="0"', 'ixy="nan"'), ["link1", "ixy"]),
+    "zero-axis": (lambda t: t.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>', 1),
+                  ["joint1", "zero axis"]),
+    "nan-axis": (lambda t: t.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 nan 1"/>', 1),
+                 ["joint1", "axis"]),
+    "inf-joint-origin": (lambda t: t.replace('<origin xyz="0 0 2.2"', '<origin xyz="0 0 inf"', 1),
+                         ["joint1", "origin"]),
+    "nan-inertial-origin": (lambda t: _link1(t, '<origin xyz="0 0 -0.1"',
+                                             '<origin xyz="0 nan -0.1"'), ["link1", "origin"]),
+    "mimic-joint": (lambda t: t.replace('<axis xyz="0 0 1"/>',
+                                        '<axis xyz="0 0 1"/><mimic joint="joint2"/>', 1),
+                    ["joint1", "mimic"]),
 }
+
+
+def _link1(text: str, old: str, new: str) -> str:
+    """Replace the first ``old`` after ``<link name="link1">`` by ``new``."""
+    head, tail = text.split('<link name="link1">', 1)
+    assert old in tail
+    return head + '<link name="link1">' + tail.replace(old, new, 1)
 
 
 @pytest.mark.parametrize("case", URDF_CASES, ids=list(URDF_CASES))
