@@ -15,6 +15,14 @@ from pathlib import Path
 
 from .exceptions import ConfigError
 from .io import read_bytes
+from .ranges import (
+    DURATION_RANGE,
+    LIMIT_RANGE,
+    MAX_STEPS,
+    SEARCH_BOUND_RANGE,
+    WEIGHT_RANGE,
+    check_range,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -32,9 +40,14 @@ STANDARD_ROBOTS = ("ur5", "panda")
 def _number(key, v):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ConfigError(f"{key} must be a number, got {v!r}")
-    if not math.isfinite(v):
+    try:
+        number = float(v)
+    except OverflowError:  # an integer too large for a float
+        raise ConfigError(f"{key} is too large for a number ({len(str(abs(v)))} digits)") \
+            from None
+    if not math.isfinite(number):
         raise ConfigError(f"{key} must be a finite number, got {v}")
-    return float(v)
+    return number
 
 
 def _positive(key, v):
@@ -44,11 +57,20 @@ def _positive(key, v):
     return v
 
 
-def _integer(key, v, minimum=None):
+def _ranged(bounds, unit=""):
+    def check(key, v):
+        return check_range(key, _positive(key, v), bounds, ConfigError, unit)
+    return check
+
+
+def _integer(key, v, minimum=None, maximum=None):
     if isinstance(v, bool) or not isinstance(v, int):
         raise ConfigError(f"{key} must be an integer, got {v!r}")
-    if minimum is not None and v < minimum:
-        raise ConfigError(f"{key} must be >= {minimum}, got {v}")
+    if (minimum is not None and v < minimum) or (maximum is not None and v > maximum):
+        shown = v if abs(v) < 10 ** 30 else f"an integer of {len(str(abs(v)))} digits"
+        within = (f">= {minimum}" if maximum is None
+                  else f"between {minimum} and {maximum}")
+        raise ConfigError(f"{key} must be {within}, got {shown}")
     return v
 
 
@@ -73,13 +95,15 @@ SCHEMA = {
     "task": {
         "base_position": _vector(3), "base_quaternion_wxyz": _vector(4),
         "joint_initial": _vector(), "target_position": _vector(3), "target_joints": _vector(),
-        "duration": _positive, "rate_limit": _positive, "acceleration_limit": _positive,
+        "duration": _ranged(DURATION_RANGE, " s"), "rate_limit": _ranged(LIMIT_RANGE),
+        "acceleration_limit": _ranged(LIMIT_RANGE),
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
         "target_ik": _string,
     },
-    "objective": {"K_q": _positive, "K_p": _positive, "K_rate": _positive, "K_acc": _positive},
-    "search": {"bound": _positive},
-    "rollout": {"steps": lambda k, v: _integer(k, v, 1), "order": lambda k, v: _integer(k, v)},
+    "objective": {key: _ranged(WEIGHT_RANGE) for key in ("K_q", "K_p", "K_rate", "K_acc")},
+    "search": {"bound": _ranged(SEARCH_BOUND_RANGE, " rad")},
+    "rollout": {"steps": lambda k, v: _integer(k, v, 1, MAX_STEPS),
+                "order": lambda k, v: _integer(k, v)},
     "optimizer": {"name": _string, "seed": lambda k, v: _integer(k, v, 0),
                   "generations": lambda k, v: _integer(k, v, 0),
                   "polish_evaluations": lambda k, v: _integer(k, v, 0)},
@@ -93,6 +117,8 @@ def read_toml(path) -> dict:
         return tomllib.loads(data.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"config {path} is not valid TOML: {exc}") from None
+    except ValueError as exc:  # e.g. an integer over Python's 4300-digit conversion limit
+        raise ConfigError(f"config {path} has a value Python cannot read: {exc}") from None
 
 
 def _did_you_mean(name, valid) -> str:

@@ -11,26 +11,69 @@ two pipe messages per worker (about 0.1 ms) instead of a ``multiprocessing.Pool`
 through its task and result threads (about 3 ms on a 2-core machine, which for a 40-particle
 generation is more than the evaluation itself; see bench/plan.py).
 
-Workers ignore SIGINT: Ctrl-C reaches the main process only, which stops the search and
-terminates the workers.
+Workers ignore SIGINT and SIGTERM: the main process handles them (it stops the search, saves the
+best plan and stops the workers). Workers exit when the main process is gone, however it died:
+each worker closes the pipe ends it inherited from the main process (so its ``recv`` sees EOF once
+the main process's end closes), asks Linux for SIGKILL when its parent dies
+(``prctl(PR_SET_PDEATHSIG)``) and, as a fallback elsewhere, polls ``os.getppid()`` every second.
+
+The worker count is capped (:func:`max_workers`): a few per core, and few enough that their pipes
+fit under the open-file limit.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 
 import numpy as np
 
+#: Workers per usable core at most.
+WORKERS_PER_CORE = 4
+#: File descriptors each worker costs the main process (its pipe end and process sentinel,
+#: with a margin).
+FDS_PER_WORKER = 3
+#: Descriptors kept free for everything else (the output files, Python, Pinocchio).
+RESERVED_FDS = 64
+#: Seconds between two parent checks of an idle worker.
+PARENT_POLL_S = 1.0
+_PR_SET_PDEATHSIG = 1
 
-def _worker(conn, objective) -> None:
-    """Worker loop: evaluate the chunks received on ``conn`` until ``None`` arrives."""
+
+def _die_with_parent(parent: int) -> None:
+    """Ask the kernel to SIGKILL this process when its parent dies (Linux); check it is alive."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no usable libc
+            pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(0)
+
+
+def _worker(conn, objective, parent: int, inherited=()) -> None:
+    """Worker loop: evaluate the chunks received on ``conn`` until ``None`` arrives.
+
+    ``inherited`` are the main process's pipe ends this (forked) worker received a copy of; they
+    are closed first, so that ``conn`` sees EOF when the main process's end closes.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    for other in inherited:
+        other.close()
+    _die_with_parent(parent)
     while True:
         try:
+            while not conn.poll(PARENT_POLL_S):
+                if os.getppid() != parent:
+                    return
             x = conn.recv()
         except (EOFError, OSError):
             return
@@ -47,16 +90,17 @@ def _worker(conn, objective) -> None:
 
 
 @contextlib.contextmanager
-def _sigint_ignored():
-    """Ignore SIGINT in this block (main thread only; elsewhere signals are not ours to set)."""
+def _signals_ignored():
+    """Ignore SIGINT and SIGTERM in this block (main thread only; elsewhere they are not ours)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def default_workers() -> int:
@@ -65,6 +109,23 @@ def default_workers() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not on Linux
         return os.cpu_count() or 1
+
+
+def max_workers() -> int:
+    """The most worker processes allowed.
+
+    :data:`WORKERS_PER_CORE` per usable core, and no more than the open-file limit
+    (``RLIMIT_NOFILE``) less :data:`RESERVED_FDS` allows at :data:`FDS_PER_WORKER` each.
+    """
+    cap = WORKERS_PER_CORE * default_workers()
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not on POSIX
+        return cap
+    soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft != resource.RLIM_INFINITY:
+        cap = min(cap, (soft - RESERVED_FDS) // FDS_PER_WORKER)
+    return max(cap, 1)
 
 
 class ParallelObjective:
@@ -81,6 +142,9 @@ class ParallelObjective:
     def __init__(self, objective, workers: int):
         if int(workers) != workers or workers < 1:
             raise ValueError(f"workers must be a positive integer, got {workers}")
+        if workers > max_workers():
+            raise ValueError(f"workers must be at most {max_workers()} here ({WORKERS_PER_CORE} "
+                             f"per core, within the open-file limit), got {workers}")
         self.objective = objective
         self.workers = int(workers)
         self._procs = []
@@ -90,14 +154,17 @@ class ParallelObjective:
     def __enter__(self):
         if self.workers > 1:
             ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-            # Started with SIGINT ignored, so that a Ctrl-C arriving while a worker starts
-            # cannot reach it before its own handler is set.
-            with _sigint_ignored():
+            # Started with SIGINT and SIGTERM ignored, so that a signal arriving while a worker
+            # starts cannot reach it before its own handlers are set.
+            forked = ctx.get_start_method() == "fork"
+            with _signals_ignored():
                 try:
                     for _ in range(self.workers):
                         here, there = ctx.Pipe(duplex=True)
-                        proc = ctx.Process(target=_worker, args=(there, self.objective),
-                                           daemon=True)
+                        # a forked child holds copies of every main-process end made so far
+                        inherited = (*self._conns, here) if forked else ()
+                        proc = ctx.Process(target=_worker, daemon=True,
+                                           args=(there, self.objective, os.getpid(), inherited))
                         proc.start()
                         there.close()
                         self._procs.append(proc)
@@ -124,7 +191,7 @@ class ParallelObjective:
             if not terminate:
                 proc.join(timeout=5.0)
             if proc.is_alive():
-                proc.terminate()
+                proc.kill()  # workers ignore SIGTERM
                 proc.join()
             conn.close()
         self._procs, self._conns, self._pending = [], [], []

@@ -17,6 +17,7 @@ from .exceptions import TaskError
 from .optimizers import OPTIMIZERS, OptimizeResult
 from .parallel import ParallelObjective
 from .problem import PlanningProblem
+from .ranges import MAX_NORMALIZED_COEFFICIENT
 from .trajectory import from_paper_coefficients, to_paper_coefficients
 
 
@@ -115,7 +116,14 @@ def evaluate_coefficients(problem: PlanningProblem, coefficients) -> Plan:
     if not np.all(np.isfinite(a)):
         raise TaskError("coefficients must be finite numbers")
     start = time.perf_counter()
-    x = from_paper_coefficients(a, problem.task.duration)
+    with np.errstate(over="ignore"):  # an overflow is reported below
+        x = from_paper_coefficients(a, problem.task.duration)
+    worst = int(np.argmax(np.abs(x)))
+    if not abs(x[worst]) <= MAX_NORMALIZED_COEFFICIENT:  # "not <=" also catches inf
+        raise TaskError(
+            f"coefficient {worst + 1} ({a[worst]:g}) is {x[worst]:.3g} rad once scaled by "
+            f"t_f^{6 + worst % 2} (normalized); at most {MAX_NORMALIZED_COEFFICIENT:g} rad "
+            "can be evaluated")
     problem.objective(x[None])
     return Plan(problem=problem, x=x, optimizer=None, seed=None, optimization=None,
                 wall_time_s=time.perf_counter() - start)

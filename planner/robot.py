@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from .exceptions import RobotDescriptionError
 from .io import read_bytes
+from .ranges import MAX_JOINT_LIMIT
 from .validation import check_physics
 
 #: Name of the end-effector frame every planner robot must have.
@@ -161,6 +162,10 @@ def _check_joints(root: ET.Element, path: Path) -> None:
             raise RobotDescriptionError(
                 f"joint '{name}' in {path} has limits [{lower}, {upper}]; need finite "
                 "lower < upper")
+        if max(abs(lower), abs(upper)) > MAX_JOINT_LIMIT:
+            raise RobotDescriptionError(
+                f"joint '{name}' in {path} has limits [{lower:g}, {upper:g}]; the planner "
+                f"accepts limits within +-{MAX_JOINT_LIMIT:g} (rad or m)")
         movable += 1
     if movable == 0:
         raise RobotDescriptionError(f"URDF {path} has no movable joint: nothing to plan")

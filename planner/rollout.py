@@ -29,6 +29,7 @@ import pinocchio as pin
 
 from .coupling import trajectory_twists
 from .lie import bracket_components, exp_se3_components
+from .ranges import MAX_STEPS
 from .robot import FreeFlyingRobot
 from .trajectory import JointTrajectory
 
@@ -58,6 +59,8 @@ class Discretization:
             raise ValueError(f"Magnus order must be 4 or 6, got {self.order}")
         if int(self.steps) != self.steps or self.steps < 1:
             raise ValueError(f"steps must be a positive integer, got {self.steps}")
+        if self.steps > MAX_STEPS:  # memory: see planner.ranges
+            raise ValueError(f"steps must be at most {MAX_STEPS}, got {self.steps}")
 
     @property
     def nodes_per_step(self) -> int:

@@ -21,7 +21,7 @@ from .io import atomic_write_json, atomic_write_text, prepare_output_dir
 from .mount import compose_urdf
 from .objective import Weights
 from .optimizers import OPTIMIZERS
-from .parallel import default_workers
+from .parallel import default_workers, max_workers
 from .plan import evaluate_coefficients, optimize
 from .problem import build_problem
 from .report import result_document
@@ -166,6 +166,9 @@ def run(argv=None) -> int:
     polish = 0 if args.no_polish else opt.get("polish_evaluations")
     workers = (_int_arg("workers", args.workers, 1) if args.workers is not None
                else default_workers())
+    if workers > max_workers():
+        raise PlannerError(f"--workers {workers} is more than this machine can run: at most "
+                           f"{max_workers()} (4 per core, within the open-file limit)")
     coefficients = None
     if args.coefficients is not None:
         try:

@@ -23,6 +23,7 @@ import pinocchio as pin
 import scipy.optimize
 
 from .exceptions import TaskError, UnreachableTargetError
+from .ranges import DURATION_RANGE, LIMIT_RANGE, check_range
 from .robot import FreeFlyingRobot
 
 #: Default motion duration t_f [s]; see docs/paper-notes.md ("Duration").
@@ -114,7 +115,8 @@ class Task:
                 raise TaskError(f"{name} must be a number, got {value!r}")
             if not (np.isfinite(value) and value > 0):
                 raise TaskError(f"{name} must be a finite number > 0, got {value}")
-            set_(name, float(value))
+            bounds = DURATION_RANGE if name == "duration" else LIMIT_RANGE
+            set_(name, check_range(name, value, bounds, TaskError))
         set_("desired_base_position", self.base_position if self.desired_base_position is None
              else _vector("desired_base_position", self.desired_base_position, 3))
         set_("desired_base_quaternion_wxyz", self.base_quaternion_wxyz
