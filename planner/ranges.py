@@ -88,7 +88,13 @@ def resolution_error(problem, x) -> tuple[float, float, int]:
 
 
 def resolution_warning(problem, x) -> str | None:
-    """A warning if F changes by more than :data:`RESOLUTION_TOLERANCE` at four times the steps."""
+    """A warning if F changes by more than :data:`RESOLUTION_TOLERANCE` at four times the steps.
+
+    Only a :class:`planner.problem.PlanningProblem` (a dataclass) can be re-discretized; any
+    other objective (a wrapper) is not checked.
+    """
+    if not dataclasses.is_dataclass(problem):
+        return None
     coarse, fine, fine_steps = resolution_error(problem, x)
     if fine_steps == problem.discretization.steps or not np.isfinite([coarse, fine]).all():
         return None

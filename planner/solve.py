@@ -1,36 +1,88 @@
 """Command line: ``python -m planner.solve`` plans the paper's case (or a configured one).
 
-Exit codes: 0 success, 2 bad input (one line on stderr, nothing written), 130 interrupted
-(the best plan so far is written with ``interrupted: true``).
+Exit codes: 0 success, 2 bad input (one line on stderr, nothing written), 3 plan written but
+flagged (one ``warning:`` line per flag), 130 / 143 interrupted by SIGINT / SIGTERM (the best plan
+so far is written with ``interrupted: true``; a second signal while it is saved is recorded, not
+obeyed).
 """
 
 from __future__ import annotations
 
-import argparse
-import os
 import sys
-import tempfile
-import time
-from pathlib import Path
 
-import numpy as np
+try:  # Ctrl-C while the libraries load (about a second) must exit quietly too
+    import argparse
+    import contextlib
+    import signal
+    import tempfile
+    import threading
+    import time
+    import warnings
+    from pathlib import Path
 
-from .config import STANDARD_ROBOTS, load_settings
-from .exceptions import OutputError, PlannerError, TaskError
-from .io import atomic_write_json, atomic_write_text, prepare_output_dir
-from .mount import compose_urdf
-from .objective import Weights
-from .optimizers import OPTIMIZERS
-from .parallel import default_workers, max_workers
-from .plan import evaluate_coefficients, optimize
-from .problem import build_problem
-from .report import result_document
-from .robot import load_robot
-from .rollout import Discretization
-from .task import Task
+    import numpy as np
+
+    from .config import STANDARD_ROBOTS, load_settings
+    from .exceptions import PlannerError, TaskError
+    from .io import atomic_write_json, atomic_write_text, check_output_dir, staged_output
+    from .mount import compose_urdf
+    from .objective import Weights
+    from .optimizers import OPTIMIZERS
+    from .parallel import default_workers, max_workers
+    from .plan import evaluate_coefficients, optimize
+    from .problem import build_problem
+    from .ranges import resolution_warning
+    from .report import result_document
+    from .robot import load_robot
+    from .rollout import Discretization
+    from .task import Task
+except KeyboardInterrupt:  # pragma: no cover - timing-dependent, tested in a subprocess
+    if __name__ != "__main__":
+        raise
+    sys.stderr.write("interrupted before a plan existed; result.json not written\n")
+    sys.exit(130)
 
 EXIT_BAD_INPUT = 2
+EXIT_FLAGGED = 3
 EXIT_INTERRUPTED = 130
+
+
+class _Interrupts:
+    """SIGINT and SIGTERM handler: the first signal stops the search, later ones are recorded.
+
+    While ``armed`` the first signal raises ``KeyboardInterrupt`` (which the optimizers turn into
+    an "interrupted" result with the best plan so far); once the plan is being saved, or after
+    the first signal, signals are only recorded, so a second Ctrl-C cannot lose the plan.
+    """
+
+    def __init__(self):
+        self.signum = None
+        self.armed = True
+
+    def __call__(self, signum, frame):
+        first = self.signum is None
+        if first:
+            self.signum = signum
+        if first and self.armed:
+            raise KeyboardInterrupt
+
+    @property
+    def name(self) -> str:
+        """Name of the first signal received (``"SIGINT"``), or ``""``."""
+        return "" if self.signum is None else signal.Signals(self.signum).name
+
+    @contextlib.contextmanager
+    def installed(self):
+        """Handle SIGINT and SIGTERM in this block (main thread only)."""
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        previous = {sig: signal.signal(sig, self) for sig in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield self
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -68,29 +120,14 @@ def _int_arg(name, value, minimum):
     return number
 
 
-def _check_out(path: Path) -> None:
-    """Fail early, without creating anything, if ``path`` cannot become the output folder."""
-    if path.exists():
-        if not path.is_dir():
-            raise OutputError(f"output path {path} is a file, not a folder: choose another --out")
-        if not os.access(path, os.W_OK | os.X_OK):
-            raise OutputError(f"output folder {path} is not writable")
-        return
-    parent = path.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"cannot create output folder {path}: {parent} is not a writable "
-                          "folder")
-
-
 class _Progress:
     """A one-line progress bar on stderr (only on a terminal)."""
 
-    def __init__(self, total: int, enabled: bool):
+    def __init__(self, total: int, enabled: bool, interrupts: _Interrupts | None = None):
         self.total = max(total, 1)
         self.enabled = enabled and sys.stderr.isatty()
         self.start = time.perf_counter()
+        self.interrupts = interrupts
 
     def __call__(self, info):
         if self.enabled:
@@ -100,7 +137,8 @@ class _Progress:
                              f"{info.best_f:.4g}  evals {info.evaluations}  "
                              f"{time.perf_counter() - self.start:.1f} s")
             sys.stderr.flush()
-        return None
+        # a signal whose KeyboardInterrupt was absorbed elsewhere still stops the run
+        return self.interrupts is not None and self.interrupts.signum is not None
 
     def close(self):
         if self.enabled:
@@ -146,14 +184,63 @@ def _split_coefficients(argv):
     return argv[:i] + argv[j:], values
 
 
-def run(argv=None) -> int:
+def _output_names(settings, plots: bool) -> list[str]:
+    """Files of the output folder a run replaces (checked before the search)."""
+    names = ["result.json"]
+    if settings.robot in STANDARD_ROBOTS:
+        names.append(f"{settings.robot}_on_satellite.urdf")
+    return names + (["figures"] if plots else [])
+
+
+def _build(settings, folder: Path):
+    """Load the robot (composing a standard arm into ``folder``) and build the problem."""
+    urdf_text = None
+    if settings.robot in STANDARD_ROBOTS:
+        urdf_text = compose_urdf(settings.robot)
+        urdf_path = folder / f"{settings.robot}_on_satellite.urdf"
+        urdf_path.write_text(urdf_text)
+    else:
+        urdf_path = Path(settings.robot)
+    robot = load_robot(urdf_path, settings.ee_frame)
+    try:
+        task = Task(**settings.task)
+    except TypeError as exc:
+        raise TaskError(f"incomplete [task]: {exc}") from None
+    w = settings.weights
+    weights = Weights(attitude=w["K_q"], position=w["K_p"], rate=w["K_rate"],
+                      acceleration=w["K_acc"])
+    try:
+        disc = Discretization(**settings.rollout)
+    except ValueError as exc:
+        raise PlannerError(f"[rollout]: {exc}") from None
+    problem = build_problem(robot, task, weights, disc, settings.search_bound)
+    return problem, urdf_path.name, urdf_text
+
+
+def _save(out: Path, doc: dict, urdf_name: str, urdf_text, write_figures) -> None:
+    """Write result.json, the composed URDF and the figures together, or nothing."""
+    if not np.isfinite(doc["fitness"]):
+        raise PlannerError("the plan's F is not finite (the rollout diverged): check the robot's "
+                           "masses and the task; nothing written")
+    with staged_output(out) as stage:
+        if urdf_text is not None:
+            atomic_write_text(stage / urdf_name, urdf_text)
+            doc["robot"] = str((out / urdf_name).resolve())
+        atomic_write_json(stage / "result.json", doc)
+        if write_figures is not None:
+            write_figures([doc], stage / "figures")
+
+
+def run(argv=None, interrupts: _Interrupts | None = None) -> int:
     """Run the command line; returns the exit code."""
+    interrupts = _Interrupts() if interrupts is None else interrupts
     argv, coefficient_args = _split_coefficients(argv)
     args = build_parser().parse_args(argv)
     args.coefficients = coefficient_args
     out = Path(args.out)
-    _check_out(out)
+    check_output_dir(args.out)
     settings = load_settings(args.config, args.robot)
+    check_output_dir(out, _output_names(settings, args.plots))
     opt = settings.optimizer
     optimizer = args.optimizer or opt.get("name", "mspso")
     if optimizer not in OPTIMIZERS:
@@ -165,46 +252,20 @@ def run(argv=None) -> int:
                    else opt.get("generations"))
     polish = 0 if args.no_polish else opt.get("polish_evaluations")
     workers = (_int_arg("workers", args.workers, 1) if args.workers is not None
-               else default_workers())
+               else min(default_workers(), max_workers()))
     if workers > max_workers():
         raise PlannerError(f"--workers {workers} is more than this machine can run: at most "
                            f"{max_workers()} (4 per core, within the open-file limit)")
-    coefficients = None
-    if args.coefficients is not None:
-        try:
-            coefficients = np.array([float(c) for c in args.coefficients])
-        except ValueError:
-            bad = next(c for c in args.coefficients if not _is_float(c))
-            raise PlannerError(f"--coefficients must be numbers, got '{bad}'") from None
+    coefficients = _coefficients(args.coefficients)
     write_figures = _figure_writer() if args.plots else None
-
     with tempfile.TemporaryDirectory() as tmp:
-        urdf_text = None
-        if settings.robot in STANDARD_ROBOTS:
-            urdf_text = compose_urdf(settings.robot)
-            urdf_path = Path(tmp) / f"{settings.robot}_on_satellite.urdf"
-            urdf_path.write_text(urdf_text)
-        else:
-            urdf_path = Path(settings.robot)
-        robot = load_robot(urdf_path, settings.ee_frame)
-        try:
-            task = Task(**settings.task)
-        except TypeError as exc:
-            raise TaskError(f"incomplete [task]: {exc}") from None
-        w = settings.weights
-        weights = Weights(attitude=w["K_q"], position=w["K_p"], rate=w["K_rate"],
-                          acceleration=w["K_acc"])
-        try:
-            disc = Discretization(**settings.rollout)
-        except ValueError as exc:
-            raise PlannerError(f"[rollout]: {exc}") from None
-        problem = build_problem(robot, task, weights, disc, settings.search_bound)
+        problem, urdf_name, urdf_text = _build(settings, Path(tmp))
         if coefficients is not None:
             plan = evaluate_coefficients(problem, coefficients)
         else:
             params = OPTIMIZERS[optimizer][1]()
             total = params.generations if generations is None else generations
-            progress = _Progress(total, not args.quiet)
+            progress = _Progress(total, not args.quiet, interrupts)
             try:
                 plan = optimize(problem, optimizer, seed, generations, workers, progress,
                                 polish_evaluations=polish)
@@ -212,23 +273,44 @@ def run(argv=None) -> int:
                 progress.close()
             if plan.interrupted and plan.optimization.evaluations == 0:
                 raise KeyboardInterrupt  # stopped before any plan was evaluated
+        interrupts.armed = False  # from here on a signal is recorded: the plan is being saved
         doc = result_document(plan)
-        prepare_output_dir(out)
-        if urdf_text is not None:
-            final_urdf = out / urdf_path.name
-            atomic_write_text(final_urdf, urdf_text)
-            doc["robot"] = str(final_urdf.resolve())
-    doc["config_files"] = list(settings.sources)
-    doc["workers"] = workers
-    atomic_write_json(out / "result.json", doc)
-    if write_figures is not None:
-        write_figures([doc], out / "figures")
+        flagged = resolution_warning(problem, plan.x)
+        if flagged is not None:
+            doc["warnings"].append(flagged)
+        doc["config_files"] = [str(Path(source).resolve()) for source in settings.sources]
+        doc["workers"] = workers
+        _save(out, doc, urdf_name, urdf_text, write_figures)
+    return _report(doc, out, args.quiet, interrupts)
+
+
+def _report(doc: dict, out: Path, quiet: bool, interrupts: _Interrupts) -> int:
+    """Print the warnings, the summary and what was saved; return the exit code."""
     for warning in doc["warnings"]:
         print(f"warning: {warning}", file=sys.stderr)
-    if not args.quiet:
+    if not quiet:
         print(_summary(doc))
         print(f"wrote {out / 'result.json'}")
-    return EXIT_INTERRUPTED if doc["interrupted"] else 0
+    if interrupts.signum is not None:
+        what = ("the best plan so far" if doc["interrupted"]
+                else "the plan was complete and was saved whole")
+        print(f"interrupted ({interrupts.name}): {what} in {out / 'result.json'}",
+              file=sys.stderr)
+        return 128 + interrupts.signum
+    if doc["interrupted"]:
+        return EXIT_INTERRUPTED
+    return EXIT_FLAGGED if doc["warnings"] else 0
+
+
+def _coefficients(values):
+    """The ``--coefficients`` values as floats (None if not given)."""
+    if values is None:
+        return None
+    try:
+        return np.array([float(c) for c in values])
+    except ValueError:
+        bad = next(c for c in values if not _is_float(c))
+        raise PlannerError(f"--coefficients must be numbers, got '{bad}'") from None
 
 
 def _figure_writer():
@@ -253,15 +335,24 @@ def _is_float(text: str) -> bool:
 
 
 def main(argv=None) -> int:
-    """Entry point: bad input becomes one line on stderr and exit code 2."""
+    """Entry point: bad input becomes one line on stderr and exit code 2.
+
+    SIGINT and SIGTERM are handled by :class:`_Interrupts` during the whole run; numpy's
+    floating-point warnings are silenced (non-finite values are checked where they matter: a
+    non-finite plan is an error, not a result).
+    """
+    interrupts = _Interrupts()
     try:
-        return run(argv)
+        with interrupts.installed(), warnings.catch_warnings(), \
+                np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return run(argv, interrupts)
     except PlannerError as exc:
         print(f"error: {_one_line(exc) or type(exc).__name__}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("interrupted before a plan existed; result.json not written", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return 128 + (interrupts.signum or signal.SIGINT)
 
 
 if __name__ == "__main__":

@@ -548,8 +548,8 @@ def test_failed_result_write_leaves_no_result(tmp_path, capfd, monkeypatch):
     err = capfd.readouterr().err
     assert code == 2
     assert err.splitlines() == [f"error: cannot write {out / 'result.json'}: Input/output error"]
-    assert not (out / "result.json").exists()
-    assert _leftovers(out) == []
+    assert not out.exists(), "a failed run left a new output folder behind"
+    assert _leftovers(tmp_path) == []
 
 
 def test_json_text_is_standard_json():
