@@ -119,7 +119,7 @@ def check_output_dir(path, files=()) -> Path:
         The output folder (it may not exist yet; a symlink to a folder is followed).
     files : sequence of str
         Names, relative to ``path``, of the files that will be replaced
-        (:func:`check_output_file`).
+        (:func:`check_output_file`); a name ending in ``/`` is a folder that will receive files.
     """
     check_path_names(path, "output folder")
     path = Path(path)
@@ -131,7 +131,10 @@ def check_output_dir(path, files=()) -> Path:
         if not os.access(path, os.W_OK | os.X_OK):
             raise OutputError(f"output folder {path} is not writable")
         for name in files:
-            check_output_file(path / name)
+            if name.endswith("/"):
+                _check_folder(path / name.rstrip("/"))
+            else:
+                check_output_file(path / name)
         return path
     parent = path.absolute().parent
     while not parent.exists():
@@ -142,17 +145,34 @@ def check_output_dir(path, files=()) -> Path:
     return path
 
 
+def _check_folder(path: Path) -> None:
+    """Raise :class:`OutputError` unless ``path`` is missing or a real (not symlinked) folder."""
+    if path.is_symlink() or (path.exists() and not path.is_dir()):
+        raise OutputError(f"cannot write into {path}: it is not a folder (or is a symlink); "
+                          "move it away")
+
+
+def _check_merge(source: Path, target: Path) -> None:
+    """Check, before anything moves, that every file under ``source`` can replace its twin."""
+    for entry in source.iterdir():
+        dest = target / entry.name
+        if entry.is_dir():
+            _check_folder(dest)
+            if dest.is_dir():
+                _check_merge(entry, dest)
+        else:
+            check_output_file(dest)
+
+
 def _merge(source: Path, target: Path) -> None:
     """Move the files under ``source`` into ``target`` (renames on one file system)."""
     for entry in sorted(source.iterdir()):
         dest = target / entry.name
         if entry.is_dir():
-            if not dest.is_dir():
-                check_output_file(dest)
-                dest.mkdir()
+            dest.mkdir(exist_ok=True)
             _merge(entry, dest)
+            entry.rmdir()
         else:
-            check_output_file(dest)
             os.replace(entry, dest)
 
 
@@ -193,6 +213,7 @@ def staged_output(target):
         yield stage
         os.chmod(stage, 0o755)
         if merge:
+            _check_merge(stage, target)
             _merge(stage, target)
             stage.rmdir()
         else:

@@ -12,10 +12,8 @@ import sys
 
 try:  # Ctrl-C while the libraries load (about a second) must exit quietly too
     import argparse
-    import contextlib
     import signal
     import tempfile
-    import threading
     import time
     import warnings
     from pathlib import Path
@@ -23,7 +21,8 @@ try:  # Ctrl-C while the libraries load (about a second) must exit quietly too
     import numpy as np
 
     from .config import STANDARD_ROBOTS, load_settings
-    from .exceptions import PlannerError, TaskError
+    from .exceptions import OutputError, PlannerError, TaskError
+    from .interrupts import Interrupts
     from .io import atomic_write_json, atomic_write_text, check_output_dir, staged_output
     from .mount import compose_urdf
     from .objective import Weights
@@ -45,44 +44,6 @@ except KeyboardInterrupt:  # pragma: no cover - timing-dependent, tested in a su
 EXIT_BAD_INPUT = 2
 EXIT_FLAGGED = 3
 EXIT_INTERRUPTED = 130
-
-
-class _Interrupts:
-    """SIGINT and SIGTERM handler: the first signal stops the search, later ones are recorded.
-
-    While ``armed`` the first signal raises ``KeyboardInterrupt`` (which the optimizers turn into
-    an "interrupted" result with the best plan so far); once the plan is being saved, or after
-    the first signal, signals are only recorded, so a second Ctrl-C cannot lose the plan.
-    """
-
-    def __init__(self):
-        self.signum = None
-        self.armed = True
-
-    def __call__(self, signum, frame):
-        first = self.signum is None
-        if first:
-            self.signum = signum
-        if first and self.armed:
-            raise KeyboardInterrupt
-
-    @property
-    def name(self) -> str:
-        """Name of the first signal received (``"SIGINT"``), or ``""``."""
-        return "" if self.signum is None else signal.Signals(self.signum).name
-
-    @contextlib.contextmanager
-    def installed(self):
-        """Handle SIGINT and SIGTERM in this block (main thread only)."""
-        if threading.current_thread() is not threading.main_thread():
-            yield self
-            return
-        previous = {sig: signal.signal(sig, self) for sig in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            yield self
-        finally:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -123,7 +84,7 @@ def _int_arg(name, value, minimum):
 class _Progress:
     """A one-line progress bar on stderr (only on a terminal)."""
 
-    def __init__(self, total: int, enabled: bool, interrupts: _Interrupts | None = None):
+    def __init__(self, total: int, enabled: bool, interrupts: Interrupts | None = None):
         self.total = max(total, 1)
         self.enabled = enabled and sys.stderr.isatty()
         self.start = time.perf_counter()
@@ -189,7 +150,7 @@ def _output_names(settings, plots: bool) -> list[str]:
     names = ["result.json"]
     if settings.robot in STANDARD_ROBOTS:
         names.append(f"{settings.robot}_on_satellite.urdf")
-    return names + (["figures"] if plots else [])
+    return names + (["figures/"] if plots else [])
 
 
 def _build(settings, folder: Path):
@@ -228,12 +189,15 @@ def _save(out: Path, doc: dict, urdf_name: str, urdf_text, write_figures) -> Non
             doc["robot"] = str((out / urdf_name).resolve())
         atomic_write_json(stage / "result.json", doc)
         if write_figures is not None:
-            write_figures([doc], stage / "figures")
+            try:
+                write_figures([doc], stage / "figures")
+            except (ValueError, OverflowError, RuntimeError) as exc:  # matplotlib's own errors
+                raise OutputError(f"cannot draw the figures: {_one_line(exc)}") from None
 
 
-def run(argv=None, interrupts: _Interrupts | None = None) -> int:
+def run(argv=None, interrupts: Interrupts | None = None) -> int:
     """Run the command line; returns the exit code."""
-    interrupts = _Interrupts() if interrupts is None else interrupts
+    interrupts = Interrupts() if interrupts is None else interrupts
     argv, coefficient_args = _split_coefficients(argv)
     args = build_parser().parse_args(argv)
     args.coefficients = coefficient_args
@@ -284,7 +248,7 @@ def run(argv=None, interrupts: _Interrupts | None = None) -> int:
     return _report(doc, out, args.quiet, interrupts)
 
 
-def _report(doc: dict, out: Path, quiet: bool, interrupts: _Interrupts) -> int:
+def _report(doc: dict, out: Path, quiet: bool, interrupts: Interrupts) -> int:
     """Print the warnings, the summary and what was saved; return the exit code."""
     for warning in doc["warnings"]:
         print(f"warning: {warning}", file=sys.stderr)
@@ -337,11 +301,11 @@ def _is_float(text: str) -> bool:
 def main(argv=None) -> int:
     """Entry point: bad input becomes one line on stderr and exit code 2.
 
-    SIGINT and SIGTERM are handled by :class:`_Interrupts` during the whole run; numpy's
+    SIGINT and SIGTERM are handled by :class:`Interrupts` during the whole run; numpy's
     floating-point warnings are silenced (non-finite values are checked where they matter: a
     non-finite plan is an error, not a result).
     """
-    interrupts = _Interrupts()
+    interrupts = Interrupts()
     try:
         with interrupts.installed(), warnings.catch_warnings(), \
                 np.errstate(all="ignore"):
