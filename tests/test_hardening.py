@@ -1,0 +1,303 @@
+"""Hostile but realistic runs of ``python -m planner.solve`` (issue 18).
+
+Inputs that are not regular files, output paths that cannot hold the output, output that must
+appear all together or not at all, a rollout too coarse for its plan, worker caps, and random
+valid inputs (F finite or a non-zero exit). The signal tests with real processes are in
+``test_signals.py``; the bad URDF, config and number cases in ``test_cli.py``.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from test_cli import PAPER, _snapshot, assert_bad_input, write
+
+import planner.parallel
+import planner.plots
+from planner.exceptions import OutputError
+from planner.io import MAX_INPUT_BYTES, read_bytes, staged_output
+from planner.parallel import ParallelObjective, max_workers
+from planner.problem import build_problem
+from planner.robot import load_robot
+from planner.rollout import Discretization
+from planner.solve import main
+from planner.task import Task
+
+FAST = ["--generations", "1", "--optimizer", "pso", "--workers", "1", "--no-polish"]
+
+
+def _leftovers(folder: Path):
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*.tmp"))
+
+
+# --- inputs -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("flag", ["--robot", "--config"])
+@pytest.mark.parametrize("kind", ["zero-device", "fifo"])
+def test_input_must_be_a_regular_file(flag, kind, tmp_path, capfd):
+    if kind == "zero-device":
+        path = Path("/dev/zero")
+        if not path.exists():
+            pytest.skip("no /dev/zero")
+    else:
+        path = tmp_path / "pipe"
+        os.mkfifo(path)  # nobody writes: opening it for reading would block
+    assert_bad_input(capfd, [flag, str(path)], tmp_path / "out", str(path),
+                     "not a regular file")
+
+
+def test_input_size_is_bounded(tmp_path, capfd):
+    big = tmp_path / "big.toml"
+    with open(big, "wb") as fh:  # sparse: no disk used
+        fh.truncate(MAX_INPUT_BYTES + 1)
+    assert_bad_input(capfd, ["--config", str(big)], tmp_path / "out", str(big), "MiB")
+
+
+def test_read_bytes_reads_a_regular_file_whole(tmp_path):
+    data = os.urandom(5000)
+    (tmp_path / "f").write_bytes(data)
+    assert read_bytes(tmp_path / "f", "file") == data
+
+
+# --- output paths, checked before the search -----------------------------------------------
+
+def test_empty_out_is_refused(tmp_path, capfd, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    before = _snapshot(tmp_path)
+    code = main([*FAST, "--out", "", "--quiet"])
+    err = capfd.readouterr().err
+    assert code == 2 and err.splitlines() == [err.strip()] and "empty" in err
+    assert _snapshot(tmp_path) == before, "--out '' wrote into the current folder"
+
+
+def test_dangling_symlink_out_is_refused(tmp_path, capfd):
+    link = tmp_path / "out"
+    link.symlink_to(tmp_path / "gone")
+    assert_bad_input(capfd, [*FAST], link, "dangling symlink")
+    assert not (tmp_path / "gone").exists()
+
+
+@pytest.mark.parametrize("where", ["folder", "parent"])
+def test_names_over_255_bytes_are_refused(where, tmp_path, capfd):
+    long = "é" * 128  # 256 bytes in UTF-8
+    out = tmp_path / long if where == "folder" else tmp_path / long / "out"
+    code = main([*FAST, "--out", str(out), "--quiet"])
+    err = capfd.readouterr().err
+    assert code == 2 and err.splitlines() == [err.strip()]
+    assert "256 bytes" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("kind", ["symlink", "fifo", "folder"])
+def test_only_regular_files_are_replaced(kind, tmp_path, capfd):
+    out = tmp_path / "out"
+    out.mkdir()
+    victim = tmp_path / "elsewhere.json"
+    victim.write_text("precious\n")
+    if kind == "symlink":
+        (out / "result.json").symlink_to(victim)
+    elif kind == "fifo":
+        os.mkfifo(out / "result.json")
+    else:
+        (out / "result.json").mkdir()
+    assert_bad_input(capfd, FAST, out, "result.json")
+    assert victim.read_text() == "precious\n"
+
+
+def test_a_file_named_figures_is_refused_before_the_search(tmp_path, capfd):
+    out = tmp_path / "out"
+    out.mkdir()
+    write(out / "result.json", '{"from": "an earlier run"}\n')
+    write(out / "figures", "not a folder\n")
+    assert_bad_input(capfd, [*FAST, "--plots"], out, "figures", "not a folder")
+
+
+# --- all-or-nothing output ---------------------------------------------------------------
+
+def _failing_figures(results, out_dir):
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "fig3_fitness.png").write_bytes(b"\x89PNG half")
+    raise OutputError(f"cannot write {out_dir / 'fig4.png'}: No space left on device")
+
+
+@pytest.mark.parametrize("existing", [True, False], ids=["existing-out", "new-out"])
+def test_a_figure_failure_leaves_the_old_output_intact(existing, tmp_path, capfd, monkeypatch):
+    out = tmp_path / "out"
+    if existing:
+        out.mkdir()
+        write(out / "result.json", '{"from": "an earlier run"}\n')
+        (out / "figures").mkdir()
+        (out / "figures" / "fig3_fitness.png").write_bytes(b"old figure")
+    before = _snapshot(out)
+    monkeypatch.setattr(planner.plots, "write_figures", _failing_figures)
+    code = main([*FAST, "--plots", "--out", str(out), "--quiet"])
+    err = capfd.readouterr().err
+    assert code == 2, err
+    assert err.splitlines() == [err.strip()] and "No space left on device" in err
+    assert str(out) in err and ".tmp" not in err  # the file as the user knows it
+    assert _snapshot(out) == before
+    assert _leftovers(tmp_path) == []
+
+
+def test_a_move_failure_leaves_a_new_out_absent(tmp_path, monkeypatch):
+    out = tmp_path / "a" / "b" / "out"
+
+    def full_disk(*args):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(planner.io.os, "rename", full_disk)
+    with pytest.raises(OutputError, match="No space left"):
+        with staged_output(out) as stage:
+            (stage / "result.json").write_text("{}")
+    assert list(tmp_path.iterdir()) == [], "empty folders were left behind"
+
+
+def test_staged_output_keeps_unrelated_files_and_replaces_ours(tmp_path):
+    out = tmp_path / "out"
+    (out / "figures").mkdir(parents=True)
+    write(out / "notes.txt", "mine\n")
+    write(out / "result.json", "old\n")
+    write(out / "figures" / "old.png", "old figure\n")
+    with staged_output(out) as stage:
+        write(stage / "result.json", "new\n")
+        (stage / "figures").mkdir()
+        write(stage / "figures" / "new.png", "new figure\n")
+    assert _snapshot(out) == {"figures": None, "figures/new.png": b"new figure\n",
+                              "figures/old.png": b"old figure\n", "notes.txt": b"mine\n",
+                              "result.json": b"new\n"}
+
+
+def test_interrupt_while_staging_changes_nothing(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    write(out / "result.json", "old\n")
+    with pytest.raises(KeyboardInterrupt):
+        with staged_output(out) as stage:
+            write(stage / "result.json", "new\n")
+            raise KeyboardInterrupt
+    assert _snapshot(out) == {"result.json": b"old\n"}
+
+
+# --- successful runs: no warnings, resolved config paths, coarse rollouts flagged -----------
+
+def test_successful_run_is_silent_and_stores_resolved_config(tmp_path, capfd, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    write(tmp_path / "c.toml", "[rollout]\nsteps = 28\n")
+    code = main([*FAST, "--config", "c.toml", "--out", "out", "--quiet"])
+    captured = capfd.readouterr()
+    assert code == 0 and captured.err == "" and captured.out == ""
+    doc = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert doc["config_files"] == [PAPER.sources[0], str(tmp_path / "c.toml")]
+    assert all(Path(p).is_absolute() for p in doc["config_files"])
+
+
+@pytest.fixture(scope="module")
+def paper_plan_coefficients(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plan") / "out"
+    assert main(["--generations", "5", "--workers", "1", "--out", str(out), "--quiet"]) == 0
+    return json.loads((out / "result.json").read_text())["coefficients"]
+
+
+def test_too_coarse_rollout_is_flagged_with_its_error(paper_plan_coefficients, tmp_path, capfd):
+    config = write(tmp_path / "coarse.toml", "[rollout]\nsteps = 1\n")
+    out = tmp_path / "out"
+    code = main(["--config", str(config), "--coefficients",
+                 *map(str, paper_plan_coefficients), "--out", str(out), "--quiet"])
+    err = capfd.readouterr().err
+    assert code == 3, err
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("warning: ") and "too coarse" in lines[0]
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["warnings"] == [lines[0][len("warning: "):]]
+    # independently: the default resolution gives a clearly different F for the same plan
+    robot = load_robot(PAPER.robot, PAPER.ee_frame)
+    fine = build_problem(robot, Task(**PAPER.task), discretization=Discretization(steps=112))
+    f_fine = fine.objective(np.array(doc["coefficients_normalized"])[None])[0]
+    assert abs(doc["fitness"] - f_fine) > 0.05 * f_fine
+    assert f"{f_fine:.3g}"[:3] in lines[0]
+
+
+def test_default_resolution_is_not_flagged(paper_plan_coefficients, tmp_path, capfd):
+    code = main(["--coefficients", *map(str, paper_plan_coefficients),
+                 "--out", str(tmp_path / "out"), "--quiet"])
+    assert code == 0 and capfd.readouterr().err == ""
+
+
+# --- random valid inputs: F is finite or the run says why not ----------------------------------
+
+@settings(max_examples=12, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(duration=st.floats(1e-3, 1e4), bound=st.floats(0.1, 50.0),
+       steps=st.integers(1, 40), scale=st.floats(-8.0, 8.0),
+       weights=st.lists(st.floats(1e-6, 1e3), min_size=4, max_size=4),
+       unit=st.lists(st.floats(-1.0, 1.0), min_size=12, max_size=12))
+def test_random_valid_inputs_give_finite_f_or_a_non_zero_exit(
+        duration, bound, steps, scale, weights, unit, tmp_path_factory, capfd):
+    folder = tmp_path_factory.mktemp("prop")
+    k = dict(zip(("K_q", "K_p", "K_rate", "K_acc"), weights))
+    config = write(folder / "c.toml", (
+        f"[task]\nduration = {duration!r}\n[search]\nbound = {bound!r}\n"
+        f"[rollout]\nsteps = {steps}\n[objective]\n"
+        + "".join(f"{name} = {value!r}\n" for name, value in k.items())))
+    # coefficients a_ik = u * bound * 10^scale / t_f^k: from inside the box to far outside it
+    a = [u * bound * 10.0 ** scale / duration ** (6 + i % 2) for i, u in enumerate(unit)]
+    out = folder / "out"
+    code = main(["--config", str(config), "--coefficients", *map(repr, a),
+                 "--out", str(out), "--quiet"])
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    assert code in (0, 2, 3), err
+    if code == 0:
+        doc = json.loads((out / "result.json").read_text())
+        assert np.isfinite(doc["fitness"]) and err == ""
+    if code == 2:
+        assert err.splitlines() == [err.strip()] and err.startswith("error: ")
+        assert not out.exists()
+
+
+# --- workers -----------------------------------------------------------------------------------
+
+def test_worker_cap_follows_cores_and_the_open_file_limit(monkeypatch):
+    import resource
+
+    monkeypatch.setattr(planner.parallel, "default_workers", lambda: 64)
+    monkeypatch.setattr(resource, "getrlimit", lambda which: (512, 4096))
+    assert max_workers() == (512 - planner.parallel.RESERVED_FDS) // 3 < 64 * 4
+    monkeypatch.setattr(resource, "getrlimit", lambda which: (10 ** 6, 10 ** 6))
+    assert max_workers() == 64 * planner.parallel.WORKERS_PER_CORE
+    with pytest.raises(ValueError, match="at most"):
+        ParallelObjective(np.sum, max_workers() + 1)
+
+
+def _socket_inodes(pid: int) -> set[str]:
+    inodes = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith("socket:"):
+            inodes.add(target)
+    return inodes
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="needs Linux /proc")
+def test_workers_hold_no_end_of_the_main_process(tmp_path):
+    with ParallelObjective(_row_sums, 3) as objective:
+        assert np.allclose(objective(np.ones((6, 2))), 2.0)
+        ours = {f"socket:[{os.fstat(c.fileno()).st_ino}]" for c in objective._conns}
+        for proc in objective._procs:
+            held = _socket_inodes(proc.pid)
+            assert held, "a worker without its pipe end"
+            assert not held & ours, "a worker holds an end of the main process's pipes"
+
+
+def _row_sums(x):
+    return np.asarray(x).sum(axis=1)
