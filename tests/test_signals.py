@@ -1,0 +1,146 @@
+"""Signals sent to a real ``python -m planner.solve`` (issue 18).
+
+Double SIGINT 20 ms apart keeps the plan; SIGTERM saves it with exit 143; SIGINT during the
+imports exits quietly; SIGKILL of the main process leaves no worker alive 5 s later.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs Linux /proc")
+#: Seconds a subprocess may take for work that normally takes well under one.
+SLACK = 60
+
+
+def _solve(*args):
+    return subprocess.Popen([sys.executable, "-m", "planner.solve", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def _children(pid: int) -> set[int]:
+    found = set()
+    try:
+        for task in os.listdir(f"/proc/{pid}/task"):
+            with open(f"/proc/{pid}/task/{task}/children") as fh:
+                found.update(int(c) for c in fh.read().split())
+    except (FileNotFoundError, ProcessLookupError):
+        pass
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            state = fh.read().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state not in ("Z", "X")
+
+
+def _searching(proc, workers: int = 2) -> set[int]:
+    """Wait until the worker pool runs and the search has done some generations."""
+    deadline = time.monotonic() + SLACK
+    found: set[int] = set()
+    while len(found) < workers and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+        found = _children(proc.pid)
+    assert len(found) == workers, "the worker pool did not start"
+    time.sleep(1.0)
+    assert proc.poll() is None, "the search ended before it could be interrupted"
+    return found
+
+
+def _finish(proc, timeout=15):
+    try:
+        return proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+def _saved_plan(out):
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["interrupted"] is True and doc["status"] == "interrupted"
+    assert np.isfinite(doc["fitness"]) and doc["generations"] > 0
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
+    return doc
+
+
+def test_double_sigint_20_ms_apart_keeps_the_plan(tmp_path):
+    out = tmp_path / "out"
+    proc = _solve("--workers", "2", "--generations", "1000", "--out", str(out), "--quiet")
+    workers = _searching(proc)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = _finish(proc)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "before a plan existed" not in stderr
+    assert stderr.splitlines() == [f"interrupted (SIGINT): the best plan so far in "
+                                   f"{out / 'result.json'}"]
+    _saved_plan(out)
+    time.sleep(0.5)
+    assert not [pid for pid in workers if _alive(pid)]
+
+
+def test_sigterm_saves_the_best_plan_and_exits_143(tmp_path):
+    out = tmp_path / "out"
+    proc = _solve("--workers", "2", "--generations", "1000", "--out", str(out), "--quiet")
+    workers = _searching(proc)
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = _finish(proc)
+    assert proc.returncode == 143, stderr
+    assert "Traceback" not in stderr and "SIGTERM" in stderr
+    _saved_plan(out)
+    time.sleep(0.5)
+    assert not [pid for pid in workers if _alive(pid)]
+
+
+def _maps_mention(pid: int, name: str) -> bool:
+    try:
+        with open(f"/proc/{pid}/maps") as fh:
+            return name in fh.read()
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+
+
+def test_sigint_during_the_imports_exits_quietly(tmp_path):
+    out = tmp_path / "out"
+    proc = _solve("--out", str(out), "--quiet")
+    deadline = time.monotonic() + SLACK
+    while not _maps_mention(proc.pid, "numpy") and time.monotonic() < deadline:
+        time.sleep(0.005)  # numpy is loading: the libraries are being imported
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = _finish(proc)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
+    assert stderr.splitlines() == ["interrupted before a plan existed; result.json not written"]
+    assert stdout == "" and not out.exists()
+
+
+def test_sigkill_of_the_main_process_leaves_no_worker_alive(tmp_path):
+    out = tmp_path / "out"
+    proc = _solve("--workers", "2", "--generations", "100000", "--out", str(out), "--quiet")
+    workers = _searching(proc)
+    proc.kill()  # the main process only, not its process group
+    proc.wait()
+    deadline = time.monotonic() + 5.0
+    while [pid for pid in workers if _alive(pid)] and time.monotonic() < deadline:
+        time.sleep(0.05)
+    survivors = [pid for pid in workers if _alive(pid)]
+    for pid in survivors:  # do not leave them running if the test fails
+        os.kill(pid, signal.SIGKILL)
+    assert not survivors, "workers outlived the main process by 5 s"
+    # the caller's pipes are closed once the last process of the run has exited
+    assert proc.stdout.read() == "" and proc.stderr.read() == ""
