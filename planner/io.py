@@ -127,7 +127,8 @@ def check_output_dir(path, files=()) -> Path:
         raise OutputError(f"output folder {path} is a dangling symlink (to {os.readlink(path)})")
     if path.exists():
         if not path.is_dir():
-            raise OutputError(f"output path {path} is a file, not a folder: choose another --out")
+            raise OutputError(f"cannot write into {path}: it is a file, not a folder; choose "
+                              "another output folder")
         if not os.access(path, os.W_OK | os.X_OK):
             raise OutputError(f"output folder {path} is not writable")
         for name in files:

@@ -172,8 +172,11 @@ def _check_joints(root: ET.Element, path: Path) -> None:
 
 
 @contextlib.contextmanager
-def _console_output():
-    """Collect what C++ code (urdfdom) writes to file descriptor 2, as a list of lines."""
+def console_output():
+    """Collect what C++ code (urdfdom) writes to file descriptor 2, as a list of lines.
+
+    Use as ``with console_output() as lines: ...``; ``lines`` is filled when the block ends.
+    """
     lines: list[str] = []
     try:
         sys.stderr.flush()
@@ -216,7 +219,7 @@ def load_robot(urdf_path, ee_frame: str = DEFAULT_EE_FRAME) -> FreeFlyingRobot:
     _check_joints(root, path)
     check_physics(root, path)
     failure = None
-    with _console_output() as console:
+    with console_output() as console:
         try:
             model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
         except (RuntimeError, ValueError) as exc:

@@ -15,7 +15,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from planner.exceptions import PlannerError
+from planner.exceptions import OutputError, PlannerError
+from planner.io import check_output_dir, staged_output
 from planner.plots import write_figures
 
 from .result import FIGURE_FIELDS, load_result
@@ -42,10 +43,16 @@ def main(argv=None) -> int:
     """Run the command line; return the exit code."""
     args = build_parser().parse_args(argv)
     try:
+        check_output_dir(args.out)
         results = [load_result(path, FIGURE_FIELDS) for path in args.results]
-        written = write_figures(results, args.out)
+        with staged_output(args.out) as stage:  # every figure appears, or none
+            try:
+                staged = write_figures(results, stage)
+            except (ValueError, OverflowError, RuntimeError) as exc:  # matplotlib's own
+                raise OutputError(f"cannot draw the figures: {exc}") from None
+        written = [args.out / path.relative_to(stage) for path in staged]
     except PlannerError as exc:
-        print(f"viz.figures: error: {exc}", file=sys.stderr)
+        print(f"viz.figures: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

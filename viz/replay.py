@@ -26,7 +26,7 @@ from pathlib import Path
 import meshcat
 
 from planner.exceptions import OutputError, PlannerError
-from planner.io import atomic_write_bytes
+from planner.io import atomic_write_bytes, check_output_file
 
 from .result import REPLAY_FIELDS, load_result, resolve_robot
 from .scene import PlanScene, add_plan
@@ -90,11 +90,10 @@ def write_html(result: dict, urdf: Path, out: Path, time_scale: float = 1.0,
     OutputError
         If the folder of ``out`` does not exist or cannot be written.
     """
-    folder = out.resolve().parent
+    check_output_file(out)  # only a regular file is replaced (not a FIFO, symlink, device)
+    folder = out.absolute().parent
     if not folder.is_dir():
         raise OutputError(f"cannot write {out}: folder {folder} does not exist")
-    if out.is_dir():
-        raise OutputError(f"cannot write {out}: it is a folder; give a file name")
     window = RecordingWindow(title=f"{urdf.stem}: plan replay")
     vis = meshcat.Visualizer(window=window)
     scene = add_plan(vis, result, urdf, time_scale=time_scale, loop=loop)
@@ -130,6 +129,8 @@ def main(argv=None) -> int:
     """Run the command line; return the exit code."""
     args = build_parser().parse_args(argv)
     try:
+        if args.html is not None:  # before any work: the page must have somewhere to go
+            check_output_file(args.html)
         result = load_result(args.result, REPLAY_FIELDS)
         urdf = resolve_robot(result, args.result)
         if args.html is not None:
@@ -141,7 +142,7 @@ def main(argv=None) -> int:
         else:
             serve(result, urdf, args.time_scale, not args.no_loop, args.open)
     except PlannerError as exc:
-        print(f"viz.replay: error: {exc}", file=sys.stderr)
+        print(f"viz.replay: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("", file=sys.stderr)

@@ -15,6 +15,10 @@ import numpy as np
 
 from planner.exceptions import PlannerError
 from planner.io import read_bytes
+from planner.ranges import LIMIT_RANGE
+
+#: Longest integer literal accepted in a result file (digits): every one converts to a float.
+MAX_INTEGER_DIGITS = 300
 
 #: Fields the replay needs (``trajectory.x`` is the field ``x`` of the ``trajectory`` object).
 REPLAY_FIELDS = (
@@ -66,13 +70,31 @@ def load_result(path, fields=REPLAY_FIELDS) -> dict:
     path = Path(path)
     data = read_bytes(path, "result file", ResultFileError)
     try:
-        result = json.loads(data)
+        result = json.loads(data, parse_int=_small_int(path))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ResultFileError(f"{path} is not valid JSON ({exc})") from None
+        raise ResultFileError(f"{path} is not valid JSON ({_one_line(exc)})") from None
+    except RecursionError:
+        raise ResultFileError(f"{path} nests arrays or objects too deeply to be a result "
+                              "file") from None
     if not isinstance(result, dict):
         raise ResultFileError(f"{path} holds a JSON {type(result).__name__}, expected an object")
     check_result(result, fields, source=str(path))
     return result
+
+
+def _small_int(path):
+    """``parse_int`` for :func:`json.loads` refusing integers of more than a few digits."""
+    def parse(text: str) -> int:
+        digits = len(text.lstrip("-"))
+        if digits > MAX_INTEGER_DIGITS:
+            raise ResultFileError(f"{path} has an integer of {digits} digits; a result file "
+                                  f"holds at most {MAX_INTEGER_DIGITS}")
+        return int(text)
+    return parse
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split())
 
 
 def check_result(result: dict, fields=REPLAY_FIELDS, source: str = "result") -> None:
@@ -103,10 +125,11 @@ def check_result(result: dict, fields=REPLAY_FIELDS, source: str = "result") -> 
     for key in ("rate_limit", "acceleration_limit"):
         if key in fields:
             value = result[key]
+            low, high = LIMIT_RANGE
             if (not isinstance(value, (int, float)) or isinstance(value, bool)
-                    or not math.isfinite(value) or value <= 0):
+                    or not math.isfinite(value) or not low <= value <= high):
                 raise ResultFileError(
-                    f"{source}: '{key}' must be a positive number, got {value!r}")
+                    f"{source}: '{key}' must be a number in [{low:g}, {high:g}], got {value!r}")
     if "history" in fields:
         _check_history(result, source)
     trajectory = result.get("trajectory")
@@ -122,7 +145,9 @@ def trajectory_array(result: dict, name: str) -> np.ndarray:
 def resolve_robot(result: dict, result_path) -> Path:
     """Return the URDF named by ``result["robot"]``.
 
-    A relative path is looked up from the current folder, then from the result file's folder.
+    A relative path is looked up from the current folder, then from the result file's folder;
+    if the recorded file is gone (an output folder copied or moved), the file of that name
+    beside the result file is tried last.
 
     Raises
     ------
@@ -133,8 +158,11 @@ def resolve_robot(result: dict, result_path) -> Path:
     if not isinstance(robot, str) or not robot:
         raise ResultFileError(f"{result_path}: 'robot' must be the path of a URDF")
     candidates = [Path(robot)]
+    beside = Path(result_path).resolve().parent
     if not candidates[0].is_absolute():
-        candidates.append(Path(result_path).resolve().parent / robot)
+        candidates.append(beside / robot)
+    if (beside / Path(robot).name) not in candidates:
+        candidates.append(beside / Path(robot).name)
     for candidate in candidates:
         if candidate.is_file():
             return candidate

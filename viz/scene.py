@@ -22,7 +22,7 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
 from planner.exceptions import RobotDescriptionError
-from planner.robot import package_dirs
+from planner.robot import console_output, package_dirs
 
 from .result import ResultFileError, trajectory_array
 
@@ -105,12 +105,21 @@ class RobotVisuals:
 
     def __init__(self, urdf_path, joint_names):
         self.urdf_path = Path(urdf_path)
-        try:
-            self.model, self.visual_model = pin.buildModelsFromUrdf(
-                str(self.urdf_path), package_dirs=package_dirs(),
-                root_joint=pin.JointModelFreeFlyer(), geometry_types=pin.GeometryType.VISUAL)
-        except (RuntimeError, ValueError) as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        failure = None
+        with console_output() as console:  # urdfdom's C++ messages must not leak
+            try:
+                self.model, self.visual_model = pin.buildModelsFromUrdf(
+                    str(self.urdf_path), package_dirs=package_dirs(),
+                    root_joint=pin.JointModelFreeFlyer(),
+                    geometry_types=pin.GeometryType.VISUAL)
+            except (RuntimeError, ValueError) as exc:
+                failure = exc
+        if failure is not None:
+            reasons = [line.strip()[len("Error:"):].strip() for line in console
+                       if line.strip().startswith("Error:")]
+            text = str(failure).strip()
+            first = reasons[0] if reasons else (text.splitlines()[0] if text
+                                                else type(failure).__name__)
             raise RobotDescriptionError(
                 f"Pinocchio cannot build the visual model of {self.urdf_path}: {first}") from None
         self.data = self.model.createData()
