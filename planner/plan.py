@@ -15,7 +15,7 @@ import numpy as np
 
 from .exceptions import TaskError
 from .optimizers import OPTIMIZERS, OptimizeResult
-from .parallel import ParallelObjective
+from .parallel import ParallelObjective, max_workers
 from .problem import PlanningProblem
 from .ranges import MAX_NORMALIZED_COEFFICIENT
 from .trajectory import from_paper_coefficients, to_paper_coefficients
@@ -98,6 +98,9 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         raise TaskError(f"seed must be an integer >= 0, got {seed!r}")
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise TaskError(f"workers must be an integer >= 1, got {workers!r}")
+    if workers > max_workers():
+        raise TaskError(f"workers must be at most {max_workers()} on this machine (a few per "
+                        f"core, within the open-file limit), got {workers}")
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
     with ParallelObjective(problem, workers) as objective:

@@ -301,3 +301,25 @@ def test_workers_hold_no_end_of_the_main_process(tmp_path):
 
 def _row_sums(x):
     return np.asarray(x).sum(axis=1)
+
+
+def test_sigint_while_saving_keeps_the_whole_output(tmp_path, capfd, monkeypatch):
+    import signal
+
+    real = planner.plots.write_figures
+
+    def interrupted_figures(results, out_dir):
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the figures are drawn
+        return real(results, out_dir)
+
+    monkeypatch.setattr(planner.plots, "write_figures", interrupted_figures)
+    out = tmp_path / "out"
+    code = main([*FAST, "--plots", "--out", str(out), "--quiet"])
+    err = capfd.readouterr().err
+    assert code == 130 and "Traceback" not in err
+    assert err.splitlines() == [f"interrupted (SIGINT): the plan was complete and was saved "
+                                f"whole in {out / 'result.json'}"]
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["interrupted"] is False and np.isfinite(doc["fitness"])
+    assert sorted(p.name for p in (out / "figures").iterdir())  # the figures are there too
+    assert _leftovers(tmp_path) == []
