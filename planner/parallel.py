@@ -31,6 +31,7 @@ import os
 import signal
 import sys
 import threading
+import weakref
 
 import numpy as np
 
@@ -103,6 +104,14 @@ def _signals_ignored():
             signal.signal(sig, handler)
 
 
+def _kill(procs) -> None:
+    """SIGKILL and reap the processes of ``procs`` still alive."""
+    for proc in procs:
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
+
+
 def default_workers() -> int:
     """Number of usable cores."""
     try:
@@ -173,6 +182,9 @@ class ParallelObjective:
                 except BaseException:
                     self.close(terminate=True)
                     raise
+            # Workers ignore SIGTERM, so multiprocessing's exit handler (terminate, then join)
+            # would wait forever for workers of a pool never closed: kill them first.
+            weakref.finalize(self, _kill, list(self._procs))
         return self
 
     def __exit__(self, exc_type, exc, tb):

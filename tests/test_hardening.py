@@ -323,3 +323,21 @@ def test_sigint_while_saving_keeps_the_whole_output(tmp_path, capfd, monkeypatch
     assert doc["interrupted"] is False and np.isfinite(doc["fitness"])
     assert sorted(p.name for p in (out / "figures").iterdir())  # the figures are there too
     assert _leftovers(tmp_path) == []
+
+
+def test_a_pool_never_closed_does_not_hang_the_interpreter_exit(tmp_path):
+    import subprocess
+    import sys
+
+    script = ("import numpy as np\n"
+              "from planner.parallel import ParallelObjective\n"
+              "pool = ParallelObjective(np.sum, 2).__enter__()\n"
+              "print(sorted(p.pid for p in pool._procs), flush=True)\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    pids = json.loads(proc.stdout)
+    assert len(pids) == 2
+    for pid in pids:
+        assert not os.path.exists(f"/proc/{pid}/status") or "State:\tZ" in open(
+            f"/proc/{pid}/status").read()
