@@ -27,6 +27,8 @@ WEIGHT_RANGE = (1e-12, 1e12)
 SEARCH_BOUND_RANGE = (1e-9, 1e3)
 #: Magnitude of normalized coefficients a_ik t_f^k [rad] accepted by --coefficients.
 MAX_NORMALIZED_COEFFICIENT = 1e4
+#: Magnitude of positions in the inertial frame [m] (base, target): 1000 km.
+MAX_POSITION = 1e6
 #: Magnitude of URDF joint limits [rad or m].
 MAX_JOINT_LIMIT = 1e4
 #: Magnus steps: a 40-row generation needs about 14 KB per step and row (134 GiB measured at

@@ -23,7 +23,7 @@ import pinocchio as pin
 import scipy.optimize
 
 from .exceptions import TaskError, UnreachableTargetError
-from .ranges import DURATION_RANGE, LIMIT_RANGE, check_range
+from .ranges import DURATION_RANGE, LIMIT_RANGE, MAX_POSITION, check_range
 from .robot import FreeFlyingRobot
 
 #: Default motion duration t_f [s]; see docs/paper-notes.md ("Duration").
@@ -123,6 +123,11 @@ class Task:
              if self.desired_base_quaternion_wxyz is None
              else _unit_quaternion("desired_base_quaternion_wxyz",
                                    self.desired_base_quaternion_wxyz))
+        for name in ("base_position", "target_position", "desired_base_position"):
+            value = getattr(self, name)
+            if value is not None and np.max(np.abs(value)) > MAX_POSITION:
+                raise TaskError(f"{name} {value.tolist()} m is too far: positions must lie "
+                                f"within +-{MAX_POSITION:g} m")
         if self.target_ik not in TARGET_IK_METHODS:
             raise TaskError(f"target_ik must be one of {', '.join(TARGET_IK_METHODS)}, got "
                             f"{self.target_ik!r}")
