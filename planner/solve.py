@@ -8,38 +8,40 @@ obeyed).
 
 from __future__ import annotations
 
+import signal
 import sys
 
-try:  # Ctrl-C while the libraries load (about a second) must exit quietly too
-    import argparse
-    import signal
-    import tempfile
-    import time
-    import warnings
-    from pathlib import Path
+#: Signals received while the libraries below load (``python -m planner.solve`` only). They are
+#: recorded, not raised: a KeyboardInterrupt inside numpy's import turns into an ImportError
+#: traceback. :func:`main` acts on them once the imports are done.
+STARTUP_SIGNALS: list[int] = []
+if __name__ == "__main__":
+    for _signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(_signum, lambda signum, frame: STARTUP_SIGNALS.append(signum))
 
-    import numpy as np
+import argparse
+import tempfile
+import time
+import warnings
+from pathlib import Path
 
-    from .config import STANDARD_ROBOTS, load_settings
-    from .exceptions import OutputError, PlannerError, TaskError
-    from .interrupts import Interrupts
-    from .io import atomic_write_json, atomic_write_text, check_output_dir, staged_output
-    from .mount import compose_urdf
-    from .objective import Weights
-    from .optimizers import OPTIMIZERS
-    from .parallel import default_workers, max_workers
-    from .plan import evaluate_coefficients, optimize
-    from .problem import build_problem
-    from .ranges import resolution_warning
-    from .report import result_document
-    from .robot import load_robot
-    from .rollout import Discretization
-    from .task import Task
-except KeyboardInterrupt:  # pragma: no cover - timing-dependent, tested in a subprocess
-    if __name__ != "__main__":
-        raise
-    sys.stderr.write("interrupted before a plan existed; result.json not written\n")
-    sys.exit(130)
+import numpy as np
+
+from .config import STANDARD_ROBOTS, load_settings
+from .exceptions import OutputError, PlannerError, TaskError
+from .interrupts import Interrupts
+from .io import atomic_write_json, atomic_write_text, check_output_dir, staged_output
+from .mount import compose_urdf
+from .objective import Weights
+from .optimizers import OPTIMIZERS
+from .parallel import default_workers, max_workers
+from .plan import evaluate_coefficients, optimize
+from .problem import build_problem
+from .ranges import resolution_warning
+from .report import result_document
+from .robot import load_robot
+from .rollout import Discretization
+from .task import Task
 
 EXIT_BAD_INPUT = 2
 EXIT_FLAGGED = 3
@@ -309,6 +311,9 @@ def main(argv=None) -> int:
     try:
         with interrupts.installed(), warnings.catch_warnings(), \
                 np.errstate(all="ignore"):
+            if STARTUP_SIGNALS:  # Ctrl-C or SIGTERM while the libraries loaded
+                interrupts.signum = STARTUP_SIGNALS[0]
+                raise KeyboardInterrupt
             warnings.simplefilter("ignore", RuntimeWarning)
             return run(argv, interrupts)
     except PlannerError as exc:

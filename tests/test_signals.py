@@ -115,15 +115,17 @@ def _maps_mention(pid: int, name: str) -> bool:
         return False
 
 
-def test_sigint_during_the_imports_exits_quietly(tmp_path):
+@pytest.mark.parametrize("library", ["numpy", "pinocchio"])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_during_the_imports_exits_quietly(signum, library, tmp_path):
     out = tmp_path / "out"
     proc = _solve("--out", str(out), "--quiet")
     deadline = time.monotonic() + SLACK
-    while not _maps_mention(proc.pid, "numpy") and time.monotonic() < deadline:
-        time.sleep(0.005)  # numpy is loading: the libraries are being imported
-    proc.send_signal(signal.SIGINT)
+    while not _maps_mention(proc.pid, library) and time.monotonic() < deadline:
+        time.sleep(0.002)  # the library is loading: the imports are under way
+    proc.send_signal(signum)
     stdout, stderr = _finish(proc)
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == 128 + signum, stderr
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
     assert stderr.splitlines() == ["interrupted before a plan existed; result.json not written"]
     assert stdout == "" and not out.exists()
