@@ -341,3 +341,24 @@ def test_a_pool_never_closed_does_not_hang_the_interpreter_exit(tmp_path):
     for pid in pids:
         assert not os.path.exists(f"/proc/{pid}/status") or "State:\tZ" in open(
             f"/proc/{pid}/status").read()
+
+
+def test_a_non_finite_plan_never_exits_0(tmp_path, capfd, monkeypatch):
+    # Every known way to a non-finite F is refused at the input; this guards the ones unknown.
+    import planner.solve
+
+    real = planner.solve.result_document
+
+    def diverged(plan):
+        doc = real(plan)
+        doc["fitness"] = float("nan")
+        return doc
+
+    monkeypatch.setattr(planner.solve, "result_document", diverged)
+    out = tmp_path / "out"
+    out.mkdir()
+    write(out / "result.json", "old\n")
+    code = main([*FAST, "--out", str(out), "--quiet"])
+    err = capfd.readouterr().err
+    assert code == 2 and err.splitlines() == [err.strip()] and "not finite" in err
+    assert _snapshot(out) == {"result.json": b"old\n"}
