@@ -86,8 +86,13 @@ def _worker(conn, objective, parent: int, inherited=()) -> None:
             reply = (False, exc)
         try:
             conn.send(reply)
+        except OSError:  # the main process is gone
+            return
         except Exception as exc:  # noqa: BLE001 - e.g. an exception that does not pickle
-            conn.send((False, RuntimeError(f"{type(exc).__name__}: {exc}")))
+            try:
+                conn.send((False, RuntimeError(f"{type(exc).__name__}: {exc}")))
+            except OSError:
+                return
 
 
 @contextlib.contextmanager
