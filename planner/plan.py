@@ -103,9 +103,16 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
                         f"core, within the open-file limit), got {workers}")
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
-    with ParallelObjective(problem, workers) as objective:
-        result = minimize(objective, problem.lower, problem.upper, rng, params,
-                          callback=callback)
+    result = None
+    pool = ParallelObjective(problem, workers)
+    try:
+        with pool as objective:
+            result = minimize(objective, problem.lower, problem.upper, rng, params,
+                              callback=callback)
+    except KeyboardInterrupt:
+        if result is None:
+            raise
+        pool.close(terminate=True)  # Ctrl-C while the workers stopped: the search had ended
     return Plan(problem=problem, x=np.asarray(result.x, dtype=float), optimizer=optimizer,
                 seed=seed, optimization=result, wall_time_s=time.perf_counter() - start)
 

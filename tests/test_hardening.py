@@ -362,3 +362,24 @@ def test_a_non_finite_plan_never_exits_0(tmp_path, capfd, monkeypatch):
     err = capfd.readouterr().err
     assert code == 2 and err.splitlines() == [err.strip()] and "not finite" in err
     assert _snapshot(out) == {"result.json": b"old\n"}
+
+
+def test_ctrl_c_while_the_workers_stop_keeps_the_finished_search(monkeypatch):
+    from planner.plan import optimize
+
+    robot = load_robot(PAPER.robot, PAPER.ee_frame)
+    problem = build_problem(robot, Task(**PAPER.task), discretization=Discretization(steps=4))
+    real_close = ParallelObjective.close
+    calls = []
+
+    def interrupted_close(self, terminate=False):
+        calls.append(terminate)
+        if len(calls) == 1:
+            raise KeyboardInterrupt  # the first signal lands just after the search ended
+        return real_close(self, terminate)
+
+    monkeypatch.setattr(ParallelObjective, "close", interrupted_close)
+    plan = optimize(problem, "pso", seed=0, generations=2, workers=2, polish_evaluations=0)
+    assert calls == [False, True]
+    assert not plan.interrupted and plan.optimization.generations == 2
+    assert np.isfinite(plan.optimization.fun)
