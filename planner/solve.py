@@ -1,26 +1,40 @@
 """Command line: ``python -m planner.solve`` plans the paper's case (or a configured one).
 
 Exit codes: 0 success, 2 bad input (one line on stderr, nothing written), 3 plan written but
-flagged (the end effector does not reach the target: one ``warning:`` line), 130 interrupted
-(the best plan so far is written with ``interrupted: true``).
+flagged (one ``warning:`` line per flag), 130 / 143 interrupted by SIGINT / SIGTERM (the best plan
+so far is written with ``interrupted: true``; a second signal while it is saved is recorded, not
+obeyed).
 """
 
 from __future__ import annotations
 
-import argparse
-import os
+import signal
 import sys
+
+#: Signals received while the libraries below load (``python -m planner.solve`` only). They are
+#: recorded, not raised: a KeyboardInterrupt inside numpy's import turns into an ImportError
+#: traceback. :func:`main` acts on them once the imports are done.
+STARTUP_SIGNALS: list[int] = []
+if __name__ == "__main__":
+    for _signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(_signum, lambda signum, frame: STARTUP_SIGNALS.append(signum))
+
+import argparse
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .api import problem_from_settings, write_plan
-from .config import load_settings
+from .config import STANDARD_ROBOTS, load_settings
 from .exceptions import OutputError, PlannerError
+from .interrupts import Interrupts
+from .io import check_output_dir
 from .optimizers import OPTIMIZERS
-from .parallel import default_workers
+from .parallel import default_workers, max_workers
 from .plan import evaluate_coefficients, optimize
+from .ranges import resolution_warning
 from .report import result_document
 
 EXIT_BAD_INPUT = 2
@@ -63,29 +77,14 @@ def _int_arg(name, value, minimum):
     return number
 
 
-def _check_out(path: Path) -> None:
-    """Fail early, without creating anything, if ``path`` cannot become the output folder."""
-    if path.exists():
-        if not path.is_dir():
-            raise OutputError(f"output path {path} is a file, not a folder: choose another --out")
-        if not os.access(path, os.W_OK | os.X_OK):
-            raise OutputError(f"output folder {path} is not writable")
-        return
-    parent = path.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"cannot create output folder {path}: {parent} is not a writable "
-                          "folder")
-
-
 class _Progress:
     """A one-line progress bar on stderr (only on a terminal)."""
 
-    def __init__(self, total: int, enabled: bool):
+    def __init__(self, total: int, enabled: bool, interrupts: Interrupts | None = None):
         self.total = max(total, 1)
         self.enabled = enabled and sys.stderr.isatty()
         self.start = time.perf_counter()
+        self.interrupts = interrupts
 
     def __call__(self, info):
         if self.enabled:
@@ -95,7 +94,8 @@ class _Progress:
                              f"{info.best_f:.4g}  evals {info.evaluations}  "
                              f"{time.perf_counter() - self.start:.1f} s")
             sys.stderr.flush()
-        return None
+        # a signal whose KeyboardInterrupt was absorbed elsewhere still stops the run
+        return self.interrupts is not None and self.interrupts.signum is not None
 
     def close(self):
         if self.enabled:
@@ -162,14 +162,24 @@ def _split_coefficients(argv):
     return argv[:i] + argv[j:], values
 
 
-def run(argv=None) -> int:
+def _output_names(settings, plots: bool) -> list[str]:
+    """Files of the output folder a run replaces (checked before the search)."""
+    names = ["result.json"]
+    if settings.robot in STANDARD_ROBOTS:
+        names.append(f"{settings.robot}_on_satellite.urdf")
+    return names + (["figures/"] if plots else [])
+
+
+def run(argv=None, interrupts: Interrupts | None = None) -> int:
     """Run the command line; returns the exit code."""
+    interrupts = Interrupts() if interrupts is None else interrupts
     argv, coefficient_args = _split_coefficients(argv)
     args = build_parser().parse_args(argv)
     args.coefficients = coefficient_args
     out = Path(args.out)
-    _check_out(out)
+    check_output_dir(args.out)
     settings = load_settings(args.config, args.robot)
+    check_output_dir(out, _output_names(settings, args.plots))
     opt = settings.optimizer
     optimizer = args.optimizer or opt.get("name", "mspso")
     if optimizer not in OPTIMIZERS:
@@ -181,23 +191,19 @@ def run(argv=None) -> int:
                    else opt.get("generations"))
     polish = 0 if args.no_polish else opt.get("polish_evaluations")
     workers = (_int_arg("workers", args.workers, 1) if args.workers is not None
-               else default_workers())
-    coefficients = None
-    if args.coefficients is not None:
-        try:
-            coefficients = np.array([float(c) for c in args.coefficients])
-        except ValueError:
-            bad = next(c for c in args.coefficients if not _is_float(c))
-            raise PlannerError(f"--coefficients must be numbers, got '{bad}'") from None
+               else min(default_workers(), max_workers()))
+    if workers > max_workers():
+        raise PlannerError(f"--workers {workers} is more than this machine can run: at most "
+                           f"{max_workers()} (4 per core, within the open-file limit)")
+    coefficients = _coefficients(args.coefficients)
     write_figures = _figure_writer() if args.plots else None
-
     problem = problem_from_settings(settings)
     if coefficients is not None:
         plan = evaluate_coefficients(problem, coefficients)
     else:
         params = OPTIMIZERS[optimizer][1]()
         total = params.generations if generations is None else generations
-        progress = _Progress(total, not args.quiet)
+        progress = _Progress(total, not args.quiet, interrupts)
         try:
             plan = optimize(problem, optimizer, seed, generations, workers, progress,
                             polish_evaluations=polish,
@@ -206,19 +212,49 @@ def run(argv=None) -> int:
             progress.close()
         if plan.interrupted and plan.optimization.evaluations == 0:
             raise KeyboardInterrupt  # stopped before any plan was evaluated
+    interrupts.armed = False  # from here on a signal is recorded: the plan is being saved
     doc = result_document(plan)
+    flagged = resolution_warning(problem, plan.x, plan.theta_final)
+    if flagged is not None:
+        doc["warnings"].append(flagged)
     doc["workers"] = workers
-    write_plan(plan, out, doc)
-    if write_figures is not None:
-        write_figures([doc], out / "figures")
+    if not np.isfinite(doc["fitness"]):
+        raise PlannerError("the plan's F is not finite (the rollout diverged): check the robot's "
+                           "masses and the task; nothing written")
+    try:
+        write_plan(plan, out, doc, write_figures)
+    except (ValueError, OverflowError, RuntimeError) as exc:  # matplotlib's own errors
+        raise OutputError(f"cannot draw the figures: {_one_line(exc)}") from None
+    return _report(doc, out, args.quiet, interrupts)
+
+
+def _report(doc: dict, out: Path, quiet: bool, interrupts: Interrupts) -> int:
+    """Print the warnings, the summary and what was saved; return the exit code."""
     for warning in doc["warnings"]:
         print(f"warning: {warning}", file=sys.stderr)
-    if not args.quiet:
+    if not quiet:
         print(_summary(doc))
         print(f"wrote {out / 'result.json'}")
+    if interrupts.signum is not None:
+        what = ("the best plan so far" if doc["interrupted"]
+                else "the plan was complete and was saved whole")
+        print(f"interrupted ({interrupts.name}): {what} in {out / 'result.json'}",
+              file=sys.stderr)
+        return 128 + interrupts.signum
     if doc["interrupted"]:
         return EXIT_INTERRUPTED
-    return 0 if doc["reached"] else EXIT_FLAGGED
+    return EXIT_FLAGGED if doc["warnings"] else 0
+
+
+def _coefficients(values):
+    """The ``--coefficients`` values as floats (None if not given)."""
+    if values is None:
+        return None
+    try:
+        return np.array([float(c) for c in values])
+    except ValueError:
+        bad = next(c for c in values if not _is_float(c))
+        raise PlannerError(f"--coefficients must be numbers, got '{bad}'") from None
 
 
 def _figure_writer():
@@ -243,15 +279,27 @@ def _is_float(text: str) -> bool:
 
 
 def main(argv=None) -> int:
-    """Entry point: bad input becomes one line on stderr and exit code 2."""
+    """Entry point: bad input becomes one line on stderr and exit code 2.
+
+    SIGINT and SIGTERM are handled by :class:`Interrupts` during the whole run; numpy's
+    floating-point warnings are silenced (non-finite values are checked where they matter: a
+    non-finite plan is an error, not a result).
+    """
+    interrupts = Interrupts()
     try:
-        return run(argv)
+        with interrupts.installed(), warnings.catch_warnings(), \
+                np.errstate(all="ignore"):
+            if STARTUP_SIGNALS:  # Ctrl-C or SIGTERM while the libraries loaded
+                interrupts.signum = STARTUP_SIGNALS[0]
+                raise KeyboardInterrupt
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return run(argv, interrupts)
     except PlannerError as exc:
         print(f"error: {_one_line(exc) or type(exc).__name__}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("interrupted before a plan existed; result.json not written", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return 128 + (interrupts.signum or signal.SIGINT)
 
 
 if __name__ == "__main__":
