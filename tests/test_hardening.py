@@ -227,7 +227,7 @@ def test_too_coarse_rollout_is_flagged_with_its_error(paper_plan_coefficients, t
     f_fine = fine.objective(np.array(doc["coefficients_normalized"])[None])[0]
     first = doc["first_motion"]["fitness"]  # the planned motion at steps = 1
     assert abs(first - f_fine) > 0.05 * f_fine
-    assert f"{f_fine:.3g}"[:3] in coarse[0]
+    assert f"F = {first:.4g}" in coarse[0] and "with 4 steps" in coarse[0]
 
 
 def test_default_resolution_is_not_flagged(paper_plan_coefficients, tmp_path, capfd):
