@@ -20,6 +20,10 @@
       <geometry><cylinder radius="2" length="4"/></geometry>
       <material name="base_gold"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="2" length="4"/></geometry>
+    </collision>
   </link>
   <joint name="joint1" type="revolute">
     <parent link="base"/>
@@ -40,6 +44,10 @@
       <geometry><cylinder radius="0.05" length="0.2"/></geometry>
       <material name="arm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.2"/></geometry>
+    </collision>
   </link>
   <joint name="joint2" type="revolute">
     <parent link="link1"/>
@@ -60,6 +68,10 @@
       <geometry><cylinder radius="0.05" length="0.3"/></geometry>
       <material name="arm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 -0.15 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.3"/></geometry>
+    </collision>
   </link>
   <joint name="joint3" type="revolute">
     <parent link="link2"/>
@@ -80,6 +92,10 @@
       <geometry><cylinder radius="0.05" length="1.0"/></geometry>
       <material name="arm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 -0.5" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="1.0"/></geometry>
+    </collision>
   </link>
   <joint name="joint4" type="revolute">
     <parent link="link3"/>
@@ -100,6 +116,10 @@
       <geometry><cylinder radius="0.05" length="1.0"/></geometry>
       <material name="arm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0.5 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.05" length="1.0"/></geometry>
+    </collision>
   </link>
   <joint name="joint5" type="revolute">
     <parent link="link4"/>
@@ -120,6 +140,10 @@
       <geometry><cylinder radius="0.05" length="0.3"/></geometry>
       <material name="arm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0.15 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.3"/></geometry>
+    </collision>
   </link>
   <joint name="joint6" type="revolute">
     <parent link="link5"/>
@@ -140,6 +164,10 @@
       <geometry><cylinder radius="0.05" length="0.2"/></geometry>
       <material name="arm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.4" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.2"/></geometry>
+    </collision>
   </link>
   <!-- End effector: l5 + l6 = 0.5 m past joint 6 along its axis (Table II, row e). -->
   <joint name="end_effector_joint" type="fixed">
