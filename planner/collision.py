@@ -32,7 +32,11 @@ from .robot import FreeFlyingRobot, package_dirs
 #: Default clearance ``[task] clearance``: pairs closer than this are penalized [m].
 DEFAULT_CLEARANCE = 0.02
 #: Link pairs never checked, with the reason (URDF link names, either order).
-DISABLED_PAIRS: dict = {}
+DISABLED_PAIRS: dict = {
+    ("wrist_1_link", "wrist_3_link"): "UR5, Never: the two wrist links sit 13-14 mm apart "
+    "(as hulls) in every one of 20000 random states and never touch; kept, the pair would "
+    "count as a clearance shortfall along every path",
+}
 #: Index of Pinocchio's free-flyer joint: the satellite body.
 SATELLITE_JOINT = 1
 

@@ -1,0 +1,180 @@
+"""Collision geometry, pair choice, the exact check (coal) and the conservative capsule proxy."""
+
+import itertools
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import PAPER_URDF
+
+from planner.collision import (
+    DISABLED_PAIRS,
+    SATELLITE_JOINT,
+    CollisionModelError,
+    build_collision_model,
+    clearance_penalty,
+    link_name,
+)
+from planner.mount import mount_arm
+from planner.proxy import build_proxy, joint_placements
+from planner.robot import load_robot
+
+#: Default initial joint angles of configs/ur5.toml and configs/panda.toml.
+INITIAL = {"paper": np.zeros(6),
+           "ur5": np.array([0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]),
+           "panda": np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])}
+
+
+@pytest.fixture(scope="module", params=["paper", "ur5", "panda"])
+def collision(request, tmp_path_factory):
+    if request.param == "paper":
+        urdf = PAPER_URDF
+    else:
+        urdf = mount_arm(request.param, tmp_path_factory.mktemp(request.param))
+    model = build_collision_model(load_robot(urdf))
+    return request.param, model, build_proxy(model)
+
+
+@pytest.fixture(scope="module")
+def paper_collision():
+    return build_collision_model(load_robot(PAPER_URDF))
+
+
+def random_states(robot, count, seed):
+    return np.random.default_rng(seed).uniform(robot.lower, robot.upper,
+                                               (count, robot.n_joints))
+
+
+def test_paper_pairs_are_all_but_neighbours(paper_collision):
+    bodies = ["base"] + [f"link{i}" for i in range(1, 7)]
+    neighbours = {frozenset(bodies[i:i + 2]) for i in range(6)}
+    expected = {frozenset(p) for p in itertools.combinations(bodies, 2)} - neighbours
+    got = [frozenset(p) for p in paper_collision.pair_names]
+    assert len(got) == len(set(got)) and set(got) == expected
+
+
+def test_pairs_skip_same_and_adjacent_bodies_and_cover_the_satellite(collision):
+    name, model, _ = collision
+    robot, objects = model.robot, model.geometry.geometryObjects
+    parents = robot.model.parents
+    chosen = {frozenset(p) for p in model.pairs}
+    off = {frozenset(names) for names in DISABLED_PAIRS}
+    satellite = [g for g, o in enumerate(objects) if o.parentJoint == SATELLITE_JOINT]
+    assert any(link_name(objects[g]) in ("base", "satellite") for g in satellite)
+    for i, j in itertools.combinations(range(len(objects)), 2):
+        a, b = objects[i].parentJoint, objects[j].parentJoint
+        adjacent = a == b or parents[a] == b or parents[b] == a
+        disabled = frozenset((link_name(objects[i]), link_name(objects[j]))) in off
+        assert (frozenset((i, j)) in chosen) == (not adjacent and not disabled), \
+            (name, objects[i].name, objects[j].name)
+    arm = [g for g, o in enumerate(objects)
+           if o.parentJoint != SATELLITE_JOINT and parents[o.parentJoint] != SATELLITE_JOINT]
+    assert arm
+    for g, s in itertools.product(arm, satellite):  # every arm link not on the mount
+        assert frozenset((g, s)) in chosen
+
+
+def test_vectorized_forward_kinematics_matches_pinocchio(collision):
+    _, model, _ = collision
+    robot = model.robot
+    theta = random_states(robot, 7, 1)
+    rot, pos = joint_placements(robot.model, theta)
+    data = robot.model.createData()
+    for b in range(len(theta)):
+        pin.forwardKinematics(robot.model, data, robot.configuration([0, 0, 0], [1, 0, 0, 0],
+                                                                     theta[b]))
+        for j in range(1, robot.model.njoints):
+            np.testing.assert_allclose(rot[b, j], data.oMi[j].rotation, atol=1e-12)
+            np.testing.assert_allclose(pos[b, j], data.oMi[j].translation, atol=1e-12)
+
+
+def test_proxy_is_conservative_against_coal(collision):
+    name, model, proxy = collision
+    theta = random_states(model.robot, 400, 2)
+    exact = model.distances(theta)
+    approx = proxy.distances(theta)
+    assert approx.shape == exact.shape
+    apart = exact >= 0
+    assert apart.any() and (~apart).any(), "the sample must hold touching and free pairs"
+    assert np.all(approx[apart] <= exact[apart] + 1e-9), name
+    assert np.all(approx[~apart] <= 1e-9), name  # intersecting objects: proxy says so too
+    assert np.median(exact[apart] - approx[apart]) < 0.06  # and stays useful
+
+
+def test_proxy_accepts_a_time_axis(paper_collision):
+    proxy = build_proxy(paper_collision)
+    theta = random_states(paper_collision.robot, 12, 3).reshape(3, 4, 6)
+    np.testing.assert_array_equal(proxy.distances(theta),
+                                  proxy.distances(theta.reshape(12, 6)).reshape(3, 4, -1))
+
+
+def test_initial_poses_are_collision_free(collision):
+    name, model, _ = collision
+    check = model.check(INITIAL[name][None, :])
+    assert check.min_distance[0] > 0.01, (name, check.pair_names[0])
+
+
+def test_distances_do_not_depend_on_the_base_pose(paper_collision):
+    theta = random_states(paper_collision.robot, 20, 4)
+    moved = paper_collision.distances(theta, [0.3, -1.2, 4.0],
+                                      [np.cos(0.4), 0.0, np.sin(0.4) * 0.6, np.sin(0.4) * 0.8])
+    np.testing.assert_allclose(moved, paper_collision.distances(theta), atol=1e-9)
+
+
+def _axis_depth(robot, geometry, theta):
+    """Deepest point of each link's axis inside the base cylinder: independent of coal [m]."""
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, robot.configuration([0, 0, 0], [1, 0, 0, 0], theta))
+    depth = {}
+    for obj in geometry.geometryObjects:
+        if obj.parentJoint == SATELLITE_JOINT:
+            continue
+        placement = data.oMi[obj.parentJoint] * obj.placement
+        half = obj.geometry.halfLength
+        points = [placement.act(np.array([0, 0, z])) for z in np.linspace(-half, half, 101)]
+        sdf = [max(np.hypot(p[0], p[1]) - 2.0, abs(p[2]) - 2.0) for p in points]
+        depth[link_name(obj)] = -min(sdf)
+    return depth
+
+
+def test_a_link_pushed_into_the_satellite_is_found_with_its_pair(paper_collision):
+    robot = paper_collision.robot
+    found = 0
+    for theta2 in np.linspace(0.8, 0.98, 7):  # the wrist dips into the top face, alone
+        theta = np.array([0.0, theta2, 0.3, 0.0, -0.4, 0.0])
+        depth = _axis_depth(robot, paper_collision.geometry, theta)
+        inside = [link for link, d in depth.items() if d > 0]
+        if len(inside) != 1:
+            continue
+        found += 1
+        check = paper_collision.check(theta[None, :])
+        assert check.min_distance[0] < 0
+        assert set(check.pair_names[0]) == {"base", inside[0]}
+        assert abs(-check.min_distance[0] - depth[inside[0]]) < 0.06
+    assert found >= 4
+
+
+def test_clearance_penalty():
+    d = np.array([[[0.5, 0.03], [0.01, 0.04]],     # path 0: pair 0 dips to 0.01 m
+                  [[0.5, -0.10], [0.3, 0.02]]])    # path 1: pair 1 penetrates 0.10 m
+    np.testing.assert_allclose(clearance_penalty(d, 0.02), [0.01, 0.12])
+    assert clearance_penalty(np.full((1, 3, 2), 0.02), 0.02)[0] == 0.0
+    deeper = d.copy()
+    deeper[1, 0, 1] = -0.2
+    assert clearance_penalty(deeper)[1] > clearance_penalty(d)[1]
+    for bad in ({"distances": np.zeros(3)}, {"distances": d, "clearance": -0.01},
+                {"distances": d, "clearance": np.nan}):
+        with pytest.raises(CollisionModelError):
+            clearance_penalty(**{"clearance": 0.02, **bad})
+
+
+def test_a_urdf_without_collision_geometry_is_refused(tmp_path):
+    text = PAPER_URDF.read_text()
+    start = text.index("<collision>")
+    while "<collision>" in text:
+        start = text.index("<collision>")
+        text = text[:start] + text[text.index("</collision>") + len("</collision>"):]
+    urdf = tmp_path / "bare.urdf"
+    urdf.write_text(text)
+    with pytest.raises(CollisionModelError, match="no <collision>"):
+        build_collision_model(load_robot(urdf))
