@@ -44,6 +44,13 @@ def _positive(key, v):
     return v
 
 
+def _nonnegative(key, v):
+    v = _number(key, v)
+    if v < 0:
+        raise ConfigError(f"{key} must be >= 0, got {v:g}")
+    return v
+
+
 def _integer(key, v, minimum=None):
     if isinstance(v, bool) or not isinstance(v, int):
         raise ConfigError(f"{key} must be an integer, got {v!r}")
@@ -68,12 +75,30 @@ def _vector(size=None):
     return check
 
 
+def _limit(urdf: bool):
+    """A joint limit: a number > 0 for every joint, a list of one per joint, or "urdf"."""
+    def check(key, v):
+        if isinstance(v, str):
+            if urdf and v == "urdf":
+                return v
+            raise ConfigError(f"{key} must be a number > 0, a list with one per joint"
+                              + (' or "urdf"' if urdf else "") + f", got {v!r}")
+        if isinstance(v, list):
+            values = _vector()(key, v)
+            if not values or min(values) <= 0:
+                raise ConfigError(f"{key} must be a non-empty list of numbers > 0, got {v}")
+            return values
+        return _positive(key, v)
+    return check
+
+
 SCHEMA = {
     "robot": {"urdf": _string, "ee_frame": _string},
     "task": {
         "base_position": _vector(3), "base_quaternion_wxyz": _vector(4),
         "joint_initial": _vector(), "target_position": _vector(3), "target_joints": _vector(),
-        "duration": _positive, "rate_limit": _positive, "acceleration_limit": _positive,
+        "duration": _positive, "rate_limit": _limit(urdf=True),
+        "acceleration_limit": _limit(urdf=False), "clearance": _nonnegative,
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
         "target_ik": _string,
     },

@@ -74,6 +74,9 @@ class FreeFlyingRobot:
         Joint position limits from the URDF [rad].
     base_link : str
         Name of the root link (the free-floating base).
+    velocity_limit : ndarray, shape (n,)
+        Joint rate limits from the URDF ``<limit velocity>`` [rad/s] (or [m/s]); what
+        ``rate_limit = "urdf"`` uses (:meth:`planner.task.Task.with_robot_limits`).
     """
 
     model: pin.Model
@@ -84,6 +87,7 @@ class FreeFlyingRobot:
     lower: np.ndarray
     upper: np.ndarray
     base_link: str
+    velocity_limit: np.ndarray | None = None
 
     @property
     def n_joints(self) -> int:
@@ -233,10 +237,12 @@ def load_robot(urdf_path, ee_frame: str = DEFAULT_EE_FRAME) -> FreeFlyingRobot:
     joint_names = tuple(model.names[i] for i in range(2, model.njoints))
     lower = np.array(model.lowerPositionLimit[7:], dtype=float)
     upper = np.array(model.upperPositionLimit[7:], dtype=float)
-    lower.flags.writeable = False
-    upper.flags.writeable = False
+    velocity = np.array(model.velocityLimit[6:], dtype=float)
+    for arr in (lower, upper, velocity):
+        arr.flags.writeable = False
     base_link = next(f.name for f in model.frames
                      if f.parentJoint == 1 and f.type == pin.FrameType.BODY)
     return FreeFlyingRobot(model=model, urdf_path=path.resolve(), ee_frame=ee_frame,
                            ee_frame_id=model.getFrameId(ee_frame), joint_names=joint_names,
-                           lower=lower, upper=upper, base_link=base_link)
+                           lower=lower, upper=upper, base_link=base_link,
+                           velocity_limit=velocity)

@@ -16,13 +16,16 @@ position. Two choices (``Task.target_ik``):
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 import scipy.optimize
 
+from .collision import DEFAULT_CLEARANCE
 from .exceptions import TaskError, UnreachableTargetError
+from .limits import checked_limit, joint_limits, positive_number
 from .robot import FreeFlyingRobot
 
 #: Default motion duration t_f [s]; see docs/paper-notes.md ("Duration").
@@ -70,10 +73,12 @@ class Task:
         Desired joint angles Theta_d [rad]; exactly one of the two targets is given.
     duration : float
         Motion duration t_f [s].
-    rate_limit : float
-        Joint-rate bound |theta_dot| <= rate_limit [rad/s] (6.1).
-    acceleration_limit : float
-        Joint-acceleration bound [rad/s^2] (6.1).
+    rate_limit : float, ndarray (n,) or "urdf"
+        Joint-rate bound |theta_dot_i| <= rate_limit_i [rad/s] (6.1): one number for every
+        joint, one per joint, or ``"urdf"`` for the URDF's ``<limit velocity>`` (resolved by
+        :meth:`with_robot_limits`).
+    acceleration_limit : float or ndarray (n,)
+        Joint-acceleration bound [rad/s^2] (6.1), one number or one per joint.
     desired_base_position : ndarray (3,)
         Base position wanted at t_f [m]; the initial one by default.
     desired_base_quaternion_wxyz : ndarray (4,)
@@ -81,6 +86,8 @@ class Task:
     target_ik : str
         How theta_d is chosen for a target position: ``"nearest"`` (the paper's, default) or
         ``"min_base_offset"`` (see the module docstring).
+    clearance : float
+        Distance every checked pair of bodies should keep [m] (:mod:`planner.collision`).
     """
 
     base_position: np.ndarray
@@ -89,11 +96,12 @@ class Task:
     target_position: np.ndarray | None = None
     target_joints: np.ndarray | None = None
     duration: float = DEFAULT_DURATION
-    rate_limit: float = float(PAPER_RATE_LIMIT)
-    acceleration_limit: float = float(PAPER_ACCELERATION_LIMIT)
+    rate_limit: float | np.ndarray | str = float(PAPER_RATE_LIMIT)
+    acceleration_limit: float | np.ndarray = float(PAPER_ACCELERATION_LIMIT)
     desired_base_position: np.ndarray | None = field(default=None)
     desired_base_quaternion_wxyz: np.ndarray | None = field(default=None)
     target_ik: str = "nearest"
+    clearance: float = DEFAULT_CLEARANCE
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -108,13 +116,14 @@ class Task:
         else:
             set_("target_joints", _vector("target_joints", self.target_joints,
                                           self.joint_initial.size))
-        for name in ("duration", "rate_limit", "acceleration_limit"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
-                raise TaskError(f"{name} must be a number, got {value!r}")
-            if not (np.isfinite(value) and value > 0):
-                raise TaskError(f"{name} must be a finite number > 0, got {value}")
-            set_(name, float(value))
+        set_("duration", positive_number("duration", self.duration))
+        if not (isinstance(self.clearance, (int, float, np.floating))
+                and not isinstance(self.clearance, bool)
+                and np.isfinite(self.clearance) and self.clearance >= 0):
+            raise TaskError(f"clearance must be a finite number >= 0 m, got {self.clearance!r}")
+        set_("clearance", float(self.clearance))
+        for name in ("rate_limit", "acceleration_limit"):
+            set_(name, checked_limit(name, getattr(self, name), urdf=name == "rate_limit"))
         set_("desired_base_position", self.base_position if self.desired_base_position is None
              else _vector("desired_base_position", self.desired_base_position, 3))
         set_("desired_base_quaternion_wxyz", self.base_quaternion_wxyz
@@ -128,9 +137,19 @@ class Task:
             raise TaskError(f"target_ik = '{self.target_ik}' chooses theta_d for a "
                             "target_position; with target_joints theta_d is given")
 
+    def joint_limits(self, robot: FreeFlyingRobot):
+        """The rate and acceleration limits of each joint: :func:`planner.limits.joint_limits`."""
+        return joint_limits(self.rate_limit, self.acceleration_limit, robot)
+
+    def with_robot_limits(self, robot: FreeFlyingRobot) -> "Task":
+        """Return the task with ``rate_limit`` and ``acceleration_limit`` as per-joint arrays."""
+        rate, acc = self.joint_limits(robot)
+        return dataclasses.replace(self, rate_limit=rate, acceleration_limit=acc)
+
     def check_robot(self, robot: FreeFlyingRobot) -> None:
         """Raise :class:`TaskError` unless the joint data fit the robot and its limits."""
         n = robot.n_joints
+        self.joint_limits(robot)
         for name in ("joint_initial", "target_joints"):
             value = getattr(self, name)
             if value is None:

@@ -1,0 +1,81 @@
+"""The arm's own rate and acceleration limits, one per joint.
+
+``rate_limit`` is one number for every joint (it overrides the URDF), a list with one number
+per joint, or ``"urdf"``: each joint's ``<limit velocity>`` (Pinocchio's
+``model.velocityLimit``, :attr:`planner.robot.FreeFlyingRobot.velocity_limit`; the Panda's
+2.175 rad/s for joints 1-4 and 2.61 rad/s for 5-7). URDFs carry no acceleration limits, so
+``acceleration_limit`` is a number or a list. The paper's 60 deg/s and 60 deg/s^2 of (6.1)
+are the defaults.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .exceptions import TaskError
+from .robot import FreeFlyingRobot
+
+#: ``rate_limit`` value meaning "each joint's URDF ``<limit velocity>``".
+URDF_LIMIT = "urdf"
+
+
+def positive_number(name, value) -> float:
+    """``value`` as a float; :class:`TaskError` unless it is a finite number > 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+        raise TaskError(f"{name} must be a number, got {value!r}")
+    if not (np.isfinite(value) and value > 0):
+        raise TaskError(f"{name} must be a finite number > 0, got {value}")
+    return float(value)
+
+
+def checked_limit(name, value, urdf: bool):
+    """A limit as given: a float > 0, a read-only array of floats > 0, or "urdf" if allowed."""
+    if isinstance(value, str):
+        if urdf and value == URDF_LIMIT:
+            return value
+        raise TaskError(f"{name} must be a number, a list with one number per joint"
+                        + (f" or \"{URDF_LIMIT}\"" if urdf else "") + f", got {value!r}")
+    if np.ndim(value) == 0:
+        return positive_number(name, value)
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise TaskError(f"{name} must be a list of numbers, got {value!r}") from None
+    if arr.size == 0 or not np.all(np.isfinite(arr) & (arr > 0)):
+        raise TaskError(f"{name} must hold finite numbers > 0, got {arr.tolist()}")
+    arr.flags.writeable = False
+    return arr
+
+
+def joint_limits(rate_limit, acceleration_limit, robot: FreeFlyingRobot):
+    """The limits of each joint of ``robot``: ``(rate (n,), acceleration (n,))``.
+
+    A scalar applies to every joint; ``"urdf"`` takes the URDF's ``<limit velocity>``.
+
+    Raises
+    ------
+    TaskError
+        If a list does not have one value per joint, or ``"urdf"`` is asked and a joint of the
+        URDF has no usable velocity limit.
+    """
+    n = robot.n_joints
+    if isinstance(rate_limit, str):
+        rate = np.asarray(robot.velocity_limit, dtype=float)
+        bad = np.flatnonzero(~(np.isfinite(rate) & (rate > 0)))
+        if bad.size:
+            raise TaskError(f"rate_limit = \"{URDF_LIMIT}\" but joint {robot.joint_names[bad[0]]} "
+                            f"of {robot.urdf_path.name} has <limit velocity={rate[bad[0]]:g}>; "
+                            "give rate_limit as a number or a list")
+    else:
+        rate = np.broadcast_to(np.asarray(rate_limit, dtype=float), (n,)) \
+            if np.ndim(rate_limit) == 0 else np.asarray(rate_limit, dtype=float)
+    acc = np.broadcast_to(np.asarray(acceleration_limit, dtype=float), (n,)) \
+        if np.ndim(acceleration_limit) == 0 else np.asarray(acceleration_limit, dtype=float)
+    for name, value in (("rate_limit", rate), ("acceleration_limit", acc)):
+        if value.shape != (n,):
+            raise TaskError(f"{name} has {value.size} values but the robot has {n} joints "
+                            f"({', '.join(robot.joint_names)}); give one number or {n}")
+    rate, acc = np.array(rate), np.array(acc)
+    rate.flags.writeable = False
+    acc.flags.writeable = False
+    return rate, acc
