@@ -17,6 +17,7 @@ The boundary conditions (3.3) fix ``b_0 = s_0``, ``b_1 = b_2 = 0`` and, with ``S
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,8 @@ import numpy as np
 from .exceptions import TaskError
 
 _K = np.arange(8)
+#: Pieces of [0, t_f] on which :meth:`JointTrajectory.peak_derivative_bounds` bounds s_dot, s_ddot.
+PEAK_SUBINTERVALS = 16
 
 
 def free_coefficient_basis() -> np.ndarray:
@@ -176,15 +179,30 @@ class JointTrajectory:
             out.append(amp_cos * s_ddot - (amplitude * sin_s) * (s_dot * s_dot))
         return tuple(out)
 
-    def peak_derivative_bounds(self, x, t):
-        """Upper bounds of ``max_t |theta_dot|`` and ``max_t |theta_ddot|``, without sin or cos.
+    def peak_derivative_bounds(self, x, t=None, subintervals: int = PEAK_SUBINTERVALS):
+        """Upper bounds of ``max |theta_dot|`` and ``max |theta_ddot|`` over all of [0, t_f].
 
-        ``|theta_dot| = D1 |cos s| |s_dot| <= D1 |s_dot|`` and
-        ``|theta_ddot| <= D1 (|s_ddot| + s_dot^2)``, maximized term by term over the times t.
-        The bounds use the same ``s_dot``, ``s_ddot`` as :meth:`evaluate_by_joint`, and
-        rounding is monotone, so they bound the *computed* rates and accelerations too, not
-        just the exact ones: where a bound is within a limit, so is every value that
-        :meth:`evaluate` returns at those times.
+        ``|theta_dot| = D1 |cos s| |s_dot|`` and
+        ``|theta_ddot| = D1 |cos s s_ddot - sin s s_dot^2|
+        <= D1 (max|cos s| |s_ddot| + max|sin s| s_dot^2)`` (eq. (3.2) differentiated). On each
+        of ``subintervals`` equal pieces of [0, t_f] the polynomials s (degree 7), ``s_dot``
+        (6) and ``s_ddot`` (5) lie between their smallest and largest Bernstein coefficients
+        on that piece (:func:`_bernstein_tables`): that bounds ``|s_dot|``, ``|s_ddot|`` and the
+        range of s, hence ``|cos s|`` and ``|sin s|``, on the piece, and the bounds combine
+        them piece by piece. The bounds are provably >= the true peaks at *every* t, not
+        only at sample times (``tests/test_limits.py`` checks it against dense grids refined by
+        local maximization); they exceed them by O(1/subintervals^2). A relative 1e-12 is added
+        so that they also bound the rates and accelerations :meth:`evaluate` computes, rounding
+        included.
+
+        Parameters
+        ----------
+        x : array_like, shape (P, 2n) or (2n,)
+            Normalized free coefficients.
+        t : ignored
+            Kept for callers that pass their sample times: the bounds cover every t.
+        subintervals : int
+            Pieces of [0, t_f] (the bound tightens as their square).
 
         Returns
         -------
@@ -192,13 +210,9 @@ class JointTrajectory:
             Bounds on the peak rates [rad/s] and accelerations [rad/s^2] of each joint.
         """
         x = self._checked(x)
-        _, rate_table, acc_table = _basis_tables(np.asarray(t, dtype=float).reshape(-1),
-                                                 self.duration, 2)
-        peak_s_dot = np.abs(self._phase(x, rate_table)).max(axis=2)
-        peak_s_ddot = np.abs(self._phase(x, acc_table)).max(axis=2)
-        amplitude = self.amplitude
-        return (amplitude * peak_s_dot,
-                amplitude * peak_s_ddot + amplitude * (peak_s_dot * peak_s_dot))
+        span = np.broadcast_to(self.s_final - self.s_initial, (x.shape[0], self.n_joints))
+        return peak_bounds(span, x[:, 0::2], x[:, 1::2], self.amplitude, self.duration,
+                           subintervals, self.s_initial)
 
     def _checked(self, x) -> np.ndarray:
         x = np.atleast_2d(np.asarray(x, dtype=float))
@@ -245,3 +259,77 @@ def _basis_tables(t: np.ndarray, duration: float, derivatives: int) -> tuple:
     """
     return _basis_tables_cached(np.ascontiguousarray(t, dtype=float).tobytes(),
                                 float(duration), int(derivatives))
+
+
+def _bernstein_matrix(degree: int, start: float, width: float) -> np.ndarray:
+    """``M`` (d+1, d+1): Bernstein coefficients on [start, start + width] = M @ monomials.
+
+    With ``tau = start + width u``, ``c'_j = sum_k c_k C(k, j) start^(k-j) width^j`` are the
+    coefficients in u, and ``beta_i = sum_{j <= i} C(i, j) / C(d, j) c'_j``.
+    """
+    comb = np.array([[math.comb(k, j) for j in range(degree + 1)] for k in range(degree + 1)],
+                    dtype=float)
+    shift = np.array([[comb[k, j] * start ** (k - j) * width ** j if j <= k else 0.0
+                       for k in range(degree + 1)] for j in range(degree + 1)])
+    raise_ = np.array([[comb[i, j] / comb[degree, j] if j <= i else 0.0
+                        for j in range(degree + 1)] for i in range(degree + 1)])
+    return raise_ @ shift
+
+
+@functools.lru_cache(maxsize=8)
+def _bernstein_tables(subintervals: int) -> tuple:
+    """Bernstein coefficients of ``p``, ``d p / d tau``, ``d^2 p / d tau^2``, p = [p_S, p_6, p_7].
+
+    Shapes (3, m, 8), (3, m, 7) and (3, m, 6): per free polynomial, per piece of [0, 1].
+    """
+    basis = free_coefficient_basis()  # (3, 8) monomial coefficients in tau
+    first = basis[:, 1:] * _K[1:]  # (3, 7): degree 6
+    second = first[:, 1:] * _K[1:7]  # (3, 6): degree 5
+    width = 1.0 / subintervals
+    tables = []
+    for poly in (basis, first, second):
+        degree = poly.shape[1] - 1
+        mats = np.stack([_bernstein_matrix(degree, k * width, width)
+                         for k in range(subintervals)])  # (m, d+1, d+1)
+        table = np.einsum("mij,pj->pmi", mats, poly)
+        table.flags.writeable = False
+        tables.append(table)
+    return tuple(tables)
+
+
+def _max_abs_cos_sin(lo: np.ndarray, hi: np.ndarray):
+    """``max |cos|`` and ``max |sin|`` over each interval [lo, hi]."""
+    def peak(f, lo, hi, shift):  # |f| reaches 1 at shift + k pi
+        hits = np.floor((hi - shift) / np.pi) >= np.ceil((lo - shift) / np.pi)
+        return np.where(hits, 1.0, np.maximum(np.abs(f(lo)), np.abs(f(hi))))
+    return peak(np.cos, lo, hi, 0.0), peak(np.sin, lo, hi, 0.5 * np.pi)
+
+
+def peak_bounds(span, b6, b7, amplitude, duration: float, subintervals: int = PEAK_SUBINTERVALS,
+                s_initial=0.0):
+    """Bounds of the peak |theta_dot|, |theta_ddot| per row and joint (see the method above).
+
+    ``span`` is ``S = s_d - s_0`` and ``b6``, ``b7`` the free coefficients, each (P, n) (a span
+    per row is fine); ``amplitude`` is D1 (n,), ``s_initial`` s_0 (n,). On each piece the
+    range of s (its Bernstein hull) also bounds ``|cos s|`` and ``|sin s|``, which makes the
+    bounds converge to the true peaks. Returns two arrays (P, n).
+    """
+    tables = _bernstein_tables(int(subintervals))
+    b6 = np.asarray(b6, float)
+    coeffs = np.stack([np.broadcast_to(span, b6.shape), b6, np.asarray(b7, float)], axis=-1)
+
+    def bernstein(table):  # (P n, d+1, m), as one (P n, 3) x (3, (d+1) m) product
+        t = table.transpose(0, 2, 1)
+        return (coeffs.reshape(-1, 3) @ t.reshape(3, -1)).reshape((-1,) + t.shape[1:])
+
+    phase, first, second = tables
+
+    s = bernstein(phase)  # the Bernstein hull of s - s_0; s_0 (n,) is added per joint
+    start = np.broadcast_to(np.asarray(s_initial, float), b6.shape).reshape(-1, 1)
+    cos_peak, sin_peak = _max_abs_cos_sin(s.min(axis=1) + start, s.max(axis=1) + start)
+    s_dot = np.abs(bernstein(first)).max(axis=1) / duration
+    s_ddot = np.abs(bernstein(second)).max(axis=1) / duration ** 2
+    inflate = 1.0 + 1e-12
+    rate = (cos_peak * s_dot).max(axis=1).reshape(b6.shape)
+    acceleration = (cos_peak * s_ddot + sin_peak * s_dot * s_dot).max(axis=1).reshape(b6.shape)
+    return amplitude * rate * inflate, amplitude * acceleration * inflate
