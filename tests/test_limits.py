@@ -1,0 +1,161 @@
+"""The arm's own limits: per-joint rates from the URDF, config values, and the peak bounds."""
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+import scipy.optimize
+from conftest import PAPER_BASE_POSITION, PAPER_TARGET
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planner.config import validate
+from planner.exceptions import ConfigError, TaskError
+from planner.mount import mount_arm
+from planner.robot import load_robot
+from planner.task import Task
+from planner.trajectory import JointTrajectory, peak_bounds
+
+
+@pytest.fixture(scope="module")
+def panda(tmp_path_factory):
+    return load_robot(mount_arm("panda", tmp_path_factory.mktemp("panda")))
+
+
+def task(**kwargs):
+    return Task(PAPER_BASE_POSITION, [1.0, 0, 0, 0], np.zeros(kwargs.pop("n", 6)),
+                target_position=PAPER_TARGET, **kwargs)
+
+
+def test_panda_rate_limits_come_from_its_urdf(panda):
+    np.testing.assert_array_equal(panda.velocity_limit, [2.175] * 4 + [2.61] * 3)
+    root = ET.parse(panda.urdf_path).getroot()
+    urdf = {j.get("name"): float(j.find("limit").get("velocity")) for j in root.iter("joint")
+            if j.get("type") == "revolute"}
+    assert [urdf[name] for name in panda.joint_names] == panda.velocity_limit.tolist()
+    rate, acc = task(n=7, rate_limit="urdf").joint_limits(panda)
+    np.testing.assert_array_equal(rate, panda.velocity_limit)
+    np.testing.assert_allclose(acc, np.deg2rad(60.0), rtol=1e-4)
+
+
+def test_a_scalar_overrides_the_urdf_and_a_list_is_per_joint(panda):
+    rate, _ = task(n=7, rate_limit=1.5).joint_limits(panda)
+    np.testing.assert_array_equal(rate, np.full(7, 1.5))
+    per_joint = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1]
+    limited = task(n=7, rate_limit=per_joint, acceleration_limit=per_joint[::-1])
+    rate, acc = limited.joint_limits(panda)
+    np.testing.assert_array_equal(rate, per_joint)
+    np.testing.assert_array_equal(acc, per_joint[::-1])
+    resolved = limited.with_robot_limits(panda)
+    np.testing.assert_array_equal(resolved.acceleration_limit, per_joint[::-1])
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(rate_limit=[1.0, 2.0]), "2 values but the robot has 7 joints"),
+    (dict(acceleration_limit=[1.0] * 6), "6 values but the robot has 7"),
+])
+def test_per_joint_lists_must_fit_the_robot(panda, kwargs, match):
+    with pytest.raises(TaskError, match=match):
+        task(n=7, **kwargs).check_robot(panda)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(rate_limit="URDF"), "rate_limit must be a number, a list"),
+    (dict(acceleration_limit="urdf"), "acceleration_limit must be a number"),
+    (dict(rate_limit=[1.0, -1.0]), "numbers > 0"),
+    (dict(rate_limit=[]), "numbers > 0"),
+    (dict(acceleration_limit=0.0), "> 0"),
+    (dict(clearance=-0.01), "clearance"),
+    (dict(clearance=float("nan")), "clearance"),
+])
+def test_bad_limits_are_refused(kwargs, match):
+    with pytest.raises(TaskError, match=match):
+        task(**kwargs)
+
+
+@pytest.mark.parametrize("value, ok", [
+    (1.0, True), ([1.0, 2.0], True), ("urdf", True), ("fast", False), ([1.0, 0.0], False),
+    ([], False), (True, False), (-1.0, False),
+])
+def test_config_accepts_a_number_a_list_or_urdf(value, ok):
+    raw = {"task": {"rate_limit": value}}
+    if ok:
+        assert validate(raw, "c.toml")["task"]["rate_limit"] == value
+    else:
+        with pytest.raises(ConfigError, match="rate_limit"):
+            validate(raw, "c.toml")
+    with pytest.raises(ConfigError, match="acceleration_limit"):
+        validate({"task": {"acceleration_limit": "urdf"}}, "c.toml")
+    with pytest.raises(ConfigError, match="clearance"):
+        validate({"task": {"clearance": -0.1}}, "c.toml")
+
+
+def true_peaks(traj, x, grid=4001):
+    """Peak |theta_dot|, |theta_ddot| per joint: dense grid, then a bounded local maximum."""
+    t = np.linspace(0.0, traj.duration, grid)
+    _, rate, acc = traj.evaluate(x, t)
+    peaks = []
+    for k, values in ((1, rate[0]), (2, acc[0])):
+        out = []
+        for i in range(traj.n_joints):
+            j = int(np.argmax(np.abs(values[:, i])))
+            lo, hi = t[max(j - 1, 0)], t[min(j + 1, grid - 1)]
+            found = scipy.optimize.minimize_scalar(
+                lambda s: -abs(traj.evaluate(x, [s])[k][0, 0, i]), bounds=(lo, hi),
+                method="bounded", options={"xatol": 1e-12})
+            out.append(max(abs(values[j, i]), -found.fun))
+        peaks.append(np.array(out))
+    return peaks
+
+
+@st.composite
+def trajectories(draw):
+    n = draw(st.integers(1, 4))
+    lower = np.array([draw(st.floats(-3.2, -0.2)) for _ in range(n)])
+    upper = np.array([draw(st.floats(0.2, 3.2)) for _ in range(n)])
+    inside = st.floats(0.01, 0.99)
+    theta0 = lower + (upper - lower) * np.array([draw(inside) for _ in range(n)])
+    thetad = lower + (upper - lower) * np.array([draw(inside) for _ in range(n)])
+    duration = draw(st.floats(0.5, 10.0))
+    x = np.array([draw(st.floats(-40.0, 40.0)) for _ in range(2 * n)])
+    return JointTrajectory(theta0, thetad, lower, upper, duration), x
+
+
+@settings(max_examples=150, deadline=None)
+@given(trajectories())
+def test_peak_bounds_are_never_below_the_true_peaks(case):
+    traj, x = case
+    rate_bound, acc_bound = traj.peak_derivative_bounds(x)
+    rate_peak, acc_peak = true_peaks(traj, x)
+    assert np.all(rate_bound[0] >= rate_peak * (1 - 1e-10) - 1e-12)
+    assert np.all(acc_bound[0] >= acc_peak * (1 - 1e-10) - 1e-12)
+
+
+def test_peak_bounds_of_the_paper_case_at_4_s_hold_between_samples(paper_robot):
+    """The issue's case: at t_f = 4 s, peaks between the 101 samples exceed the sampled ones."""
+    traj = JointTrajectory(np.zeros(6), np.array([0.9, -0.4, 0.8, 0.3, -1.1, 0.6]),
+                           paper_robot.lower, paper_robot.upper, 4.0)
+    x = np.random.default_rng(7).uniform(-5, 5, (20, 12))
+    rate_bound, acc_bound = traj.peak_derivative_bounds(x)
+    dense = traj.evaluate(x, np.linspace(0, 4.0, 20001))
+    sampled = traj.evaluate(x, np.linspace(0, 4.0, 101))
+    assert np.all(rate_bound >= np.abs(dense[1]).max(axis=1))
+    assert np.all(acc_bound >= np.abs(dense[2]).max(axis=1))
+    assert np.any(np.abs(dense[2]).max(axis=1) > np.abs(sampled[2]).max(axis=1) * (1 + 1e-6))
+    # and tight: within a few percent of the dense peaks
+    assert np.median(acc_bound / np.abs(dense[2]).max(axis=1)) < 1.1
+
+
+def test_peak_bounds_take_a_span_per_row(paper_robot):
+    lower, upper = paper_robot.lower, paper_robot.upper
+    rng = np.random.default_rng(3)
+    finals = rng.uniform(-1.5, 1.5, (5, 6))
+    x = rng.uniform(-5, 5, (5, 12))
+    rows = [JointTrajectory(np.zeros(6), f, lower, upper, 6.0) for f in finals]
+    span = np.stack([r.s_final - r.s_initial for r in rows])
+    rate, acc = peak_bounds(span, x[:, 0::2], x[:, 1::2], rows[0].amplitude, 6.0,
+                            s_initial=rows[0].s_initial)
+    for k, row in enumerate(rows):
+        expected = row.peak_derivative_bounds(x[k])
+        np.testing.assert_allclose(rate[k], expected[0][0], rtol=1e-13)
+        np.testing.assert_allclose(acc[k], expected[1][0], rtol=1e-13)
