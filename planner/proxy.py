@@ -8,9 +8,8 @@ The proxy distance of a pair is the smallest of
 
 - ``|segment_a - segment_b| - r_a - r_b`` over the capsules of the two objects, or
 - ``min_u sdf(c(u)) - r`` along the capsules of the other object, for the satellite primitive
-  (the signed distance of a convex set is convex, so a golden-section search finds the
-  minimum along a segment; the result is lowered by the 1-Lipschitz bound over the final
-  bracket, so it stays a lower bound).
+  (the signed distance of a convex set is convex, so tangent lines along the segment bound
+  it from below: :func:`primitive_distances`).
 
 Covering: an object (a convex polytope: a mesh hull, a box, or a cylinder replaced by the prism
 of a circumscribed polygon) is cut into slabs along its principal axis; the part in each slab is
@@ -38,9 +37,6 @@ from .collision import SATELLITE_JOINT, CollisionModel, CollisionModelError
 _AXES = {"X": 0, "Y": 1, "Z": 2}
 #: Sides of the polygon circumscribing a cylinder's circle.
 _POLYGON_SIDES = 24
-#: Golden-section iterations along a capsule against the satellite primitive.
-_GOLDEN_ITERATIONS = 14
-_INVPHI = (np.sqrt(5.0) - 1.0) / 2.0
 
 
 def _joint_axis(joint) -> tuple:
@@ -157,16 +153,36 @@ def cover_with_capsules(vertices: np.ndarray, slabs: int):
     return np.array(ends), np.array(radii)
 
 
-def _sdf(shape, points: np.ndarray) -> np.ndarray:
-    """Signed distance from points (..., 3) in the shape frame to a box or cylinder [m]."""
-    x, y, z = points[..., 0], points[..., 1], points[..., 2]
+def _sdf(shape, points: np.ndarray, direction: np.ndarray | None = None):
+    """Signed distance [m] from points (3, ...) in the shape frame to a box or cylinder.
+
+    Coordinates first. With a ``direction`` (3, ...) also returns the derivative of the sdf
+    along it through a subgradient (the sdf of a convex set is convex).
+    """
+    x, y, z = points
     if isinstance(shape, coal.Box):
-        hx, hy, hz = shape.halfSide
-        qs = [np.abs(x) - hx, np.abs(y) - hy, np.abs(z) - hz]
+        qs = [np.abs(c) - h for c, h in zip(points, shape.halfSide)]
+        slopes = None if direction is None else [np.sign(c) * d
+                                                 for c, d in zip(points, direction)]
     else:
-        qs = [np.sqrt(x * x + y * y) - shape.radius, np.abs(z) - shape.halfLength]
-    outside = np.sqrt(sum(np.square(np.maximum(q, 0.0)) for q in qs))
-    return outside + np.minimum(functools.reduce(np.maximum, qs), 0.0)
+        rho = np.sqrt(x * x + y * y)
+        qs = [rho - shape.radius, np.abs(z) - shape.halfLength]
+        slopes = None if direction is None else [
+            (x * direction[0] + y * direction[1]) / np.where(rho > 0, rho, np.inf),
+            np.sign(z) * direction[2]]
+    positive = [np.maximum(q, 0.0) for q in qs]
+    outside = np.sqrt(sum(q * q for q in positive))
+    inner = functools.reduce(np.maximum, qs)
+    value = outside + np.minimum(inner, 0.0)
+    if direction is None:
+        return value
+    inside_slope, largest = slopes[0], qs[0]
+    for q, slope in zip(qs[1:], slopes[1:]):  # the slope of the largest q (first on ties)
+        inside_slope = np.where(q > largest, slope, inside_slope)
+        largest = np.maximum(largest, q)
+    outside_slope = sum(q * g for q, g in zip(positive, slopes)) / np.where(outside > 0,
+                                                                             outside, 1.0)
+    return value, np.where(outside > 0, outside_slope, inside_slope)
 
 
 def segment_distances(p1, q1, p2, q2) -> np.ndarray:
@@ -187,33 +203,26 @@ def segment_distances(p1, q1, p2, q2) -> np.ndarray:
     return np.sqrt(np.einsum("i...,i...->...", gap, gap))
 
 
-def primitive_distances(shape, ends_local: np.ndarray) -> np.ndarray:
-    """Lower bound of ``min_u sdf(a + u (b - a))`` for segments ends (..., 2, 3), shape frame.
+def primitive_distances(shape, start: np.ndarray, end: np.ndarray, pieces: int = 4):
+    """Lower bound of ``min_u sdf(start + u (end - start))``; ends (3, ...) in the shape frame.
 
-    Golden-section search (the sdf of a convex set is convex along a segment), then the best
-    value found minus ``|b - a|`` times the distance from the minimizer's bracket to the nearest
-    evaluated point: the sdf is 1-Lipschitz in space, so this bounds the minimum from below.
+    The sdf of a convex set is convex, so along the segment it lies above its tangent lines.
+    The segment is cut into ``pieces``; on each, the larger of the tangents at its two ends is
+    a lower bound whose minimum (where they cross) is closed form. It is exact where the sdf is
+    piecewise linear along the segment (over the satellite's flat faces and across an edge)
+    and close elsewhere (``tests/test_collision.py``).
     """
-    a, d = ends_local[..., 0, :], ends_local[..., 1, :] - ends_local[..., 0, :]
-    length = np.sqrt(np.einsum("...i,...i->...", d, d))
-
-    def value(u):
-        return _sdf(shape, a + u[..., None] * d)
-
-    lo, hi = np.zeros(a.shape[:-1]), np.ones(a.shape[:-1])
-    x1, x2 = hi - _INVPHI, lo + _INVPHI
-    f1, f2 = value(x1), value(x2)
-    best = np.minimum(np.minimum(value(lo), value(hi)), np.minimum(f1, f2))
-    for _ in range(_GOLDEN_ITERATIONS):
-        left = f1 <= f2  # then the minimum of the convex function is in [lo, x2]
-        lo, hi = np.where(left, lo, x1), np.where(left, x2, hi)
-        new = np.where(left, hi - _INVPHI * (hi - lo), lo + _INVPHI * (hi - lo))
-        f_new = value(new)
-        best = np.minimum(best, f_new)
-        x1, x2 = np.where(left, new, x2), np.where(left, x1, new)
-        f1, f2 = np.where(left, f_new, f2), np.where(left, f1, f_new)
-    # every point of [lo, hi] is within 0.382 (hi - lo) of x1 or x2
-    return best - 0.5 * (hi - lo) * length
+    d = end - start
+    u = np.linspace(0.0, 1.0, pieces + 1).reshape((-1,) + (1,) * (start.ndim - 1))
+    value, slope = _sdf(shape, start[:, None] + u * d[:, None], d[:, None])
+    f0, f1, g0, g1 = value[:-1], value[1:], slope[:-1], slope[1:]
+    width = 1.0 / pieces
+    # tangents f0 + g0 v and f1 + g1 (v - width), v in [0, width], cross at v*
+    denom = g0 - g1  # < 0 where they cross inside the piece (g0 < 0 < g1)
+    cross = np.clip((f1 - f0 - g1 * width) / np.where(denom < 0, denom, -1.0), 0.0, width)
+    crossing = np.maximum(f0 + g0 * cross, f1 + g1 * (cross - width))
+    bound = np.where(g0 >= 0, f0, np.where(g1 <= 0, f1, crossing))
+    return np.minimum(bound.min(axis=0), value.min(axis=0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -282,9 +291,10 @@ class CapsuleProxy:
             starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
             out[pair[starts]] = np.minimum.reduceat(gap, starts, axis=0)
         for shape, placement, pair, caps in self.primitive_pairs:
-            world = ends[:, caps].transpose(1, 3, 2, 0)  # (c, B, 2, 3)
-            local = (world - placement.translation) @ placement.rotation
-            gap = primitive_distances(shape, local) - self.radii[caps][:, None]
+            world = ends[:, caps] - placement.translation[:, None, None, None]
+            local = np.einsum("ij,i...->j...", placement.rotation, world)  # (3, c, 2, B)
+            gap = (primitive_distances(shape, local[:, :, 0], local[:, :, 1])
+                   - self.radii[caps][:, None])
             starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
             out[pair[starts]] = np.minimum.reduceat(gap, starts, axis=0)
 

@@ -2,6 +2,7 @@
 
 import itertools
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -16,7 +17,7 @@ from planner.collision import (
     link_name,
 )
 from planner.mount import mount_arm
-from planner.proxy import build_proxy, joint_placements
+from planner.proxy import build_proxy, joint_placements, primitive_distances
 from planner.robot import load_robot
 
 #: Default initial joint angles of configs/ur5.toml and configs/panda.toml.
@@ -178,3 +179,24 @@ def test_a_urdf_without_collision_geometry_is_refused(tmp_path):
     urdf.write_text(text)
     with pytest.raises(CollisionModelError, match="no <collision>"):
         build_collision_model(load_robot(urdf))
+
+
+@pytest.mark.parametrize("shape", [coal.Cylinder(2.0, 4.0), coal.Box(1.0, 2.0, 3.0)])
+def test_segment_to_primitive_bound_is_below_the_dense_minimum(shape):
+    rng = np.random.default_rng(5)
+    start = rng.uniform([-3, -3, 0.5], [3, 3, 4.5], (2000, 3))
+    step = rng.normal(size=(2000, 3))
+    end = start + step / np.linalg.norm(step, axis=1)[:, None] * rng.uniform(0.1, 1.0, (2000, 1))
+    u = np.linspace(0.0, 1.0, 2001)
+    points = start[:, None] + u[:, None] * (end - start)[:, None]  # (N, U, 3)
+    if isinstance(shape, coal.Box):
+        q = np.abs(points) - np.asarray(shape.halfSide)
+    else:
+        q = np.stack([np.hypot(points[..., 0], points[..., 1]) - shape.radius,
+                      np.abs(points[..., 2]) - shape.halfLength], axis=-1)
+    sdf = np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(axis=-1), 0)
+    dense = sdf.min(axis=1)
+    bound = primitive_distances(shape, start.T, end.T)
+    assert np.all(bound <= dense + 1e-9)
+    near = np.abs(dense) < 0.3
+    assert np.percentile(dense[near] - bound[near], 90) < 0.01

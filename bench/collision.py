@@ -1,0 +1,112 @@
+"""Cost and resolution of the clearance term: ``python -m bench.collision``.
+
+Cost (one run, interleaved round by round, best and median of the rounds) per evaluation of a
+generation of the paper's case: the batched rollout (:func:`planner.rollout.rollout`, the shipped
+discretization) against the capsule proxy (:mod:`planner.proxy`) at T time samples per
+trajectory, and against the exact coal check (:mod:`planner.collision`) at the same samples.
+
+Resolution: for coefficient vectors across the search box, the smallest proxy distance over the
+whole path on a dense grid (2001 samples) against the one seen on T uniform samples (the
+sampled minimum can only be larger): the worst miss per T, and how often the clearance penalty
+of the sampled path is zero while the dense one is not.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from planner.collision import DEFAULT_CLEARANCE, build_collision_model, clearance_penalty
+from planner.proxy import build_proxy
+from planner.rollout import rollout
+
+from .common import best_and_median, box_samples, fmt, machine, paper_problem, table, timings
+
+#: Time samples per trajectory compared against the dense grid.
+RESOLUTIONS = (8, 12, 16, 24, 32, 48, 64)
+DENSE = 2001
+
+
+def path_distances(problem, proxy, x, samples: int) -> np.ndarray:
+    """Proxy distances (P, T, K) along the paths of ``x`` at ``samples`` uniform times."""
+    t = np.linspace(0.0, problem.task.duration, samples)
+    theta, = problem.trajectory.evaluate(x, t, derivatives=0)
+    return proxy.distances(theta)
+
+
+def cost_table(problem, collision, proxy, particles: int, samples: int, rounds: int) -> str:
+    """Per-evaluation cost of the rollout, the proxy term and the exact check."""
+    x = np.random.default_rng(0).uniform(-problem.search_bound, problem.search_bound,
+                                         (particles, problem.dimension))
+    t = np.linspace(0.0, problem.task.duration, samples)
+    theta = problem.trajectory.evaluate(x, t, derivatives=0)[0]
+    flat = theta.reshape(-1, theta.shape[-1])
+    engines = {
+        "rollout (planner.rollout.rollout)": lambda: rollout(
+            problem.robot, problem.trajectory, x, problem.initial_rotation,
+            problem.task.base_position, problem.discretization),
+        f"clearance term, capsule proxy, T = {samples}": lambda: clearance_penalty(
+            path_distances(problem, proxy, x, samples)),
+        f"exact coal check, T = {samples}": lambda: collision.distances(flat),
+    }
+    times = {name: [] for name in engines}
+    for _ in range(rounds):
+        for name, fn in engines.items():
+            times[name] += timings(fn, 1)
+    base = best_and_median(times["rollout (planner.rollout.rollout)"])[0]
+    rows = []
+    for name, values in times.items():
+        best, median = best_and_median(values)
+        rows.append([name, fmt(best / particles * 1e6), fmt(median / particles * 1e6),
+                     fmt(best / base)])
+    return (f"{particles} particles, {rounds} rounds; per evaluation (one trajectory).\n\n"
+            + table(["stage", "best [us/eval]", "median [us/eval]", "best / rollout"], rows))
+
+
+def resolution_table(problem, proxy, count: int) -> str:
+    """Worst miss of the path's minimum distance on T samples against the dense grid."""
+    x = box_samples(problem, count)
+    dense = path_distances(problem, proxy, x, DENSE)
+    dense_min = dense.min(axis=(1, 2))
+    dense_pen = clearance_penalty(dense, DEFAULT_CLEARANCE)
+    rows = []
+    for samples in RESOLUTIONS:
+        coarse = path_distances(problem, proxy, x, samples)
+        miss = coarse.min(axis=(1, 2)) - dense_min
+        pen = clearance_penalty(coarse, DEFAULT_CLEARANCE)
+        hidden = np.mean((pen == 0) & (dense_pen > 0))
+        rows.append([samples, fmt(miss.max() * 1e3), fmt(np.median(miss) * 1e3),
+                     fmt(np.max(dense_pen - pen) * 1e3), f"{100 * hidden:.1f} %"])
+    note = (f"{len(x)} coefficient vectors across the search box (seed 7), t_f = "
+            f"{problem.task.duration:g} s; dense grid {DENSE} samples; clearance "
+            f"{DEFAULT_CLEARANCE} m.")
+    return note + "\n\n" + table(["T", "worst miss [mm]", "median miss [mm]",
+                                  "worst penalty deficit [mm]", "penalty hidden"], rows)
+
+
+def main(argv=None) -> int:
+    """Run the benchmark and print its tables."""
+    parser = argparse.ArgumentParser(prog="python -m bench.collision", description=__doc__)
+    parser.add_argument("--particles", type=int, default=200, help="batch size (default 200)")
+    parser.add_argument("--samples", type=int, default=32,
+                        help="time samples per trajectory of the cost table (default 32)")
+    parser.add_argument("--rounds", type=int, default=7, help="timing rounds (default 7)")
+    parser.add_argument("--paths", type=int, default=200,
+                        help="coefficient vectors of the resolution table (default 200)")
+    parser.add_argument("--quick", action="store_true", help="fewer rounds and paths")
+    args = parser.parse_args(argv)
+    problem = paper_problem()
+    collision = build_collision_model(problem.robot)
+    proxy = build_proxy(collision)
+    print(f"Machine: {machine()}\n")
+    print("## Cost of the clearance term per evaluation\n")
+    print(cost_table(problem, collision, proxy, 40 if args.quick else args.particles,
+                     args.samples, 2 if args.quick else args.rounds) + "\n")
+    print("## Time samples the proxy needs along the path\n")
+    print(resolution_table(problem, proxy, 10 if args.quick else args.paths) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
