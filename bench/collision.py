@@ -65,24 +65,29 @@ def cost_table(problem, collision, proxy, particles: int, samples: int, rounds: 
 
 
 def resolution_table(problem, proxy, count: int) -> str:
-    """Worst miss of the path's minimum distance on T samples against the dense grid."""
-    x = box_samples(problem, count)
+    """Per path and pair, the minimum distance on T samples against the dense grid."""
+    x = np.vstack([box_samples(problem, count, seed) * scale
+                   for seed, scale in ((7, 1.0), (8, 1 / 3), (9, 0.1))])
     dense = path_distances(problem, proxy, x, DENSE)
-    dense_min = dense.min(axis=(1, 2))
-    dense_pen = clearance_penalty(dense, DEFAULT_CLEARANCE)
+    dense_min = dense.min(axis=1)  # (P, K)
+    # pairs that come near touching along the path and move (not a constant gap)
+    near = (dense_min > -0.05) & (dense_min < 0.2) & (np.ptp(dense, axis=1) > 1e-3)
+    short = dense_min < DEFAULT_CLEARANCE
     rows = []
     for samples in RESOLUTIONS:
-        coarse = path_distances(problem, proxy, x, samples)
-        miss = coarse.min(axis=(1, 2)) - dense_min
-        pen = clearance_penalty(coarse, DEFAULT_CLEARANCE)
-        hidden = np.mean((pen == 0) & (dense_pen > 0))
-        rows.append([samples, fmt(miss.max() * 1e3), fmt(np.median(miss) * 1e3),
-                     fmt(np.max(dense_pen - pen) * 1e3), f"{100 * hidden:.1f} %"])
-    note = (f"{len(x)} coefficient vectors across the search box (seed 7), t_f = "
-            f"{problem.task.duration:g} s; dense grid {DENSE} samples; clearance "
-            f"{DEFAULT_CLEARANCE} m.")
-    return note + "\n\n" + table(["T", "worst miss [mm]", "median miss [mm]",
-                                  "worst penalty deficit [mm]", "penalty hidden"], rows)
+        coarse_min = path_distances(problem, proxy, x, samples).min(axis=1)
+        miss = (coarse_min - dense_min)[near]
+        hidden = np.sum(short & (coarse_min >= DEFAULT_CLEARANCE)) / max(short.sum(), 1)
+        rows.append([samples, fmt(miss.max() * 1e3), fmt(np.percentile(miss, 95) * 1e3),
+                     fmt(np.median(miss) * 1e3), f"{100 * hidden:.2f} %"])
+    note = (f"{len(x)} paths (box samples, seeds 7-9, scaled by 1, 1/3, 1/10: the box is "
+            f"mostly deep collisions), t_f = {problem.task.duration:g} s; {near.sum()} (path, "
+            f"pair) entries whose dense minimum is in [-5, 20] cm and that move; dense grid "
+            f"{DENSE} samples; miss = sampled minimum - dense minimum; hidden: of the "
+            f"{short.sum()} entries closer than the clearance ({DEFAULT_CLEARANCE} m) on the "
+            "dense grid, the share the samples see as clear.")
+    return note + "\n\n" + table(["T", "worst miss [mm]", "95 % miss [mm]",
+                                  "median miss [mm]", "shortfall hidden"], rows)
 
 
 def main(argv=None) -> int:
@@ -104,7 +109,7 @@ def main(argv=None) -> int:
     print(cost_table(problem, collision, proxy, 40 if args.quick else args.particles,
                      args.samples, 2 if args.quick else args.rounds) + "\n")
     print("## Time samples the proxy needs along the path\n")
-    print(resolution_table(problem, proxy, 10 if args.quick else args.paths) + "\n")
+    print(resolution_table(problem, proxy, 20 if args.quick else args.paths) + "\n")
     return 0
 
 
