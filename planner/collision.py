@@ -159,14 +159,38 @@ class CollisionModel:
                                       f"{theta.shape[-1]}")
         model, geometry = self.robot.model, self.geometry
         data, geometry_data = model.createData(), pin.GeometryData(geometry)
-        position = np.zeros(3) if base_position is None else base_position
-        attitude = [1.0, 0, 0, 0] if base_quaternion_wxyz is None else base_quaternion_wxyz
         out = np.empty((theta.shape[0], len(self.pairs)))
         for row, joints in enumerate(theta):
-            q = self.robot.configuration(position, attitude, joints)
+            q = self._configuration(joints, base_position, base_quaternion_wxyz)
             pin.computeDistances(model, data, geometry, geometry_data, q)
             out[row] = [result.min_distance for result in geometry_data.distanceResults]
         return out
+
+    def placements(self, joints, base_position=None, base_quaternion_wxyz=None) -> list:
+        """``oMg`` (pin.SE3) of every collision object at one state (base identity by default)."""
+        q = self._configuration(joints, base_position, base_quaternion_wxyz)
+        data, geometry_data = self.robot.model.createData(), pin.GeometryData(self.geometry)
+        pin.updateGeometryPlacements(self.robot.model, data, self.geometry, geometry_data, q)
+        return [geometry_data.oMg[i].copy() for i in range(self.geometry.ngeoms)]
+
+    def closest_pair(self, joints, base_position=None, base_quaternion_wxyz=None):
+        """The closest pair at one state: ``(distance [m], (link, link), points (2, 3))``.
+
+        The points are the nearest (or, when penetrating, the deepest) points of the two
+        objects, in the frame of the given base pose.
+        """
+        q = self._configuration(joints, base_position, base_quaternion_wxyz)
+        data, geometry_data = self.robot.model.createData(), pin.GeometryData(self.geometry)
+        pin.computeDistances(self.robot.model, data, self.geometry, geometry_data, q)
+        results = geometry_data.distanceResults
+        k = int(np.argmin([r.min_distance for r in results]))
+        points = np.array([results[k].getNearestPoint1(), results[k].getNearestPoint2()])
+        return float(results[k].min_distance), self.pair_names[k], points
+
+    def _configuration(self, joints, base_position, base_quaternion_wxyz) -> np.ndarray:
+        position = np.zeros(3) if base_position is None else base_position
+        attitude = [1.0, 0, 0, 0] if base_quaternion_wxyz is None else base_quaternion_wxyz
+        return self.robot.configuration(position, attitude, joints)
 
     def check(self, theta) -> ClearanceCheck:
         """The exact clearance of joint states ``theta`` (N, n), with the closest pair."""

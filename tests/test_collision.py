@@ -200,3 +200,35 @@ def test_segment_to_primitive_bound_is_below_the_dense_minimum(shape):
     assert np.all(bound <= dense + 1e-9)
     near = np.abs(dense) < 0.3
     assert np.percentile(dense[near] - bound[near], 90) < 0.01
+
+
+def test_replay_draws_the_collision_geometry_and_names_the_closest_pair(tmp_path, capsys):
+    import json
+
+    from test_viz import make_result
+
+    from viz import replay
+    from viz.collision import closest_approach
+
+    path = make_result(tmp_path, PAPER_URDF)
+    result = json.loads(path.read_text())
+    dip = np.array([0.0, 0.9, 0.3, 0.0, -0.4, 0.0])  # the wrist in the top face at mid-motion
+    blend = np.sin(np.linspace(0.0, np.pi, len(result["trajectory"]["t"])))[:, None]
+    result["trajectory"]["joints"] = (blend * dip).tolist()
+    result["joint_final"] = result["trajectory"]["joints"][-1]
+    path.write_text(json.dumps(result))
+    approach = closest_approach(build_collision_model(load_robot(PAPER_URDF)), result)
+    t = np.array(result["trajectory"]["t"])
+    assert set(approach.pair) == {"base", "link6"} and approach.distance < -0.1
+    assert approach.t == pytest.approx(t[np.argmax(blend[:, 0])] - t[0])
+    k = int(np.argmax(blend[:, 0]))
+    w, x, y, z = result["trajectory"]["base_quaternion_wxyz"][k]
+    local = pin.Quaternion(w, x, y, z).matrix().T @ (
+        approach.points[0] - result["trajectory"]["base_position"][k])
+    assert local[2] == pytest.approx(2.0, abs=1e-6)  # on the satellite's top face
+    out = tmp_path / "page.html"
+    assert replay.main([str(path), "--collision", "--html", str(out)]) == 0
+    page = out.read_text()
+    assert "closest pair base - link6" in page and "COLLIDING" in page
+    assert replay.main([str(path), "--html", str(tmp_path / "plain.html")]) == 0
+    assert "closest pair" not in (tmp_path / "plain.html").read_text()

@@ -28,6 +28,7 @@ import meshcat
 from planner.exceptions import OutputError, PlannerError
 from planner.io import atomic_write_bytes
 
+from .collision import add_collision
 from .result import REPLAY_FIELDS, load_result, resolve_robot
 from .scene import PlanScene, add_plan
 from .static_html import RecordingWindow
@@ -64,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "starting a server")
     parser.add_argument("--open", action="store_true",
                         help="open the viewer (or the HTML file) in the default web browser")
+    parser.add_argument("--collision", action="store_true",
+                        help="also draw the collision geometry at the plan's closest approach "
+                             "and mark the closest pair (viz/collision.py)")
     return parser
 
 
@@ -82,7 +86,7 @@ def caption(result: dict, urdf: Path, scene: PlanScene, time_scale: float, loop:
 
 
 def write_html(result: dict, urdf: Path, out: Path, time_scale: float = 1.0,
-               loop: bool = True) -> int:
+               loop: bool = True, collision: bool = False) -> int:
     """Write the static HTML animation of ``result`` to ``out`` atomically; return its size.
 
     Raises
@@ -98,14 +102,15 @@ def write_html(result: dict, urdf: Path, out: Path, time_scale: float = 1.0,
     window = RecordingWindow(title=f"{urdf.stem}: plan replay")
     vis = meshcat.Visualizer(window=window)
     scene = add_plan(vis, result, urdf, time_scale=time_scale, loop=loop)
-    window.info = caption(result, urdf, scene, time_scale, loop)
+    window.info = caption(result, urdf, scene, time_scale, loop) + (
+        "\n" + add_collision(vis, result, urdf).caption if collision else "")
     page = vis.static_html().encode("utf-8")
     atomic_write_bytes(out, page)
     return len(page)
 
 
 def serve(result: dict, urdf: Path, time_scale: float = 1.0, loop: bool = True,
-          open_browser: bool = False) -> None:
+          open_browser: bool = False, collision: bool = False) -> None:
     """Start a meshcat server, draw the plan, print the URL and wait (until Ctrl-C)."""
     with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its own banner
         vis = meshcat.Visualizer()
@@ -115,7 +120,8 @@ def serve(result: dict, urdf: Path, time_scale: float = 1.0, loop: bool = True,
     try:
         print(f"meshcat viewer: {vis.url()}", flush=True)
         scene = add_plan(vis, result, urdf, time_scale=time_scale, loop=loop)
-        print(caption(result, urdf, scene, time_scale, loop), flush=True)
+        print(caption(result, urdf, scene, time_scale, loop) + (
+            "\n" + add_collision(vis, result, urdf).caption if collision else ""), flush=True)
         print("press Ctrl-C to quit", flush=True)
         if open_browser:
             webbrowser.open(vis.url())
@@ -133,13 +139,14 @@ def main(argv=None) -> int:
         result = load_result(args.result, REPLAY_FIELDS)
         urdf = resolve_robot(result, args.result)
         if args.html is not None:
-            size = write_html(result, urdf, args.html, args.time_scale, not args.no_loop)
+            size = write_html(result, urdf, args.html, args.time_scale, not args.no_loop,
+                              args.collision)
             print(f"wrote {args.html} ({size / 1e6:.1f} MB): open it in a web browser, "
                   "no server or network needed")
             if args.open:
                 webbrowser.open(args.html.resolve().as_uri())
         else:
-            serve(result, urdf, args.time_scale, not args.no_loop, args.open)
+            serve(result, urdf, args.time_scale, not args.no_loop, args.open, args.collision)
     except PlannerError as exc:
         print(f"viz.replay: error: {exc}", file=sys.stderr)
         return 2
