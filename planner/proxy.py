@@ -136,21 +136,33 @@ def _slab_pieces(vertices: np.ndarray, slabs: int):
 
 
 def cover_with_capsules(vertices: np.ndarray, slabs: int):
-    """Capsules (ends (k, 2, 3), radii (k,)) whose union contains the hull of ``vertices``."""
-    frame, centre, pieces = _slab_pieces(vertices, slabs)
+    """Capsules (ends (k, 2, 3), radii (k,)) whose union contains the hull of ``vertices``.
+
+    One capsule per slab, parallel to the principal axis, centred on the slab's piece, its
+    ends set in from the slab's planes by whichever of five insets gives the smallest radius.
+    """
+    frame, _, pieces = _slab_pieces(vertices, slabs)
     ends, radii = [], []
     for lo, hi, chosen in pieces:
-        perpendicular = np.linalg.norm((chosen @ frame.T)[:, 1:] - centre[1:], axis=1).max()
+        local = chosen @ frame.T
+        centre = 0.5 * (local[:, 1:].min(axis=0) + local[:, 1:].max(axis=0))
+        perpendicular = np.linalg.norm(local[:, 1:] - centre, axis=1).max()
         best = None
         for inset in np.linspace(0.0, min(perpendicular, 0.5 * (hi - lo)), 5):
-            a = frame.T @ np.r_[lo + inset, centre[1:]]
-            b = frame.T @ np.r_[hi - inset, centre[1:]]
+            a = frame.T @ np.r_[lo + inset, centre]
+            b = frame.T @ np.r_[hi - inset, centre]
             radius = _point_segment_distance(chosen, a, b).max()
             if best is None or radius < best[2]:
                 best = (a, b, radius)
         ends.append(best[:2])
         radii.append(best[2] * (1 + 1e-9) + 1e-12)
     return np.array(ends), np.array(radii)
+
+
+def _volume(ends: np.ndarray, radii: np.ndarray) -> float:
+    """Sum of the capsules' volumes: how much the cover adds to the object, roughly."""
+    length = np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
+    return float(np.sum(np.pi * radii ** 2 * length + 4.0 / 3.0 * np.pi * radii ** 3))
 
 
 def _sdf(shape, points: np.ndarray, direction: np.ndarray | None = None):
@@ -312,9 +324,9 @@ def _cover(obj, max_capsules: int):
         return np.array([[centre, centre]]), np.array([obj.geometry.radius])
     vertices = _polytope(obj.geometry) @ placement.rotation.T + placement.translation
     best = None
-    for count in range(1, max_capsules + 1):  # fewest capsules whose radii stop shrinking
+    for count in range(1, max_capsules + 1):  # more capsules only if 10 % less volume
         ends, radii = cover_with_capsules(vertices, count)
-        if best is None or radii.max() < 0.8 * best[1].max():
+        if best is None or _volume(ends, radii) < 0.9 * _volume(*best):
             best = (ends, radii)
     return best
 
@@ -326,8 +338,8 @@ def build_proxy(collision: CollisionModel, max_capsules: int = 3) -> CapsuleProx
     ----------
     collision : CollisionModel
     max_capsules : int
-        Most capsules per object; more are used only while they shrink the largest radius by
-        at least 20 %.
+        Most capsules per object; one more is used only where it cuts the summed capsule
+        volume by 10 %.
     """
     objects = collision.geometry.geometryObjects
     ends, radii, joint, owner, first = [], [], [], [], {}
