@@ -3,7 +3,8 @@
 As cuRobo covers links with spheres, each collision object is covered here by one to three
 capsules fixed to its joint (a capsule fits the paper's cylinder links and the arms' elongated
 links far better than a row of spheres, and needs far fewer pair distances); the satellite's own
-primitive (a cylinder or box on the free-flyer joint) keeps its exact signed distance function.
+primitive (a cylinder or box on the free-flyer joint) keeps its exact signed distance function,
+and a mesh fixed on the satellite (an arm's base link) is replaced by its oriented bounding box.
 The proxy distance of a pair is the smallest of
 
 - ``|segment_a - segment_b| - r_a - r_b`` over the capsules of the two objects, or
@@ -139,7 +140,8 @@ def cover_with_capsules(vertices: np.ndarray, slabs: int):
     """Capsules (ends (k, 2, 3), radii (k,)) whose union contains the hull of ``vertices``.
 
     One capsule per slab, parallel to the principal axis, centred on the slab's piece, its
-    ends set in from the slab's planes by whichever of five insets gives the smallest radius.
+    ends set in from the slab's planes by whichever of nine insets gives the smallest volume
+    (a longer segment means a thinner capsule, a shorter one less overhang at the ends).
     """
     frame, _, pieces = _slab_pieces(vertices, slabs)
     ends, radii = [], []
@@ -148,12 +150,13 @@ def cover_with_capsules(vertices: np.ndarray, slabs: int):
         centre = 0.5 * (local[:, 1:].min(axis=0) + local[:, 1:].max(axis=0))
         perpendicular = np.linalg.norm(local[:, 1:] - centre, axis=1).max()
         best = None
-        for inset in np.linspace(0.0, min(perpendicular, 0.5 * (hi - lo)), 5):
+        for inset in np.linspace(0.0, min(perpendicular, 0.5 * (hi - lo)), 9):
             a = frame.T @ np.r_[lo + inset, centre]
             b = frame.T @ np.r_[hi - inset, centre]
             radius = _point_segment_distance(chosen, a, b).max()
-            if best is None or radius < best[2]:
-                best = (a, b, radius)
+            volume = _volume(np.array([[a, b]]), np.array([radius]))
+            if best is None or volume < best[3]:
+                best = (a, b, radius, volume)
         ends.append(best[:2])
         radii.append(best[2] * (1 + 1e-9) + 1e-12)
     return np.array(ends), np.array(radii)
@@ -312,8 +315,26 @@ class CapsuleProxy:
 
 
 def _is_primitive(obj) -> bool:
-    return obj.parentJoint == SATELLITE_JOINT and isinstance(obj.geometry,
-                                                             (coal.Box, coal.Cylinder))
+    """Objects on the satellite body keep a signed distance function instead of capsules."""
+    return obj.parentJoint == SATELLITE_JOINT and isinstance(
+        obj.geometry, (coal.Box, coal.Cylinder, coal.ConvexBase))
+
+
+def _primitive(obj):
+    """Return ``(shape, placement)`` of a satellite-body object for its sdf.
+
+    A box or cylinder as it is; a hull by its oriented bounding box, which contains it (so its
+    sdf is a lower bound of the hull's).
+    """
+    if not isinstance(obj.geometry, coal.ConvexBase):
+        return obj.geometry, obj.placement
+    points = np.asarray(obj.geometry.points(), dtype=float)
+    axes = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2]
+    axes[2] = np.cross(axes[0], axes[1])  # right-handed
+    local = points @ axes.T
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    frame = pin.SE3(axes.T, axes.T @ (0.5 * (lo + hi)))
+    return coal.Box(*(hi - lo + 1e-9)), obj.placement * frame
 
 
 def _cover(obj, max_capsules: int):
@@ -367,7 +388,7 @@ def build_proxy(collision: CollisionModel, max_capsules: int = 3) -> CapsuleProx
                         radii=np.asarray(radii, dtype=float), joint=np.asarray(joint, int),
                         owner=np.asarray(owner, int), capsule_pairs=tuple(arrays),
                         primitive_pairs=tuple(
-                            (objects[g].geometry, objects[g].placement,
-                             np.array([k for k, _ in couples]), np.array([c for _, c in couples]))
+                            (*_primitive(objects[g]), np.array([k for k, _ in couples]),
+                             np.array([c for _, c in couples]))
                             for g, couples in primitive.items()),
                         n_pairs=len(collision.pairs))
