@@ -99,7 +99,7 @@ def test_proxy_is_conservative_against_coal(collision):
     assert apart.any() and (~apart).any(), "the sample must hold touching and free pairs"
     assert np.all(approx[apart] <= exact[apart] + 1e-9), name
     assert np.all(approx[~apart] <= 1e-9), name  # intersecting objects: proxy says so too
-    assert np.median(exact[apart] - approx[apart]) < 0.06  # and stays useful
+    assert np.median(exact[apart] - approx[apart]) < 0.035  # and stays useful
 
 
 def test_proxy_accepts_a_time_axis(paper_collision):

@@ -159,3 +159,17 @@ def test_peak_bounds_take_a_span_per_row(paper_robot):
         expected = row.peak_derivative_bounds(x[k])
         np.testing.assert_allclose(rate[k], expected[0][0], rtol=1e-13)
         np.testing.assert_allclose(acc[k], expected[1][0], rtol=1e-13)
+
+
+def test_per_joint_limits_reach_the_objective(paper_robot):
+    from planner.problem import build_problem
+
+    loose = [100.0] * 6
+    tight = loose[:2] + [1e-3] + loose[3:]
+    base = dict(rate_limit=loose, acceleration_limit=loose)
+    free = build_problem(paper_robot, task(**base).with_robot_limits(paper_robot))
+    assert free.evaluate(np.zeros(12)).terms["rate"][0] == 0.0
+    limited = build_problem(paper_robot, task(**{**base, "rate_limit": tight}))
+    t = np.linspace(0.0, limited.task.duration, limited.constraint_samples)
+    peak = np.abs(limited.trajectory.evaluate(np.zeros(12), t)[1][0, :, 2]).max()
+    assert limited.evaluate(np.zeros(12)).terms["rate"][0] == pytest.approx(peak - 1e-3)
