@@ -5,6 +5,9 @@ the paper's 500 kg base, the arm's base link is fixed on the base's top face (th
 paper's joint 1 sits, 2 m above the base centre of mass), and a link ``end_effector`` is fixed at
 the arm's tool frame. Mesh URIs stay ``package://example-robot-data/...``; they resolve through
 :func:`planner.robot.package_dirs`.
+
+Collision geometry comes along unchanged: the arm's own ``<collision>`` meshes and, with the
+copied base link, the satellite's ``<collision>`` cylinder (:mod:`planner.collision`).
 """
 
 from __future__ import annotations
