@@ -232,3 +232,34 @@ def test_replay_draws_the_collision_geometry_and_names_the_closest_pair(tmp_path
     assert "closest pair base - link6" in page and "COLLIDING" in page
     assert replay.main([str(path), "--html", str(tmp_path / "plain.html")]) == 0
     assert "closest pair" not in (tmp_path / "plain.html").read_text()
+
+
+def test_clearance_term_bounds_the_exact_shortfall_and_rechecks_densely(paper_collision):
+    import json
+
+    from planner.clearance import ClearanceTerm
+    from planner.trajectory import JointTrajectory
+
+    robot = paper_collision.robot
+    term = ClearanceTerm(paper_collision, build_proxy(paper_collision), clearance=0.02,
+                         samples=32)
+    x = np.random.default_rng(6).uniform(-5, 5, (30, 12))
+    dip = JointTrajectory(np.zeros(6), np.array([0.0, 0.9, 0.3, 0.0, -0.4, 0.0]),
+                          robot.lower, robot.upper, 8.0)
+    t = np.linspace(0.0, 8.0, 32)
+    exact = np.stack([paper_collision.distances(th) for th in dip.evaluate(x, t, 0)[0]])
+    penalty = term.penalty(dip, x)
+    # the proxy is below coal pair by pair, so its penalty is at least coal's on the same grid
+    assert np.all(penalty >= clearance_penalty(exact, 0.02) - 1e-9)
+    assert np.all(penalty > 0.2)  # every path ends with the wrist 0.2 m in the top face
+    found = term.check_path(dip, x[0])
+    assert not found.collision_free and set(found.pair) == {"base", "link6"}
+    assert found.min_distance <= exact[0].min() + 1e-3  # at least as deep as the coarse grid
+    t_dense = np.linspace(0.0, 8.0, found.samples)
+    at = paper_collision.distances(dip.evaluate(x[:1], [found.t], 0)[0][0])[0]
+    assert found.t in t_dense and at.min() == pytest.approx(found.min_distance, abs=1e-5)
+    assert json.loads(json.dumps(found.as_dict()))["pair"] == list(found.pair)
+    clear = JointTrajectory(np.zeros(6), np.array([0.3, -0.2, 0.1, 0.2, 0.1, 0.0]),
+                            robot.lower, robot.upper, 8.0)
+    assert term.penalty(clear, np.zeros((1, 12)))[0] == 0.0
+    assert term.check_path(clear, np.zeros(12)).min_distance > 0.02

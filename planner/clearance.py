@@ -1,0 +1,112 @@
+"""The clearance term for the objective, and the dense re-check of a plan.
+
+:class:`ClearanceTerm` bundles the exact collision model (:mod:`planner.collision`) and its
+capsule proxy (:mod:`planner.proxy`):
+
+- :meth:`ClearanceTerm.penalty` is the term for the swarm: the proxy distances of every pair at
+  :data:`DEFAULT_SAMPLES` uniform times of each trajectory, reduced by
+  :func:`planner.collision.clearance_penalty` (zero when every pair keeps ``clearance``; the
+  resolution is justified in docs/collision.md, measured by ``python -m bench.collision``);
+- :meth:`ClearanceTerm.check_path` re-checks one plan with coal on a dense grid and says where
+  it comes closest: what ``result.json`` reports as ``collision`` {``min_distance``, ``pair``,
+  ``t``} and ``collision_free``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .collision import DEFAULT_CLEARANCE, CollisionModel, build_collision_model, clearance_penalty
+from .proxy import CapsuleProxy, build_proxy
+from .robot import FreeFlyingRobot
+
+#: Time samples per trajectory of the proxy term (docs/collision.md: worst miss < 3 mm).
+DEFAULT_SAMPLES = 32
+#: Time samples of the exact re-check of a plan.
+DENSE_SAMPLES = 2001
+
+
+@dataclass(frozen=True)
+class PathClearance:
+    """Where a plan comes closest to a collision (exact check on a dense grid).
+
+    Attributes
+    ----------
+    min_distance : float
+        Smallest signed distance over the checked pairs and the samples [m]; negative:
+        penetration depth.
+    pair : tuple of str
+        URDF links of the closest pair.
+    t : float
+        Time of that sample [s].
+    clearance : float
+        The clearance asked for [m].
+    samples : int
+        Grid size of the check.
+    """
+
+    min_distance: float
+    pair: tuple
+    t: float
+    clearance: float
+    samples: int
+
+    @property
+    def collision_free(self) -> bool:
+        """No pair touches at any sample."""
+        return self.min_distance > 0.0
+
+    def as_dict(self) -> dict:
+        """The ``collision`` entry of result.json."""
+        return {"min_distance": self.min_distance, "pair": list(self.pair), "t": self.t,
+                "clearance": self.clearance, "samples": self.samples}
+
+
+@dataclass(frozen=True, eq=False)
+class ClearanceTerm:
+    """Clearance of joint trajectories: the batched proxy term and the exact re-check.
+
+    Attributes
+    ----------
+    collision : CollisionModel
+    proxy : CapsuleProxy
+    clearance : float
+        Distance every checked pair should keep [m].
+    samples : int
+        Uniform time samples per trajectory of :meth:`penalty`.
+    """
+
+    collision: CollisionModel
+    proxy: CapsuleProxy
+    clearance: float = DEFAULT_CLEARANCE
+    samples: int = DEFAULT_SAMPLES
+
+    def distances(self, trajectory, x) -> np.ndarray:
+        """Proxy distances (P, T, K) at the :attr:`samples` times of trajectories ``x``."""
+        t = np.linspace(0.0, trajectory.duration, self.samples)
+        theta, = trajectory.evaluate(x, t, derivatives=0)
+        return self.proxy.distances(theta)
+
+    def penalty(self, trajectory, x) -> np.ndarray:
+        """The clearance term (P,) [m] of coefficient vectors ``x`` (P, 2n) of ``trajectory``."""
+        return clearance_penalty(self.distances(trajectory, x), self.clearance)
+
+    def check_path(self, trajectory, x, samples: int = DENSE_SAMPLES) -> PathClearance:
+        """Exact check of one plan ``x`` (2n,) at ``samples`` uniform times."""
+        t = np.linspace(0.0, trajectory.duration, samples)
+        theta, = trajectory.evaluate(np.reshape(x, (1, -1)), t, derivatives=0)
+        check = self.collision.check(theta[0])
+        k = check.worst
+        return PathClearance(min_distance=float(check.min_distance[k]),
+                             pair=tuple(check.pair_names[k]), t=float(t[k]),
+                             clearance=self.clearance, samples=samples)
+
+
+def build_clearance_term(robot: FreeFlyingRobot, clearance: float = DEFAULT_CLEARANCE,
+                         samples: int = DEFAULT_SAMPLES, urdf_path=None) -> ClearanceTerm:
+    """Load the collision geometry of ``robot`` and cover it for the swarm."""
+    collision = build_collision_model(robot, urdf_path)
+    return ClearanceTerm(collision=collision, proxy=build_proxy(collision),
+                         clearance=float(clearance), samples=int(samples))
