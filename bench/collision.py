@@ -80,8 +80,8 @@ def resolution_table(problem, proxy, count: int) -> str:
         hidden = np.sum(short & (coarse_min >= DEFAULT_CLEARANCE)) / max(short.sum(), 1)
         rows.append([samples, fmt(miss.max() * 1e3), fmt(np.percentile(miss, 95) * 1e3),
                      fmt(np.median(miss) * 1e3), f"{100 * hidden:.2f} %"])
-    note = (f"{len(x)} paths (box samples, seeds 7-9, scaled by 1, 1/3, 1/10: the box is "
-            f"mostly deep collisions), t_f = {problem.task.duration:g} s; {near.sum()} (path, "
+    note = (f"{len(x)} paths (box samples, seeds 7-9, scaled by 1, 1/3, 1/10 for a spread "
+            f"of path amplitudes), t_f = {problem.task.duration:g} s; {near.sum()} (path, "
             f"pair) entries whose dense minimum is in [-5, 20] cm and that move; dense grid "
             f"{DENSE} samples; miss = sampled minimum - dense minimum; hidden: of the "
             f"{short.sum()} entries closer than the clearance ({DEFAULT_CLEARANCE} m) on the "
