@@ -150,6 +150,12 @@ class Task:
         """Raise :class:`TaskError` unless the joint data fit the robot and its limits."""
         n = robot.n_joints
         self.joint_limits(robot)
+        # Stopgap until planner.problem/report use with_robot_limits (issue 12, the lead's
+        # wiring): per-joint limits would crash the objective ("urdf") or result.json (arrays).
+        for name in ("rate_limit", "acceleration_limit"):
+            if np.ndim(getattr(self, name)) != 0 or isinstance(getattr(self, name), str):
+                raise TaskError(f"{name} = {_shown(getattr(self, name))}: per-joint limits are "
+                                "not wired into the planner yet; give one number")
         for name in ("joint_initial", "target_joints"):
             value = getattr(self, name)
             if value is None:
@@ -163,6 +169,10 @@ class Task:
                 raise TaskError(
                     f"{name} of {robot.joint_names[i]} is {value[i]:.6g} rad, outside the URDF "
                     f"limits ({robot.lower[i]:.6g}, {robot.upper[i]:.6g}) (open interval)")
+
+
+def _shown(value) -> str:
+    return repr(value) if isinstance(value, str) else str(np.asarray(value).tolist())
 
 
 @dataclass(frozen=True)

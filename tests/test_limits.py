@@ -1,5 +1,7 @@
 """The arm's own limits: per-joint rates from the URDF, config values, and the peak bounds."""
 
+import dataclasses
+import json
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -57,6 +59,17 @@ def test_a_scalar_overrides_the_urdf_and_a_list_is_per_joint(panda):
 def test_per_joint_lists_must_fit_the_robot(panda, kwargs, match):
     with pytest.raises(TaskError, match=match):
         task(n=7, **kwargs).check_robot(panda)
+
+
+@pytest.mark.parametrize("value", ["urdf", [1.0] * 6])
+def test_the_cli_refuses_per_joint_limits_until_they_are_wired(tmp_path, capsys, value):
+    from planner.solve import main
+
+    config = tmp_path / "c.toml"
+    config.write_text(f"[task]\nrate_limit = {json.dumps(value)}\n")
+    assert main(["--config", str(config), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not wired" in err[0] and not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -167,9 +180,14 @@ def test_per_joint_limits_reach_the_objective(paper_robot):
     loose = [100.0] * 6
     tight = loose[:2] + [1e-3] + loose[3:]
     base = dict(rate_limit=loose, acceleration_limit=loose)
-    free = build_problem(paper_robot, task(**base).with_robot_limits(paper_robot))
+    problem = build_problem(paper_robot, task())
+
+    def with_limits(**kwargs):  # what build_problem will do once it calls with_robot_limits
+        return dataclasses.replace(problem, task=task(**kwargs).with_robot_limits(paper_robot))
+
+    free = with_limits(**base)
     assert free.evaluate(np.zeros(12)).terms["rate"][0] == 0.0
-    limited = build_problem(paper_robot, task(**{**base, "rate_limit": tight}))
+    limited = with_limits(**{**base, "rate_limit": tight})
     t = np.linspace(0.0, limited.task.duration, limited.constraint_samples)
     peak = np.abs(limited.trajectory.evaluate(np.zeros(12), t)[1][0, :, 2]).max()
     assert limited.evaluate(np.zeros(12)).terms["rate"][0] == pytest.approx(peak - 1e-3)
