@@ -16,8 +16,9 @@ from planner.collision import (
     clearance_penalty,
     link_name,
 )
+from planner.distances import primitive_distances
 from planner.mount import mount_arm
-from planner.proxy import build_proxy, joint_placements, primitive_distances
+from planner.proxy import build_proxy, joint_placements
 from planner.robot import load_robot
 
 #: Default initial joint angles of configs/ur5.toml and configs/panda.toml.
