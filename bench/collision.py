@@ -5,6 +5,8 @@ generation of the paper's case: the batched rollout (:func:`planner.rollout.roll
 discretization) against the capsule proxy (:mod:`planner.proxy`) at T time samples per
 trajectory, and against the exact coal check (:mod:`planner.collision`) at the same samples.
 
+Plan: the paper's swarm with and without the term, interleaved in one run.
+
 Resolution: for coefficient vectors across the search box, the smallest proxy distance over the
 whole path on a dense grid (2001 samples) against the one seen on T uniform samples (the
 sampled minimum can only be larger): the worst miss per T, and how often the clearance penalty
@@ -14,10 +16,14 @@ of the sampled path is zero while the dense one is not.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import time
 
 import numpy as np
 
+from planner.clearance import ClearanceTerm
 from planner.collision import DEFAULT_CLEARANCE, build_collision_model, clearance_penalty
+from planner.optimizers import OPTIMIZERS
 from planner.proxy import build_proxy
 from planner.rollout import rollout
 
@@ -90,6 +96,33 @@ def resolution_table(problem, proxy, count: int) -> str:
                                   "median miss [mm]", "shortfall hidden"], rows)
 
 
+def plan_table(problem, term, generations: int, rounds: int) -> str:
+    """Wall time of the paper's swarm (mspso, one process, no polish) with and without the term.
+
+    The clearance term enters as ``F + penalty / K_clear`` with ``K_clear = 2 mm`` (the weight
+    of the base position error): the cost is what matters here, not the weight.
+    """
+    minimize, params_cls = OPTIMIZERS["mspso"]
+    params = dataclasses.replace(params_cls(), generations=generations, polish_evaluations=0)
+
+    def with_clearance(x):
+        return problem.objective(x) + term.penalty(problem.trajectory, x) / 2e-3
+
+    runs = {"F (the paper's)": problem.objective, "F + clearance term": with_clearance}
+    times = {name: [] for name in runs}
+    for _ in range(rounds):
+        for name, f in runs.items():
+            start = time.perf_counter()
+            minimize(f, problem.lower, problem.upper, np.random.default_rng(0), params)
+            times[name].append(time.perf_counter() - start)
+    base = min(times["F (the paper's)"])
+    rows = [[name, fmt(min(v)), fmt(float(np.median(v))), fmt(min(v) / base)]
+            for name, v in times.items()]
+    return (f"mspso, {generations} generations, seed 0, one process, no polish, {rounds} "
+            "rounds interleaved.\n\n"
+            + table(["objective", "best [s]", "median [s]", "best / F"], rows))
+
+
 def main(argv=None) -> int:
     """Run the benchmark and print its tables."""
     parser = argparse.ArgumentParser(prog="python -m bench.collision", description=__doc__)
@@ -108,6 +141,9 @@ def main(argv=None) -> int:
     print("## Cost of the clearance term per evaluation\n")
     print(cost_table(problem, collision, proxy, 40 if args.quick else args.particles,
                      args.samples, 2 if args.quick else args.rounds) + "\n")
+    print("## Plan wall time with the clearance term\n")
+    term = ClearanceTerm(collision, proxy, DEFAULT_CLEARANCE, args.samples)
+    print(plan_table(problem, term, 3 if args.quick else 40, 1 if args.quick else 3) + "\n")
     print("## Time samples the proxy needs along the path\n")
     print(resolution_table(problem, proxy, 20 if args.quick else args.paths) + "\n")
     return 0
