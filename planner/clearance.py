@@ -83,20 +83,36 @@ class ClearanceTerm:
     clearance: float = DEFAULT_CLEARANCE
     samples: int = DEFAULT_SAMPLES
 
-    def distances(self, trajectory, x) -> np.ndarray:
+    def distances(self, trajectory, x, theta_final=None) -> np.ndarray:
         """Proxy distances (P, T, K) at the :attr:`samples` times of trajectories ``x``."""
         t = np.linspace(0.0, trajectory.duration, self.samples)
-        theta, = trajectory.evaluate(x, t, derivatives=0)
+        theta, = trajectory.evaluate(x, t, derivatives=0, theta_final=theta_final)
         return self.proxy.distances(theta)
 
-    def penalty(self, trajectory, x) -> np.ndarray:
-        """The clearance term (P,) [m] of coefficient vectors ``x`` (P, 2n) of ``trajectory``."""
-        return clearance_penalty(self.distances(trajectory, x), self.clearance)
+    def thresholds(self, theta_initial) -> np.ndarray:
+        """Per pair, the distance to keep (K,) [m]: ``clearance``, or less if it starts closer.
 
-    def check_path(self, trajectory, x, samples: int = DENSE_SAMPLES) -> PathClearance:
+        The start is given: a pair that starts within the clearance must only not come closer.
+        """
+        start = self.proxy.distances(np.asarray(theta_initial, dtype=float)[None])[0]
+        return np.minimum(self.clearance, start)
+
+    def penalty(self, trajectory, x, theta_final=None, thresholds=None) -> np.ndarray:
+        """The clearance term (P,) [m] of coefficient vectors ``x`` (P, 2n) of ``trajectory``.
+
+        ``thresholds`` (K,) replaces ``clearance`` pair by pair (see :meth:`thresholds`).
+        """
+        d = self.distances(trajectory, x, theta_final)
+        if thresholds is None:
+            return clearance_penalty(d, self.clearance)
+        return np.maximum(thresholds - d, 0.0).max(axis=-2).sum(axis=-1)
+
+    def check_path(self, trajectory, x, samples: int = DENSE_SAMPLES,
+                   theta_final=None) -> PathClearance:
         """Exact check of one plan ``x`` (2n,) at ``samples`` uniform times."""
         t = np.linspace(0.0, trajectory.duration, samples)
-        theta, = trajectory.evaluate(np.reshape(x, (1, -1)), t, derivatives=0)
+        end = None if theta_final is None else np.reshape(theta_final, (1, -1))
+        theta, = trajectory.evaluate(np.reshape(x, (1, -1)), t, derivatives=0, theta_final=end)
         check = self.collision.check(theta[0])
         k = check.worst
         return PathClearance(min_distance=float(check.min_distance[k]),

@@ -81,8 +81,13 @@ def load_geometry(robot: FreeFlyingRobot, urdf_path=None) -> pin.GeometryModel:
     """The URDF's collision geometry for ``robot``, meshes replaced by their convex hulls."""
     path = str(urdf_path if urdf_path is not None else robot.urdf_path)
     try:
-        geometry = pin.buildGeomFromUrdf(robot.model, path, pin.GeometryType.COLLISION,
-                                         package_dirs=package_dirs())
+        if urdf_path is None and robot.urdf_text is not None:  # composed: its file is gone
+            geometry = pin.buildGeomFromUrdfString(robot.model, robot.urdf_text,
+                                                   pin.GeometryType.COLLISION,
+                                                   package_dirs=package_dirs())
+        else:
+            geometry = pin.buildGeomFromUrdf(robot.model, path, pin.GeometryType.COLLISION,
+                                             package_dirs=package_dirs())
     except (RuntimeError, ValueError) as exc:
         raise RobotDescriptionError(f"cannot load the collision geometry of {path}: "
                                     f"{str(exc).strip().splitlines()[0]}") from None

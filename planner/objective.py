@@ -15,6 +15,10 @@ is one function and one config key. The built-in terms:
 - ``reach``: the end-effector miss above the reach tolerance [m] (exact reach only; zero when
   every plan ends on the target, which is what exact reach achieves wherever the seed's IK
   converges); scale ``K_reach`` = 1e-4 m.
+- ``clearance``: the shortfall below ``[task] clearance`` of every checked pair of bodies
+  (arm vs satellite, arm vs arm), summed over pairs of the peak along the path, from the
+  capsule proxy (:mod:`planner.clearance`); scale ``K_clear`` = 1e-3 m (1 mm of shortfall
+  weighs like a 1 degree attitude error). Zero for a robot without collision geometry.
 """
 
 from __future__ import annotations
@@ -207,6 +211,14 @@ def _acceleration(ctx: Context) -> np.ndarray:
     return ctx.limit_violations()[1]
 
 
+def _clearance(ctx: Context) -> np.ndarray:
+    term = ctx.problem.clearance_term
+    if term is None:
+        return np.zeros(ctx.shape.shape[0])
+    return term.penalty(ctx.problem.trajectory, ctx.shape, ctx.theta_final,
+                        ctx.problem.clearance_thresholds)
+
+
 def _reach(ctx: Context) -> np.ndarray:
     if ctx.reach_miss is None:
         return np.zeros(ctx.shape.shape[0])
@@ -222,6 +234,8 @@ for _term in (
         Term("acceleration", "K_acc", 0.01, "rad/s^2",
              "joint accelerations above their limits (0 = within)", _acceleration),
         Term("reach", "K_reach", 1e-4, "m",
-             "end-effector miss above the reach tolerance (0 = on target)", _reach)):
+             "end-effector miss above the reach tolerance (0 = on target)", _reach),
+        Term("clearance", "K_clear", 1e-3, "m",
+             "shortfall of the bodies' distances below the clearance (0 = clear)", _clearance)):
     register_term(_term)
 del _term

@@ -10,6 +10,7 @@ disturbance along the way, and how far the end effector ends from the target.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,6 +81,9 @@ class Outcome:
         The first segment's own final state (the paper's figures), before any correction.
     correction : dict or None
         What the correction did (paper reach), ``{"failed": reason}`` if it failed.
+    collision : PathClearance or None
+        The exact (coal) check of every segment on a dense grid: where the motion comes
+        closest to a collision (None without collision geometry).
     """
 
     segments: tuple
@@ -93,6 +97,12 @@ class Outcome:
     ee_miss: float
     first_motion: dict
     correction: dict | None
+    collision: object = None
+
+    @property
+    def collision_free(self) -> bool | None:
+        """Whether no checked pair touches anywhere along the motion (None: not checked)."""
+        return None if self.collision is None else self.collision.collision_free
 
     @property
     def reached(self) -> bool:
@@ -195,6 +205,20 @@ def _first_motion(problem, ev, target) -> dict:
             "ee_final": ee.tolist(), "ee_miss": float(np.linalg.norm(ee - target))}
 
 
+def check_collisions(problem, segments):
+    """The closest approach over all segments (exact check, dense grid), or None."""
+    term = problem.clearance_term
+    if term is None:
+        return None
+    worst = None
+    for seg in segments:
+        found = term.check_path(seg.trajectory, seg.shape, theta_final=seg.theta_final)
+        found = dataclasses.replace(found, t=found.t + seg.start_time)
+        if worst is None or found.min_distance < worst.min_distance:
+            worst = found
+    return worst
+
+
 def finish(plan) -> Outcome:
     """Execute a plan: its segments, sampled, and the state and F at the end of everything."""
     problem = plan.problem
@@ -226,7 +250,7 @@ def finish(plan) -> Outcome:
                    base_final={"position": np.asarray(pos_f).tolist(),
                                "quaternion_wxyz": np.asarray(quat_f).tolist()},
                    target=target, ee_miss=miss, first_motion=_first_motion(problem, ev, target),
-                   correction=correction)
+                   correction=correction, collision=check_collisions(problem, segments))
 
 
 __all__ = ["Outcome", "Segment", "finish", "plan_segments", "sample_segments"]

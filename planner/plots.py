@@ -257,10 +257,17 @@ def _joint_figure(result, key, ylabel, title, bound):
     fig, ax = _figure()
     for j in range(values.shape[1]):
         ax.plot(t, values[:, j], lw=1.4, label=str(names[j]))
-    if bound is not None:
+    bounds = None if bound is None else np.broadcast_to(np.asarray(bound, float),
+                                                        (values.shape[1],))
+    if bounds is not None and np.ptp(bounds) == 0:
         for sign in (1, -1):
-            ax.axhline(sign * bound, color="tab:red", ls="--", lw=1.2,
-                       label=f"±bound ({bound:.3g})" if sign > 0 else None)
+            ax.axhline(sign * bounds[0], color="tab:red", ls="--", lw=1.2,
+                       label=f"±bound ({bounds[0]:.3g})" if sign > 0 else None)
+    elif bounds is not None:  # per-joint limits, each in its joint's colour
+        for j, line in enumerate(ax.get_lines()[:values.shape[1]]):
+            for sign in (1, -1):
+                ax.axhline(sign * bounds[j], color=line.get_color(), ls="--", lw=0.9,
+                           label=f"±bound {names[j]} ({bounds[j]:.3g})" if sign > 0 else None)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(_title(result, title))

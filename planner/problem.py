@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .clearance import build_clearance_term
+from .collision import CollisionModelError
 from .config import SolverSettings
 from .exceptions import TaskError
 from .lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
@@ -122,6 +124,26 @@ class PlanningProblem:
     def __post_init__(self):
         if not (np.isfinite(self.search_bound) and self.search_bound > 0):
             raise TaskError(f"search_bound must be > 0, got {self.search_bound}")
+
+    @functools.cached_property
+    def clearance_term(self):
+        """The clearance model (:class:`planner.clearance.ClearanceTerm`), or None.
+
+        None when ``[task] clearance`` is 0 or the robot's URDF has no collision geometry.
+        Built on first use (a worker pool forked after that shares it).
+        """
+        if self.task.clearance <= 0:
+            return None
+        try:
+            return build_clearance_term(self.robot, self.task.clearance)
+        except CollisionModelError:
+            return None
+
+    @functools.cached_property
+    def clearance_thresholds(self):
+        """Per checked pair, the distance to keep [m] (see ``ClearanceTerm.thresholds``)."""
+        term = self.clearance_term
+        return None if term is None else term.thresholds(self.task.joint_initial)
 
     @property
     def exact_reach(self) -> bool:
@@ -346,6 +368,7 @@ def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights
         position cannot be reached.
     """
     task.check_robot(robot)
+    task = task.with_robot_limits(robot)  # per-joint arrays from here on
     if task.target_joints is not None:
         ik, theta_final = None, task.target_joints
     else:

@@ -64,6 +64,10 @@ def plan_warnings(plan: Plan) -> list:
     if not out.reached:
         warnings.append(f"the end effector ends {out.ee_miss * 1e3:.3g} mm from the target "
                         f"(more than {REACHED_TOLERANCE * 1e3:g} mm): not reached")
+    if out.collision_free is False:
+        c = out.collision
+        warnings.append(f"the plan collides: {c.pair[0]} and {c.pair[1]} are "
+                        f"{-c.min_distance * 1e3:.3g} mm inside each other at t = {c.t:.2f} s")
     shape = plan.x[:problem.shape_dimension]
     outside = float(np.max(np.abs(shape))) / problem.search_bound
     if outside > 1.0:
@@ -119,6 +123,8 @@ def result_document(plan: Plan) -> dict:
         "ee_error": _list(ee_end - out.target),
         "ee_miss": out.ee_miss,
         "correction": out.correction,
+        "collision": None if out.collision is None else out.collision.as_dict(),
+        "collision_free": out.collision_free,
         "segments": [{"kind": s.kind, "start_time": s.start_time,
                       "duration": s.trajectory.duration,
                       "joint_initial": _list(s.trajectory.theta_initial),
@@ -127,8 +133,9 @@ def result_document(plan: Plan) -> dict:
         "ik_residual": None if problem.ik is None else problem.ik.residual,
         "target_ik": None if task.target_joints is not None else task.target_ik,
         "base_offset": base_offset(robot, task, theta_d),
-        "rate_limit": task.rate_limit,
-        "acceleration_limit": task.acceleration_limit,
+        "rate_limit": _list(task.rate_limit),
+        "acceleration_limit": _list(task.acceleration_limit),
+        "clearance": task.clearance,
         "search_bound": problem.search_bound,
         "rollout": {"steps": problem.discretization.steps,
                     "order": problem.discretization.order,

@@ -167,12 +167,6 @@ class Task:
         """Raise :class:`TaskError` unless the joint data fit the robot and its limits."""
         n = robot.n_joints
         self.joint_limits(robot)
-        # Stopgap until planner.problem/report use with_robot_limits (issue 12, the lead's
-        # wiring): per-joint limits would crash the objective ("urdf") or result.json (arrays).
-        for name in ("rate_limit", "acceleration_limit"):
-            if np.ndim(getattr(self, name)) != 0 or isinstance(getattr(self, name), str):
-                raise TaskError(f"{name} = {_shown(getattr(self, name))}: per-joint limits are "
-                                "not wired into the planner yet; give one number")
         for name in ("joint_initial", "target_joints"):
             value = getattr(self, name)
             if value is None:

@@ -126,10 +126,12 @@ def check_result(result: dict, fields=REPLAY_FIELDS, source: str = "result") -> 
         if key in fields:
             value = result[key]
             low, high = LIMIT_RANGE
-            if (not isinstance(value, (int, float)) or isinstance(value, bool)
-                    or not math.isfinite(value) or not low <= value <= high):
+            values = value if isinstance(value, list) and value else [value]
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                       and math.isfinite(v) and low <= v <= high for v in values):
                 raise ResultFileError(
-                    f"{source}: '{key}' must be a number in [{low:g}, {high:g}], got {value!r}")
+                    f"{source}: '{key}' must be a number or a list of numbers (one per joint) "
+                    f"in [{low:g}, {high:g}], got {value!r}")
     if "history" in fields:
         _check_history(result, source)
     trajectory = result.get("trajectory")
