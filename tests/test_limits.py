@@ -7,7 +7,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 import scipy.optimize
-from conftest import PAPER_BASE_POSITION, PAPER_TARGET
+from conftest import PAPER_BASE_POSITION, PAPER_TARGET, PAPER_URDF
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -61,15 +61,23 @@ def test_per_joint_lists_must_fit_the_robot(panda, kwargs, match):
         task(n=7, **kwargs).check_robot(panda)
 
 
-@pytest.mark.parametrize("value", ["urdf", [1.0] * 6])
-def test_the_cli_refuses_per_joint_limits_until_they_are_wired(tmp_path, capsys, value):
+@pytest.mark.parametrize("value", ["urdf", [0.5, 1.0, 1.0, 1.0, 1.0, 2.0]])
+def test_the_cli_plans_with_per_joint_limits_and_writes_them(tmp_path, value):
     from planner.solve import main
 
     config = tmp_path / "c.toml"
     config.write_text(f"[task]\nrate_limit = {json.dumps(value)}\n")
-    assert main(["--config", str(config), "--out", str(tmp_path / "out"), "--quiet"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "not wired" in err[0] and not (tmp_path / "out").exists()
+    out = tmp_path / "out"
+    assert main(["--config", str(config), "--generations", "1", "--workers", "1", "--out",
+                 str(out), "--quiet"]) in (0, 3)
+    doc = json.loads((out / "result.json").read_text())
+    robot = load_robot(PAPER_URDF)
+    expected = robot.velocity_limit if value == "urdf" else value
+    np.testing.assert_allclose(doc["rate_limit"], expected)
+    # the saved rates stay within each joint's own limit (or the excess is in F)
+    peak = np.abs(np.array(doc["trajectory"]["joint_rates"])).max(axis=0)
+    excess = np.maximum(peak - np.asarray(expected), 0.0).sum()
+    assert doc["terms"]["rate"] >= excess - 1e-9
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -50,13 +50,14 @@ def test_each_term_recomputed_from_a_rollout(reach, paper_robot, paper_problem,
                      for tk in t]
             accs = [traj.evaluate(x[i], [tk], theta_final=theta_d[i:i + 1])[2][0, 0, j]
                     for tk in t]
-            rate_excess += max(0.0, max(abs(r) for r in rates) - task.rate_limit)
-            acc_excess += max(0.0, max(abs(a) for a in accs) - task.acceleration_limit)
+            rate_excess += max(0.0, max(abs(r) for r in rates) - task.rate_limit[j])
+            acc_excess += max(0.0, max(abs(a) for a in accs) - task.acceleration_limit[j])
         assert ev.terms["rate"][i] == pytest.approx(rate_excess, abs=1e-12)
         assert ev.terms["acceleration"][i] == pytest.approx(acc_excess, abs=1e-12)
         w = problem.weights
         expected = (ev.terms["attitude"][i] / w.attitude + ev.terms["position"][i] / w.position
-                    + rate_excess / w.rate + acc_excess / w.acceleration)
+                    + rate_excess / w.rate + acc_excess / w.acceleration
+                    + ev.terms["clearance"][i] / w.clearance)  # tests/test_collision.py
         if reach == "exact":
             # every plan ends on the target: the end effector from the rollout's final pose
             q = paper_robot.configuration(motion.final_position[i],

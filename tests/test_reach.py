@@ -86,9 +86,15 @@ def test_start_point_is_the_first_particle_and_changes_nothing_else():
 
 @pytest.fixture(scope="module")
 def paper_plan(tmp_path_factory):
-    out = tmp_path_factory.mktemp("exact") / "out"
-    assert main(["--workers", "2", "--out", str(out), "--quiet"]) == 0
-    return json.loads((out / "result.json").read_text())
+    """The paper's case as issue 11 states it: paper weights and limits, no clearance term
+    (with the clearance the best plan found keeps 1.2 deg: the 0.79 deg plan passes through
+    the satellite; tests/test_collision_plans.py checks the default plans)."""
+    folder = tmp_path_factory.mktemp("exact")
+    cfg = folder / "no_clearance.toml"
+    cfg.write_text("[task]\nclearance = 0.0\n")
+    assert main(["--config", str(cfg), "--workers", "2", "--out", str(folder / "out"),
+                 "--quiet"]) == 0
+    return json.loads((folder / "out" / "result.json").read_text())
 
 
 def _saved_end_miss(doc, robot):
@@ -103,7 +109,7 @@ def test_paper_case_exact_reach(paper_plan):
     within 1 degree with the base position within 25 mm (paper weights and limits)."""
     doc = paper_plan
     robot = planner.load_problem().robot
-    assert doc["reach"] == "exact" and doc["reached"] is True
+    assert doc["reach"] == "exact" and doc["reached"] is True and doc["clearance"] == 0.0
     assert _saved_end_miss(doc, robot) <= 1e-6
     np.testing.assert_allclose(doc["ee_target"], planner.load_problem().task.target_position)
     assert doc["base_error"]["attitude_deg"] <= 1.0

@@ -39,7 +39,7 @@ def test_result_has_every_pinned_field(paper_vector_result):
     doc = paper_vector_result
     assert not [k for k in PINNED if k not in doc]
     assert set(doc["terms"]) == set(doc["weights"]) == {"attitude", "position", "rate",
-                                                        "acceleration", "reach"}
+                                                        "acceleration", "reach", "clearance"}
     assert doc["reach"] == "paper" and doc["reached"] is True
     assert set(doc["base_initial"]) == set(doc["base_final"]) == {"position", "quaternion_wxyz"}
     assert {"t", "joints", "base_position", "base_quaternion_wxyz", "ee_position"} <= set(
