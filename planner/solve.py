@@ -17,6 +17,7 @@ import numpy as np
 
 from .config import STANDARD_ROBOTS, load_settings
 from .exceptions import OutputError, PlannerError, TaskError
+from .export import DEFAULT_RATE, EXPORT_NAMES, sample_times, write_exports
 from .io import atomic_write_json, atomic_write_text, prepare_output_dir
 from .mount import compose_urdf
 from .objective import Weights
@@ -54,6 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip the final L-BFGS-B polish of the best point (the swarm alone)")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out/)")
     p.add_argument("--plots", action="store_true", help="also write OUT/figures/*.png")
+    p.add_argument("--export", nargs="?", const=str(DEFAULT_RATE), metavar="HZ",
+                   help=f"also write OUT/{EXPORT_NAMES['csv']} and OUT/{EXPORT_NAMES['jtraj']} "
+                   f"sampled at HZ (default {DEFAULT_RATE:g}); see python -m planner.export")
     p.add_argument("--quiet", action="store_true", help="no progress or summary")
     return p
 
@@ -174,6 +178,7 @@ def run(argv=None) -> int:
             bad = next(c for c in args.coefficients if not _is_float(c))
             raise PlannerError(f"--coefficients must be numbers, got '{bad}'") from None
     write_figures = _figure_writer() if args.plots else None
+    export_rate = _export_rate(args.export)
 
     with tempfile.TemporaryDirectory() as tmp:
         urdf_text = None
@@ -217,7 +222,10 @@ def run(argv=None) -> int:
             doc["robot"] = str(final_urdf.resolve())
     doc["config_files"] = list(settings.sources)
     doc["workers"] = workers
+    doc["ee_frame"] = settings.ee_frame
     atomic_write_json(out / "result.json", doc)
+    if export_rate is not None:
+        write_exports(doc, out, export_rate)
     if write_figures is not None:
         write_figures([doc], out / "figures")
     for warning in doc["warnings"]:
@@ -235,6 +243,18 @@ def _figure_writer():
     except ImportError as exc:
         raise PlannerError(f"--plots is not available ({exc}); run without --plots") from None
     return write_figures
+
+
+def _export_rate(value):
+    """The ``--export`` rate [Hz], checked before the search (None without ``--export``)."""
+    if value is None:
+        return None
+    try:
+        rate = float(value)
+    except ValueError:
+        raise PlannerError(f"--export must be a rate in Hz, got '{value}'") from None
+    sample_times(1.0, rate)  # raises on a rate <= 0 or not finite
+    return rate
 
 
 def _one_line(text: str) -> str:
