@@ -49,7 +49,7 @@ class Correction:
 
 
 def correct_end_effector(problem: PlanningProblem, base_rotation, base_position, target=None,
-                         tol: float = 1e-9, max_iter: int = 30) -> Correction:
+                         tol: float = 1e-9, max_iter: int = 30, callback=None) -> Correction:
     """Correct the final joint angles for the base pose the plan ends in.
 
     Parameters
@@ -59,6 +59,8 @@ def correct_end_effector(problem: PlanningProblem, base_rotation, base_position,
         Base pose at the end of the plan.
     target : array_like (3,), optional
         End-effector target in the inertial frame [m]; ``task.target_position`` by default.
+    callback : callable, optional
+        Called as ``callback(iteration, miss)`` after each iteration (miss [m]).
     """
     robot, task, traj = problem.robot, problem.task, problem.trajectory
     target = np.asarray(task.target_position if target is None else target, dtype=float)
@@ -75,6 +77,8 @@ def correct_end_effector(problem: PlanningProblem, base_rotation, base_position,
         rot, pos = motion.final_rotation[0], motion.final_position[0]
         quat = rotation_to_quaternion_wxyz(rot)
         ee = robot.ee_position(robot.configuration(pos, quat, joints))
+        if callback is not None:
+            callback(it, float(np.linalg.norm(ee - target)))
         if np.linalg.norm(ee - target) < tol:
             break
     return Correction(joints=joints, base_position=pos,

@@ -15,6 +15,7 @@ import numpy as np
 
 from .exceptions import TaskError
 from .optimizers import OPTIMIZERS, OptimizeResult
+from .optimizers.polish import polish_result
 from .parallel import ParallelObjective
 from .problem import PlanningProblem
 from .trajectory import from_paper_coefficients, to_paper_coefficients
@@ -57,7 +58,7 @@ class Plan:
 
 def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
              generations: int | None = None, workers: int = 1, callback=None,
-             polish_evaluations: int | None = None) -> Plan:
+             polish_evaluations: int | None = None, polish_callback=None) -> Plan:
     """Search the coefficients minimizing F.
 
     Parameters
@@ -76,6 +77,9 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     polish_evaluations : int, optional
         Budget of the final L-BFGS-B polish of the best point (the optimizer's default, 2000,
         if None; 0 for the swarm alone). See :mod:`planner.optimizers.polish`.
+    polish_callback : callable, optional
+        Called as ``polish_callback(evaluations, budget)`` when the polish starts (0) and after
+        each of its objective calls.
     """
     try:
         minimize, params_cls = OPTIMIZERS[optimizer]
@@ -100,10 +104,29 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
     with ParallelObjective(problem, workers) as objective:
-        result = minimize(objective, problem.lower, problem.upper, rng, params,
-                          callback=callback)
+        # the swarm, then its polish (what minimize does itself), so the polish can report
+        result = minimize(objective, problem.lower, problem.upper, rng,
+                          dataclasses.replace(params, polish_evaluations=0), callback=callback)
+        result = polish_result(result, _reporting(objective, polish_callback, params),
+                               problem.lower, problem.upper, params.polish_evaluations)
     return Plan(problem=problem, x=np.asarray(result.x, dtype=float), optimizer=optimizer,
                 seed=seed, optimization=result, wall_time_s=time.perf_counter() - start)
+
+
+def _reporting(objective, callback, params):
+    """``objective`` that also tells ``callback`` the rows it evaluated (the polish's)."""
+    if callback is None or params.polish_evaluations == 0:
+        return objective
+    spent = [0]
+
+    def reported(X):
+        if spent[0] == 0:
+            callback(0, params.polish_evaluations)
+        values = objective(X)
+        spent[0] += len(X)
+        callback(spent[0], params.polish_evaluations)
+        return values
+    return reported
 
 
 def evaluate_coefficients(problem: PlanningProblem, coefficients) -> Plan:

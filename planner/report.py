@@ -49,8 +49,11 @@ def sample_trajectory(plan: Plan, intervals: int = TRAJECTORY_INTERVALS) -> dict
             "com_position": _list(com)}
 
 
-def result_document(plan: Plan) -> dict:
-    """Build the ``result.json`` dictionary of a plan."""
+def result_document(plan: Plan, on_correction=None) -> dict:
+    """Build the ``result.json`` dictionary of a plan.
+
+    ``on_correction(iteration, miss)`` follows the end-effector correction (progress).
+    """
     problem = plan.problem
     robot, task, traj = problem.robot, problem.task, problem.trajectory
     ev = problem.evaluate(plan.x[None])
@@ -115,7 +118,7 @@ def result_document(plan: Plan) -> dict:
     doc["ee_target"] = _list(target)
     doc["ee_final_error"] = _list(ee_final - target)
     try:
-        corr = correct_end_effector(problem, rot, pos, target)
+        corr = correct_end_effector(problem, rot, pos, target, callback=on_correction)
     except (UnreachableTargetError, TaskError) as exc:
         # a plan that throws the base far away (e.g. absurd --coefficients): no correction
         doc["ee_corrected"] = doc["ee_error"] = None

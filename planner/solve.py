@@ -10,7 +10,6 @@ import argparse
 import os
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +24,7 @@ from .optimizers import OPTIMIZERS
 from .parallel import default_workers
 from .plan import evaluate_coefficients, optimize
 from .problem import build_problem
+from .progress import Progress
 from .report import result_document
 from .robot import load_robot
 from .rollout import Discretization
@@ -86,29 +86,6 @@ def _check_out(path: Path) -> None:
     if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
         raise OutputError(f"cannot create output folder {path}: {parent} is not a writable "
                           "folder")
-
-
-class _Progress:
-    """A one-line progress bar on stderr (only on a terminal)."""
-
-    def __init__(self, total: int, enabled: bool):
-        self.total = max(total, 1)
-        self.enabled = enabled and sys.stderr.isatty()
-        self.start = time.perf_counter()
-
-    def __call__(self, info):
-        if self.enabled:
-            frac = min(info.generation / self.total, 1.0)
-            bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-            sys.stderr.write(f"\r[{bar}] gen {info.generation}/{self.total}  best F "
-                             f"{info.best_f:.4g}  evals {info.evaluations}  "
-                             f"{time.perf_counter() - self.start:.1f} s")
-            sys.stderr.flush()
-        return None
-
-    def close(self):
-        if self.enabled:
-            sys.stderr.write("\n")
 
 
 def _summary(doc: dict) -> str:
@@ -179,6 +156,7 @@ def run(argv=None) -> int:
             raise PlannerError(f"--coefficients must be numbers, got '{bad}'") from None
     write_figures = _figure_writer() if args.plots else None
     export_rate = _export_rate(args.export)
+    progress = Progress(enabled=not args.quiet)
 
     with tempfile.TemporaryDirectory() as tmp:
         urdf_text = None
@@ -206,15 +184,19 @@ def run(argv=None) -> int:
         else:
             params = OPTIMIZERS[optimizer][1]()
             total = params.generations if generations is None else generations
-            progress = _Progress(total, not args.quiet)
+            progress.stage("search", total, "gen")
             try:
-                plan = optimize(problem, optimizer, seed, generations, workers, progress,
-                                polish_evaluations=polish)
+                plan = optimize(problem, optimizer, seed, generations, workers,
+                                progress.generation, polish_evaluations=polish,
+                                polish_callback=progress.polish)
             finally:
                 progress.close()
             if plan.interrupted and plan.optimization.evaluations == 0:
                 raise KeyboardInterrupt  # stopped before any plan was evaluated
-        doc = result_document(plan)
+        try:
+            doc = result_document(plan, on_correction=progress.correction)
+        finally:
+            progress.close()
         prepare_output_dir(out)
         if urdf_text is not None:
             final_urdf = out / urdf_path.name

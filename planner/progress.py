@@ -1,0 +1,105 @@
+"""Progress of a planning run on stderr, one tqdm bar per stage: search, polish, correction.
+
+On a terminal each stage is a live tqdm bar. Anywhere else (a log file, a pipe, CI) the same
+tqdm line is written as a plain line, at most every ``interval`` seconds and once when the stage
+ends, so a long run's log shows where it is without carriage returns. A disabled
+:class:`Progress` writes nothing (``--quiet``).
+
+This is the thin outer layer: the planner reports through plain callbacks
+(:class:`planner.optimizers.GenerationInfo` per generation, the polish's evaluation count, the
+correction's iteration) and never imports this module.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from tqdm import tqdm
+
+#: Seconds between two plain progress lines when stderr is not a terminal.
+LINE_INTERVAL = 5.0
+
+
+class _Lines:
+    """A file for tqdm that turns its carriage-return updates into whole lines."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text: str) -> None:
+        line = text.replace("\r", "").replace("\n", "").strip()
+        if line:
+            self.stream.write(line + "\n")
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
+class Progress:
+    """The stages of one run, each a tqdm bar; the callbacks the planner calls.
+
+    Parameters
+    ----------
+    enabled : bool
+        False writes nothing.
+    stream : file, optional
+        Where to write (``sys.stderr`` by default).
+    interval : float
+        Seconds between plain lines when ``stream`` is not a terminal [s].
+    """
+
+    def __init__(self, enabled: bool = True, stream=None, interval: float = LINE_INTERVAL):
+        self.enabled = enabled
+        self.stream = sys.stderr if stream is None else stream
+        self.interval = interval
+        self.bar = None
+        self.name = None
+
+    def _tty(self) -> bool:
+        isatty = getattr(self.stream, "isatty", None)
+        return bool(isatty and isatty())
+
+    def stage(self, name: str, total: int | None, unit: str) -> None:
+        """End the current stage and start the bar of stage ``name``."""
+        self.close()
+        self.name = name
+        if not self.enabled:
+            return
+        if self._tty():
+            self.bar = tqdm(total=total, desc=name, unit=unit, file=self.stream, leave=True)
+        else:
+            self.bar = tqdm(total=total, desc=name, unit=unit, file=_Lines(self.stream),
+                            mininterval=self.interval, miniters=1, ascii=True, ncols=100)
+
+    def _set(self, n: int, postfix: str | None = None) -> None:
+        if self.bar is None:
+            return
+        if postfix is not None:
+            self.bar.set_postfix_str(postfix, refresh=False)
+        self.bar.update(n - self.bar.n)
+
+    def generation(self, info) -> None:
+        """Callback of the optimizers: one :class:`GenerationInfo` per generation."""
+        self._set(info.generation, f"best F {info.best_f:.6g}, {info.evaluations} evaluations")
+
+    def polish(self, evaluations: int, budget: int) -> None:
+        """Callback of the polish: ``evaluations`` of at most ``budget`` spent so far."""
+        if self.name != "polish":
+            self.stage("polish", budget, "eval")
+        self._set(evaluations)
+
+    def correction(self, iteration: int, miss: float) -> None:
+        """Callback of the end-effector correction: iteration done, miss left [m]."""
+        if self.name != "correction":
+            self.stage("correction", None, "it")
+        self._set(iteration, f"end effector {miss * 1e3:.3g} mm from the target")
+
+    def close(self) -> None:
+        """End the current stage (its bar stays as the stage's last line)."""
+        if self.bar is not None:
+            self.bar.close()
+        self.bar = None
+        self.name = None
+
+
+__all__ = ["LINE_INTERVAL", "Progress"]

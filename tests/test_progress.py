@@ -1,0 +1,87 @@
+"""Tests of planner.progress and of the progress the command line writes."""
+
+import io
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.optimizers import GenerationInfo
+from planner.progress import Progress
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def info(generation):
+    return GenerationInfo(generation=generation, evaluations=40 * (generation + 1),
+                          best_f=100.0 / (generation + 1), swarm_best_f=np.zeros(6))
+
+
+def run_stages(progress, generations=50):
+    progress.stage("search", generations, "gen")
+    for g in range(generations + 1):
+        progress.generation(info(g))
+    for spent in range(0, 300, 13):
+        progress.polish(spent, 2000)
+    for it in range(1, 4):
+        progress.correction(it, 10.0 ** -it)
+    progress.close()
+
+
+def test_log_file_gets_plain_lines_throttled_by_the_interval():
+    log = io.StringIO()
+    run_stages(Progress(stream=log, interval=3600.0))
+    text = log.getvalue()
+    assert "\r" not in text and text.endswith("\n")
+    lines = text.splitlines()
+    # per stage: the line at its start and the line at its end, nothing between
+    assert [line.split(":")[0] for line in lines] == ["search", "search", "polish", "polish",
+                                                      "correction", "correction"]
+    assert "50/50" in lines[1] and "best F 1.96078" in lines[1]
+    assert "299/2000" in lines[3]
+    assert "3it" in lines[5] and "end effector 1 mm" in lines[5]  # 1e-3 m
+
+
+def test_log_file_without_throttling_gets_every_update():
+    log = io.StringIO()
+    run_stages(Progress(stream=log, interval=0.0))
+    lines = log.getvalue().splitlines()
+    assert sum(line.startswith("search") for line in lines) >= 51
+
+
+def test_terminal_gets_a_live_bar():
+    term = Terminal()
+    run_stages(Progress(stream=term))
+    assert "\r" in term.getvalue() and "50/50" in term.getvalue()
+
+
+def test_disabled_writes_nothing():
+    log = io.StringIO()
+    run_stages(Progress(enabled=False, stream=log))
+    assert log.getvalue() == ""
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_cli_progress_in_a_log_file(tmp_path, quiet):
+    """Redirected stderr (not a terminal): every stage leaves a line; --quiet leaves none."""
+    cmd = [sys.executable, "-m", "planner.solve", "--generations", "3", "--workers", "1",
+           "--out", str(tmp_path / "out")] + (["--quiet"] if quiet else [])
+    with open(tmp_path / "err.log", "w") as err:
+        done = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=err, text=True,
+                              timeout=300)
+    assert done.returncode == 0
+    log = (tmp_path / "err.log").read_text()
+    if quiet:
+        assert log == "" and done.stdout == ""
+        return
+    assert "\r" not in log
+    stages = [line.split(":")[0] for line in log.splitlines()]
+    assert stages[0] == "search" and stages[-1] == "correction" and "polish" in stages
+    assert any("3/3" in line for line in log.splitlines() if line.startswith("search"))
