@@ -1,24 +1,18 @@
-"""The replay in a real browser: headless Chromium renders the robot and logs no error.
+"""The replay in a real browser: headless Chromium (Debian's) driven by Playwright.
 
-Chromium is driven over the DevTools protocol (a minimal stdlib websocket client below), which
-reports console errors, uncaught exceptions, failed loads and every request the page makes.
-The robot's pixels are found by taking a screenshot, hiding the robot, taking another one and
-comparing. Skipped when Chromium is missing, unless the environment variable CI is set.
+Playwright reports console errors, uncaught exceptions, failed loads and every request the page
+makes. What is on screen is found by pixels: a screenshot, then another with one thing hidden
+(the robot, the target, a marker, the caption), and the pixels that changed are that thing.
+Skipped when Chromium or Playwright is missing, unless the environment variable CI is set.
 """
 
-import base64
 import io
-import json
 import os
 import shutil
 import signal
-import socket
-import struct
 import subprocess
 import sys
-import threading
 import time
-import urllib.request
 from pathlib import Path
 from urllib.parse import urlparse
 
@@ -33,12 +27,12 @@ CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 
 #: Flags that make headless Chromium render WebGL in software (SwiftShader) without a GPU,
 #: without a sandbox (containers, root) and without any network traffic of its own.
-CHROMIUM_FLAGS = (
+CHROMIUM_FLAGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
     "--use-angle=swiftshader", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
     "--disable-extensions", "--disable-default-apps", "--mute-audio", "--hide-scrollbars",
-)
+]
 WIDTH, HEIGHT = 1000, 700
 
 # Meshes under the robot's visuals node, and whether the animation is loaded (the last command).
@@ -51,196 +45,114 @@ JS_MESHES = """(() => {
 })()"""
 JS_ANIMATED = "typeof viewer !== 'undefined' && viewer.animator.actions.length > 0"
 JS_CLOCK = "viewer.animator.mixer.time"
-JS_FREEZE_HALFWAY = """viewer.animator.pause(); viewer.animator.seek(viewer.animator.duration / 2);
-true"""
-JS_HIDE_ROBOT = """viewer.set_property(["meshcat", "plan", "robot"], "visible", false);
-viewer.set_dirty(); true"""
+JS_FREEZE_HALFWAY = """() => { viewer.animator.pause();
+  viewer.animator.seek(viewer.animator.duration / 2); }"""
+JS_VISIBLE = """([path, visible]) => {
+  viewer.set_property(["meshcat", "plan", ...path], "visible", visible); viewer.set_dirty(); }"""
+JS_CAPTION_VISIBLE = """(visible) => {
+  document.getElementById("plan-info").style.visibility = visible ? "visible" : "hidden"; }"""
+JS_CAPTION_BOX = """() => { const r = document.getElementById("plan-info").getBoundingClientRect();
+  return [r.left, r.top, r.right, r.bottom]; }"""
 
 
 @pytest.fixture(scope="module")
 def chromium():
+    message = None
     if not Path(CHROMIUM).is_file():
         message = f"Chromium not found ({CHROMIUM}); apt-get install chromium"
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        message = "Playwright not installed; pip install -e '.[test]'"
+    if message:
         if os.environ.get("CI"):
             pytest.fail(message)
         pytest.skip(message)
-    return CHROMIUM
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+        yield browser
+        browser.close()
 
 
-# ---------------------------------------------------------------------------------------------
-# A minimal websocket client (RFC 6455, text frames, client-to-server masking) and DevTools
+class Page:
+    """One page of the browser, with what it logged and requested."""
 
+    def __init__(self, browser):
+        self.context = browser.new_context(viewport={"width": WIDTH, "height": HEIGHT},
+                                           device_scale_factor=1)
+        self.page = self.context.new_page()
+        self.errors, self.requests = [], []
+        self.page.on("console", lambda m: m.type in ("error", "assert")
+                     and self.errors.append(f"console.{m.type}: {m.text}"))
+        self.page.on("pageerror", lambda e: self.errors.append(f"exception: {e}"))
+        self.page.on("requestfailed", lambda r: self.errors.append(
+            f"load failed: {r.url} {r.failure}"))
+        self.page.on("request", lambda r: self.requests.append(r.url))
 
-class WebSocket:
-    def __init__(self, url: str, timeout: float = 30.0):
-        parts = urlparse(url)
-        self.sock = socket.create_connection((parts.hostname, parts.port), timeout=timeout)
-        key = base64.b64encode(os.urandom(16)).decode()
-        self.sock.sendall((f"GET {parts.path} HTTP/1.1\r\nHost: {parts.netloc}\r\n"
-                           "Upgrade: websocket\r\nConnection: Upgrade\r\n"
-                           f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n")
-                          .encode())
-        response = b""
-        while b"\r\n\r\n" not in response:
-            chunk = self.sock.recv(4096)
-            if not chunk:
-                raise ConnectionError("websocket handshake: connection closed")
-            response += chunk
-        head, self.buffer = response.split(b"\r\n\r\n", 1)
-        if b" 101 " not in head.split(b"\r\n")[0]:
-            raise ConnectionError(f"websocket handshake refused: {head[:200]!r}")
+    def goto(self, url):
+        self.page.goto(url)
 
-    def send(self, text: str) -> None:
-        payload = text.encode()
-        header = bytes([0x81])
-        n = len(payload)
-        if n < 126:
-            header += bytes([0x80 | n])
-        elif n < 1 << 16:
-            header += bytes([0x80 | 126]) + struct.pack(">H", n)
-        else:
-            header += bytes([0x80 | 127]) + struct.pack(">Q", n)
-        mask = os.urandom(4)
-        masked = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
-        self.sock.sendall(header + mask + masked)
-
-    def _read(self, n: int) -> bytes:
-        while len(self.buffer) < n:
-            chunk = self.sock.recv(1 << 20)
-            if not chunk:
-                raise ConnectionError("websocket closed")
-            self.buffer += chunk
-        data, self.buffer = self.buffer[:n], self.buffer[n:]
-        return data
-
-    def recv(self) -> str:
-        message = b""
-        while True:
-            first, second = self._read(2)
-            n = second & 0x7F
-            if n == 126:
-                (n,) = struct.unpack(">H", self._read(2))
-            elif n == 127:
-                (n,) = struct.unpack(">Q", self._read(8))
-            payload = self._read(n)
-            opcode = first & 0x0F
-            if opcode == 0x8:
-                raise ConnectionError("websocket closed by the browser")
-            if opcode in (0x9, 0xA):  # ping / pong: ignore
-                continue
-            message += payload
-            if first & 0x80:
-                return message.decode()
-
-    def close(self):
-        self.sock.close()
-
-
-class Browser:
-    """Headless Chromium with one page, driven over the DevTools protocol."""
-
-    def __init__(self, executable, profile: Path):
-        self.process = subprocess.Popen(
-            [executable, *CHROMIUM_FLAGS, f"--window-size={WIDTH},{HEIGHT}",
-             "--remote-debugging-port=0", f"--user-data-dir={profile}", "about:blank"],
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-            text=True)
-        self.stderr, found = [], threading.Event()
-
-        def read_stderr():
-            for line in self.process.stderr:
-                self.stderr.append(line)
-                if "DevTools listening on" in line:
-                    found.set()
-
-        threading.Thread(target=read_stderr, daemon=True).start()
-        if not found.wait(30):
-            self.close()
-            raise RuntimeError("Chromium did not start:\n" + "".join(self.stderr[-20:]))
-        browser_url = next(line for line in self.stderr if "DevTools listening on" in line)
-        port = urlparse(browser_url.split()[-1]).port
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10) as r:
-            pages = [t for t in json.load(r) if t["type"] == "page"]
-        self.ws = WebSocket(pages[0]["webSocketDebuggerUrl"])
-        self.next_id, self.events = 0, []
-        for domain in ("Runtime", "Log", "Network", "Page"):
-            self.call(f"{domain}.enable")
-        self.call("Emulation.setDeviceMetricsOverride", width=WIDTH, height=HEIGHT,
-                  deviceScaleFactor=1, mobile=False)
-
-    def call(self, method, **params):
-        self.next_id += 1
-        self.ws.send(json.dumps({"id": self.next_id, "method": method, "params": params}))
-        while True:
-            message = json.loads(self.ws.recv())
-            if message.get("id") == self.next_id:
-                if "error" in message:
-                    raise RuntimeError(f"{method}: {message['error']}")
-                return message["result"]
-            self.events.append(message)
-
-    def evaluate(self, expression):
-        result = self.call("Runtime.evaluate", expression=expression, returnByValue=True)
-        if "exceptionDetails" in result:
-            raise RuntimeError(f"{expression}: {result['exceptionDetails']}")
-        return result["result"].get("value")
+    def evaluate(self, expression, arg=None):
+        return self.page.evaluate(expression, arg)
 
     def wait_for(self, expression, timeout=45.0):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            value = self.evaluate(expression)
-            if value:
-                return value
-            time.sleep(0.2)
-        raise AssertionError(f"timed out waiting for {expression}")
+        return self.page.wait_for_function(expression, timeout=timeout * 1000).json_value()
 
     def screenshot(self) -> np.ndarray:
         self.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
-        data = self.call("Page.captureScreenshot", format="png")["data"]
-        return np.asarray(Image.open(io.BytesIO(base64.b64decode(data))).convert("RGB"))
-
-    def errors(self) -> list:
-        """Console errors, uncaught exceptions, error log entries and failed loads so far."""
-        found = []
-        for event in self.events:
-            method, params = event.get("method"), event.get("params", {})
-            if method == "Runtime.exceptionThrown":
-                details = params["exceptionDetails"]
-                found.append("exception: " + details.get("exception", {}).get(
-                    "description", details.get("text", "")))
-            elif method == "Runtime.consoleAPICalled" and params["type"] in ("error", "assert"):
-                found.append("console.error: " + " ".join(
-                    str(a.get("value", a.get("description", ""))) for a in params["args"]))
-            elif method == "Log.entryAdded" and params["entry"]["level"] == "error":
-                found.append(f"log: {params['entry']['text']} {params['entry'].get('url', '')}")
-            elif method == "Network.loadingFailed":
-                found.append(f"load failed: {params.get('errorText')}")
-        return found
-
-    def requests(self) -> list:
-        return [e["params"]["request"]["url"] for e in self.events
-                if e.get("method") == "Network.requestWillBeSent"]
+        return np.asarray(Image.open(io.BytesIO(self.page.screenshot())).convert("RGB"))
 
     def close(self):
-        if hasattr(self, "ws"):
-            self.ws.close()
-        self.process.terminate()
-        try:
-            self.process.wait(10)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
+        self.context.close()
 
 
 @pytest.fixture
-def browser(chromium, tmp_path):
-    session = Browser(chromium, tmp_path / "profile")
-    yield session
-    session.close()
+def browser(chromium):
+    page = Page(chromium)
+    yield page
+    page.close()
 
 
 # ---------------------------------------------------------------------------------------------
 # What the screenshots must show
+
+
+def changed(before, after, threshold=30):
+    """Mask of the pixels that differ between two screenshots."""
+    return np.abs(before.astype(int) - after.astype(int)).sum(axis=2) > threshold
+
+
+def without(browser, path, image):
+    """Mask of the pixels of scene node ``path`` (under /meshcat/plan): hide it, compare."""
+    browser.evaluate(JS_VISIBLE, [path, False])
+    hidden = browser.screenshot()
+    browser.evaluate(JS_VISIBLE, [path, True])
+    return changed(image, hidden)
+
+
+def box(mask):
+    """Bounding box (left, top, right, bottom) of a non-empty mask, in pixels."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    assert rows.size, "nothing there"
+    return cols[0], rows[0], cols[-1], rows[-1]
+
+
+def assert_inside_frame(mask, what, bottom_free=False):
+    """The thing is drawn, and wholly inside the frame: its box does not touch an edge.
+
+    ``bottom_free``: it may extend below the bottom edge (the robot: the view frames the arm
+    and the paths, a base body much larger than the arm then fills the lower part).
+    """
+    assert mask.sum() > 5, f"{what} is not visible"
+    left, top, right, bottom = box(mask)
+    assert left > 0 and top > 0 and right < WIDTH - 1, \
+        f"{what} is cut off by the frame: box {left, top, right, bottom}"
+    assert bottom_free or bottom < HEIGHT - 1, \
+        f"{what} is cut off at the bottom: box {left, top, right, bottom}"
+
+
+def overlaps(a, b):
+    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
 
 
 def robot_pixels(browser, n_meshes):
@@ -248,16 +160,36 @@ def robot_pixels(browser, n_meshes):
 
     The motion is frozen halfway through, so the screenshots do not depend on timing.
     """
-    assert browser.wait_for(f"{JS_MESHES} >= {n_meshes}")
+    browser.wait_for(f"{JS_MESHES} >= {n_meshes}")
     clock = browser.evaluate(JS_CLOCK)
     time.sleep(0.3)
     assert browser.evaluate(JS_CLOCK) > clock, "the animation does not play"
     browser.evaluate(JS_FREEZE_HALFWAY)
-    with_robot = browser.screenshot()
-    browser.evaluate(JS_HIDE_ROBOT)
-    without_robot = browser.screenshot()
-    difference = np.abs(with_robot.astype(int) - without_robot.astype(int)).sum(axis=2)
-    return with_robot, difference > 30
+    image = browser.screenshot()
+    return image, without(browser, ["robot"], image)
+
+
+def assert_framed(browser, image, robot):
+    """Robot, target, base and CoM markers in the frame; the caption in the page, hiding none."""
+    assert_inside_frame(robot, "the robot", bottom_free=True)
+    target = without(browser, ["target"], image)
+    assert_inside_frame(target, "the target")
+    r, g, b = (image[target][:, k].astype(int) for k in range(3))
+    assert ((r > 150) & (g < 120) & (b < 120)).mean() > 0.5, "the target is not red"
+    for marker in ("base", "com"):
+        assert_inside_frame(without(browser, [marker], image), f"the {marker} marker")
+    browser.evaluate(JS_CAPTION_VISIBLE, False)
+    no_caption = browser.screenshot()
+    browser.evaluate(JS_CAPTION_VISIBLE, True)
+    text = changed(image, no_caption)
+    assert_inside_frame(text, "the caption")
+    caption_box = browser.evaluate(JS_CAPTION_BOX)
+    left, top, right, bottom = box(text)
+    assert caption_box[0] <= left and right <= caption_box[2] + 1
+    assert caption_box[1] <= top and bottom <= caption_box[3] + 1
+    assert right - left > 300 and bottom - top > 25, "the caption is not its three lines"
+    assert not overlaps(box(target), caption_box), "the caption hides the target"
+    assert not overlaps(box(robot), caption_box), "the caption covers the robot"
 
 
 def assert_not_blank(image):
@@ -279,14 +211,14 @@ def open_page(tmp_path, browser, urdf):
     result = make_result(tmp_path, urdf)
     page = tmp_path / "replay.html"
     assert replay.main([str(result), "--html", str(page)]) == 0
-    browser.call("Page.navigate", url=page.as_uri())
+    browser.goto(page.as_uri())
     browser.wait_for(JS_ANIMATED)
     return page
 
 
 def assert_offline(browser):
-    schemes = {urlparse(url).scheme for url in browser.requests()}
-    assert schemes <= {"file", "data", "blob"}, browser.requests()
+    schemes = {urlparse(url).scheme for url in browser.requests}
+    assert schemes <= {"file", "data", "blob"}, browser.requests
 
 
 def test_static_page_of_the_paper_robot_renders_it(browser, tmp_path):
@@ -296,10 +228,11 @@ def test_static_page_of_the_paper_robot_renders_it(browser, tmp_path):
     assert robot.mean() > 0.05, "the robot covers almost nothing"
     # The base is the URDF's gold cylinder: most of the robot's pixels are gold.
     assert golden(image[robot]).mean() > 0.5
+    assert_framed(browser, image, robot)
     assert browser.evaluate("viewer.animator.duration") == pytest.approx(6.0)
-    assert browser.errors() == []
+    assert browser.errors == []
     assert_offline(browser)
-    Image.fromarray(image).save(tmp_path / "paper.png")
+    Image.fromarray(image).save(os.environ.get("REPLAY_SCREENSHOT", tmp_path / "paper.png"))
 
 
 def test_static_page_of_the_ur5_renders_its_meshes(browser, tmp_path):
@@ -309,28 +242,36 @@ def test_static_page_of_the_ur5_renders_its_meshes(browser, tmp_path):
     assert robot.mean() > 0.005, "the robot covers almost nothing"
     # The UR5's .dae materials are neutral greys (and a blue-grey); the background is bluer.
     assert neutral_grey(image[robot]).mean() > 0.3
-    assert browser.errors() == []
+    assert_framed(browser, image, robot)
+    assert browser.errors == []
     assert_offline(browser)
 
 
-def test_live_viewer_shows_the_same_scene(browser, tmp_path):
+def test_live_viewer_shows_the_same_scene_and_caption(browser, tmp_path):
     result = make_result(tmp_path, PAPER_URDF)
     server = subprocess.Popen([sys.executable, "-m", "viz.replay", str(result)], cwd=ROOT,
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         url = server.stdout.readline().split()[-1]
-        while "Ctrl-C" not in server.stdout.readline():
+        printed = []
+        while "Ctrl-C" not in printed[-1:] and not (printed and "Ctrl-C" in printed[-1]):
+            printed.append(server.stdout.readline())
             assert server.poll() is None, server.stderr.read()
-        browser.call("Page.navigate", url=url)
+        browser.goto(url)
         browser.wait_for(JS_ANIMATED)
         image, robot = robot_pixels(browser, n_meshes=8)
         assert_not_blank(image)
         assert golden(image[robot]).mean() > 0.5
+        assert_framed(browser, image, robot)
+        # the page shows the caption the terminal printed
+        shown = browser.evaluate("document.getElementById('plan-info').textContent")
+        assert shown.splitlines() == [line.rstrip("\n") for line in printed[:-1]]
         # meshcat's own server has no favicon: the browser's 404 for it is not the page's error.
-        assert [e for e in browser.errors() if "/favicon.ico" not in e] == []
+        assert [e for e in browser.errors if "favicon.ico" not in e
+                and "404" not in e] == []
         host = urlparse(url).netloc
         assert all(urlparse(u).netloc == host or u.startswith("data:")
-                   for u in browser.requests()), browser.requests()
+                   for u in browser.requests), browser.requests
     finally:
         server.send_signal(signal.SIGINT)
         try:

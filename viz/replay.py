@@ -1,9 +1,10 @@
 """Replay a plan in meshcat: ``python -m viz.replay out/result.json``.
 
 Without ``--html`` a meshcat server is started and its URL printed; the page shows the robot
-(base and arm) moving along the plan, the end-effector path (cyan line), the target (red wire
-sphere), the start point (green), the corrected end point if any (pink), and the base path
-(orange) and system centre of mass (white), magnified. The motion loops; Ctrl-C exits (code 130).
+(base and arm) moving along the plan, the end-effector path (cyan line), the target (red ball,
+drawn on top), the start point (green), the corrected end point if any (pink), and the base path
+(orange) and system centre of mass (white), magnified; the caption (robot, plan, legend) is shown
+in the page, above the framed scene. The motion loops; Ctrl-C exits (code 130).
 
 With ``--html FILE`` no server is started: one self-contained HTML file is written (meshcat's
 viewer, the geometry, meshes and the animation inlined) that opens offline from ``file://``.
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import json
 import signal
 import sys
 import time
@@ -24,13 +26,14 @@ import webbrowser
 from pathlib import Path
 
 import meshcat
+import umsgpack
 
 from planner.exceptions import OutputError, PlannerError
 from planner.io import atomic_write_bytes
 
 from .result import REPLAY_FIELDS, load_result, resolve_robot
 from .scene import PlanScene, add_plan
-from .static_html import RecordingWindow
+from .static_html import CAPTION_CSS, RecordingWindow
 
 
 class _Parser(argparse.ArgumentParser):
@@ -104,6 +107,47 @@ def write_html(result: dict, urdf: Path, out: Path, time_scale: float = 1.0,
     return len(page)
 
 
+#: JavaScript that puts the caption in meshcat's own page (``#plan-info``, as in the static page)
+#: and returns the handler of a "caption" button that shows or hides it.
+_CAPTION_JS = """(function () {
+  var info = document.getElementById("plan-info");
+  if (!info) {
+    info = document.createElement("div");
+    info.id = "plan-info";
+    info.style.cssText = %s;
+    document.body.appendChild(info);
+  }
+  info.textContent = %s;
+  return function () { info.hidden = !info.hidden; };
+})()"""
+
+
+class _CaptionCommand:
+    """A meshcat ``set_control`` command that shows ``text`` in the live viewer's page.
+
+    The viewer evaluates a control's ``callback`` (JavaScript source) when it adds the control:
+    here that adds the caption element and a "caption" button in meshcat's controls. meshcat's
+    server replays only scene commands to a page that connects later, so the command travels
+    framed as a ``set_property`` of ``/plan-caption`` (kept and replayed by the server; the page
+    dispatches on the message's own type, ``set_control``).
+    """
+
+    def __init__(self, text: str):
+        self.text = text
+
+    def lower(self) -> dict:
+        return {"type": "set_control", "name": "caption", "path": "/plan-caption",
+                "callback": _CAPTION_JS % (json.dumps(CAPTION_CSS), json.dumps(self.text))}
+
+
+def show_caption(window, text: str) -> None:
+    """Show ``text`` as the caption of meshcat's live page (also in pages opened later)."""
+    data = _CaptionCommand(text).lower()
+    window.zmq_socket.send_multipart([b"set_property", data["path"].encode("utf-8"),
+                                      umsgpack.packb(data)])
+    window.zmq_socket.recv()
+
+
 def serve(result: dict, urdf: Path, time_scale: float = 1.0, loop: bool = True,
           open_browser: bool = False) -> None:
     """Start a meshcat server, draw the plan, print the URL and wait (until Ctrl-C)."""
@@ -115,7 +159,9 @@ def serve(result: dict, urdf: Path, time_scale: float = 1.0, loop: bool = True,
     try:
         print(f"meshcat viewer: {vis.url()}", flush=True)
         scene = add_plan(vis, result, urdf, time_scale=time_scale, loop=loop)
-        print(caption(result, urdf, scene, time_scale, loop), flush=True)
+        text = caption(result, urdf, scene, time_scale, loop)
+        show_caption(vis.window, text)
+        print(text, flush=True)
         print("press Ctrl-C to quit", flush=True)
         if open_browser:
             webbrowser.open(vis.url())

@@ -46,6 +46,9 @@ COLORS = {
 BACKGROUND_TOP = [0.36, 0.40, 0.47]
 BACKGROUND_BOTTOM = [0.10, 0.12, 0.16]
 
+#: Fraction of the view's half-height kept free at the top for the page's caption.
+CAPTION_BAND = 0.14
+
 # Meshcat's camera node is rotated so that three.js' y-up becomes z-up.
 _CAMERA = "/Cameras/default/rotated/<object>"
 _CAMERA_DIRECTION = np.array([1.0, -1.3, 0.7]) / np.linalg.norm([1.0, -1.3, 0.7])
@@ -207,10 +210,20 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
     if result.get("ee_corrected") is not None:
         points.append(np.reshape(result["ee_corrected"], (1, 3)))
     center, radius = _bounds(boxes, arm_poses, points)
+    # The base and the CoM move by millimetres inside a metres-wide scene (and often inside
+    # the base body): draw their paths magnified about their start, on top of everything, and
+    # frame them too (their markers sit low, near the base).
+    gauges = {"base": (base_position, COLORS["base_path"])}
+    if com_position is not None:
+        gauges["com"] = (com_position, COLORS["com"])
+    magnified, magnification = {}, {}
+    for name, (path, color) in gauges.items():
+        magnification[name] = magnification_for(path, 0.15 * radius)
+        magnified[name] = path[0] + magnification[name] * (path - path[0])
+    center, radius = _bounds(boxes, arm_poses, points + list(magnified.values()))
 
     root = vis[ROOT]
-    root.set_transform(_translation(-center))
-    _set_look(vis, radius)
+    root.set_transform(_translation(-center + _set_look(vis, radius)))
 
     viewer = MeshcatVisualizer(robot.model, None, robot.visual_model)
     viewer.initViewer(viewer=vis)
@@ -226,20 +239,13 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
     marker = float(np.clip(0.024 * radius, 0.01, 0.1))
     _line(root["ee_path"], ee_position, COLORS["ee_path"])
     _sphere(root["start"], ee_position[0], 0.8 * marker, COLORS["start"])
-    _sphere(root["target"], result["ee_target"], 1.2 * marker, COLORS["target"], wireframe=True)
+    # the target on top of everything: the arm (or the corrected end) never hides it
+    _sphere(root["target"], result["ee_target"], 1.2 * marker, COLORS["target"], on_top=True)
     root_children = {"ee_path", "start", "target"}
     if result.get("ee_corrected") is not None:
         root_children.add("corrected")
         _sphere(root["corrected"], result["ee_corrected"], 0.8 * marker, COLORS["corrected"])
-    # The base and the CoM move by millimetres inside a metres-wide scene (and often inside
-    # the base body): draw their paths magnified about their start, on top of everything.
-    gauges = {"base": (base_position, COLORS["base_path"])}
-    if com_position is not None:
-        gauges["com"] = (com_position, COLORS["com"])
-    magnified, magnification = {}, {}
     for name, (path, color) in gauges.items():
-        magnification[name] = magnification_for(path, 0.15 * radius)
-        magnified[name] = path[0] + magnification[name] * (path - path[0])
         _line(root[f"{name}_path"], magnified[name], color, on_top=True)
         _sphere(root[name], magnified[name][0], 0.6 * marker, color, on_top=True)
 
@@ -251,10 +257,10 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
             for name, path in magnified.items():
                 frame[f"{ROOT}/{name}"].set_transform(_translation(path[k]))
     vis.set_animation(animation, play=True, repetitions=float("inf") if loop else 1)
-    legend = ("cyan line: end-effector path   red wire sphere: target   green: start"
-              + ("   pink: corrected end" if "corrected" in root_children else "")
-              + f"\norange: base path{_times(magnification['base'])}"
-              + (f"   white: system CoM{_times(magnification['com'])}"
+    legend = ("cyan line: end-effector path   red ball: target (on top)   green ball: start"
+              + ("   pink ball: corrected end" if "corrected" in root_children else "")
+              + f"\norange line and ball: base path{_times(magnification['base'])}"
+              + (f"   white line and ball: system CoM{_times(magnification['com'])}"
                  if "com" in magnification else ""))
     return PlanScene(geometry_paths=tuple(names), frame_times=t[frames] - t[0],
                      center=center, radius=radius,
@@ -291,16 +297,24 @@ def _bounds(local_boxes, poses, point_sets):
     return center, radius
 
 
-def _set_look(vis, radius):
-    """Background, no floor grid, and a camera that frames a sphere of ``radius``."""
+def _set_look(vis, radius) -> np.ndarray:
+    """Background, no floor grid, and a camera that frames a sphere of ``radius``.
+
+    The sphere is framed below a band of :data:`CAPTION_BAND` of the view's height at the top,
+    where the page's caption is, so the caption hides nothing of the plan. Returns the shift
+    [m] (down the screen) to apply to the scene.
+    """
     vis["/Background"].set_property("top_color", BACKGROUND_TOP)
     vis["/Background"].set_property("bottom_color", BACKGROUND_BOTTOM)
     vis["/Grid"].set_property("visible", False)
     vis["/Axes"].set_property("visible", False)
-    distance = 0.95 * radius / np.sin(0.5 * _CAMERA_VERTICAL_FOV)
+    distance = 0.95 * radius / np.sin(0.5 * _CAMERA_VERTICAL_FOV) / (1.0 - CAPTION_BAND)
     x, y, z = distance * _CAMERA_DIRECTION
     vis[_CAMERA].set_property("position", [float(x), float(z), float(-y)])  # three.js y-up
     vis[_CAMERA].set_property("far", float(max(100.0, 20.0 * distance)))
+    up = np.array([0.0, 0.0, 1.0]) - _CAMERA_DIRECTION[2] * _CAMERA_DIRECTION
+    half_height = distance * np.tan(0.5 * _CAMERA_VERTICAL_FOV)
+    return -CAPTION_BAND * half_height * up / np.linalg.norm(up)
 
 
 def _translation(p) -> np.ndarray:
@@ -320,9 +334,7 @@ def _line(node, points, color, on_top=False):
     node.set_object(mg.Line(mg.PointsGeometry(positions), material))
 
 
-def _sphere(node, position, radius, color, on_top=False, wireframe=False):
-    # A wireframe sphere (the target) stays distinct from solid spheres on the robot.
-    material = mg.MeshBasicMaterial(color=color, wireframe=True) if wireframe else \
-        mg.MeshLambertMaterial(color=color, **_on_top(on_top))
+def _sphere(node, position, radius, color, on_top=False):
+    material = mg.MeshLambertMaterial(color=color, **_on_top(on_top))
     node.set_object(mg.Sphere(float(radius)), material)
     node.set_transform(_translation(np.asarray(position, float)))

@@ -25,6 +25,10 @@ import umsgpack
 
 _VIEWER_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 
+#: Style of the caption (``#plan-info``), in the static page and in the live viewer.
+CAPTION_CSS = ("position: absolute; left: 10px; top: 8px; color: #e8ecf2; "
+               "font: 13px/1.45 system-ui, sans-serif; pointer-events: none; white-space: pre;")
+
 _PAGE = """<!DOCTYPE html>
 <html lang="en">
 <head>
@@ -34,8 +38,7 @@ _PAGE = """<!DOCTYPE html>
 <style>
 body {{ margin: 0; overflow: hidden; }}
 #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-#plan-info {{ position: absolute; left: 10px; top: 8px; color: #e8ecf2;
-  font: 13px/1.45 system-ui, sans-serif; pointer-events: none; white-space: pre; }}
+#plan-info {{ {caption_css} }}
 </style>
 </head>
 <body>
@@ -180,6 +183,7 @@ class RecordingWindow:
         if "</script" in viewer_js.lower():  # pragma: no cover - not the case in meshcat 0.3
             viewer_js = viewer_js.replace("</script", "<\\/script")
         return _PAGE.format(title=html.escape(self.title), info=html.escape(self.info),
+                            caption_css=CAPTION_CSS,
                             viewer_js=viewer_js, scene=pack_commands(self.commands()))
 
     def open(self):  # pragma: no cover - there is nothing to open
