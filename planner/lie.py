@@ -112,3 +112,20 @@ def quaternion_wxyz_to_rotation(q: np.ndarray) -> np.ndarray:
         np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
         np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
     ], -2)
+
+
+def rotation_from_first_deg(quat_wxyz) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation from the first of unit quaternions (T, 4), scalar first, to each of them.
+
+    Returns the angle (T,) and the rotation vector (T, 3), axis times angle in the first
+    frame, both in degrees; ``q`` and ``-q`` give the same rotation.
+    """
+    q = np.asarray(quat_wxyz, dtype=float)
+    w0, v0, w, v = q[0, 0], q[0, 1:], q[:, 0], q[:, 1:]
+    # q0^-1 q = (w0 w + v0 . v, w0 v - w v0 - v0 x v)
+    rel_w = w0 * w + v @ v0
+    rel_v = w0 * v - w[:, None] * v0 - np.cross(v0, v)
+    sine = np.linalg.norm(rel_v, axis=1)
+    angle = 2.0 * np.arctan2(sine, np.abs(rel_w))
+    scale = np.sign(rel_w + (rel_w == 0)) * angle / np.where(sine > 0, sine, 1.0)
+    return np.degrees(angle), np.degrees(rel_v * scale[:, None])

@@ -1,23 +1,12 @@
 """Figures of a plan as PNG files: the counterparts of the paper's Figs. 3-10.
 
-:func:`write_figures` takes result dicts (the content of ``result.json``) and writes:
-
-========================  =====  ==========================================================
-file                      paper  content
-========================  =====  ==========================================================
-fitness-per-swarm.png     3      best F of every swarm per generation (log scale)
-base-position.png         4      base position change p_b(t) - p_b(0) [mm]
-base-attitude.png         5      base attitude quaternion (scalar part, vector part)
-joint-angles.png          6      joint angles [rad]
-joint-rates.png           7      joint rates [rad/s] with the +/- rate bound
-joint-accelerations.png   8      joint accelerations [rad/s^2] with the +/- bound
-ee-path.png               9      3-D end-effector path: start, target, end, corrected end
-optimizer-comparison.png  10     best F against generations and evaluations, one line per
-                                 result (only when several results are given)
-========================  =====  ==========================================================
-
-With several results the per-result files are prefixed ``r1-<optimizer>-``, ``r2-...``.
-``fitness-per-swarm.png`` is skipped for a result without optimisation history.
+:func:`write_figures` takes result dicts (the content of ``result.json``) and writes
+``fitness-per-swarm.png`` (Fig. 3), ``base-position.png`` (4), ``base-attitude.png`` (5, in
+degrees), ``joint-angles.png`` (6), ``joint-rates.png`` (7), ``joint-accelerations.png`` (8),
+``ee-path.png`` (9) and, for several results, ``optimizer-comparison.png`` (10); docs/viz.md
+lists what each shows. Titles and legends name the robot and the mode (optimizer and seed, or
+given coefficients; "swarm only" without the polish). With several results the per-result files
+are prefixed ``r1-<optimizer>-``, ``r2-...``; ``fitness-per-swarm.png`` needs a history.
 
 Matplotlib is used through its object API with the Agg canvas (no pyplot, no global backend),
 and each file is written to a temporary name in the output folder, then renamed.
@@ -36,6 +25,7 @@ from matplotlib.ticker import FuncFormatter
 
 from .exceptions import OutputError
 from .io import atomic_write_bytes
+from .lie import rotation_from_first_deg
 
 #: Resolution of the PNG files [dots per inch].
 DPI = 120
@@ -122,23 +112,28 @@ def base_position_figure(result: dict) -> Figure:
 
 
 def base_attitude_figure(result: dict) -> Figure:
-    """Base attitude quaternion against time (Fig. 5): scalar part above, vector part below."""
-    t, quat = _traj(result, "t"), _traj(result, "base_quaternion_wxyz")
+    """Base attitude change against time (Fig. 5), in degrees.
+
+    Above: the rotation angle from the initial attitude, ``2 atan2(|v|, |w|)`` of
+    ``q0^-1 q(t)``; below: that rotation as a rotation vector (axis times angle, in the
+    initial base frame), component by component.
+    """
+    t = _traj(result, "t")
+    angle, vector = rotation_from_first_deg(_traj(result, "base_quaternion_wxyz"))
     fig = Figure(figsize=(_SIZE[0], _SIZE[1] * 1.2), layout="constrained")
     FigureCanvasAgg(fig)
     top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(1, 2))
-    top.plot(t, quat[:, 0], color="k", lw=1.5, label="w (scalar part)")
-    top.set_ylabel("w [-]")
-    top.ticklabel_format(axis="y", useOffset=False)
-    top.legend(loc="lower left")
+    top.plot(t, angle, color="k", lw=1.5, label=f"angle (final {angle[-1]:.4g}°)")
+    top.set_ylabel("angle [°]")
+    top.legend(loc="upper left", fontsize=8)
     for k in range(3):
-        bottom.plot(t, quat[:, k + 1], lw=1.5, label=f"{_AXES[k]}")
-    bottom.set_ylabel("vector part [-]")
+        bottom.plot(t, vector[:, k], lw=1.5, label=f"{_AXES[k]}")
+    bottom.set_ylabel("rotation vector [°]")
     bottom.set_xlabel("time t [s]")
-    bottom.legend()
+    bottom.legend(title="initial base frame", fontsize=8, title_fontsize=8)
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
-    top.set_title(_title(result, "Base attitude quaternion"))
+    top.set_title(_title(result, "Base attitude change"))
     return fig
 
 
@@ -231,7 +226,7 @@ def comparison_figure(results: list) -> Figure | None:
     _log_y(by_generation, np.concatenate(shown))
     by_generation.set_xlabel("generation")
     by_generation.set_ylabel("best fitness so far F [-]")
-    by_evaluation.set_xlabel("objective evaluations (spread evenly over generations; "
+    by_evaluation.set_xlabel("objective evaluations\n(spread evenly over the generations; "
                              "stars: after the polish)")
     by_generation.legend(fontsize=8)
     for ax in (by_generation, by_evaluation):
@@ -292,11 +287,9 @@ def _polish(result):
     if not isinstance(polish, dict):
         return None
     fitness, evaluations = polish.get("fitness"), polish.get("evaluations")
-    if not isinstance(fitness, (int, float)) or not np.isfinite(fitness):
-        return None
-    if not isinstance(evaluations, (int, float)) or evaluations < 0:
-        return None
-    return polish
+    usable = (isinstance(fitness, (int, float)) and np.isfinite(fitness)
+              and isinstance(evaluations, (int, float)) and evaluations >= 0)
+    return polish if usable else None
 
 
 def _history(result):
@@ -333,16 +326,23 @@ def _log_y(ax, values):
         ax.yaxis.set_minor_formatter(plain)
 
 
+def _mode(result) -> str:
+    """How the plan was made: optimizer and seed (and "swarm only"), or given coefficients."""
+    if not result.get("optimizer"):
+        return "given coefficients"
+    seed = "" if result.get("seed") is None else f" (seed {result['seed']})"
+    alone = "polish" in result and _polish(result) is None
+    return f"{result['optimizer']}{seed}" + (", swarm only" if alone else "")
+
+
 def _label(result) -> str:
-    label = str(result.get("optimizer", "result"))
-    if result.get("seed") is not None:
-        label += f" (seed {result['seed']})"
-    return label
+    """Robot and mode, e.g. ``ur5_on_satellite, mspso (seed 0)``."""
+    robot = Path(str(result.get("robot", ""))).stem
+    return f"{robot}, {_mode(result)}" if robot else _mode(result)
 
 
 def _title(result, what) -> str:
-    robot = Path(str(result.get("robot", ""))).stem
-    return f"{what}: {robot}, {_label(result)}" if robot else f"{what}: {_label(result)}"
+    return f"{what}: {_label(result)}"
 
 
 def _slug(text) -> str:

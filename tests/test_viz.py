@@ -454,3 +454,78 @@ def test_the_polish_is_drawn_after_the_swarms(paper_result):
     result["polish"] = {"fitness": None}  # an unusable record is ignored, not an error
     assert not [line for line in plots.fitness_figure(result).axes[0].get_lines()
                 if line.get_marker() == "*"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Figures: units, labels, nothing cut off
+
+
+def _inside_figure(fig):
+    """Every artist's box (in pixels) lies within the figure's: nothing is cut off."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    width, height = fig.bbox.width, fig.bbox.height
+    texts = [t for ax in fig.axes for t in (ax.title, ax.xaxis.label, ax.yaxis.label)]
+    for legend in fig.legends + [ax.get_legend() for ax in fig.axes if ax.get_legend()]:
+        texts += [*legend.get_texts(), legend.get_title()]
+    texts = [t for t in texts if t.get_visible() and t.get_text()]
+    assert len(texts) >= 3
+    for text in texts:
+        box = text.get_window_extent(renderer)
+        assert box.x0 >= -1 and box.y0 >= -1 and box.x1 <= width + 1 and box.y1 <= height + 1, \
+            f"'{text.get_text()}' is cut off: {box} outside {width} x {height}"
+    tight = fig.get_tightbbox(renderer)  # inches
+    assert tight.x0 >= -0.01 and tight.y0 >= -0.01
+    assert tight.x1 <= fig.get_figwidth() + 0.01 and tight.y1 <= fig.get_figheight() + 0.01
+
+
+def test_no_figure_is_cut_off(paper_result, ur5_result):
+    first, second = load(paper_result), load(ur5_result)
+    for _, draw in plots._PER_RESULT:
+        fig = draw(first)
+        if fig is not None:
+            _inside_figure(fig)
+    comparison = plots.comparison_figure([first, second])
+    _inside_figure(comparison)
+    labels = [ax.get_xlabel() for ax in comparison.axes]
+    assert all(labels) and "evaluations" in labels[1]
+
+
+def test_base_attitude_is_in_degrees_from_the_initial_attitude(paper_result):
+    # make_result turns the base by 0.03 s(t) rad about a fixed axis
+    result = load(paper_result)
+    top, bottom = plots.base_attitude_figure(result).axes
+    angle = top.get_lines()[0].get_ydata()
+    assert "°" in top.get_ylabel() and "°" in bottom.get_ylabel()
+    assert angle[0] == pytest.approx(0.0, abs=1e-12)
+    assert angle[-1] == pytest.approx(np.degrees(0.03), rel=1e-9)
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    vector = np.column_stack([line.get_ydata() for line in bottom.get_lines()])
+    np.testing.assert_allclose(vector[-1], np.degrees(0.03) * axis, rtol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(vector, axis=1), angle, atol=1e-9)
+
+
+def test_rotation_from_first_matches_pinocchio(rng):
+    from planner.lie import rotation_from_first_deg
+    quats = rng.normal(size=(20, 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    angle, vector = rotation_from_first_deg(quats)
+    first = pin.Quaternion(quats[0, 0], *quats[0, 1:]).toRotationMatrix()
+    for k in range(20):
+        rot = pin.Quaternion(quats[k, 0], *quats[k, 1:]).toRotationMatrix()
+        expected = pin.log3(first.T @ rot)
+        np.testing.assert_allclose(np.radians(vector[k]), expected, atol=1e-9)
+        assert np.radians(angle[k]) == pytest.approx(np.linalg.norm(expected), abs=1e-9)
+    # q and -q are the same attitude
+    np.testing.assert_allclose(rotation_from_first_deg(-quats)[1], vector, atol=1e-9)
+
+
+def test_labels_name_the_robot_and_the_mode(paper_result, ur5_result):
+    first, second = load(paper_result), load(ur5_result)
+    second["optimizer"], second["polish"] = "sapso", None
+    legend = plots.comparison_figure([first, second]).axes[0].get_legend()
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert texts[0].startswith("paper_6dof, multi_swarm (seed 1)")
+    assert texts[1].startswith("ur5_robot, sapso (seed 1), swarm only")
+    given = dict(first, optimizer=None, seed=None)
+    assert "paper_6dof, given coefficients" in plots.joint_angles_figure(given).axes[0].get_title()
