@@ -8,7 +8,9 @@ numbers are errors that name the key.
 from __future__ import annotations
 
 import difflib
+import json
 import math
+import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -167,13 +169,34 @@ def _resolve_robot(value: str, source: Path) -> str:
     return str((source.parent / value).resolve())
 
 
+def companion_config(urdf) -> Path:
+    """The config that goes with a URDF: the ``.toml`` file of the same name beside it."""
+    return Path(urdf).with_suffix(".toml")
+
+
+def companion_config_text(name: str, urdf_name: str) -> str:
+    """The companion config of a composed URDF: ``configs/<name>.toml`` pointing at it.
+
+    ``[robot] urdf`` names the composed file relative to the config, so the pair can move
+    together; the shipped file's leading comment is replaced by one saying where it came from.
+    """
+    text = (CONFIG_DIR / f"{name}.toml").read_text().lstrip()
+    while text.startswith("#"):
+        text = text.split("\n", 1)[1].lstrip() if "\n" in text else ""
+    text = re.sub(r'(?m)^urdf\s*=.*$', f"urdf = {json.dumps(urdf_name)}", text, count=1)
+    return (f"# Written by `python -m planner.solve --robot {name}`: the config of {urdf_name}.\n"
+            f"# `--robot {urdf_name}` uses it when no --config is given.\n\n" + text)
+
+
 def load_settings(config=None, robot=None) -> Settings:
     """Layer ``config`` (a TOML path) over the paper's case study.
 
     Parameters
     ----------
     config : path, optional
-        User config; when omitted and ``robot`` is a standard arm, ``configs/<robot>.toml``.
+        User config; when omitted and ``robot`` is a standard arm, ``configs/<robot>.toml``;
+        when omitted and ``robot`` is a URDF path, its :func:`companion_config` if it exists
+        (``planner.solve`` writes one beside every composed URDF).
     robot : str, optional
         A URDF path or standard arm name that replaces the config's ``[robot] urdf``.
     """
@@ -182,6 +205,8 @@ def load_settings(config=None, robot=None) -> Settings:
         layers.append(Path(config))
     elif robot in STANDARD_ROBOTS and (CONFIG_DIR / f"{robot}.toml").is_file():
         layers.append(CONFIG_DIR / f"{robot}.toml")
+    elif robot is not None and robot not in STANDARD_ROBOTS and companion_config(robot).is_file():
+        layers.append(companion_config(robot))
     merged: dict = {section: {} for section in SCHEMA}
     robot_value = None
     for path in layers:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import STANDARD_ROBOTS, load_settings
+from .config import STANDARD_ROBOTS, companion_config, companion_config_text, load_settings
 from .exceptions import OutputError, PlannerError, TaskError
 from .export import DEFAULT_RATE, EXPORT_NAMES, sample_times, write_exports
 from .io import atomic_write_json, atomic_write_text, prepare_output_dir
@@ -201,6 +201,8 @@ def run(argv=None) -> int:
         if urdf_text is not None:
             final_urdf = out / urdf_path.name
             atomic_write_text(final_urdf, urdf_text)
+            atomic_write_text(companion_config(final_urdf),
+                              companion_config_text(settings.robot, final_urdf.name))
             doc["robot"] = str(final_urdf.resolve())
     doc["config_files"] = list(settings.sources)
     doc["workers"] = workers
