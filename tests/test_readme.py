@@ -1,0 +1,147 @@
+"""README.md works as written: every command block runs, the result.json table is complete.
+
+The ``bash`` blocks are run in order, line by line, in one fresh temporary folder (the blocks
+build on each other as a reader's session does: the replay needs the plan the block before wrote),
+with this interpreter first on PATH; the ``python`` blocks run as scripts there too. Each command
+must exit 0 without an ``error:`` line or a traceback. Skipped, with the reason:
+
+- ``pip install ...``: it installs the package, which this test already runs inside;
+- ``python -m pytest``: the test suite itself; running it from here would recurse.
+
+The live viewer (``python -m viz.replay RESULT`` without ``--html``) serves until Ctrl-C: it runs
+until it prints its URL, then gets SIGINT and must exit with 130.
+"""
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from planner import solve
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+BLOCKS = re.findall(r"^```(\w*)\n(.*?)^```", README, flags=re.S | re.M)
+SKIP = {
+    "pip install": "installs the package this test already runs inside",
+    "python -m pytest": "the test suite itself: running it from here would recurse",
+}
+TIMEOUT = 600
+
+
+def commands(block: str) -> list:
+    return [line for line in block.splitlines() if line.strip() and not line.startswith("#")]
+
+
+RUNNABLE = [(lang, text) for lang, text in BLOCKS if lang in ("bash", "sh", "python")]
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    """A fresh folder and an environment whose ``python`` is this interpreter."""
+    folder = tmp_path_factory.mktemp("readme")
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
+    env.pop("CI", None)
+    return folder, env
+
+
+def is_server(line: str) -> bool:
+    return line.startswith("python -m viz.replay") and "--html" not in line
+
+
+def run_server(line, folder, env):
+    proc = subprocess.Popen(line, shell=True, cwd=folder, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        first = proc.stdout.readline()
+        assert re.search(r"http://\S+", first), (first, proc.stderr.read())
+        deadline = time.monotonic() + 120
+        while "Ctrl-C" not in proc.stdout.readline():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode in (130, -signal.SIGINT)
+
+
+def assert_clean(done, what):
+    assert done.returncode == 0, f"{what}\n{done.stdout}\n{done.stderr}"
+    assert "Traceback" not in done.stderr and "error:" not in done.stderr, done.stderr
+
+
+def test_the_readme_has_command_blocks():
+    assert sum(lang == "bash" for lang, _ in RUNNABLE) >= 3
+    lines = [line for lang, text in RUNNABLE if lang == "bash" for line in commands(text)]
+    assert any(line.startswith("python -m planner.export") for line in lines)
+    assert any("ur5_on_satellite.urdf" in line for line in lines)
+
+
+@pytest.mark.parametrize("index", range(len(RUNNABLE)))
+def test_readme_block_runs_as_written(session, index):
+    folder, env = session
+    lang, text = RUNNABLE[index]
+    if lang == "python":
+        script = folder / f"block{index}.py"
+        script.write_text(text)
+        done = subprocess.run([sys.executable, str(script)], cwd=folder, env=env,
+                              capture_output=True, text=True, timeout=TIMEOUT)
+        assert_clean(done, text)
+        return
+    for line in commands(text):
+        if any(line.startswith(prefix) for prefix in SKIP):
+            continue
+        if is_server(line):
+            run_server(line, folder, env)
+            continue
+        done = subprocess.run(line, shell=True, cwd=folder, env=env, capture_output=True,
+                              text=True, timeout=TIMEOUT)
+        assert_clean(done, line)
+
+
+def test_every_skip_is_a_readme_line():
+    lines = [line for _, text in RUNNABLE for line in commands(text)]
+    for prefix in SKIP:
+        assert any(line.startswith(prefix) for line in lines), f"stale skip: {prefix}"
+
+
+def readme_fields() -> dict:
+    """{field: meaning} of the README's result.json table."""
+    section = README.split("### `result.json`", 1)[1].split("\n## ", 1)[0]
+    rows = {}
+    for line in section.splitlines():
+        if line.startswith("| `"):
+            first, meaning = line.split("|")[1], "|".join(line.split("|")[2:])
+            for name in re.findall(r"`([^`]+)`", first):
+                rows[name] = meaning
+    return rows
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fields")
+    assert solve.main(["--generations", "1", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    return json.loads((out / "result.json").read_text())
+
+
+def test_readme_lists_every_written_field_and_no_other(written):
+    fields = readme_fields()
+    assert sorted(set(written) - set(fields)) == [], "written but not in the README"
+    assert sorted(set(fields) - set(written)) == [], "in the README but not written"
+
+
+def test_readme_lists_the_keys_of_every_object_field(written):
+    fields = readme_fields()
+    for name, value in written.items():
+        if isinstance(value, dict):
+            named = set(re.findall(r"`([^`]+)`", fields[name]))
+            assert set(value) <= named, f"{name}: {sorted(set(value) - named)} not in README"
