@@ -9,26 +9,20 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from .config import STANDARD_ROBOTS, companion_config, companion_config_text, load_settings
-from .exceptions import OutputError, PlannerError, TaskError
+from .api import problem_from_settings, write_plan
+from .config import companion_config, companion_config_text, load_settings
+from .exceptions import OutputError, PlannerError
 from .export import DEFAULT_RATE, EXPORT_NAMES, sample_times, write_exports
-from .io import atomic_write_json, atomic_write_text, prepare_output_dir
-from .mount import compose_urdf
-from .objective import Weights
+from .io import atomic_write_text
 from .optimizers import OPTIMIZERS
 from .parallel import default_workers
 from .plan import evaluate_coefficients, optimize
-from .problem import build_problem
 from .progress import Progress
 from .report import result_document
-from .robot import load_robot
-from .rollout import Discretization
-from .task import Task
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -158,56 +152,30 @@ def run(argv=None) -> int:
     export_rate = _export_rate(args.export)
     progress = Progress(enabled=not args.quiet)
 
-    with tempfile.TemporaryDirectory() as tmp:
-        urdf_text = None
-        if settings.robot in STANDARD_ROBOTS:
-            urdf_text = compose_urdf(settings.robot)
-            urdf_path = Path(tmp) / f"{settings.robot}_on_satellite.urdf"
-            urdf_path.write_text(urdf_text)
-        else:
-            urdf_path = Path(settings.robot)
-        robot = load_robot(urdf_path, settings.ee_frame)
+    problem = problem_from_settings(settings)
+    if coefficients is not None:
+        plan = evaluate_coefficients(problem, coefficients)
+    else:
+        params = OPTIMIZERS[optimizer][1]()
+        total = params.generations if generations is None else generations
+        progress.stage("search", total, "gen")
         try:
-            task = Task(**settings.task)
-        except TypeError as exc:
-            raise TaskError(f"incomplete [task]: {exc}") from None
-        w = settings.weights
-        weights = Weights(attitude=w["K_q"], position=w["K_p"], rate=w["K_rate"],
-                          acceleration=w["K_acc"])
-        try:
-            disc = Discretization(**settings.rollout)
-        except ValueError as exc:
-            raise PlannerError(f"[rollout]: {exc}") from None
-        problem = build_problem(robot, task, weights, disc, settings.search_bound)
-        if coefficients is not None:
-            plan = evaluate_coefficients(problem, coefficients)
-        else:
-            params = OPTIMIZERS[optimizer][1]()
-            total = params.generations if generations is None else generations
-            progress.stage("search", total, "gen")
-            try:
-                plan = optimize(problem, optimizer, seed, generations, workers,
-                                progress.generation, polish_evaluations=polish,
-                                polish_callback=progress.polish)
-            finally:
-                progress.close()
-            if plan.interrupted and plan.optimization.evaluations == 0:
-                raise KeyboardInterrupt  # stopped before any plan was evaluated
-        try:
-            doc = result_document(plan, on_correction=progress.correction)
+            plan = optimize(problem, optimizer, seed, generations, workers, progress.generation,
+                            polish_evaluations=polish, polish_callback=progress.polish)
         finally:
             progress.close()
-        prepare_output_dir(out)
-        if urdf_text is not None:
-            final_urdf = out / urdf_path.name
-            atomic_write_text(final_urdf, urdf_text)
-            atomic_write_text(companion_config(final_urdf),
-                              companion_config_text(settings.robot, final_urdf.name))
-            doc["robot"] = str(final_urdf.resolve())
-    doc["config_files"] = list(settings.sources)
+        if plan.interrupted and plan.optimization.evaluations == 0:
+            raise KeyboardInterrupt  # stopped before any plan was evaluated
+    try:
+        doc = result_document(plan, on_correction=progress.correction)
+    finally:
+        progress.close()
     doc["workers"] = workers
     doc["ee_frame"] = settings.ee_frame
-    atomic_write_json(out / "result.json", doc)
+    write_plan(plan, out, doc)
+    if problem.robot.urdf_text is not None:  # a composed arm: its config beside its URDF
+        urdf = Path(doc["robot"])
+        atomic_write_text(companion_config(urdf), companion_config_text(settings.robot, urdf.name))
     if export_rate is not None:
         write_exports(doc, out, export_rate)
     if write_figures is not None:
