@@ -6,8 +6,8 @@
 visualizer; its motion is a meshcat animation, played in the browser, so the live viewer and the
 static page show the same thing and both can be paused and scrubbed from meshcat's controls.
 
-Everything is drawn under one node, ``/meshcat/plan``, shifted so that the middle of the scene
-sits at the origin the camera orbits around. Inertial-frame positions [m] are kept inside it.
+Everything is drawn under one node, ``/meshcat/plan``, shifted so that the scene sits where the
+camera looks (below the caption's band). Inertial-frame positions [m] are kept inside it.
 """
 
 from __future__ import annotations
@@ -203,25 +203,12 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
     frames = frame_indices(t.size, max_frames)
     poses = [robot.placements(robot.configuration(base_position[k], base_quaternion[k],
                                                    joints[k])) for k in frames]
-    # Frame the arm and the paths; a large base body then fills the lower part of the view.
-    boxes = [box for box, on_arm in zip(robot.local_boxes(), robot.on_arm) if on_arm]
-    arm_poses = [[pose for pose, on_arm in zip(frame, robot.on_arm) if on_arm] for frame in poses]
-    points = [ee_position, np.reshape(result["ee_target"], (1, 3))]
-    if result.get("ee_corrected") is not None:
-        points.append(np.reshape(result["ee_corrected"], (1, 3)))
-    center, radius = _bounds(boxes, arm_poses, points)
-    # The base and the CoM move by millimetres inside a metres-wide scene (and often inside
-    # the base body): draw their paths magnified about their start, on top of everything, and
-    # frame them too (their markers sit low, near the base).
+    points = [ee_position] + [np.reshape(result[k], (1, 3)) for k in ("ee_target", "ee_corrected")
+                              if result.get(k) is not None]
     gauges = {"base": (base_position, COLORS["base_path"])}
     if com_position is not None:
         gauges["com"] = (com_position, COLORS["com"])
-    magnified, magnification = {}, {}
-    for name, (path, color) in gauges.items():
-        magnification[name] = magnification_for(path, 0.15 * radius)
-        magnified[name] = path[0] + magnification[name] * (path - path[0])
-    center, radius = _bounds(boxes, arm_poses, points + list(magnified.values()))
-
+    center, radius, magnified, magnification = _framing(robot, poses, points, gauges)
     root = vis[ROOT]
     root.set_transform(_translation(-center + _set_look(vis, radius)))
 
@@ -236,19 +223,7 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
     for name, placement, scale in zip(names, poses[0], scales):
         vis[name].set_transform(placement.homogeneous @ np.diag(np.append(scale, 1.0)))
 
-    marker = float(np.clip(0.024 * radius, 0.01, 0.1))
-    _line(root["ee_path"], ee_position, COLORS["ee_path"])
-    _sphere(root["start"], ee_position[0], 0.8 * marker, COLORS["start"])
-    # the target on top of everything: the arm (or the corrected end) never hides it
-    _sphere(root["target"], result["ee_target"], 1.2 * marker, COLORS["target"], on_top=True)
-    root_children = {"ee_path", "start", "target"}
-    if result.get("ee_corrected") is not None:
-        root_children.add("corrected")
-        _sphere(root["corrected"], result["ee_corrected"], 0.8 * marker, COLORS["corrected"])
-    for name, (path, color) in gauges.items():
-        _line(root[f"{name}_path"], magnified[name], color, on_top=True)
-        _sphere(root[name], magnified[name][0], 0.6 * marker, color, on_top=True)
-
+    _markers(root, result, ee_position, gauges, magnified, radius)
     animation = Animation(default_framerate=time_scale)
     for k, frame_poses in zip(frames, poses):
         with animation.at_frame(vis, float(t[k] - t[0])) as frame:
@@ -257,15 +232,50 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
             for name, path in magnified.items():
                 frame[f"{ROOT}/{name}"].set_transform(_translation(path[k]))
     vis.set_animation(animation, play=True, repetitions=float("inf") if loop else 1)
-    legend = ("cyan line: end-effector path   red ball: target (on top)   green ball: start"
-              + ("   pink ball: corrected end" if "corrected" in root_children else "")
-              + f"\norange line and ball: base path{_times(magnification['base'])}"
-              + (f"   white line and ball: system CoM{_times(magnification['com'])}"
-                 if "com" in magnification else ""))
+    legend = _legend(result.get("ee_corrected") is not None, magnification)
     return PlanScene(geometry_paths=tuple(names), frame_times=t[frames] - t[0],
                      center=center, radius=radius,
                      base_magnification=magnification["base"],
                      com_magnification=magnification.get("com"), legend=legend)
+
+
+def _framing(robot, poses, points, gauges):
+    """Centre and radius of the view (arm, paths, markers), the gauges' magnified paths.
+
+    Base and CoM move by millimetres in a metres-wide scene: magnified about their start.
+    """
+    boxes = [box for box, on_arm in zip(robot.local_boxes(), robot.on_arm) if on_arm]
+    arm_poses = [[pose for pose, on_arm in zip(frame, robot.on_arm) if on_arm] for frame in poses]
+    _, radius = _bounds(boxes, arm_poses, points)
+    magnified, magnification = {}, {}
+    for name, (path, _) in gauges.items():
+        magnification[name] = magnification_for(path, 0.15 * radius)
+        magnified[name] = path[0] + magnification[name] * (path - path[0])
+    center, radius = _bounds(boxes, arm_poses, points + list(magnified.values()))
+    return center, radius, magnified, magnification
+
+
+def _markers(root, result, ee_position, gauges, magnified, radius):
+    """The end-effector path, start, target, corrected end, and the magnified gauges."""
+    marker = float(np.clip(0.024 * radius, 0.01, 0.1))
+    _line(root["ee_path"], ee_position, COLORS["ee_path"])
+    _sphere(root["start"], ee_position[0], 0.8 * marker, COLORS["start"])
+    # the target on top of everything: the arm (or the corrected end) never hides it
+    _sphere(root["target"], result["ee_target"], 1.2 * marker, COLORS["target"], on_top=True)
+    if result.get("ee_corrected") is not None:
+        _sphere(root["corrected"], result["ee_corrected"], 0.8 * marker, COLORS["corrected"])
+    for name, (_, color) in gauges.items():
+        _line(root[f"{name}_path"], magnified[name], color, on_top=True)
+        _sphere(root[name], magnified[name][0], 0.6 * marker, color, on_top=True)
+
+
+def _legend(corrected: bool, magnification: dict) -> str:
+    """What each colour shows, as :func:`_markers` draws it."""
+    return ("cyan line: end-effector path   red ball: target (on top)   green ball: start"
+            + ("   pink ball: corrected end" if corrected else "")
+            + f"\norange line and ball: base path{_times(magnification['base'])}"
+            + (f"   white line and ball: system CoM{_times(magnification['com'])}"
+               if "com" in magnification else ""))
 
 
 def _times(factor: float) -> str:
