@@ -1,8 +1,8 @@
 """Export a plan for a simulator or a robot: ``python -m planner.export RESULT.json``.
 
 The joint trajectory is resampled at a fixed rate by evaluating the trajectory family itself
-(rebuilt from ``result.json`` by :func:`trajectory_from_result`), never by interpolating the
-samples stored in the file. Two formats:
+(rebuilt from ``result.json`` by :func:`trajectory_from_result`, segment after segment when the
+plan has several), never by interpolating the samples stored in the file. Two formats:
 
 - ``csv``: one row per time, columns ``t``, ``<joint>.position``, ``<joint>.velocity``,
   ``<joint>.acceleration`` for every joint, then the base pose ``base.x``, ``base.y``,
@@ -15,9 +15,10 @@ samples stored in the file. Two formats:
 The times are ``k / rate`` rounded to whole nanoseconds (plus t_f if it is not on that grid), and
 the trajectory is evaluated at exactly those times, so ``time_from_start`` is exact.
 
-The base pose comes from a rollout (:func:`planner.rollout.rollout` with ``record``) on a grid of
-``ceil(t_f * rate)`` Magnus steps of the plan's order; when the rate does not divide t_f, the
-pose between two step boundaries is interpolated on SE(3) (geodesic, ``exp6``/``log6``).
+The base pose comes from a rollout (:func:`planner.rollout.rollout` with ``record``) of each
+segment on ``ceil(duration * rate)`` Magnus steps of the plan's order, from where the segment
+before left the base; when the rate does not divide the duration, the pose between two step
+boundaries is interpolated on SE(3) (geodesic, ``exp6``/``log6``).
 
 Exit codes: 0 written, 2 bad input (one ``error:`` line on stderr, nothing written).
 """
@@ -90,23 +91,42 @@ def _field(doc: dict, key: str):
         raise ExportError(f"result file has no '{key}' field (is it a planner result.json?)")
 
 
-def trajectory_from_result(doc: dict) -> tuple[JointTrajectory, np.ndarray]:
-    """The trajectory family and the plan's normalized coefficients, read from ``result.json``.
+@dataclass(frozen=True, eq=False)
+class Piece:
+    """One motion segment: the member ``x`` of ``family``, started at ``start_time`` [s]."""
 
-    The one place that knows how a result names its trajectory (the paper's family,
-    :class:`planner.trajectory.JointTrajectory`, from ``joint_initial``, ``joint_final``,
-    ``joint_lower``, ``joint_upper``, ``duration`` and ``coefficients_normalized``).
+    family: JointTrajectory
+    x: np.ndarray
+    start_time: float
+
+
+def trajectory_from_result(doc: dict) -> list:
+    """The plan's motion as :class:`Piece` s, read from ``result.json``.
+
+    The one place that knows how a result names its trajectory: the paper's family,
+    :class:`planner.trajectory.JointTrajectory`, rebuilt from ``joint_lower``, ``joint_upper``
+    and, per segment of ``segments`` (when the result has them: the plan, then e.g. the paper's
+    end-effector correction), ``joint_initial``, ``joint_final``, ``duration``,
+    ``coefficients_normalized`` and ``start_time``; without ``segments``, from the top-level
+    fields of the same names (one segment from t = 0).
     """
+    segments = doc.get("segments") or [dict(doc, start_time=0.0)]
     try:
-        family = JointTrajectory(*(np.asarray(_field(doc, k), dtype=float) for k in (
-            "joint_initial", "joint_final", "joint_lower", "joint_upper")),
-            float(_field(doc, "duration")))
-        x = np.asarray(_field(doc, "coefficients_normalized"), dtype=float).reshape(-1)
+        lower, upper = (np.asarray(_field(doc, k), dtype=float) for k in ("joint_lower",
+                                                                          "joint_upper"))
+        pieces = []
+        for seg in segments:
+            family = JointTrajectory(np.asarray(_field(seg, "joint_initial"), dtype=float),
+                                     np.asarray(_field(seg, "joint_final"), dtype=float),
+                                     lower, upper, float(_field(seg, "duration")))
+            x = np.asarray(_field(seg, "coefficients_normalized"), dtype=float).reshape(-1)
+            if x.size != family.dimension or not np.all(np.isfinite(x)):
+                raise ExportError(f"coefficients_normalized must be {family.dimension} finite "
+                                  "numbers")
+            pieces.append(Piece(family, x, float(seg.get("start_time", 0.0))))
     except (TypeError, ValueError) as exc:
         raise ExportError(f"result file has malformed trajectory fields: {exc}") from None
-    if x.size != family.dimension or not np.all(np.isfinite(x)):
-        raise ExportError(f"coefficients_normalized must be {family.dimension} finite numbers")
-    return family, x
+    return pieces
 
 
 def sample_times(duration: float, rate: float) -> np.ndarray:
@@ -123,42 +143,56 @@ def sample_times(duration: float, rate: float) -> np.ndarray:
     return ns if ns[-1] == end else np.append(ns, end)
 
 
-def _base_poses(doc: dict, family: JointTrajectory, x: np.ndarray, t: np.ndarray, rate: float):
-    """Base position (T, 3) and quaternion (T, 4) at times t: rollout, then SE(3) geodesics."""
-    robot = load_robot(_field(doc, "robot"), doc.get("ee_frame", DEFAULT_EE_FRAME))
-    base = _field(doc, "base_initial")
-    order = int(doc.get("rollout", {}).get("order", 6))
+def _piece_poses(robot, piece: Piece, rot0, pos0, local: np.ndarray, rate: float, order: int):
+    """Base rotations (T, 3, 3) and positions (T, 3) along one piece at local times [s].
+
+    A rollout on ``ceil(duration * rate)`` steps, then SE(3) geodesics between step boundaries.
+    """
+    family = piece.family
     steps = max(int(math.ceil(family.duration * rate - 1e-9)), 1)
-    motion = rollout(robot, family, x[None],
-                     quaternion_wxyz_to_rotation(np.asarray(base["quaternion_wxyz"], float)),
-                     np.asarray(base["position"], float), Discretization(steps, order),
+    motion = rollout(robot, family, piece.x[None], rot0, pos0, Discretization(steps, order),
                      record=True)
     rot, pos = motion.rotation[0], motion.position[0]
     h = family.duration / steps
-    out_rot, out_pos = np.empty((t.size, 3, 3)), np.empty((t.size, 3))
-    for i, ti in enumerate(t):
+    out_rot, out_pos = np.empty((local.size, 3, 3)), np.empty((local.size, 3))
+    for i, ti in enumerate(local):
         k = min(int(ti / h), steps - 1)
         alpha = ti / h - k
-        start = pin.SE3(rot[k], pos[k])
+        start, end = pin.SE3(rot[k], pos[k]), pin.SE3(rot[k + 1], pos[k + 1])
         if abs(alpha) < 1e-12 or abs(alpha - 1.0) < 1e-12:
-            pose = start if abs(alpha) < 1e-12 else pin.SE3(rot[k + 1], pos[k + 1])
+            pose = start if abs(alpha) < 1e-12 else end
         else:
-            step = pin.log6(start.actInv(pin.SE3(rot[k + 1], pos[k + 1])))
-            pose = start * pin.exp6(alpha * step)
+            pose = start * pin.exp6(alpha * pin.log6(start.actInv(end)))
         out_rot[i], out_pos[i] = pose.rotation, pose.translation
-    return out_pos, rotation_to_quaternion_wxyz(out_rot)
+    return out_rot, out_pos, rot[-1], pos[-1]
 
 
 def resample(doc: dict, rate: float) -> Samples:
     """Evaluate the plan of a ``result.json`` document at ``rate`` [Hz]."""
-    family, x = trajectory_from_result(doc)
-    ns = sample_times(family.duration, float(rate))
-    t = ns / 1e9
-    theta, rate_, acc = (a[0] for a in family.evaluate(x, t, derivatives=2))
-    base_position, base_quaternion = _base_poses(doc, family, x, t, float(rate))
-    return Samples(joint_names=list(_field(doc, "joint_names")), nanoseconds=ns, t=t,
-                   positions=theta, velocities=rate_, accelerations=acc,
-                   base_position=base_position, base_quaternion_wxyz=base_quaternion)
+    rate = float(rate)
+    pieces = trajectory_from_result(doc)
+    ns = sample_times(pieces[-1].start_time + pieces[-1].family.duration, rate)
+    starts = np.array([round(p.start_time * 1e9) for p in pieces], dtype=np.int64)
+    which = np.searchsorted(starts, ns, side="right") - 1
+    robot = load_robot(_field(doc, "robot"), doc.get("ee_frame", DEFAULT_EE_FRAME))
+    base = _field(doc, "base_initial")
+    rot = quaternion_wxyz_to_rotation(np.asarray(base["quaternion_wxyz"], float))
+    pos = np.asarray(base["position"], float)
+    order = int(doc.get("rollout", {}).get("order", 6))
+    n = pieces[0].family.n_joints
+    theta, rates, acc = (np.empty((ns.size, n)) for _ in range(3))
+    base_rot, base_pos = np.empty((ns.size, 3, 3)), np.empty((ns.size, 3))
+    for k, piece in enumerate(pieces):
+        sel = which == k
+        local = (ns[sel] - starts[k]) / 1e9
+        theta[sel], rates[sel], acc[sel] = (a[0] for a in piece.family.evaluate(
+            piece.x, local, derivatives=2))
+        base_rot[sel], base_pos[sel], rot, pos = _piece_poses(robot, piece, rot, pos, local,
+                                                              rate, order)
+    return Samples(joint_names=list(_field(doc, "joint_names")), nanoseconds=ns, t=ns / 1e9,
+                   positions=theta, velocities=rates, accelerations=acc,
+                   base_position=base_pos,
+                   base_quaternion_wxyz=rotation_to_quaternion_wxyz(base_rot))
 
 
 def csv_columns(joint_names) -> list:

@@ -176,3 +176,56 @@ def test_solve_rejects_a_bad_export_rate_before_planning(tmp_path, capfd):
     assert solve.main(["--export", "0", "--out", str(tmp_path / "o"), "--quiet"]) == 2
     assert "rate" in capfd.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def two_segments(doc):
+    """The plan, then a second rest-to-rest move (like the paper's correction) after it."""
+    end = np.array(doc["joint_final"]) + 0.05 * np.cos(np.arange(len(doc["joint_final"])))
+    plan = {k: doc[k] for k in ("joint_initial", "joint_final", "duration",
+                                "coefficients_normalized")}
+    second = {"joint_initial": doc["joint_final"], "joint_final": end.tolist(),
+              "duration": 2.0, "coefficients_normalized": [0.3] * len(doc["coefficients"])}
+    return dict(doc, segments=[dict(plan, kind="plan", start_time=0.0),
+                               dict(second, kind="correction", start_time=doc["duration"])])
+
+
+def test_segments_are_resampled_one_after_the_other(result):
+    from planner.lie import quaternion_wxyz_to_rotation
+    from planner.robot import load_robot
+    from planner.rollout import Discretization, rollout
+
+    doc = two_segments(json.loads((result / "result.json").read_text()))
+    samples = export.resample(doc, 25.0)
+    t_f = doc["duration"]
+    assert samples.t[0] == 0.0 and samples.t[-1] == t_f + 2.0
+    for seg in doc["segments"]:
+        traj, x = family(seg | {"joint_lower": doc["joint_lower"],
+                                "joint_upper": doc["joint_upper"]})
+        inside = (samples.t >= seg["start_time"]) & (
+            samples.t <= seg["start_time"] + seg["duration"])
+        want = [a[0] for a in traj.evaluate(x, samples.t[inside] - seg["start_time"])]
+        for got, expect in zip((samples.positions, samples.velocities, samples.accelerations),
+                               want):
+            np.testing.assert_allclose(got[inside], expect, rtol=0, atol=TOL)
+    # the base: the plan's own final pose at t_f, then the second move rolled out from there
+    at_tf = np.flatnonzero(samples.t == t_f)[0]
+    np.testing.assert_allclose(samples.base_position[at_tf], doc["base_final"]["position"],
+                               atol=1e-9)
+    robot = load_robot(doc["robot"])
+    traj, x = family(doc["segments"][1] | {"joint_lower": doc["joint_lower"],
+                                           "joint_upper": doc["joint_upper"]})
+    rot0 = quaternion_wxyz_to_rotation(np.array(doc["base_final"]["quaternion_wxyz"]))
+    moved = rollout(robot, traj, x[None], rot0, np.array(doc["base_final"]["position"]),
+                    Discretization(50, 6))
+    np.testing.assert_allclose(samples.base_position[-1], moved.final_position[0], atol=1e-9)
+    assert not np.allclose(samples.base_position[-1], samples.base_position[at_tf], atol=1e-6)
+
+
+def test_bad_segments_are_one_error_line(result, tmp_path, capfd):
+    doc = two_segments(json.loads((result / "result.json").read_text()))
+    del doc["segments"][1]["joint_final"]
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(doc))
+    assert export.main([str(path), "--out", str(tmp_path / "x.csv")]) == 2
+    err = capfd.readouterr().err
+    assert err.startswith("error: ") and "'joint_final'" in err and err.count("\n") == 1
