@@ -1,4 +1,4 @@
-"""Progress of a planning run on stderr, one tqdm bar per stage: search, polish, correction.
+"""Progress of a planning run on stderr, one tqdm bar per stage: search, polish or refine, result.
 
 On a terminal each stage is a live tqdm bar. Anywhere else (a log file, a pipe, CI) the same
 tqdm line is written as a plain line, at most every ``interval`` seconds and once when the stage
@@ -7,7 +7,8 @@ ends, so a long run's log shows where it is without carriage returns. A disabled
 
 This is the thin outer layer: the planner reports through plain callbacks
 (:class:`planner.optimizers.GenerationInfo` per generation, the polish's evaluation count, the
-correction's iteration) and never imports this module.
+start of the refine stage) and never imports this module; the stage that builds the result
+(with the paper's end-effector correction, if any) shows its time.
 """
 
 from __future__ import annotations
@@ -59,17 +60,19 @@ class Progress:
         isatty = getattr(self.stream, "isatty", None)
         return bool(isatty and isatty())
 
-    def stage(self, name: str, total: int | None, unit: str) -> None:
-        """End the current stage and start the bar of stage ``name``."""
+    def stage(self, name: str, total: int | None, unit: str, **options) -> None:
+        """End the current stage and start the bar of stage ``name`` (``options``: tqdm's)."""
         self.close()
         self.name = name
         if not self.enabled:
             return
         if self._tty():
-            self.bar = tqdm(total=total, desc=name, unit=unit, file=self.stream, leave=True)
+            self.bar = tqdm(total=total, desc=name, unit=unit, file=self.stream, leave=True,
+                            **options)
         else:
             self.bar = tqdm(total=total, desc=name, unit=unit, file=_Lines(self.stream),
-                            mininterval=self.interval, miniters=1, ascii=True, ncols=100)
+                            mininterval=self.interval, miniters=1, ascii=True, ncols=100,
+                            **options)
 
     def _set(self, n: int, postfix: str | None = None) -> None:
         if self.bar is None:
@@ -88,11 +91,9 @@ class Progress:
             self.stage("polish", budget, "eval")
         self._set(evaluations)
 
-    def correction(self, iteration: int, miss: float) -> None:
-        """Callback of the end-effector correction: iteration done, miss left [m]."""
-        if self.name != "correction":
-            self.stage("correction", None, "it")
-        self._set(iteration, f"end effector {miss * 1e3:.3g} mm from the target")
+    def begin(self, name: str) -> None:
+        """Start stage ``name`` that reports no counts (the refine, the correction): its time."""
+        self.stage(name, None, "", bar_format="{desc}: {elapsed}")
 
     def close(self) -> None:
         """End the current stage (its bar stays as the stage's last line)."""

@@ -127,9 +127,15 @@ def _bad_results(tmp_path, result):
     files["not-object"] = tmp_path / "list.json"
     for key in ("coefficients_normalized", "joint_final", "duration"):
         broken = {k: v for k, v in doc.items() if k != key}
+        if "segments" in doc:  # the plan's motion segments, when the result has them
+            broken["segments"] = [{k: v for k, v in seg.items() if k != key}
+                                  for seg in doc["segments"]]
         (tmp_path / f"no-{key}.json").write_text(json.dumps(broken))
         files[f"no-{key}"] = tmp_path / f"no-{key}.json"
     short = dict(doc, coefficients_normalized=doc["coefficients_normalized"][:3])
+    if "segments" in doc:
+        short["segments"] = [dict(seg, coefficients_normalized=seg["coefficients_normalized"][:3])
+                             for seg in doc["segments"]]
     (tmp_path / "short.json").write_text(json.dumps(short))
     files["short"] = tmp_path / "short.json"
     return files

@@ -30,8 +30,7 @@ def run_stages(progress, generations=50):
         progress.generation(info(g))
     for spent in range(0, 300, 13):
         progress.polish(spent, 2000)
-    for it in range(1, 4):
-        progress.correction(it, 10.0 ** -it)
+    progress.begin("correction")
     progress.close()
 
 
@@ -46,7 +45,7 @@ def test_log_file_gets_plain_lines_throttled_by_the_interval():
                                                       "correction", "correction"]
     assert "50/50" in lines[1] and "best F 1.96078" in lines[1]
     assert "299/2000" in lines[3]
-    assert "3it" in lines[5] and "end effector 1 mm" in lines[5]  # 1e-3 m
+    assert lines[5].startswith("correction: 00:0")
 
 
 def test_log_file_without_throttling_gets_every_update():
@@ -83,5 +82,16 @@ def test_cli_progress_in_a_log_file(tmp_path, quiet):
         return
     assert "\r" not in log
     stages = [line.split(":")[0] for line in log.splitlines()]
-    assert stages[0] == "search" and stages[-1] == "correction" and "polish" in stages
+    assert stages[0] == "search" and stages[-1] == "result" and "refine" in stages
     assert any("3/3" in line for line in log.splitlines() if line.startswith("search"))
+
+
+def test_cli_progress_of_paper_reach_shows_polish_and_correction(tmp_path):
+    config = tmp_path / "paper.toml"
+    config.write_text('[task]\nreach = "paper"\n')
+    cmd = [sys.executable, "-m", "planner.solve", "--config", str(config), "--generations", "2",
+           "--workers", "1", "--out", str(tmp_path / "out")]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    stages = [line.split(":")[0] for line in done.stderr.splitlines()]
+    assert stages == ["search", "search", "polish", "polish", "correction", "correction"]
