@@ -331,7 +331,7 @@ def _mode(result) -> str:
     if not result.get("optimizer"):
         return "given coefficients"
     seed = "" if result.get("seed") is None else f" (seed {result['seed']})"
-    alone = "polish" in result and _polish(result) is None
+    alone = "polish" in result and _polish(result) is None and not result.get("refine")
     return f"{result['optimizer']}{seed}" + (", swarm only" if alone else "")
 
 

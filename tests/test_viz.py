@@ -527,5 +527,7 @@ def test_labels_name_the_robot_and_the_mode(paper_result, ur5_result):
     texts = [t.get_text() for t in legend.get_texts()]
     assert texts[0].startswith("paper_6dof, multi_swarm (seed 1)")
     assert texts[1].startswith("ur5_robot, sapso (seed 1), swarm only")
+    refined = dict(second, refine={"fitness": 1.0})  # exact reach: the refine, no polish
+    assert "swarm only" not in plots.base_position_figure(refined).axes[0].get_title()
     given = dict(first, optimizer=None, seed=None)
     assert "paper_6dof, given coefficients" in plots.joint_angles_figure(given).axes[0].get_title()
