@@ -147,7 +147,8 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     with ParallelObjective(problem, workers) as objective:
         # the swarm, then its polish (what minimize does itself), so the polish can report
         result = minimize(objective, problem.lower, problem.upper, rng,
-                          dataclasses.replace(params, polish_evaluations=0), callback=callback)
+                          dataclasses.replace(params, polish_evaluations=0), callback=callback,
+                          x0=problem.start_point())
         result = polish_result(result, _reporting(objective, polish_callback, params),
                                problem.lower, problem.upper, params.polish_evaluations)
     x = np.asarray(result.x, dtype=float)
@@ -156,8 +157,9 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         if stage_callback is not None:
             stage_callback("refine")
         ev = problem.evaluate(x[None])
-        refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
-                                 float(ev.fitness[0]))
+        with ParallelObjective(problem.path_values, workers) as values:
+            refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
+                                     float(ev.fitness[0]), values)
         theta = refinement.theta_final
         x = np.concatenate([refinement.shape, theta])
     return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
