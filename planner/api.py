@@ -134,8 +134,11 @@ def solve_problem(problem, optimizer=None, seed=None, workers=None, generations=
                     else polish_evaluations, cfg.refine if refine is None else refine)
 
 
-def write_plan(plan, out_dir, document: dict | None = None) -> Path:
-    """Write ``OUT_DIR/result.json`` (and a composed robot's URDF); return the result path.
+def write_plan(plan, out_dir, document: dict | None = None, write_figures=None) -> Path:
+    """Write ``OUT_DIR/result.json`` (and a composed robot's URDF, the figures) all or nothing.
+
+    The files are built in a staging folder beside ``OUT_DIR`` and moved into place together
+    (:func:`planner.io.staged_output`): a failure leaves the old output as it was.
 
     Parameters
     ----------
@@ -144,17 +147,30 @@ def write_plan(plan, out_dir, document: dict | None = None) -> Path:
         Output folder, created if needed.
     document : dict, optional
         The result document if already built (:func:`planner.report.result_document`).
+    write_figures : callable, optional
+        ``write_figures([document], folder)``, e.g. :func:`planner.plots.write_figures`.
+
+    Returns
+    -------
+    Path
+        ``OUT_DIR/result.json``.
     """
-    from .io import atomic_write_json, atomic_write_text, prepare_output_dir
+    from .io import atomic_write_json, atomic_write_text, check_output_dir, staged_output
     from .report import result_document
 
     doc = result_document(plan) if document is None else document
-    out = prepare_output_dir(out_dir)
+    out = Path(out_dir)
     robot = plan.problem.robot
-    if robot.urdf_text is not None:
-        urdf = out / Path(robot.urdf_path).name
-        atomic_write_text(urdf, robot.urdf_text)
-        doc["robot"] = str(urdf.resolve())
+    urdf_name = Path(robot.urdf_path).name
+    names = ["result.json"] + ([urdf_name] if robot.urdf_text is not None else []) + (
+        ["figures/"] if write_figures is not None else [])
+    check_output_dir(out, names)
     doc["config_files"] = list(plan.problem.config_files)
-    atomic_write_json(out / "result.json", doc)
+    with staged_output(out) as stage:
+        if robot.urdf_text is not None:
+            atomic_write_text(stage / urdf_name, robot.urdf_text)
+            doc["robot"] = str((out / urdf_name).resolve())
+        atomic_write_json(stage / "result.json", doc)
+        if write_figures is not None:
+            write_figures([doc], stage / "figures")
     return out / "result.json"

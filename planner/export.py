@@ -167,14 +167,19 @@ def _piece_poses(robot, piece: Piece, rot0, pos0, local: np.ndarray, rate: float
     return out_rot, out_pos, rot[-1], pos[-1]
 
 
-def resample(doc: dict, rate: float) -> Samples:
-    """Evaluate the plan of a ``result.json`` document at ``rate`` [Hz]."""
+def resample(doc: dict, rate: float, robot=None) -> Samples:
+    """Evaluate the plan of a ``result.json`` document at ``rate`` [Hz].
+
+    ``robot`` (a :class:`planner.robot.FreeFlyingRobot`) is loaded from ``doc["robot"]`` when
+    not given.
+    """
     rate = float(rate)
     pieces = trajectory_from_result(doc)
     ns = sample_times(pieces[-1].start_time + pieces[-1].family.duration, rate)
     starts = np.array([round(p.start_time * 1e9) for p in pieces], dtype=np.int64)
     which = np.searchsorted(starts, ns, side="right") - 1
-    robot = load_robot(_field(doc, "robot"), doc.get("ee_frame", DEFAULT_EE_FRAME))
+    if robot is None:
+        robot = load_robot(_field(doc, "robot"), doc.get("ee_frame", DEFAULT_EE_FRAME))
     base = _field(doc, "base_initial")
     rot = quaternion_wxyz_to_rotation(np.asarray(base["quaternion_wxyz"], float))
     pos = np.asarray(base["position"], float)
@@ -235,9 +240,9 @@ def export_text(samples: Samples, fmt: str) -> str:
     raise ExportError(f"unknown format '{fmt}'; choose one of {', '.join(FORMATS)}")
 
 
-def write_exports(doc: dict, folder, rate: float = DEFAULT_RATE) -> list:
+def write_exports(doc: dict, folder, rate: float = DEFAULT_RATE, robot=None) -> list:
     """Write both formats next to result.json (``planner.solve --export``); return the paths."""
-    samples = resample(doc, rate)
+    samples = resample(doc, rate, robot)
     return [atomic_write_text(Path(folder) / name, export_text(samples, fmt))
             for fmt, name in EXPORT_NAMES.items()]
 

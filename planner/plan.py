@@ -17,8 +17,9 @@ import numpy as np
 from .exceptions import TaskError
 from .optimizers import OPTIMIZERS, OptimizeResult
 from .optimizers.polish import polish_result
-from .parallel import ParallelObjective
+from .parallel import ParallelObjective, max_workers
 from .problem import PlanningProblem
+from .ranges import MAX_NORMALIZED_COEFFICIENT
 from .refine import Refinement
 from .refine import refine as refine_plan
 from .trajectory import from_paper_coefficients, to_paper_coefficients
@@ -139,18 +140,28 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         raise TaskError(f"seed must be an integer >= 0, got {seed!r}")
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise TaskError(f"workers must be an integer >= 1, got {workers!r}")
+    if workers > max_workers():
+        raise TaskError(f"workers must be at most {max_workers()} on this machine (a few per "
+                        f"core, within the open-file limit), got {workers}")
     if problem.exact_reach and polish_evaluations is None:
         # exact reach: the local stage is the constrained refine (planner.refine)
         params = dataclasses.replace(params, polish_evaluations=0)
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
-    with ParallelObjective(problem, workers) as objective:
-        # the swarm, then its polish (what minimize does itself), so the polish can report
-        result = minimize(objective, problem.lower, problem.upper, rng,
-                          dataclasses.replace(params, polish_evaluations=0), callback=callback,
-                          x0=problem.start_point())
-        result = polish_result(result, _reporting(objective, polish_callback, params),
-                               problem.lower, problem.upper, params.polish_evaluations)
+    result = None
+    pool = ParallelObjective(problem, workers)
+    try:
+        with pool as objective:
+            # the swarm, then its polish (what minimize does itself), so the polish can report
+            result = minimize(objective, problem.lower, problem.upper, rng,
+                              dataclasses.replace(params, polish_evaluations=0),
+                              callback=callback, x0=problem.start_point())
+            result = polish_result(result, _reporting(objective, polish_callback, params),
+                                   problem.lower, problem.upper, params.polish_evaluations)
+    except KeyboardInterrupt:
+        if result is None:
+            raise
+        pool.close(terminate=True)  # Ctrl-C while the workers stopped: the search had ended
     x = np.asarray(result.x, dtype=float)
     theta, refinement = None, None
     if problem.exact_reach and refine and not result.interrupted:
@@ -197,7 +208,14 @@ def evaluate_coefficients(problem: PlanningProblem, coefficients) -> Plan:
     if not np.all(np.isfinite(a)):
         raise TaskError("coefficients must be finite numbers")
     start = time.perf_counter()
-    x = from_paper_coefficients(a, problem.task.duration)
+    with np.errstate(over="ignore"):  # an overflow is reported below
+        x = from_paper_coefficients(a, problem.task.duration)
+    worst = int(np.argmax(np.abs(x)))
+    if not abs(x[worst]) <= MAX_NORMALIZED_COEFFICIENT:  # "not <=" also catches inf
+        raise TaskError(
+            f"coefficient {worst + 1} ({a[worst]:g}) is {x[worst]:.3g} rad once scaled by "
+            f"t_f^{6 + worst % 2} (normalized); at most {MAX_NORMALIZED_COEFFICIENT:g} rad "
+            "can be evaluated")
     if problem.exact_reach:
         x = np.concatenate([x, problem.trajectory.theta_final])
     problem.objective(x[None])

@@ -21,6 +21,8 @@ import pinocchio as pin
 
 from .exceptions import RobotDescriptionError
 from .io import read_bytes
+from .ranges import MAX_JOINT_LIMIT
+from .validation import check_physics
 
 #: Name of the end-effector frame every planner robot must have.
 DEFAULT_EE_FRAME = "end_effector"
@@ -164,14 +166,21 @@ def _check_joints(root: ET.Element, path: Path) -> None:
             raise RobotDescriptionError(
                 f"joint '{name}' in {path} has limits [{lower}, {upper}]; need finite "
                 "lower < upper")
+        if max(abs(lower), abs(upper)) > MAX_JOINT_LIMIT:
+            raise RobotDescriptionError(
+                f"joint '{name}' in {path} has limits [{lower:g}, {upper:g}]; the planner "
+                f"accepts limits within +-{MAX_JOINT_LIMIT:g} (rad or m)")
         movable += 1
     if movable == 0:
         raise RobotDescriptionError(f"URDF {path} has no movable joint: nothing to plan")
 
 
 @contextlib.contextmanager
-def _console_output():
-    """Collect what C++ code (urdfdom) writes to file descriptor 2, as a list of lines."""
+def console_output():
+    """Collect what C++ code (urdfdom) writes to file descriptor 2, as a list of lines.
+
+    Use as ``with console_output() as lines: ...``; ``lines`` is filled when the block ends.
+    """
     lines: list[str] = []
     try:
         sys.stderr.flush()
@@ -206,13 +215,15 @@ def load_robot(urdf_path, ee_frame: str = DEFAULT_EE_FRAME) -> FreeFlyingRobot:
     ------
     RobotDescriptionError
         If the file is missing or malformed, has no movable joint, has a joint without finite
-        limits, or has no frame named ``ee_frame``.
+        limits, is physically meaningless (:mod:`planner.validation`), or has no frame named
+        ``ee_frame``.
     """
     path = Path(urdf_path)
     root = _parse_urdf(path)
     _check_joints(root, path)
+    check_physics(root, path)
     failure = None
-    with _console_output() as console:
+    with console_output() as console:
         try:
             model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
         except (RuntimeError, ValueError) as exc:

@@ -23,6 +23,7 @@ import pinocchio as pin
 import scipy.optimize
 
 from .exceptions import TaskError, UnreachableTargetError
+from .ranges import DURATION_RANGE, LIMIT_RANGE, MAX_POSITION, check_range
 from .robot import FreeFlyingRobot
 
 #: Default motion duration t_f [s]; see docs/paper-notes.md ("Duration").
@@ -122,13 +123,19 @@ class Task:
                 raise TaskError(f"{name} must be a number, got {value!r}")
             if not (np.isfinite(value) and value > 0):
                 raise TaskError(f"{name} must be a finite number > 0, got {value}")
-            set_(name, float(value))
+            bounds = DURATION_RANGE if name == "duration" else LIMIT_RANGE
+            set_(name, check_range(name, value, bounds, TaskError))
         set_("desired_base_position", self.base_position if self.desired_base_position is None
              else _vector("desired_base_position", self.desired_base_position, 3))
         set_("desired_base_quaternion_wxyz", self.base_quaternion_wxyz
              if self.desired_base_quaternion_wxyz is None
              else _unit_quaternion("desired_base_quaternion_wxyz",
                                    self.desired_base_quaternion_wxyz))
+        for name in ("base_position", "target_position", "desired_base_position"):
+            value = getattr(self, name)
+            if value is not None and np.max(np.abs(value)) > MAX_POSITION:
+                raise TaskError(f"{name} {value.tolist()} m is too far: positions must lie "
+                                f"within +-{MAX_POSITION:g} m")
         if self.target_ik not in TARGET_IK_METHODS:
             raise TaskError(f"target_ik must be one of {', '.join(TARGET_IK_METHODS)}, got "
                             f"{self.target_ik!r}")

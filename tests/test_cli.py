@@ -114,7 +114,48 @@ URDF_CASES = {
     # Well-formed XML that urdfdom rejects: its own C++ message must not leak onto stderr.
     "missing-child-link": (lambda t: re.sub(r'<child link="[^"]+"/>', '<child link="nolink"/>',
                                             t, count=1), ["nolink"]),
+    # Physically meaningless robots (planner.validation), caught before urdfdom reads them.
+    "negative-link-mass": (lambda t: _link1(t, '<mass value="4.239"/>', '<mass value="-4"/>'),
+                           ["link1", "mass"]),
+    "zero-link-mass": (lambda t: _link1(t, '<mass value="4.239"/>', '<mass value="0"/>'),
+                       ["link1", "mass 0"]),
+    "nan-link-mass": (lambda t: _link1(t, '<mass value="4.239"/>', '<mass value="nan"/>'),
+                      ["link1", "mass"]),
+    "inf-link-mass": (lambda t: _link1(t, '<mass value="4.239"/>', '<mass value="inf"/>'),
+                      ["link1", "mass"]),
+    "zero-base-mass": (lambda t: t.replace('<mass value="500"/>', '<mass value="0"/>'),
+                       ["base link 'base'", "mass"]),
+    "no-base-inertial": (lambda t: re.sub(r"<inertial>.*?</inertial>", "", t, count=1,
+                                          flags=re.S), ["base link 'base'", "<inertial>"]),
+    "no-inertial-at-all": (lambda t: re.sub(r"<inertial>.*?</inertial>", "", t, flags=re.S),
+                           ["base link 'base'", "<inertial>"]),
+    "not-positive-definite": (lambda t: _link1(t, 'ixx="0.0168"', 'ixx="-0.0168"'),
+                              ["link1", "positive definite"]),
+    "triangle-inequality": (lambda t: _link1(t, 'izz="0.0009"', 'izz="0.09"'),
+                            ["link1", "triangle inequality"]),
+    "nan-inertia": (lambda t: _link1(t, 'ixy="0"', 'ixy="nan"'), ["link1", "ixy"]),
+    "zero-axis": (lambda t: t.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>', 1),
+                  ["joint1", "zero axis"]),
+    "nan-axis": (lambda t: t.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 nan 1"/>', 1),
+                 ["joint1", "axis"]),
+    "inf-joint-origin": (lambda t: t.replace('<origin xyz="0 0 2.2"', '<origin xyz="0 0 inf"', 1),
+                         ["joint1", "origin"]),
+    "nan-inertial-origin": (lambda t: _link1(t, '<origin xyz="0 0 -0.1"',
+                                             '<origin xyz="0 nan -0.1"'), ["link1", "origin"]),
+    "huge-joint-limits": (lambda t: re.sub(r'lower="[^"]*" upper="[^"]*"',
+                                           'lower="-1e300" upper="1e300"', t, count=1),
+                          ["joint1", "limits", "+-10000"]),
+    "mimic-joint": (lambda t: t.replace('<axis xyz="0 0 1"/>',
+                                        '<axis xyz="0 0 1"/><mimic joint="joint2"/>', 1),
+                    ["joint1", "mimic"]),
 }
+
+
+def _link1(text: str, old: str, new: str) -> str:
+    """Replace the first ``old`` after ``<link name="link1">`` by ``new``."""
+    head, tail = text.split('<link name="link1">', 1)
+    assert old in tail
+    return head + '<link name="link1">' + tail.replace(old, new, 1)
 
 
 @pytest.mark.parametrize("case", URDF_CASES, ids=list(URDF_CASES))
@@ -210,7 +251,27 @@ CONFIG_CASES = {
     "zero-rate-limit": ("[task]\nrate_limit = 0.0\n", ["rate_limit", "> 0"]),
     "negative-generations": ("[optimizer]\ngenerations = -1\n", ["generations", ">= 0"]),
     "negative-seed": ("[optimizer]\nseed = -1\n", ["seed", ">= 0"]),
-    "zero-steps": ("[rollout]\nsteps = 0\n", ["steps", ">= 1"]),
+    "zero-steps": ("[rollout]\nsteps = 0\n", ["steps", "between 1 and"]),
+    # numbers that pass a type check but cannot be computed with (planner.ranges)
+    "integer-over-4300-digits": ("[optimizer]\nseed = " + "9" * 5000 + "\n", ["4300"]),
+    "integer-too-large-for-a-float": ("[task]\nduration = " + "9" * 400 + "\n",
+                                      ["[task] duration", "too large", "400 digits"]),
+    "huge-integer-in-a-list": ("[task]\nbase_position = [0.0, " + "9" * 400 + ", 0.0]\n",
+                               ["base_position[1]", "too large"]),
+    "steps-int64-max": ("[rollout]\nsteps = 9223372036854775807\n",
+                        ["[rollout] steps", "between 1 and 10000", "9223372036854775807"]),
+    "steps-over-memory": ("[rollout]\nsteps = 10000000\n", ["[rollout] steps", "10000"]),
+    "steps-astronomical": ("[rollout]\nsteps = " + "9" * 60 + "\n",
+                           ["[rollout] steps", "60 digits"]),
+    "duration-1e300": ("[task]\nduration = 1e300\n", ["[task] duration", "must lie in", "1e+300"]),
+    "duration-subnormal": ("[task]\nduration = 5e-324\n", ["[task] duration", "must lie in"]),
+    "bound-1e300": ("[search]\nbound = 1e300\n", ["[search] bound", "must lie in"]),
+    "rate-limit-1e300": ("[task]\nrate_limit = 1e300\n", ["rate_limit", "must lie in"]),
+    "base-position-1e300": ("[task]\nbase_position = [0.0, 1e300, 0.0]\n",
+                            ["base_position", "too far", "1e+06"]),
+    "target-position-1e300": ("[task]\ntarget_position = [1e300, 0.0, 0.0]\n",
+                              ["target_position", "too far"]),
+    "weight-1e-300": ("[objective]\nK_p = 1e-300\n", ["K_p", "must lie in"]),
     "bad-order": ("[rollout]\norder = 5\n", ["order", "4 or 6"]),
     "unknown-optimizer": ('[optimizer]\nname = "psoo"\n', ["psoo", "[optimizer] name", "mspso"]),
     "two-targets": ("[task]\ntarget_position = [0.1, 0.2, 0.3]\ntarget_joints = [0.0]\n",
@@ -267,6 +328,11 @@ ARG_CASES = {
     "coefficients-non-numeric": (["--coefficients", *["0"] * 11, "abc"], ["numbers", "'abc'"]),
     "coefficients-nan": (["--coefficients", "nan", *["0"] * 11], ["coefficients", "finite"]),
     "coefficients-none": (["--coefficients", "--quiet"], ["--coefficients needs"]),
+    "coefficients-1e308": (["--coefficients", "1e308", *["0"] * 11],
+                           ["coefficient 1", "1e+308", "t_f^6"]),
+    "coefficients-overflow-after-scaling": (["--coefficients", "0", "1e303", *["0"] * 10],
+                                            ["coefficient 2", "t_f^7", "inf"]),
+    "workers-over-the-cap": (["--workers", "100000"], ["--workers", "at most"]),
     "unknown-optimizer": (["--optimizer", "adam"], ["'adam'", "mspso, sapso, pso"]),
     "negative-generations": (["--generations", "-1"], ["--generations", ">= 0"]),
     "non-integer-generations": (["--generations", "2.5"], ["--generations", "integer", "2.5"]),
@@ -486,8 +552,8 @@ def test_failed_result_write_leaves_no_result(tmp_path, capfd, monkeypatch):
     err = capfd.readouterr().err
     assert code == 2
     assert err.splitlines() == [f"error: cannot write {out / 'result.json'}: Input/output error"]
-    assert not (out / "result.json").exists()
-    assert _leftovers(out) == []
+    assert not out.exists(), "a failed run left a new output folder behind"
+    assert _leftovers(tmp_path) == []
 
 
 def test_json_text_is_standard_json():
