@@ -32,15 +32,10 @@ ROOT = "plan"
 #: At most this many key frames per animated node (Three.js interpolates between them).
 MAX_FRAMES = 400
 
-#: Colours (0xRRGGBB) of the paths and markers; the page legend uses the same names.
-COLORS = {
-    "ee_path": 0x33D6FF,     # cyan
-    "base_path": 0xFF9A3C,   # orange
-    "com": 0xF5F5F5,         # white
-    "target": 0xFF3030,      # red
-    "start": 0x3AD13A,       # green
-    "corrected": 0xFF77CC,   # pink
-}
+#: Colours (0xRRGGBB) of the paths and markers; the page legend uses the same names:
+#: cyan, orange, white; red, green, pink.
+COLORS = {"ee_path": 0x33D6FF, "base_path": 0xFF9A3C, "com": 0xF5F5F5,
+          "target": 0xFF3030, "start": 0x3AD13A, "corrected": 0xFF77CC}
 
 #: Background gradient (RGB in [0, 1]): dark blue-grey, light enough for dark meshes.
 BACKGROUND_TOP = [0.36, 0.40, 0.47]
@@ -249,10 +244,7 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
 
 
 def _framing(robot, poses, points, gauges):
-    """Centre and radius of the view (arm, paths, markers), the gauges' magnified paths.
-
-    Base and CoM move by millimetres in a metres-wide scene: magnified about their start.
-    """
+    """View centre and radius (arm, paths, markers); base and CoM paths magnified (mm moves)."""
     boxes = [box for box, on_arm in zip(robot.local_boxes(), robot.on_arm) if on_arm]
     arm_poses = [[pose for pose, on_arm in zip(frame, robot.on_arm) if on_arm] for frame in poses]
     _, radius = _bounds(boxes, arm_poses, points)
@@ -317,11 +309,9 @@ def _bounds(local_boxes, poses, point_sets):
 
 
 def _set_look(vis, radius) -> np.ndarray:
-    """Background, no floor grid, and a camera that frames a sphere of ``radius``.
+    """Background, no grid, a camera framing a sphere of ``radius`` below the caption's band.
 
-    The sphere is framed below a band of :data:`CAPTION_BAND` of the view's height at the top,
-    where the page's caption is, so the caption hides nothing of the plan. Returns the shift
-    [m] (down the screen) to apply to the scene.
+    Returns the shift [m] (down the screen) to apply to the scene (:data:`CAPTION_BAND`).
     """
     vis["/Background"].set_property("top_color", BACKGROUND_TOP)
     vis["/Background"].set_property("bottom_color", BACKGROUND_BOTTOM)
