@@ -16,6 +16,7 @@ import numpy as np
 
 from .exceptions import TaskError
 from .optimizers import OPTIMIZERS, OptimizeResult
+from .optimizers.polish import polish_result
 from .parallel import ParallelObjective, max_workers
 from .problem import PlanningProblem
 from .ranges import MAX_NORMALIZED_COEFFICIENT
@@ -90,7 +91,8 @@ class Plan:
 
 def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
              generations: int | None = None, workers: int = 1, callback=None,
-             polish_evaluations: int | None = None, refine: bool = True) -> Plan:
+             polish_evaluations: int | None = None, refine: bool = True,
+             polish_callback=None, stage_callback=None) -> Plan:
     """Search the coefficients minimizing F.
 
     Parameters
@@ -112,6 +114,11 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         reach the default is 0: the refine stage replaces it.
     refine : bool
         With exact reach, finish with the constrained SLSQP of :mod:`planner.refine`.
+    polish_callback : callable, optional
+        Called as ``polish_callback(evaluations, budget)`` when the polish starts (0) and after
+        each of its objective calls (progress).
+    stage_callback : callable, optional
+        Called with ``"refine"`` when the refine stage starts (progress).
     """
     try:
         minimize, params_cls = OPTIMIZERS[optimizer]
@@ -145,8 +152,12 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     pool = ParallelObjective(problem, workers)
     try:
         with pool as objective:
-            result = minimize(objective, problem.lower, problem.upper, rng, params,
+            # the swarm, then its polish (what minimize does itself), so the polish can report
+            result = minimize(objective, problem.lower, problem.upper, rng,
+                              dataclasses.replace(params, polish_evaluations=0),
                               callback=callback, x0=problem.start_point())
+            result = polish_result(result, _reporting(objective, polish_callback, params),
+                                   problem.lower, problem.upper, params.polish_evaluations)
     except KeyboardInterrupt:
         if result is None:
             raise
@@ -154,6 +165,8 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     x = np.asarray(result.x, dtype=float)
     theta, refinement = None, None
     if problem.exact_reach and refine and not result.interrupted:
+        if stage_callback is not None:
+            stage_callback("refine")
         ev = problem.evaluate(x[None])
         with ParallelObjective(problem.path_values, workers) as values:
             refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
@@ -163,6 +176,22 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
                 wall_time_s=time.perf_counter() - start, theta_final=theta,
                 refinement=refinement)
+
+
+def _reporting(objective, callback, params):
+    """``objective`` that also tells ``callback`` the rows it evaluated (the polish's)."""
+    if callback is None or params.polish_evaluations == 0:
+        return objective
+    spent = [0]
+
+    def reported(X):
+        if spent[0] == 0:
+            callback(0, params.polish_evaluations)
+        values = objective(X)
+        spent[0] += len(X)
+        callback(spent[0], params.polish_evaluations)
+        return values
+    return reported
 
 
 def evaluate_coefficients(problem: PlanningProblem, coefficients) -> Plan:

@@ -20,20 +20,21 @@ if __name__ == "__main__":
         signal.signal(_signum, lambda signum, frame: STARTUP_SIGNALS.append(signum))
 
 import argparse
-import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .api import problem_from_settings, write_plan
-from .config import STANDARD_ROBOTS, load_settings
+from .config import STANDARD_ROBOTS, companion_config, companion_config_text, load_settings
 from .exceptions import OutputError, PlannerError
+from .export import DEFAULT_RATE, EXPORT_NAMES, sample_times, write_exports
 from .interrupts import Interrupts
-from .io import check_output_dir
+from .io import atomic_write_text, check_output_dir
 from .optimizers import OPTIMIZERS
 from .parallel import default_workers, max_workers
 from .plan import evaluate_coefficients, optimize
+from .progress import Progress
 from .ranges import resolution_warning
 from .report import result_document
 
@@ -63,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip the final L-BFGS-B polish of the best point (the swarm alone)")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out/)")
     p.add_argument("--plots", action="store_true", help="also write OUT/figures/*.png")
+    p.add_argument("--export", nargs="?", const=str(DEFAULT_RATE), metavar="HZ",
+                   help=f"also write OUT/{EXPORT_NAMES['csv']} and OUT/{EXPORT_NAMES['jtraj']} "
+                   f"sampled at HZ (default {DEFAULT_RATE:g}); see python -m planner.export")
     p.add_argument("--quiet", action="store_true", help="no progress or summary")
     return p
 
@@ -75,31 +79,6 @@ def _int_arg(name, value, minimum):
     if number < minimum:
         raise PlannerError(f"--{name} must be >= {minimum}, got {number}")
     return number
-
-
-class _Progress:
-    """A one-line progress bar on stderr (only on a terminal)."""
-
-    def __init__(self, total: int, enabled: bool, interrupts: Interrupts | None = None):
-        self.total = max(total, 1)
-        self.enabled = enabled and sys.stderr.isatty()
-        self.start = time.perf_counter()
-        self.interrupts = interrupts
-
-    def __call__(self, info):
-        if self.enabled:
-            frac = min(info.generation / self.total, 1.0)
-            bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-            sys.stderr.write(f"\r[{bar}] gen {info.generation}/{self.total}  best F "
-                             f"{info.best_f:.4g}  evals {info.evaluations}  "
-                             f"{time.perf_counter() - self.start:.1f} s")
-            sys.stderr.flush()
-        # a signal whose KeyboardInterrupt was absorbed elsewhere still stops the run
-        return self.interrupts is not None and self.interrupts.signum is not None
-
-    def close(self):
-        if self.enabled:
-            sys.stderr.write("\n")
 
 
 def _term_line(doc: dict) -> str:
@@ -162,11 +141,12 @@ def _split_coefficients(argv):
     return argv[:i] + argv[j:], values
 
 
-def _output_names(settings, plots: bool) -> list[str]:
+def _output_names(settings, plots: bool, export: bool = False) -> list[str]:
     """Files of the output folder a run replaces (checked before the search)."""
     names = ["result.json"]
     if settings.robot in STANDARD_ROBOTS:
-        names.append(f"{settings.robot}_on_satellite.urdf")
+        names += [f"{settings.robot}_on_satellite.urdf", f"{settings.robot}_on_satellite.toml"]
+    names += list(EXPORT_NAMES.values()) if export else []
     return names + (["figures/"] if plots else [])
 
 
@@ -179,7 +159,7 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     out = Path(args.out)
     check_output_dir(args.out)
     settings = load_settings(args.config, args.robot)
-    check_output_dir(out, _output_names(settings, args.plots))
+    check_output_dir(out, _output_names(settings, args.plots, args.export is not None))
     opt = settings.optimizer
     optimizer = args.optimizer or opt.get("name", "mspso")
     if optimizer not in OPTIMIZERS:
@@ -197,32 +177,45 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
                            f"{max_workers()} (4 per core, within the open-file limit)")
     coefficients = _coefficients(args.coefficients)
     write_figures = _figure_writer() if args.plots else None
+    export_rate = _export_rate(args.export)
+    progress = Progress(enabled=not args.quiet)
     problem = problem_from_settings(settings)
     if coefficients is not None:
         plan = evaluate_coefficients(problem, coefficients)
     else:
         params = OPTIMIZERS[optimizer][1]()
         total = params.generations if generations is None else generations
-        progress = _Progress(total, not args.quiet, interrupts)
+        progress.stage("search", total, "gen")
+
+        def on_generation(info):
+            progress.generation(info)
+            # a signal whose KeyboardInterrupt was absorbed elsewhere still stops the run
+            return interrupts.signum is not None
         try:
-            plan = optimize(problem, optimizer, seed, generations, workers, progress,
+            plan = optimize(problem, optimizer, seed, generations, workers, on_generation,
                             polish_evaluations=polish,
-                            refine=problem.solver.refine and not args.no_polish)
+                            refine=problem.solver.refine and not args.no_polish,
+                            polish_callback=progress.polish, stage_callback=progress.begin)
         finally:
             progress.close()
         if plan.interrupted and plan.optimization.evaluations == 0:
             raise KeyboardInterrupt  # stopped before any plan was evaluated
     interrupts.armed = False  # from here on a signal is recorded: the plan is being saved
-    doc = result_document(plan)
+    progress.begin("correction" if problem.task.reach == "paper" else "result")
+    try:
+        doc = result_document(plan)  # the executed plan: the correction, if any, and samples
+    finally:
+        progress.close()
     flagged = resolution_warning(problem, plan.x, plan.theta_final)
     if flagged is not None:
         doc["warnings"].append(flagged)
     doc["workers"] = workers
+    doc["ee_frame"] = settings.ee_frame
     if not np.isfinite(doc["fitness"]):
         raise PlannerError("the plan's F is not finite (the rollout diverged): check the robot's "
                            "masses and the task; nothing written")
     try:
-        write_plan(plan, out, doc, write_figures)
+        write_plan(plan, out, doc, _stage_writer(write_figures, problem, settings, export_rate))
     except (ValueError, OverflowError, RuntimeError) as exc:  # matplotlib's own errors
         raise OutputError(f"cannot draw the figures: {_one_line(exc)}") from None
     return _report(doc, out, args.quiet, interrupts)
@@ -255,6 +248,41 @@ def _coefficients(values):
     except ValueError:
         bad = next(c for c in values if not _is_float(c))
         raise PlannerError(f"--coefficients must be numbers, got '{bad}'") from None
+
+
+def _stage_writer(write_figures, problem, settings, export_rate):
+    """``write_plan``'s hook into the staged output, so that every file is all or nothing.
+
+    The figures if asked, then the companion config of a composed URDF and the ``--export``
+    files, written into the staging folder beside the figures' folder.
+    """
+    composed = problem.robot.urdf_text is not None
+    if write_figures is None and not composed and export_rate is None:
+        return None
+
+    def write(docs, figures):
+        if write_figures is not None:
+            write_figures(docs, figures)
+        stage, doc = Path(figures).parent, docs[0]
+        if composed:
+            urdf = Path(doc["robot"]).name
+            atomic_write_text(stage / companion_config(urdf).name,
+                              companion_config_text(settings.robot, urdf))
+        if export_rate is not None:
+            write_exports(doc, stage, export_rate, robot=problem.robot)
+    return write
+
+
+def _export_rate(value):
+    """The ``--export`` rate [Hz], checked before the search (None without ``--export``)."""
+    if value is None:
+        return None
+    try:
+        rate = float(value)
+    except ValueError:
+        raise PlannerError(f"--export must be a rate in Hz, got '{value}'") from None
+    sample_times(1.0, rate)  # raises on a rate <= 0 or not finite
+    return rate
 
 
 def _figure_writer():
