@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--coefficients", nargs="+", metavar="A",
                    help="evaluate these 2n coefficients a_16 a_17 a_26 ... (t in s) "
                    "instead of optimizing")
+    p.add_argument("--target", nargs=3, metavar=("X", "Y", "Z"),
+                   help="target position [m] (inertial), instead of the config's target")
     p.add_argument("--optimizer", help=f"one of {', '.join(OPTIMIZERS)} (default: mspso)")
     p.add_argument("--seed", help="random seed (default: 0)")
     p.add_argument("--generations", help="generation budget (default: the paper's)")
@@ -59,6 +61,12 @@ def _int_arg(name, value, minimum):
     if number < minimum:
         raise PlannerError(f"--{name} must be >= {minimum}, got {number}")
     return number
+
+
+def _float_arg(name, value):
+    if not _is_float(value) or not np.isfinite(float(value)):
+        raise PlannerError(f"--{name} must be finite numbers, got '{value}'")
+    return float(value)
 
 
 def _check_out(path: Path) -> None:
@@ -168,7 +176,9 @@ def run(argv=None) -> int:
             raise PlannerError(f"--coefficients must be numbers, got '{bad}'") from None
     write_figures = _figure_writer() if args.plots else None
 
-    problem = problem_from_settings(settings)
+    target = {} if args.target is None else {
+        "target_position": [_float_arg("target", v) for v in args.target]}
+    problem = problem_from_settings(settings, **target)
     if coefficients is not None:
         plan = evaluate_coefficients(problem, coefficients)
     else:
