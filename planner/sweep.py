@@ -20,6 +20,7 @@ import contextlib
 import logging
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -29,7 +30,7 @@ from .exceptions import OutputError, PlannerError, UnreachableTargetError
 from .grid import GRID_SYNTAX, parse_grid, point_seed
 from .io import atomic_write_text
 from .optimizers import OPTIMIZERS
-from .parallel import default_workers
+from .parallel import _sigint_ignored, default_workers
 from .report import result_document
 from .sweep_rows import SweepStore, row_from_document, sweep_manifest, unreachable_row
 
@@ -112,6 +113,12 @@ def plan_point(settings, point: int, target, seed: int, generations) -> dict:
                              worker=_worker_address())
 
 
+def _ignore_sigint(dask_worker=None) -> None:
+    """Ctrl-C is for the sweep process: a local worker ignores SIGINT (the cluster stops it)."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @contextlib.contextmanager
 def dask_client(scheduler: str | None, workers: int):
     """A ``distributed.Client`` on ``scheduler`` or on a new local cluster (closed on exit)."""
@@ -126,10 +133,12 @@ def dask_client(scheduler: str | None, workers: int):
         with client:
             yield client
         return
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+    with _sigint_ignored():  # inherited by the worker processes it starts
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
     try:
         with Client(cluster) as client:
+            client.register_worker_callbacks(_ignore_sigint)  # also for restarted workers
             yield client
     finally:
         cluster.close(timeout=10)
@@ -162,16 +171,18 @@ def _resolved_generations(settings, generations):
     return OPTIMIZERS[settings.optimizer.get("name", "mspso")][1]().generations
 
 
-def _validate(settings, grid) -> None:
-    """Fail on bad settings before anything runs (an unreachable first point is data)."""
+def _validate(settings, grid) -> list:
+    """Fail on bad settings before anything runs; return the robot's joint names."""
     name = settings.optimizer.get("name", "mspso")
     if name not in OPTIMIZERS:
         raise PlannerError(f"unknown optimizer '{name}' ([optimizer] name); choose one of "
                            f"{', '.join(OPTIMIZERS)}")
+    robot = robot_from_settings(settings)
     try:
-        problem_from_settings(settings, target_position=list(grid.targets[0]))
+        problem_from_settings(settings, robot, target_position=list(grid.targets[0]))
     except UnreachableTargetError:
-        pass
+        pass  # an unreachable point is data
+    return list(robot.joint_names)
 
 
 def _urdf_path(settings, out: Path) -> str:
@@ -216,12 +227,12 @@ def run(argv=None) -> int:
                            "own workers run the points")
     workers = (_int_arg("workers", args.workers, 1) if args.workers is not None
                else default_workers())
-    _validate(settings, grid)
+    joint_names = _validate(settings, grid)
     store = SweepStore(args.out)
     if store.out.exists() and not store.out.is_dir():
         raise OutputError(f"output path {store.out} is a file, not a folder: choose another --out")
     manifest = sweep_manifest(grid, settings, _resolved_generations(settings, generations), seed)
-    manifest["urdf"] = _urdf_path(settings, store.out)
+    manifest.update(urdf=_urdf_path(settings, store.out), joint_names=joint_names)
     store.check(manifest)
     seeds = [point_seed(seed, t) for t in grid.targets]
     pending = [i for i in range(len(grid)) if i not in store.finished()]

@@ -31,6 +31,7 @@ from planner.io import atomic_write_bytes
 from .result import REPLAY_FIELDS, load_result, resolve_robot
 from .scene import PlanScene, add_plan
 from .static_html import RecordingWindow
+from .sweep_scene import is_sweep, replay_sweep
 
 
 class _Parser(argparse.ArgumentParser):
@@ -53,7 +54,8 @@ def _positive(text: str) -> float:
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     parser = _Parser(prog="python -m viz.replay", description=__doc__.splitlines()[0])
-    parser.add_argument("result", type=Path, help="result.json written by planner.solve")
+    parser.add_argument("result", type=Path, help="result.json written by planner.solve, or a "
+                        "folder written by planner.sweep")
     parser.add_argument("--time-scale", type=_positive, default=1.0, metavar="X",
                         help="playback speed: plan seconds per wall-clock second (default 1; "
                              "2 plays twice as fast)")
@@ -130,6 +132,8 @@ def main(argv=None) -> int:
     """Run the command line; return the exit code."""
     args = build_parser().parse_args(argv)
     try:
+        if is_sweep(args.result):  # a folder written by planner.sweep
+            return replay_sweep(args)
         result = load_result(args.result, REPLAY_FIELDS)
         urdf = resolve_robot(result, args.result)
         if args.html is not None:

@@ -1,0 +1,230 @@
+"""planner.sweep: grids, rows that rerun alone, resume after Ctrl-C, a worker killed mid-sweep."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import psutil
+import pytest
+
+from planner.grid import parse_grid, point_seed
+from planner.solve import main as solve_main
+from planner.sweep import main as sweep_main
+from planner.sweep_rows import read_rows, row_from_document
+
+BOX = "box:0.4,0.8,0.9,1.3,0.1714,0.1714:3"
+TINY = "[optimizer]\npolish_evaluations = 0\n"
+
+
+@pytest.fixture(scope="module")
+def tiny_config(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cfg") / "tiny.toml"
+    path.write_text(TINY)
+    return path
+
+
+@pytest.fixture(scope="module")
+def swept(tiny_config, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "map"
+    code = sweep_main(["--config", str(tiny_config), "--grid", BOX, "--out", str(out),
+                       "--workers", "2", "--generations", "1", "--seed", "5"])
+    assert code == 0
+    return out
+
+
+def _command(config, out, generations=6):
+    return [sys.executable, "-m", "planner.sweep", "--config", str(config), "--grid", BOX,
+            "--out", str(out), "--workers", "2", "--generations", str(generations)]
+
+
+def _wait_for_rows(out, count, proc, timeout=120.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if len(list((out / "rows").glob("point-*.parquet"))) >= count:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.02)
+    raise AssertionError("no row appeared")
+
+
+def _stats(out):
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns)
+            for p in (out / "rows").glob("point-*.parquet")}
+
+
+def test_box_grid_order_and_single_valued_axis():
+    grid = parse_grid("box:0,1,2,3,5,5:3")
+    assert grid.shape == (3, 3, 1) and len(grid) == 9
+    np.testing.assert_array_equal(grid.targets[:3, 0], [0.0, 0.5, 1.0])  # x fastest
+    np.testing.assert_array_equal(grid.targets[::3, 1], [2.0, 2.5, 3.0])
+    assert set(grid.targets[:, 2]) == {5.0}
+
+
+def test_point_seed_depends_on_seed_and_target_only():
+    assert point_seed(0, [0.1, 0.2, 0.3]) == point_seed(0, np.array([0.1, 0.2, 0.3]))
+    assert point_seed(0, [0.1, 0.2, 0.3]) != point_seed(1, [0.1, 0.2, 0.3])
+    assert point_seed(0, [0.1, 0.2, 0.3]) != point_seed(0, [0.1, 0.2, 0.30000000000000004])
+
+
+def test_row_builder_reads_fields_a_plan_may_not_have_yet():
+    doc = {"fitness": 2.0, "terms": {"attitude": 0.01, "clearance": 0.5},
+           "base_error": {"attitude_deg": 1.1, "position": [0.003, 0.0, 0.004]},
+           "ee_final_error": [0.0, 0.0, 0.0], "evaluations": 7}
+    row = row_from_document(doc, point=3, target=(1, 2, 3), seed=9, wall_s=0.1, worker=None)
+    assert row["reached"] is True and row["collision_free"] is None
+    assert row["attitude_peak_deg"] is None and row["term_clearance"] == 0.5
+    assert row["base_position_error_m"] == pytest.approx(0.005)
+    doc.update(reached=False, collision_free=False, base_peak={"attitude_deg": 4.0})
+    row = row_from_document(doc, point=3, target=(1, 2, 3), seed=9, wall_s=0.1, worker=None)
+    assert (row["reached"], row["collision_free"], row["attitude_peak_deg"]) == (False, False, 4.0)
+
+
+def test_nine_rows_each_reruns_alone_with_planner_solve(swept, tiny_config, tmp_path):
+    rows = read_rows(swept)
+    grid = parse_grid(BOX)
+    assert list(rows["point"]) == list(range(9))
+    np.testing.assert_array_equal(rows[["x", "y", "z"]].to_numpy(), grid.targets)
+    assert rows["reached"].all() and rows["worker"].str.startswith("tcp://").all()
+    assert len(set(rows["seed"])) == 9
+    np.testing.assert_allclose(np.degrees(2 * np.arcsin(rows["term_attitude"])),
+                               rows["attitude_final_deg"])
+    for row in rows.itertuples():
+        config = tmp_path / f"point{row.point}.toml"
+        config.write_text(TINY + f"[task]\ntarget_position = [{row.x!r}, {row.y!r}, {row.z!r}]\n")
+        out = tmp_path / f"solve{row.point}"
+        assert solve_main(["--config", str(config), "--seed", str(row.seed), "--generations",
+                           "1", "--workers", "1", "--out", str(out), "--quiet"]) == 0
+        assert json.loads((out / "result.json").read_text())["fitness"] == row.F
+
+
+def test_same_command_again_recomputes_nothing(swept, tiny_config, capsys):
+    before = _stats(swept)
+    assert sweep_main(["--config", str(tiny_config), "--grid", BOX, "--out", str(swept),
+                       "--workers", "2", "--generations", "1", "--seed", "5"]) == 0
+    assert _stats(swept) == before
+    assert "9 of 9 points" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("change, named", [
+    (["--grid", "box:0.4,0.8,0.9,1.3,0.2,0.2:3"], "grid"),
+    (["--generations", "2"], "--generations"),
+    (["--seed", "6"], "--seed"),
+    (["--config", "OTHER"], "config"),
+])
+def test_a_different_sweep_in_the_same_out_is_an_error(swept, tiny_config, tmp_path, capsys,
+                                                       change, named):
+    other = tmp_path / "other.toml"
+    other.write_text(TINY + "[objective]\nK_p = 0.003\n")
+    args = {"--config": str(tiny_config), "--grid": BOX, "--out": str(swept),
+            "--generations": "1", "--seed": "5"}
+    args[change[0]] = str(other) if change[1] == "OTHER" else change[1]
+    manifest = (swept / "manifest.json").read_text()
+    assert sweep_main([item for pair in args.items() for item in pair]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and named in err[0]
+    assert "different sweep" in err[0]
+    assert (swept / "manifest.json").read_text() == manifest
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("box:0,1,0,1,0:3", "6 numbers"),
+    ("box:0,1,0,1,0,1:x", "integer"),
+    ("box:0,1,0,1,0,1:0", ">= 1"),
+    ("box:1,0,0,1,0,0:3", "x0 must be <= x1"),
+    ("box:0,1,0,0,0,0:1", "n = 1"),
+    ("box:0,nan,0,0,0,0:2", "finite"),
+    ("grid:0,1", "box:x0,x1"),
+    ("csv:MISSING", "not found"),
+    ("csv:BADROW", "line 3"),
+    ("csv:DUPLICATE", "line 2: target (0.5, 1.0, 0.1) repeats line 1"),
+])
+def test_bad_grid_is_one_error_line_and_writes_nothing(tmp_path, capsys, spec, message):
+    (tmp_path / "bad.csv").write_text("x,y,z\n0.5,1.0,0.1\n0.5,1.0\n")
+    (tmp_path / "dup.csv").write_text("0.5,1.0,0.1\n0.5,1.0,0.1\n")
+    spec = spec.replace("MISSING", str(tmp_path / "none.csv")).replace(
+        "BADROW", str(tmp_path / "bad.csv")).replace("DUPLICATE", str(tmp_path / "dup.csv"))
+    out = tmp_path / "out"
+    assert sweep_main(["--grid", spec, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and message in err[0], err
+    assert not out.exists()
+
+
+def test_csv_grid_reads_targets_in_order(tmp_path):
+    (tmp_path / "t.csv").write_text("# targets\nx,y,z\n0.5,1.0,0.1\n\n-0.2,0.9,0.3\n")
+    grid = parse_grid(f"csv:{tmp_path / 't.csv'}")
+    np.testing.assert_array_equal(grid.targets, [[0.5, 1.0, 0.1], [-0.2, 0.9, 0.3]])
+
+
+def test_sigint_keeps_finished_rows_and_the_same_command_resumes(tiny_config, tmp_path):
+    out = tmp_path / "map"
+    proc = subprocess.Popen(_command(tiny_config, out), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    _wait_for_rows(out, 1, proc)
+    os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C: the whole process group
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    kept = _stats(out)
+    assert 1 <= len(kept) < 9
+    done = subprocess.run(_command(tiny_config, out), capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    rows = read_rows(out)
+    assert sorted(rows["point"]) == list(range(9))
+    assert {k: v for k, v in _stats(out).items() if k in kept} == kept  # not recomputed
+
+
+def test_a_killed_worker_loses_no_row(tiny_config, tmp_path):
+    out = tmp_path / "map"
+    proc = subprocess.Popen(_command(tiny_config, out), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    _wait_for_rows(out, 1, proc)
+    workers = [p for p in psutil.Process(proc.pid).children(recursive=True)
+               if "spawn_main" in " ".join(p.cmdline())]
+    assert len(workers) >= 2
+    workers[0].kill()
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    rows = read_rows(out)
+    assert sorted(rows["point"]) == list(range(9))
+
+
+def test_map_png_and_replay_scene_of_a_sweep_folder(swept, tmp_path, capsys):
+    from matplotlib import colormaps
+    from test_viz import html_commands, objects_by_path, png_stats
+
+    from viz import map as sweep_map
+    from viz import replay
+
+    png = tmp_path / "map.png"
+    assert sweep_map.main([str(swept), "--out", str(png)]) == 0
+    _, spread, colours = png_stats(png)
+    assert spread > 10 and colours > 50
+    html = tmp_path / "map.html"
+    assert replay.main([str(swept), "--html", str(html)]) == 0
+    cloud = objects_by_path(html_commands(html.read_text()))["/meshcat/plan/targets"]
+    attributes = cloud["geometries"][0]["data"]["attributes"]
+    position, color = (np.frombuffer(attributes[k]["array"].data, np.float32).reshape(-1, 3)
+                       for k in ("position", "color"))
+    rows = read_rows(swept)
+    np.testing.assert_allclose(position, rows[["x", "y", "z"]], atol=1e-6)
+    viridis = colormaps["viridis"]
+    np.testing.assert_allclose(color[rows["attitude_final_deg"].argmin()], viridis(0.0)[:3],
+                               atol=1e-6)
+    np.testing.assert_allclose(color[rows["attitude_final_deg"].argmax()], viridis(1.0)[:3],
+                               atol=1e-6)
+
+
+def test_map_of_a_folder_without_a_sweep_is_one_error_line(tmp_path, capsys):
+    from viz import map as sweep_map
+
+    assert sweep_map.main([str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a sweep folder" in err[0]
+    assert not (tmp_path / "map.png").exists()

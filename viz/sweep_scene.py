@@ -1,0 +1,144 @@
+"""Meshcat scene of a sweep: the robot at its start and the targets coloured by disturbance.
+
+``python -m viz.replay OUT`` (OUT a folder written by ``python -m planner.sweep``) draws the
+robot at the sweep's initial base pose and joint angles, and every planned target as a point
+coloured by the final base attitude change of its plan (viridis: dark purple least, yellow
+most), unreachable targets dark grey, and the least disturbed target inside a white wire
+sphere. ``--html FILE`` writes one self-contained page instead of starting a server.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import time
+import webbrowser
+from pathlib import Path
+
+import meshcat
+import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+from pinocchio.visualize import MeshcatVisualizer
+
+from planner.exceptions import OutputError
+from planner.io import atomic_write_bytes
+
+from .map import LABEL, VALUE, load_sweep
+from .scene import ROOT, RobotVisuals, _bounds, _set_look, _sphere, _translation
+from .static_html import RecordingWindow
+
+#: Colour of unreachable targets (0xRRGGBB) and of the marker around the least disturbed one.
+UNREACHABLE, BEST = 0x404040, 0xFFFFFF
+
+
+def is_sweep(path) -> bool:
+    """Whether ``path`` is a folder holding a sweep (``manifest.json``)."""
+    path = Path(path)
+    return path.is_dir() and (path / "manifest.json").is_file()
+
+
+def _colors(values: np.ndarray) -> np.ndarray:
+    """Viridis colours (N, 3) of ``values`` on their own range."""
+    from matplotlib import colormaps
+
+    lo, hi = float(np.min(values)), float(np.max(values))
+    scaled = (values - lo) / (hi - lo) if hi > lo else np.zeros_like(values)
+    return colormaps["viridis"](scaled)[:, :3]
+
+
+def _points(node, positions, colors, size):
+    node.set_object(mg.PointCloud(np.asarray(positions, np.float32).T,
+                                  np.asarray(colors, np.float32).T, size=float(size)))
+
+
+def add_sweep(vis, manifest: dict, rows) -> str:
+    """Draw the sweep into a meshcat visualizer; return the legend text."""
+    task = manifest["settings"]["task"]
+    robot = RobotVisuals(manifest["urdf"], manifest["joint_names"])
+    q = robot.configuration(task["base_position"], task["base_quaternion_wxyz"],
+                            task["joint_initial"])
+    poses = robot.placements(q)
+    targets = rows[["x", "y", "z"]].to_numpy(dtype=float)
+    boxes = [b for b, on_arm in zip(robot.local_boxes(), robot.on_arm) if on_arm]
+    arm = [p for p, on_arm in zip(poses, robot.on_arm) if on_arm]
+    center, radius = _bounds(boxes, [arm], [targets])
+    vis[ROOT].set_transform(_translation(-center))
+    _set_look(vis, radius)
+
+    viewer = MeshcatVisualizer(robot.model, None, robot.visual_model)
+    viewer.initViewer(viewer=vis)
+    viewer.loadViewerModel(rootNodeName=f"{ROOT}/robot")
+    for geometry, placement in zip(robot.visual_model.geometryObjects, poses):
+        name = viewer.getViewerNodeName(geometry, pin.GeometryType.VISUAL)
+        scale = np.append(np.asarray(geometry.meshScale, float), 1.0)
+        vis[name].set_transform(placement.homogeneous @ np.diag(scale))
+
+    size = float(np.clip(0.05 * radius, 0.02, 0.1))
+    reached = rows[rows["reached"]]
+    legend = [f"{len(rows)} of {manifest.get('points')} targets, grid {manifest.get('grid')}"]
+    if len(reached):
+        values = reached[VALUE].to_numpy(dtype=float)
+        _points(vis[ROOT]["targets"], reached[["x", "y", "z"]], _colors(values), size)
+        best = reached.loc[reached[VALUE].idxmin()]
+        _sphere(vis[ROOT]["best"], best[["x", "y", "z"]].to_numpy(float), size, BEST,
+                wireframe=True)
+        legend.append(f"points: {LABEL}, dark purple {values.min():.3g} to yellow "
+                      f"{values.max():.3g}")
+        legend.append(f"white wire sphere: least, {best[VALUE]:.3g} deg at ({best['x']:.4g}, "
+                      f"{best['y']:.4g}, {best['z']:.4g}) m")
+    lost = rows[~rows["reached"]]
+    if len(lost):
+        _points(vis[ROOT]["unreachable"], lost[["x", "y", "z"]],
+                np.tile([[0.25, 0.25, 0.25]], (len(lost), 1)), size)
+        legend.append(f"dark grey: {len(lost)} unreachable")
+    legend.append("robot at its start pose")
+    return "\n".join(legend)
+
+
+def write_sweep_html(out_dir, html: Path) -> int:
+    """Write the sweep's scene as one self-contained HTML file; return its size."""
+    manifest, rows = load_sweep(out_dir)
+    folder = html.resolve().parent
+    if not folder.is_dir():
+        raise OutputError(f"cannot write {html}: folder {folder} does not exist")
+    if html.is_dir():
+        raise OutputError(f"cannot write {html}: it is a folder; give a file name")
+    window = RecordingWindow(title=f"{Path(out_dir).name}: disturbance map")
+    vis = meshcat.Visualizer(window=window)
+    window.info = add_sweep(vis, manifest, rows)
+    page = vis.static_html().encode("utf-8")
+    atomic_write_bytes(html, page)
+    return len(page)
+
+
+def serve_sweep(out_dir, open_browser: bool = False) -> None:
+    """Start a meshcat server, draw the sweep, print the URL and wait (until Ctrl-C)."""
+    manifest, rows = load_sweep(out_dir)
+    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its own banner
+        vis = meshcat.Visualizer()
+    server = vis.window.server_proc
+    try:
+        print(f"meshcat viewer: {vis.url()}", flush=True)
+        print(add_sweep(vis, manifest, rows), flush=True)
+        print("press Ctrl-C to quit", flush=True)
+        if open_browser:
+            webbrowser.open(vis.url())
+        while True:
+            time.sleep(3600)
+    finally:
+        server.kill()
+        server.wait()
+
+
+def replay_sweep(args) -> int:
+    """``viz.replay`` on a sweep folder (its parsed ``args``): write the page or serve it."""
+    if args.html is None:
+        serve_sweep(args.result, args.open)
+        return 0
+    size = write_sweep_html(args.result, args.html)
+    print(f"wrote {args.html} ({size / 1e6:.1f} MB): open it in a web browser, no server or "
+          "network needed")
+    if args.open:
+        webbrowser.open(args.html.resolve().as_uri())
+    return 0
