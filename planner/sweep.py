@@ -135,7 +135,7 @@ def dask_client(scheduler: str | None, workers: int):
         return
     with _sigint_ignored():  # inherited by the worker processes it starts
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.CRITICAL)
+                               dashboard_address=":0", silence_logs=logging.CRITICAL)
     try:
         with Client(cluster) as client:
             client.register_worker_callbacks(_ignore_sigint)  # also for restarted workers

@@ -101,6 +101,21 @@ def test_nine_rows_each_reruns_alone_with_planner_solve(swept, tiny_config, tmp_
         assert solve_main(["--config", str(config), "--seed", str(row.seed), "--generations",
                            "1", "--workers", "1", "--out", str(out), "--quiet"]) == 0
         assert json.loads((out / "result.json").read_text())["fitness"] == row.F
+    row = rows.iloc[4]  # the same with --target instead of a config per point
+    out = tmp_path / "solve-target"
+    assert solve_main(["--config", str(tiny_config), "--target", repr(row.x), repr(row.y),
+                       repr(row.z), "--seed", str(row.seed), "--generations", "1", "--workers",
+                       "1", "--out", str(out), "--quiet"]) == 0
+    assert json.loads((out / "result.json").read_text())["fitness"] == row.F
+
+
+@pytest.mark.parametrize("values", [["1", "2"], ["1", "x", "2"], ["1", "nan", "2"]])
+def test_solve_bad_target_is_one_error_line(tmp_path, capsys, values):
+    out = tmp_path / "out"
+    assert solve_main(["--target", *values, "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "--target" in err[0], err
+    assert not out.exists()
 
 
 def test_same_command_again_recomputes_nothing(swept, tiny_config, capsys):
