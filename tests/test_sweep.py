@@ -243,3 +243,23 @@ def test_map_of_a_folder_without_a_sweep_is_one_error_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not a sweep folder" in err[0]
     assert not (tmp_path / "map.png").exists()
+
+
+def test_unreachable_point_is_a_row_beside_planned_ones(tiny_config, tmp_path):
+    from planner.config import load_settings
+    from planner.sweep import plan_point
+    from planner.sweep_rows import SweepStore
+
+    settings = load_settings(tiny_config)
+    far = plan_point(settings, 1, (5.0, 5.0, 5.0), 3, 0)
+    assert far["reached"] is False and np.isnan(far["F"]) and "reach" in far["error"]
+    near = plan_point(settings, 0, (0.6, 1.0, 0.1714), 3, 0)
+    assert near["reached"] is True and np.isfinite(near["F"]) and near["worker"] is None
+    store = SweepStore(tmp_path)
+    store.rows_dir.mkdir()
+    store.write(far)
+    store.write(near)
+    rows = store.read()
+    assert list(rows["point"]) == [0, 1] and list(rows["reached"]) == [True, False]
+    assert np.isnan(rows["term_attitude"][1]) and rows["term_attitude"][0] > 0
+    assert store.finished() == {0, 1}
