@@ -126,7 +126,7 @@ def dask_client(scheduler: str | None, workers: int):
 
     if scheduler is not None:
         try:
-            client = Client(scheduler, timeout="10s")
+            client = Client(scheduler, timeout="5s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise PlannerError(f"cannot connect to the Dask scheduler {scheduler}: "
                                f"{' '.join(str(exc).split())}") from None

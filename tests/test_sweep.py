@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -263,3 +264,28 @@ def test_unreachable_point_is_a_row_beside_planned_ones(tiny_config, tmp_path):
     assert list(rows["point"]) == [0, 1] and list(rows["reached"]) == [True, False]
     assert np.isnan(rows["term_attitude"][1]) and rows["term_attitude"][0] > 0
     assert store.finished() == {0, 1}
+
+
+def test_an_existing_cluster_through_scheduler(tiny_config, tmp_path):
+    from distributed import LocalCluster
+
+    out = tmp_path / "map"
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=":0") as cluster:
+        assert sweep_main(["--config", str(tiny_config), "--grid", "box:0.5,0.7,1.0,1.0,0.2,0.2:2",
+                           "--out", str(out), "--generations", "0",
+                           "--scheduler", cluster.scheduler_address]) == 0
+        worker = next(iter(cluster.scheduler_info["workers"]))
+    rows = read_rows(out)
+    assert len(rows) == 2 and set(rows["worker"]) == {worker}
+
+
+def test_unreachable_scheduler_is_one_error_line(tiny_config, tmp_path, capsys):
+    with socket.socket() as sock:  # a port nobody listens on
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    out = tmp_path / "map"
+    assert sweep_main(["--grid", BOX, "--out", str(out), "--scheduler",
+                       f"tcp://127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot connect to the Dask scheduler" in err[0], err
+    assert not out.exists()
