@@ -2,12 +2,16 @@
 
 The same points are planned three ways, one after the other, in one run:
 
-- **direct**: :func:`planner.sweep.plan_point` called in this process, point after point, each
-  row written to Parquet as the sweep writes it;
+- **direct**: :func:`planner.sweep.plan_point` called point after point in one fresh process
+  (spawned like a Dask worker, warmed up by one plan, no Dask), each row written to Parquet as
+  the sweep writes it;
 - **Dask, 1 worker** and **Dask, 2 workers**: :func:`planner.sweep.run_points` (``client.submit``
   per point, rows written as ``as_completed`` yields them) on a ``LocalCluster`` of that many
   single-threaded processes. The cluster's start and one warm-up plan per worker (the import of
   the planner) are timed apart.
+
+The three ways run interleaved, round after round, and each reports its best round, so that a
+burst of load from other processes on a shared machine hits one round, not one way.
 
 Reported: plans per minute, the speed-up of 2 workers over 1 (the target is 1.8 or more on 2
 cores) and Dask's overhead per plan, (Dask 1 worker - direct) / direct (the target is 5 % or
@@ -17,8 +21,11 @@ less). Every way must give the same F for every point.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import multiprocessing
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -31,41 +38,67 @@ from planner.sweep_rows import SweepStore
 
 from .common import machine, table
 
-FULL = {"grid": "box:0.3,0.9,0.9,1.5,0.1714,0.1714:4", "generations": 10}
-QUICK = {"grid": "box:0.4,0.8,0.9,1.3,0.1714,0.1714:2", "generations": 1}
+FULL = {"grid": "box:0.3,0.9,0.9,1.5,0.1714,0.1714:4", "generations": 10, "rounds": 3}
+QUICK = {"grid": "box:0.4,0.8,0.9,1.3,0.1714,0.1714:2", "generations": 1, "rounds": 1}
 
 
-def _direct(settings, grid, seeds, generations, out) -> float:
+def _direct_loop(settings, targets, seeds, generations, out) -> float:
     store = SweepStore(out)
     store.rows_dir.mkdir(parents=True)
+    plan_point(settings, -1, tuple(targets[0]), 0, 0)  # imports and caches, once
     start = time.perf_counter()
-    for i, target in enumerate(grid.targets):
+    for i, target in enumerate(targets):
         store.write(plan_point(settings, i, tuple(target), seeds[i], generations))
     return time.perf_counter() - start
 
 
-def _dask(settings, grid, seeds, generations, out, workers) -> tuple:
-    """``(wall of the points, start of the cluster + warm-up)`` [s]."""
+def _dask_loop(client, settings, grid, seeds, generations, out) -> float:
     store = SweepStore(out)
     store.rows_dir.mkdir(parents=True)
     start = time.perf_counter()
-    with dask_client(None, workers) as client:
-        warm = [client.submit(plan_point, settings, -1, tuple(grid.targets[0]), 0, 0,
-                              pure=False, workers=[w]) for w in client.scheduler_info()["workers"]]
-        client.gather(warm)
-        ready = time.perf_counter()
-        with tqdm(total=len(grid), disable=True) as progress:
-            failures = run_points(client, settings, grid, range(len(grid)), seeds, generations,
-                                  store, progress)
-        done = time.perf_counter()
+    with tqdm(total=len(grid), disable=True) as progress:
+        failures = run_points(client, settings, grid, range(len(grid)), seeds, generations,
+                              store, progress)
     assert not failures, failures
-    return done - ready, ready - start
+    return time.perf_counter() - start
+
+
+def _warm(client, settings, grid) -> None:
+    """One plan on every worker (the import of the planner)."""
+    client.gather([client.submit(plan_point, settings, -1, tuple(grid.targets[0]), 0, 0,
+                                 pure=False, workers=[w])
+                   for w in client.scheduler_info()["workers"]])
+
+
+def measure(settings, grid, seeds, generations, rounds, tmp) -> dict:
+    """Best wall [s] of each way over ``rounds`` interleaved rounds, and the cluster starts."""
+    walls = {"direct": [], "one": [], "two": []}
+    starts = {}
+    with contextlib.ExitStack() as stack:
+        pool = stack.enter_context(
+            ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")))
+        clients = {}
+        for name, workers in (("one", 1), ("two", 2)):
+            begin = time.perf_counter()
+            clients[name] = stack.enter_context(dask_client(None, workers))
+            _warm(clients[name], settings, grid)
+            starts[name] = time.perf_counter() - begin
+        for k in range(rounds):
+            walls["direct"].append(pool.submit(_direct_loop, settings, grid.targets, seeds,
+                                               generations, f"{tmp}/direct{k}").result())
+            for name, client in clients.items():
+                walls[name].append(_dask_loop(client, settings, grid, seeds, generations,
+                                              f"{tmp}/{name}{k}"))
+    fits = [SweepStore(f"{tmp}/{name}{k}").read()["F"].to_numpy()
+            for name in walls for k in range(rounds)]
+    assert all(np.array_equal(fits[0], f) for f in fits[1:]), "F differs between the ways"
+    return {name: min(values) for name, values in walls.items()}, starts
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.sweep", description=__doc__.split(
         "\n")[0])
-    parser.add_argument("--quick", action="store_true", help="4 points of 1 generation")
+    parser.add_argument("--quick", action="store_true", help="4 points of 1 generation, 1 round")
     args = parser.parse_args(argv)
     case = QUICK if args.quick else FULL
     settings = load_settings()
@@ -73,25 +106,20 @@ def main(argv=None) -> None:
     grid = parse_grid(case["grid"])
     seeds = [point_seed(0, t) for t in grid.targets]
     generations = case["generations"]
-    plan_point(settings, -1, tuple(grid.targets[0]), 0, 0)  # imports and caches, once
     with tempfile.TemporaryDirectory() as tmp:
-        direct = _direct(settings, grid, seeds, generations, f"{tmp}/direct")
-        one, start1 = _dask(settings, grid, seeds, generations, f"{tmp}/one", 1)
-        two, start2 = _dask(settings, grid, seeds, generations, f"{tmp}/two", 2)
-        fits = [SweepStore(f"{tmp}/{name}").read()["F"].to_numpy()
-                for name in ("direct", "one", "two")]
-    assert all(np.array_equal(fits[0], f) for f in fits[1:]), "F differs between the ways"
-    n = len(grid)
-    rows = [["direct (this process)", direct / n, 60 * n / direct],
-            [f"Dask, 1 worker (start {start1:.1f} s)", one / n, 60 * n / one],
-            [f"Dask, 2 workers (start {start2:.1f} s)", two / n, 60 * n / two]]
-    print(f"{n} points of grid {case['grid']}, mspso {generations} generations, no polish")
+        best, starts = measure(settings, grid, seeds, generations, case["rounds"], tmp)
+    n, direct, one, two = len(grid), best["direct"], best["one"], best["two"]
+    rows = [["direct (one process, no Dask)", direct / n, 60 * n / direct],
+            [f"Dask, 1 worker (start {starts['one']:.1f} s)", one / n, 60 * n / one],
+            [f"Dask, 2 workers (start {starts['two']:.1f} s)", two / n, 60 * n / two]]
+    print(f"{n} points of grid {case['grid']}, mspso {generations} generations, no polish; "
+          f"best of {case['rounds']} interleaved rounds")
     print(machine())
     print(table(["way", "s per plan", "plans per minute"], rows))
     print(f"\nspeed-up of 2 workers over 1: {one / two:.2f}x (target >= 1.8)")
     print(f"Dask overhead per plan (1 worker vs direct): {100 * (one - direct) / direct:+.1f} % "
           "(target <= 5 %)")
-    print("F equal for every point in all three ways")
+    print("F equal for every point in every way and round")
 
 
 if __name__ == "__main__":
