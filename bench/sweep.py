@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import multiprocessing
+import os
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -106,6 +107,7 @@ def main(argv=None) -> None:
     grid = parse_grid(case["grid"])
     seeds = [point_seed(0, t) for t in grid.targets]
     generations = case["generations"]
+    load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         best, starts = measure(settings, grid, seeds, generations, case["rounds"], tmp)
     n, direct, one, two = len(grid), best["direct"], best["one"], best["two"]
@@ -115,6 +117,8 @@ def main(argv=None) -> None:
     print(f"{n} points of grid {case['grid']}, mspso {generations} generations, no polish; "
           f"best of {case['rounds']} interleaved rounds")
     print(machine())
+    print(f"load average (1 min) {load:.1f} before, {os.getloadavg()[0]:.1f} after: other "
+          "processes on these cores slow every way, not the same in every round")
     print(table(["way", "s per plan", "plans per minute"], rows))
     print(f"\nspeed-up of 2 workers over 1: {one / two:.2f}x (target >= 1.8)")
     print(f"Dask overhead per plan (1 worker vs direct): {100 * (one - direct) / direct:+.1f} % "

@@ -198,6 +198,11 @@ def _write_robot(settings, urdf: str) -> None:
         atomic_write_text(urdf, robot_from_settings(settings).urdf_text)
 
 
+def _m(value) -> str:
+    """A coordinate [m] for a message (a linspace's -5.6e-17 is 0)."""
+    return f"{round(float(value), 9) + 0.0:.4g}"
+
+
 def _summary(store, total: int) -> str:
     rows = store.read()
     reached = rows[rows["reached"]]
@@ -206,7 +211,7 @@ def _summary(store, total: int) -> str:
     if len(reached):
         best = reached.loc[reached["attitude_final_deg"].idxmin()]
         lines.append(f"least base attitude change {best['attitude_final_deg']:.4g} deg at target "
-                     f"({best['x']:.4g}, {best['y']:.4g}, {best['z']:.4g}) m (point "
+                     f"({_m(best['x'])}, {_m(best['y'])}, {_m(best['z'])}) m (point "
                      f"{int(best['point'])}, seed {int(best['seed'])}, F {best['F']:.4g})")
     lines.append(f"pictures: python -m viz.map {store.out}; python -m viz.replay {store.out} "
                  "--html map.html")

@@ -104,9 +104,10 @@ def test_nine_rows_each_reruns_alone_with_planner_solve(swept, tiny_config, tmp_
         assert json.loads((out / "result.json").read_text())["fitness"] == row.F
     row = rows.iloc[4]  # the same with --target instead of a config per point
     out = tmp_path / "solve-target"
-    assert solve_main(["--config", str(tiny_config), "--target", repr(row.x), repr(row.y),
-                       repr(row.z), "--seed", str(row.seed), "--generations", "1", "--workers",
-                       "1", "--out", str(out), "--quiet"]) == 0
+    target = [repr(float(row[a])) for a in "xyz"]
+    assert solve_main(["--config", str(tiny_config), "--target", *target, "--seed",
+                       str(row.seed), "--generations", "1", "--workers", "1", "--out", str(out),
+                       "--quiet"]) == 0
     assert json.loads((out / "result.json").read_text())["fitness"] == row.F
 
 

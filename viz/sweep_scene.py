@@ -85,8 +85,8 @@ def add_sweep(vis, manifest: dict, rows) -> str:
                 wireframe=True)
         legend.append(f"points: {LABEL}, dark purple {values.min():.3g} to yellow "
                       f"{values.max():.3g}")
-        legend.append(f"white wire sphere: least, {best[VALUE]:.3g} deg at ({best['x']:.4g}, "
-                      f"{best['y']:.4g}, {best['z']:.4g}) m")
+        legend.append(f"white wire sphere: least, {best[VALUE]:.3g} deg at ({_m(best['x'])}, "
+                      f"{_m(best['y'])}, {_m(best['z'])}) m")
     lost = rows[~rows["reached"]]
     if len(lost):
         _points(vis[ROOT]["unreachable"], lost[["x", "y", "z"]],
@@ -142,3 +142,8 @@ def replay_sweep(args) -> int:
     if args.open:
         webbrowser.open(args.html.resolve().as_uri())
     return 0
+
+
+def _m(value) -> str:
+    """A coordinate [m] for a message (a linspace's -5.6e-17 is 0)."""
+    return f"{round(float(value), 9) + 0.0:.4g}"
