@@ -147,11 +147,23 @@ def _split_coefficients(argv):
     return argv[:i] + argv[j:], values
 
 
+def _split_target(argv):
+    """Take the 3 values after ``--target`` out of argv (argparse mistakes -5e-17 for a flag)."""
+    if "--target" not in argv:
+        return argv, None
+    i = argv.index("--target")
+    values = argv[i + 1:i + 4]
+    if len(values) < 3 or any(v.startswith("--") for v in values):
+        raise PlannerError("--target needs 3 numbers X Y Z [m] (see --help)")
+    return argv[:i] + argv[i + 4:], values
+
+
 def run(argv=None) -> int:
     """Run the command line; returns the exit code."""
     argv, coefficient_args = _split_coefficients(argv)
+    argv, target_args = _split_target(argv)
     args = build_parser().parse_args(argv)
-    args.coefficients = coefficient_args
+    args.coefficients, args.target = coefficient_args, target_args
     out = Path(args.out)
     _check_out(out)
     settings = load_settings(args.config, args.robot)

@@ -290,3 +290,11 @@ def test_unreachable_scheduler_is_one_error_line(tiny_config, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot connect to the Dask scheduler" in err[0], err
     assert not out.exists()
+
+
+def test_solve_target_takes_negative_numbers_in_any_notation(tmp_path):
+    out = tmp_path / "out"
+    assert solve_main(["--target", "-5.551115123125783e-17", "0.8", "-1e-1", "--coefficients",
+                       *["0"] * 12, "--out", str(out), "--quiet"]) == 0
+    assert json.loads((out / "result.json").read_text())["ee_target"] == [
+        -5.551115123125783e-17, 0.8, -0.1]
