@@ -15,7 +15,9 @@ burst of load from other processes on a shared machine hits one round, not one w
 
 Reported: plans per minute, the speed-up of 2 workers over 1 (the target is 1.8 or more on 2
 cores) and Dask's overhead per plan, (Dask 1 worker - direct) / direct (the target is 5 % or
-less). Every way must give the same F for every point.
+less), and the same within the 1-worker rounds alone: the client's wall against the sum of the
+plans' own wall on the worker (``wall_s`` of the rows; load from other processes hits both
+alike). Every way must give the same F for every point.
 """
 
 from __future__ import annotations
@@ -93,7 +95,10 @@ def measure(settings, grid, seeds, generations, rounds, tmp) -> dict:
     fits = [SweepStore(f"{tmp}/{name}{k}").read()["F"].to_numpy()
             for name in walls for k in range(rounds)]
     assert all(np.array_equal(fits[0], f) for f in fits[1:]), "F differs between the ways"
-    return {name: min(values) for name, values in walls.items()}, starts
+    # Within each 1-worker round: the client's wall against the plans' own time on the worker.
+    inside = [walls["one"][k] / SweepStore(f"{tmp}/one{k}").read()["wall_s"].sum() - 1.0
+              for k in range(rounds)]
+    return {name: min(values) for name, values in walls.items()}, starts, min(inside)
 
 
 def main(argv=None) -> None:
@@ -109,7 +114,7 @@ def main(argv=None) -> None:
     generations = case["generations"]
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
-        best, starts = measure(settings, grid, seeds, generations, case["rounds"], tmp)
+        best, starts, inside = measure(settings, grid, seeds, generations, case["rounds"], tmp)
     n, direct, one, two = len(grid), best["direct"], best["one"], best["two"]
     rows = [["direct (one process, no Dask)", direct / n, 60 * n / direct],
             [f"Dask, 1 worker (start {starts['one']:.1f} s)", one / n, 60 * n / one],
@@ -123,6 +128,8 @@ def main(argv=None) -> None:
     print(f"\nspeed-up of 2 workers over 1: {one / two:.2f}x (target >= 1.8)")
     print(f"Dask overhead per plan (1 worker vs direct): {100 * (one - direct) / direct:+.1f} % "
           "(target <= 5 %)")
+    print(f"Dask overhead per plan within the 1-worker run (client wall vs the plans' wall on "
+          f"the worker): {100 * inside:+.1f} %")
     print("F equal for every point in every way and round")
 
 
