@@ -149,8 +149,8 @@ def run_points(client, settings, grid, pending, seeds, generations, store, progr
     from distributed import as_completed
 
     futures = {client.submit(plan_point, settings, i, tuple(map(float, grid.targets[i])),
-                             seeds[i], generations, retries=RETRIES, pure=False,
-                             key=f"sweep-point-{i}-{seeds[i]}"): i for i in pending}
+                             seeds[i], generations, retries=RETRIES, pure=False): i
+               for i in pending}
     failures = []
     for future in as_completed(futures):
         try:
