@@ -173,6 +173,22 @@ def test_bad_grid_is_one_error_line_and_writes_nothing(tmp_path, capsys, spec, m
     assert not out.exists()
 
 
+@pytest.mark.parametrize("extra, message", [
+    (["--workers", "0"], "--workers must be >= 1"),
+    (["--generations", "x"], "--generations must be an integer"),
+    (["--seed", "-1"], "--seed must be >= 0"),
+    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
+    (["--config", "MISSING"], "not found"),
+])
+def test_bad_options_are_one_error_line_and_write_nothing(tmp_path, capsys, extra, message):
+    extra = [str(tmp_path / "none.toml") if e == "MISSING" else e for e in extra]
+    out = tmp_path / "out"
+    assert sweep_main(["--grid", BOX, "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and message in err[0], err
+    assert not out.exists()
+
+
 def test_csv_grid_reads_targets_in_order(tmp_path):
     (tmp_path / "t.csv").write_text("# targets\nx,y,z\n0.5,1.0,0.1\n\n-0.2,0.9,0.3\n")
     grid = parse_grid(f"csv:{tmp_path / 't.csv'}")
@@ -206,10 +222,12 @@ def test_a_killed_worker_loses_no_row(tiny_config, tmp_path):
                if "spawn_main" in " ".join(p.cmdline())]
     assert len(workers) >= 2
     workers[0].kill()
+    written = _stats(out)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
     rows = read_rows(out)
     assert sorted(rows["point"]) == list(range(9))
+    assert {k: v for k, v in _stats(out).items() if k in written} == written  # none rewritten
 
 
 def test_map_png_and_replay_scene_of_a_sweep_folder(swept, tmp_path, capsys):
