@@ -316,3 +316,15 @@ def test_solve_target_takes_negative_numbers_in_any_notation(tmp_path):
                        *["0"] * 12, "--out", str(out), "--quiet"]) == 0
     assert json.loads((out / "result.json").read_text())["ee_target"] == [
         -5.551115123125783e-17, 0.8, -0.1]
+
+
+def test_sigterm_keeps_finished_rows_exit_143(tiny_config, tmp_path):
+    out = tmp_path / "map"
+    proc = subprocess.Popen(_command(tiny_config, out), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    _wait_for_rows(out, 1, proc)
+    proc.terminate()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines()[-1].startswith("interrupted: finished rows are kept")
+    assert 1 <= len(read_rows(out)) < 9
