@@ -95,13 +95,21 @@ def _worker(conn, objective, parent: int, inherited=()) -> None:
                 return
 
 
-@contextlib.contextmanager
 def _signals_ignored():
     """Ignore SIGINT and SIGTERM in this block (main thread only; elsewhere they are not ours)."""
+    return signals_ignored(signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def signals_ignored(*signums):
+    """Ignore the signals ``signums`` in this block (main thread only).
+
+    E.g. while starting processes that must not get the user's Ctrl-C: they inherit it.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in signums}
     try:
         yield
     finally:

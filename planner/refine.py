@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.optimize
+from threadpoolctl import threadpool_limits
 
 #: SLSQP iterations per start at most.
 MAX_ITERATIONS = 300
@@ -115,7 +116,9 @@ def refine(problem, shape, theta_final, fitness: float, values=None) -> Refineme
         starts["paper"] = np.concatenate([np.zeros(m), problem.ik.joints])
     for name, y0 in starts.items():
         y0 = np.clip(y0, bounds.lb, bounds.ub)
-        with np.errstate(all="ignore"):
+        # one BLAS thread: SLSQP's path (and so the plan) must not depend on the machine's
+        # thread settings (a Dask worker runs with one, a shell with all cores)
+        with np.errstate(all="ignore"), threadpool_limits(limits=1, user_api="blas"):
             found = scipy.optimize.minimize(
                 lambda y: cached.value(y)[0], y0, jac=lambda y: cached.slope(y)[0],
                 method="SLSQP", bounds=bounds,

@@ -56,6 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--coefficients", nargs="+", metavar="A",
                    help="evaluate these 2n coefficients a_16 a_17 a_26 ... (t in s) "
                    "instead of optimizing")
+    p.add_argument("--target", nargs=3, metavar=("X", "Y", "Z"),
+                   help="target position [m] (inertial), instead of the config's target")
     p.add_argument("--optimizer", help=f"one of {', '.join(OPTIMIZERS)} (default: mspso)")
     p.add_argument("--seed", help="random seed (default: 0)")
     p.add_argument("--generations", help="generation budget (default: the paper's)")
@@ -87,6 +89,12 @@ def _term_line(doc: dict) -> str:
     return f"F = {doc['fitness']:.4f} = " + " + ".join(shares)
 
 
+def _float_arg(name, value):
+    if not _is_float(value) or not np.isfinite(float(value)):
+        raise PlannerError(f"--{name} must be finite numbers, got '{value}'")
+    return float(value)
+
+
 def _summary(doc: dict) -> str:
     t, peak, err = doc["terms"], doc["base_peak"], doc["base_error"]
     miss_mm = doc["ee_miss"] * 1e3
@@ -96,7 +104,8 @@ def _summary(doc: dict) -> str:
         _term_line(doc),
         f"  attitude = ||dq|| = sin(phi/2) = {t['attitude']:.3e}; position = ||dp|| "
         f"[m]; rate, acceleration = amount over the joint limits (0 = within); reach = "
-        f"end-effector miss over the tolerance [m]",
+        f"end-effector miss over the tolerance [m]; clearance = shortfall below "
+        f"{doc.get('clearance', 0) * 1e3:g} mm between bodies [m]",
         f"base attitude change {err['attitude_deg']:.4f} deg at the end "
         f"(peak {peak['attitude_deg']:.3f} deg at t = {peak['attitude_t']:.2f} s)",
         f"base position error {np.linalg.norm(err['position']) * 1e3:.3f} mm at the end "
@@ -104,6 +113,11 @@ def _summary(doc: dict) -> str:
         f"end effector {miss_mm:.3g} mm from the target at the end: "
         f"{'reached' if doc['reached'] else 'NOT reached'} ({reach})",
     ]
+    if doc.get("collision"):
+        c = doc["collision"]
+        lines.append(f"closest approach {c['min_distance'] * 1e3:.1f} mm ({c['pair'][0]} - "
+                     f"{c['pair'][1]} at t = {c['t']:.2f} s): "
+                     f"{'collision-free' if doc['collision_free'] else 'COLLIDES'}")
     if doc["reach"] == "paper" and doc.get("first_motion"):
         first = doc["first_motion"]
         lines.append(f"  before the correction: {first['ee_miss'] * 1e3:.2f} mm from the target, "
@@ -150,12 +164,24 @@ def _output_names(settings, plots: bool, export: bool = False) -> list[str]:
     return names + (["figures/"] if plots else [])
 
 
+def _split_target(argv):
+    """Take the 3 values after ``--target`` out of argv (argparse mistakes -5e-17 for a flag)."""
+    if "--target" not in argv:
+        return argv, None
+    i = argv.index("--target")
+    values = argv[i + 1:i + 4]
+    if len(values) < 3 or any(v.startswith("--") for v in values):
+        raise PlannerError("--target needs 3 numbers X Y Z [m] (see --help)")
+    return argv[:i] + argv[i + 4:], values
+
+
 def run(argv=None, interrupts: Interrupts | None = None) -> int:
     """Run the command line; returns the exit code."""
     interrupts = Interrupts() if interrupts is None else interrupts
     argv, coefficient_args = _split_coefficients(argv)
+    argv, target_args = _split_target(argv)
     args = build_parser().parse_args(argv)
-    args.coefficients = coefficient_args
+    args.coefficients, args.target = coefficient_args, target_args
     out = Path(args.out)
     check_output_dir(args.out)
     settings = load_settings(args.config, args.robot)
@@ -179,7 +205,9 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     write_figures = _figure_writer() if args.plots else None
     export_rate = _export_rate(args.export)
     progress = Progress(enabled=not args.quiet)
-    problem = problem_from_settings(settings)
+    target = {} if args.target is None else {
+        "target_position": [_float_arg("target", v) for v in args.target]}
+    problem = problem_from_settings(settings, **target)
     if coefficients is not None:
         plan = evaluate_coefficients(problem, coefficients)
     else:

@@ -35,6 +35,7 @@ from .collision import add_collision
 from .result import REPLAY_FIELDS, load_result, resolve_robot
 from .scene import PlanScene, add_plan
 from .static_html import CAPTION_CSS, RecordingWindow
+from .sweep_scene import is_sweep, replay_sweep
 
 
 class _Parser(argparse.ArgumentParser):
@@ -57,7 +58,8 @@ def _positive(text: str) -> float:
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     parser = _Parser(prog="python -m viz.replay", description=__doc__.splitlines()[0])
-    parser.add_argument("result", type=Path, help="result.json written by planner.solve")
+    parser.add_argument("result", type=Path, help="result.json written by planner.solve, or a "
+                        "folder written by planner.sweep")
     parser.add_argument("--time-scale", type=_positive, default=1.0, metavar="X",
                         help="playback speed: plan seconds per wall-clock second (default 1; "
                              "2 plays twice as fast)")
@@ -181,6 +183,8 @@ def main(argv=None) -> int:
     """Run the command line; return the exit code."""
     args = build_parser().parse_args(argv)
     try:
+        if is_sweep(args.result):  # a folder written by planner.sweep
+            return replay_sweep(args)
         if args.html is not None:  # before any work: the page must have somewhere to go
             check_output_file(args.html)
         result = load_result(args.result, REPLAY_FIELDS)
