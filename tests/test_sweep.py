@@ -20,7 +20,7 @@ from planner.sweep import main as sweep_main
 from planner.sweep_rows import read_rows, row_from_document
 
 BOX = "box:0.4,0.8,0.9,1.3,0.1714,0.1714:3"
-TINY = "[optimizer]\npolish_evaluations = 0\n"
+TINY = "[optimizer]\npolish_evaluations = 0\nrefine = false\n"  # the swarm alone: fast
 
 
 @pytest.fixture(scope="module")

@@ -343,7 +343,7 @@ def _line(node, points, color, on_top=False):
     node.set_object(mg.Line(mg.PointsGeometry(positions), material))
 
 
-def _sphere(node, position, radius, color, on_top=False):
-    material = mg.MeshLambertMaterial(color=color, **_on_top(on_top))
+def _sphere(node, position, radius, color, on_top=False, wireframe=False):
+    material = mg.MeshLambertMaterial(color=color, wireframe=wireframe, **_on_top(on_top))
     node.set_object(mg.Sphere(float(radius)), material)
     node.set_transform(_translation(np.asarray(position, float)))
