@@ -130,12 +130,15 @@ class Outcome:
                 "position": float(dist[j]), "position_t": float(s["t"][j])}
 
 
-def plan_segments(plan) -> tuple:
-    """The segments the user executes, and the correction record (paper reach) or None."""
+def plan_segments(plan, ev=None) -> tuple:
+    """The segments the user executes, and the correction record (paper reach) or None.
+
+    ``ev`` is :meth:`Plan.evaluation` if the caller has it already.
+    """
     problem = plan.problem
     task = problem.task
     shape = plan.x[:problem.shape_dimension]
-    ev = plan.evaluation()
+    ev = plan.evaluation() if ev is None else ev
     theta_d = np.array(ev.theta_final[0])
     first = Segment(problem.trajectory, shape, theta_d, 0.0, "plan")
     if problem.exact_reach:
@@ -225,7 +228,7 @@ def finish(plan) -> Outcome:
     task = problem.task
     ev = plan.evaluation()
     target = _target(problem, ev.theta_final[0])
-    segments, correction = plan_segments(plan)
+    segments, correction = plan_segments(plan, ev)
     samples = sample_segments(problem, segments)
     quat_f, pos_f = samples["base_quaternion_wxyz"][-1], samples["base_position"][-1]
     dquat = quaternion_error(task.desired_base_quaternion_wxyz, quat_f)

@@ -204,6 +204,19 @@ def console_output():
                          if line.strip())
 
 
+def build_failure_reason(console: list, failure: Exception) -> str:
+    """Why Pinocchio could not build a model, in one line.
+
+    urdfdom's own ``Error:`` line from ``console`` (:func:`console_output`), else the first line
+    of Pinocchio's message (which only says that it failed).
+    """
+    reasons = [line.strip()[len("Error:"):].strip() for line in console
+               if line.strip().startswith("Error:")]
+    text = str(failure).strip()
+    return reasons[0] if reasons else (text.splitlines()[0] if text
+                                       else type(failure).__name__)
+
+
 def load_robot(urdf_path, ee_frame: str = DEFAULT_EE_FRAME) -> FreeFlyingRobot:
     """Load a free-floating manipulator whose root link is the base.
 
@@ -233,14 +246,8 @@ def load_robot(urdf_path, ee_frame: str = DEFAULT_EE_FRAME) -> FreeFlyingRobot:
         except (RuntimeError, ValueError) as exc:
             failure = exc
     if failure is not None:
-        # urdfdom's own "Error: ..." line says why; Pinocchio's message only that it failed.
-        reasons = [line.strip()[len("Error:"):].strip() for line in console
-                   if line.strip().startswith("Error:")]
-        text = str(failure).strip()
-        first = reasons[0] if reasons else (text.splitlines()[0] if text
-                                            else type(failure).__name__)
-        raise RobotDescriptionError(f"Pinocchio cannot build a model from {path}: {first}") \
-            from None
+        raise RobotDescriptionError(f"Pinocchio cannot build a model from {path}: "
+                                    f"{build_failure_reason(console, failure)}") from None
     if console:
         sys.stderr.write("\n".join(console) + "\n")
     if model.nq - 7 != model.nv - 6:

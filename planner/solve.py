@@ -73,7 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _int_arg(name, value, minimum):
+def int_arg(name, value, minimum):
+    """``--name value`` as an integer >= ``minimum``; a :class:`PlannerError` otherwise."""
     try:
         number = int(value)
     except (TypeError, ValueError):
@@ -192,11 +193,11 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
         given = "--optimizer" if args.optimizer else "[optimizer] name"
         raise PlannerError(f"unknown optimizer '{optimizer}' ({given}); choose one of "
                            f"{', '.join(OPTIMIZERS)}")
-    seed = _int_arg("seed", args.seed, 0) if args.seed is not None else opt.get("seed", 0)
-    generations = (_int_arg("generations", args.generations, 0) if args.generations is not None
+    seed = int_arg("seed", args.seed, 0) if args.seed is not None else opt.get("seed", 0)
+    generations = (int_arg("generations", args.generations, 0) if args.generations is not None
                    else opt.get("generations"))
     polish = 0 if args.no_polish else opt.get("polish_evaluations")
-    workers = (_int_arg("workers", args.workers, 1) if args.workers is not None
+    workers = (int_arg("workers", args.workers, 1) if args.workers is not None
                else min(default_workers(), max_workers()))
     if workers > max_workers():
         raise PlannerError(f"--workers {workers} is more than this machine can run: at most "

@@ -32,6 +32,7 @@ from .io import atomic_write_text
 from .optimizers import OPTIMIZERS
 from .parallel import default_workers, signals_ignored
 from .report import result_document
+from .solve import int_arg
 from .sweep_rows import SweepStore, row_from_document, sweep_manifest, unreachable_row
 
 EXIT_BAD_INPUT, EXIT_FLAGGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 143
@@ -64,16 +65,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", help="sweep seed; each point's seed derives from it (default: the "
                    "config's)")
     return p
-
-
-def _int_arg(name, value, minimum):
-    try:
-        number = int(value)
-    except (TypeError, ValueError):
-        raise PlannerError(f"--{name} must be an integer, got '{value}'") from None
-    if number < minimum:
-        raise PlannerError(f"--{name} must be >= {minimum}, got {number}")
-    return number
 
 
 def _worker_address() -> str | None:
@@ -223,14 +214,14 @@ def run(argv=None) -> int:
     args = build_parser().parse_args(argv)
     grid = parse_grid(args.grid)
     settings = load_settings(args.config, args.robot)
-    seed = (_int_arg("seed", args.seed, 0) if args.seed is not None
+    seed = (int_arg("seed", args.seed, 0) if args.seed is not None
             else settings.optimizer.get("seed", 0))
-    generations = (_int_arg("generations", args.generations, 0)
+    generations = (int_arg("generations", args.generations, 0)
                    if args.generations is not None else None)
     if args.scheduler is not None and args.workers is not None:
         raise PlannerError("--workers sets up a local cluster; with --scheduler the cluster's "
                            "own workers run the points")
-    workers = (_int_arg("workers", args.workers, 1) if args.workers is not None
+    workers = (int_arg("workers", args.workers, 1) if args.workers is not None
                else default_workers())
     joint_names = _validate(settings, grid)
     store = SweepStore(args.out)

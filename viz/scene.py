@@ -22,7 +22,7 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
 from planner.exceptions import RobotDescriptionError
-from planner.robot import console_output, package_dirs
+from planner.robot import build_failure_reason, console_output, package_dirs
 
 from .result import ResultFileError, trajectory_array
 
@@ -113,13 +113,9 @@ class RobotVisuals:
             except (RuntimeError, ValueError) as exc:
                 failure = exc
         if failure is not None:
-            reasons = [line.strip()[len("Error:"):].strip() for line in console
-                       if line.strip().startswith("Error:")]
-            text = str(failure).strip()
-            first = reasons[0] if reasons else (text.splitlines()[0] if text
-                                                else type(failure).__name__)
             raise RobotDescriptionError(
-                f"Pinocchio cannot build the visual model of {self.urdf_path}: {first}") from None
+                f"Pinocchio cannot build the visual model of {self.urdf_path}: "
+                f"{build_failure_reason(console, failure)}") from None
         self.data = self.model.createData()
         self.visual_data = self.visual_model.createData()
         model_joints = [self.model.names[i] for i in range(2, self.model.njoints)]
