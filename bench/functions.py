@@ -58,8 +58,9 @@ def main(argv=None) -> int:
     """Run the benchmark and print its table."""
     parser = argparse.ArgumentParser(prog="python -m bench.functions", description=__doc__)
     parser.add_argument("--seeds", type=int, default=20, help="seeds per optimizer (20)")
+    parser.add_argument("--quick", action="store_true", help="1 seed: checks that it runs")
     args = parser.parse_args(argv)
-    seeds = range(args.seeds)
+    seeds = range(1 if args.quick else args.seeds)
     print(f"Machine: {machine()}\n")
     start = time.perf_counter()
     rows = []

@@ -62,7 +62,7 @@ class StepwiseObjective:
         rot = np.array([pin.Quaternion(q[3:7]).toRotationMatrix() for q in finals])
         dquat = quaternion_error(task.desired_base_quaternion_wxyz,
                                  rotation_to_quaternion_wxyz(rot))
-        rate, acc = p._limit_violations(x)
+        rate, acc = p.limit_violations(x)
         terms = {"attitude": np.linalg.norm(dquat[:, 1:], axis=1),
                  "position": np.linalg.norm(finals[:, :3] - task.desired_base_position, axis=1),
                  "rate": rate, "acceleration": acc}

@@ -75,7 +75,7 @@ def cost_table(problem, particles: int, rounds: int, loop_steps: int = 400) -> t
             len(loop_x) * loop_steps),
         "batched rollout": (
             lambda: rollout(robot, traj, x, problem.initial_rotation,
-                            problem.task.base_position, disc, data=data), nodes),
+                            problem.task.base_position, disc), nodes),
         "batched objective (rollout + F)": (lambda: problem.objective(x), nodes),
         "bare computeCentroidalMap calls": (
             lambda: list(map(f, repeat(model), repeat(data), rows)), nodes),
@@ -129,7 +129,7 @@ def stage_table(problem, particles: int, rounds: int) -> str:
         "exponentials": lambda: lie.exp_se3_components(omega),
         "whole rollout": lambda: rollout(robot, traj, x, problem.initial_rotation,
                                          problem.task.base_position, disc),
-        "rate/acceleration terms": lambda: problem._limit_violations(x),
+        "rate/acceleration terms": lambda: problem.limit_violations(x),
         "whole objective": lambda: problem.objective(x),
     }
     best = {name: min(timings(fn, rounds)) / nodes for name, fn in stages.items()}
