@@ -6,84 +6,17 @@
 >>> plan.write("out")                                # doctest: +SKIP
 
 :func:`load_problem` honours every section of the config (``[robot]``, ``[task]``,
-``[objective]``, ``[search]``, ``[rollout]``, ``[optimizer]``) and the standard arm names;
+``[objective]``, ``[search]``, ``[rollout]``, ``[trajectory]``, ``[optimizer]``) and the
+standard arm names;
 :func:`solve_problem` runs the configured optimizer unless told otherwise.
 """
 
 from __future__ import annotations
 
-import tempfile
-from dataclasses import replace
 from pathlib import Path
 
-from .config import STANDARD_ROBOTS, Settings, SolverSettings, load_settings
-from .exceptions import PlannerError, TaskError
-from .mount import compose_urdf
-from .objective import Weights
-from .robot import FreeFlyingRobot, load_robot
-from .rollout import Discretization
-from .task import Task
-
-
-def solver_settings(settings: Settings) -> SolverSettings:
-    """The :class:`SolverSettings` of a config."""
-    opt = settings.optimizer
-    return SolverSettings(name=opt.get("name", "mspso"), seed=opt.get("seed", 0),
-                          generations=opt.get("generations"),
-                          polish_evaluations=opt.get("polish_evaluations"),
-                          refine=opt.get("refine", True))
-
-
-def robot_from_settings(settings: Settings) -> FreeFlyingRobot:
-    """Load the configured robot; a standard arm is composed onto the satellite first.
-
-    A composed robot keeps its URDF text (``robot.urdf_text``) so that :meth:`Plan.write` can
-    save it beside the result.
-    """
-    if settings.robot not in STANDARD_ROBOTS:
-        return load_robot(settings.robot, settings.ee_frame)
-    text = compose_urdf(settings.robot)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / f"{settings.robot}_on_satellite.urdf"
-        path.write_text(text)
-        robot = load_robot(path, settings.ee_frame)
-    return replace(robot, urdf_text=text)
-
-
-def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = None, **task):
-    """Build the :class:`~planner.problem.PlanningProblem` a config describes.
-
-    Parameters
-    ----------
-    settings : Settings
-        From :func:`planner.config.load_settings`.
-    robot : FreeFlyingRobot, optional
-        The already loaded robot of these settings (loading it again is skipped).
-    **task
-        ``[task]`` keys that replace the config's (e.g. ``target_position=[x, y, z]``);
-        giving ``target_position`` drops a configured ``target_joints`` and vice versa.
-    """
-    from .problem import build_problem
-
-    values = dict(settings.task)
-    if "target_position" in task:
-        values.pop("target_joints", None)
-    if "target_joints" in task:
-        values.pop("target_position", None)
-    values.update(task)
-    robot = robot_from_settings(settings) if robot is None else robot
-    try:
-        task_value = Task(**values)
-    except TypeError as exc:
-        raise TaskError(f"incomplete [task]: {exc}") from None
-    weights = Weights.from_config(settings.weights)
-    try:
-        disc = Discretization(**settings.rollout)
-    except ValueError as exc:
-        raise PlannerError(f"[rollout]: {exc}") from None
-    problem = build_problem(robot, task_value, weights, disc, settings.search_bound)
-    return replace(problem, solver=solver_settings(settings),
-                   config_files=tuple(str(Path(s).resolve()) for s in settings.sources))
+from .assemble import problem_from_settings
+from .config import load_settings
 
 
 def load_problem(config=None, robot=None, **task):

@@ -7,6 +7,7 @@ numbers are errors that name the key.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import json
 import math
@@ -132,6 +133,7 @@ SCHEMA = {
         "target_ik": _string, "reach": _string,
     },
     "objective": {},  # one scale per registered term of F, see _objective_keys
+    "trajectory": {},  # kind and the options of the registered families, see _trajectory_keys
     "search": {"bound": _ranged(SEARCH_BOUND_RANGE, " rad")},
     "rollout": {"steps": lambda k, v: _integer(k, v, 1, MAX_STEPS),
                 "order": lambda k, v: _integer(k, v)},
@@ -149,8 +151,49 @@ def _objective_keys() -> dict:
     return {term.config_key: _ranged(WEIGHT_RANGE) for term in TERMS.values()}
 
 
+def _option_check(default):
+    """The check of a family option, by the type of its default."""
+    if isinstance(default, bool):
+        return _boolean
+    if isinstance(default, int):
+        return lambda k, v: _integer(k, v, 1)
+    if isinstance(default, float):
+        return _number
+    return _string
+
+
+def _trajectory_keys() -> dict:
+    """``[trajectory]`` keys: ``kind`` and every option of a registered family."""
+    from .trajectory import FAMILIES, family_options
+
+    family_options("paper")  # registers the shipped families
+    keys = {"kind": _string}
+    for kind in FAMILIES:
+        for name, default in family_options(kind).items():
+            keys.setdefault(name, _option_check(default))
+    return keys
+
+
 def _section(name: str) -> dict:
-    return _objective_keys() if name == "objective" else SCHEMA[name]
+    if name == "objective":
+        return _objective_keys()
+    return _trajectory_keys() if name == "trajectory" else SCHEMA[name]
+
+
+def _check_trajectory(section: dict, source) -> None:
+    """The kind is registered and every option given is one of its own."""
+    from .exceptions import TaskError
+    from .trajectory import family_options
+
+    kind = section.get("kind", "paper")
+    try:
+        valid = family_options(kind)
+    except TaskError as exc:
+        raise ConfigError(f"{source}: [trajectory] kind: {exc}") from None
+    for key in section:
+        if key != "kind" and key not in valid:
+            raise ConfigError(f"{source}: [trajectory] {key} is not an option of kind "
+                              f"{kind!r} (its options: {', '.join(valid) or 'none'})")
 
 
 def read_toml(path) -> dict:
@@ -215,6 +258,8 @@ class Settings:
         Half-width of the search box [rad].
     rollout : dict
         ``steps`` and ``order`` of the Magnus integrator.
+    trajectory : dict
+        ``kind`` of the trajectory family and its options.
     optimizer : dict
         ``name``, ``seed`` and optionally ``generations`` and ``polish_evaluations``.
     sources : tuple of str
@@ -229,6 +274,7 @@ class Settings:
     rollout: dict
     optimizer: dict
     sources: tuple
+    trajectory: dict = dataclasses.field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -315,7 +361,9 @@ def load_settings(config=None, robot=None) -> Settings:
             robot_value = _resolve_robot(values["robot"]["urdf"], path)
     if robot is not None:
         robot_value = robot if robot in STANDARD_ROBOTS else str(Path(robot).resolve())
+    _check_trajectory(merged["trajectory"], layers[-1])
     return Settings(robot=robot_value, ee_frame=merged["robot"].get("ee_frame", "end_effector"),
                     task=dict(merged["task"]), weights=dict(merged["objective"]),
                     search_bound=merged["search"]["bound"], rollout=dict(merged["rollout"]),
-                    optimizer=dict(merged["optimizer"]), sources=tuple(map(str, layers)))
+                    optimizer=dict(merged["optimizer"]), sources=tuple(map(str, layers)),
+                    trajectory=dict(merged["trajectory"]))

@@ -18,7 +18,6 @@ from .lie import rotation_to_quaternion_wxyz
 from .problem import PlanningProblem
 from .rollout import rollout
 from .task import solve_ik
-from .trajectory import JointTrajectory
 
 
 @dataclass(frozen=True)
@@ -69,8 +68,8 @@ def correct_end_effector(problem: PlanningProblem, base_rotation, base_position,
     for it in range(1, max_iter + 1):
         quat = rotation_to_quaternion_wxyz(rot)
         joints = solve_ik(robot, target, pos, quat, joints).joints
-        move = JointTrajectory(traj.theta_final, joints, traj.lower, traj.upper, task.duration)
-        motion = rollout(robot, move, np.zeros(traj.dimension), rot0, pos0,
+        move = traj.with_endpoints(traj.theta_final, joints)
+        motion = rollout(robot, move, move.neutral_shape(), rot0, pos0,
                          problem.discretization)
         rot, pos = motion.final_rotation[0], motion.final_position[0]
         quat = rotation_to_quaternion_wxyz(rot)

@@ -42,7 +42,7 @@ from .io import atomic_write_text, read_bytes
 from .lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from .robot import DEFAULT_EE_FRAME, load_robot
 from .rollout import Discretization, rollout
-from .trajectory import JointTrajectory
+from .trajectory import TrajectoryFamily, family_from_description
 
 FORMATS = ("csv", "jtraj")
 #: Sampling rate of ``planner.solve --export`` [Hz].
@@ -95,7 +95,7 @@ def _field(doc: dict, key: str):
 class Piece:
     """One motion segment: the member ``x`` of ``family``, started at ``start_time`` [s]."""
 
-    family: JointTrajectory
+    family: TrajectoryFamily
     x: np.ndarray
     start_time: float
 
@@ -103,8 +103,9 @@ class Piece:
 def trajectory_from_result(doc: dict) -> list:
     """The plan's motion as :class:`Piece` s, read from ``result.json``.
 
-    The one place that knows how a result names its trajectory: the paper's family,
-    :class:`planner.trajectory.JointTrajectory`, rebuilt from ``joint_lower``, ``joint_upper``
+    The one place that knows how a result names its trajectory: the family of
+    ``trajectory_family`` (the paper's when absent, :mod:`planner.trajectory`), rebuilt from
+    ``joint_lower``, ``joint_upper``
     and, per segment of ``segments`` (when the result has them: the plan, then e.g. the paper's
     end-effector correction), ``joint_initial``, ``joint_final``, ``duration``,
     ``coefficients_normalized`` and ``start_time``; without ``segments``, from the top-level
@@ -116,15 +117,19 @@ def trajectory_from_result(doc: dict) -> list:
                                                                           "joint_upper"))
         pieces = []
         for seg in segments:
-            family = JointTrajectory(np.asarray(_field(seg, "joint_initial"), dtype=float),
-                                     np.asarray(_field(seg, "joint_final"), dtype=float),
-                                     lower, upper, float(_field(seg, "duration")))
+            family = family_from_description(
+                doc.get("trajectory_family"),
+                np.asarray(_field(seg, "joint_initial"), dtype=float),
+                np.asarray(_field(seg, "joint_final"), dtype=float),
+                lower, upper, float(_field(seg, "duration")))
             x = np.asarray(_field(seg, "coefficients_normalized"), dtype=float).reshape(-1)
             if x.size != family.dimension or not np.all(np.isfinite(x)):
                 raise ExportError(f"coefficients_normalized must be {family.dimension} finite "
                                   "numbers")
             pieces.append(Piece(family, x, float(seg.get("start_time", 0.0))))
-    except (TypeError, ValueError) as exc:
+    except ExportError:
+        raise
+    except (TypeError, ValueError, AttributeError, PlannerError) as exc:
         raise ExportError(f"result file has malformed trajectory fields: {exc}") from None
     return pieces
 

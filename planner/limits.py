@@ -82,3 +82,33 @@ def joint_limits(rate_limit, acceleration_limit, robot: FreeFlyingRobot):
     rate.flags.writeable = False
     acc.flags.writeable = False
     return rate, acc
+
+
+def bound_violation(values: np.ndarray, limit) -> np.ndarray:
+    """Sum over joints of the peak excess of ``|values|`` over ``limit``; values (P, T, n)."""
+    return np.maximum(np.abs(values).max(axis=1) - limit, 0.0).sum(axis=-1)
+
+
+def violations(trajectory, task, shape: np.ndarray, theta_final=None, samples: int = 101):
+    """``L_rate`` and ``L_acc`` (P,) of paths ``shape`` of ``trajectory`` on ``samples`` times.
+
+    The sum over joints of the peak excess over ``task.rate_limit`` and
+    ``task.acceleration_limit`` on a uniform grid of ``samples`` times over [0, t_f]. The
+    rates and accelerations (a sine and a cosine per sample and joint for the paper's family:
+    most of the cost) are computed only for the rows whose trigonometry-free bounds
+    (:meth:`planner.trajectory.TrajectoryFamily.peak_derivative_bounds`) exceed a limit;
+    every other row has zero violation, exactly what the full computation gives.
+    """
+    t = np.linspace(0.0, task.duration, samples)
+    theta_final = None if theta_final is None else np.asarray(theta_final)
+    rate_bound, acc_bound = trajectory.peak_derivative_bounds(shape, theta_final)
+    # "not <=" so that a NaN bound sends the row to the full computation too.
+    check = ~((rate_bound <= task.rate_limit).all(axis=1)
+              & (acc_bound <= task.acceleration_limit).all(axis=1))
+    rate, acc = np.zeros(shape.shape[0]), np.zeros(shape.shape[0])
+    if check.any():
+        rows = None if theta_final is None or theta_final.ndim == 1 else theta_final[check]
+        _, rates, accs = trajectory.evaluate(shape[check], t, derivatives=2, theta_final=rows)
+        rate[check] = bound_violation(rates, task.rate_limit)
+        acc[check] = bound_violation(accs, task.acceleration_limit)
+    return rate, acc

@@ -184,11 +184,6 @@ def attitude_degrees(vector_norm) -> np.ndarray:
     return np.degrees(2.0 * np.arcsin(np.minimum(1.0, np.asarray(vector_norm, dtype=float))))
 
 
-def bound_violation(values: np.ndarray, limit) -> np.ndarray:
-    """Sum over joints of the peak excess of ``|values|`` over ``limit``; values (P, T, n)."""
-    return np.maximum(np.abs(values).max(axis=1) - limit, 0.0).sum(axis=-1)
-
-
 def combine(terms: dict, weights: Weights) -> np.ndarray:
     """``F = sum(term / weight)``, with any non-finite result replaced by +inf."""
     total = sum(terms[name] / weights[name] for name in terms)

@@ -19,9 +19,10 @@ import pinocchio as pin
 from .correction import correct_end_effector
 from .exceptions import TaskError, UnreachableTargetError
 from .lie import rotation_to_quaternion_wxyz
-from .objective import attitude_degrees, bound_violation, combine, quaternion_error
+from .limits import bound_violation
+from .objective import attitude_degrees, combine, quaternion_error
 from .rollout import Discretization, rollout
-from .trajectory import JointTrajectory
+from .trajectory import TrajectoryFamily
 
 #: Intervals per segment of the sampled trajectory in result.json.
 TRAJECTORY_INTERVALS = 200
@@ -35,7 +36,7 @@ class Segment:
 
     Attributes
     ----------
-    trajectory : JointTrajectory
+    trajectory : TrajectoryFamily
         The family (its duration is the segment's).
     shape : ndarray (m,)
         Path-shape coefficients of the member.
@@ -47,7 +48,7 @@ class Segment:
         ``"plan"`` or ``"correction"``.
     """
 
-    trajectory: JointTrajectory
+    trajectory: TrajectoryFamily
     shape: np.ndarray
     theta_final: np.ndarray
     start_time: float
@@ -149,9 +150,8 @@ def plan_segments(plan, ev=None) -> tuple:
     except (UnreachableTargetError, TaskError) as exc:
         # a plan that throws the base far away (e.g. absurd --coefficients): no correction
         return (first,), {"failed": str(exc)}
-    traj = problem.trajectory
-    move = JointTrajectory(theta_d, corr.joints, traj.lower, traj.upper, task.duration)
-    second = Segment(move, np.zeros(move.dimension), corr.joints, task.duration, "correction")
+    move = problem.trajectory.with_endpoints(theta_d, corr.joints)
+    second = Segment(move, move.neutral_shape(), corr.joints, task.duration, "correction")
     return (first, second), {"joints": corr.joints.tolist(), "iterations": corr.iterations}
 
 

@@ -19,10 +19,8 @@ from .optimizers import OPTIMIZERS, OptimizeResult
 from .optimizers.polish import polish_result
 from .parallel import ParallelObjective, max_workers
 from .problem import PlanningProblem
-from .ranges import MAX_NORMALIZED_COEFFICIENT
 from .refine import Refinement
 from .refine import refine as refine_plan
-from .trajectory import from_paper_coefficients, to_paper_coefficients
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,9 +64,8 @@ class Plan:
 
     @property
     def coefficients(self) -> np.ndarray:
-        """The paper's ``a`` (t in seconds): ``[a_16, a_17, a_26, ...]``."""
-        return to_paper_coefficients(self.x[:self.problem.shape_dimension],
-                                     self.problem.task.duration)
+        """The shape in the family's user units (the paper's ``a = [a_16, a_17, ...]``)."""
+        return self.problem.trajectory.coefficients(self.x[:self.problem.shape_dimension])
 
     @functools.cached_property
     def outcome(self):
@@ -195,27 +192,13 @@ def _reporting(objective, callback, params):
 
 
 def evaluate_coefficients(problem: PlanningProblem, coefficients) -> Plan:
-    """A plan from the paper's coefficients ``a`` (t in seconds), without optimizing.
+    """A plan from the family's coefficients (the paper's ``a``, t in seconds), not optimized.
 
     With exact reach the final joint angles are seeded at the paper's Theta_d (the IK solution
     nearest Theta_0) and then made to reach the target exactly.
     """
-    a = np.asarray(coefficients, dtype=float).reshape(-1)
-    m = problem.shape_dimension
-    if a.size != m:
-        raise TaskError(f"expected {m} coefficients (a_i6, a_i7 for each of "
-                        f"{m // 2} joints), got {a.size}")
-    if not np.all(np.isfinite(a)):
-        raise TaskError("coefficients must be finite numbers")
     start = time.perf_counter()
-    with np.errstate(over="ignore"):  # an overflow is reported below
-        x = from_paper_coefficients(a, problem.task.duration)
-    worst = int(np.argmax(np.abs(x)))
-    if not abs(x[worst]) <= MAX_NORMALIZED_COEFFICIENT:  # "not <=" also catches inf
-        raise TaskError(
-            f"coefficient {worst + 1} ({a[worst]:g}) is {x[worst]:.3g} rad once scaled by "
-            f"t_f^{6 + worst % 2} (normalized); at most {MAX_NORMALIZED_COEFFICIENT:g} rad "
-            "can be evaluated")
+    x = problem.trajectory.from_coefficients(coefficients)
     if problem.exact_reach:
         x = np.concatenate([x, problem.trajectory.theta_final])
     problem.objective(x[None])

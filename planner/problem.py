@@ -1,7 +1,8 @@
-"""The planning problem: robot, task, parameterization, rollout settings and objective.
+"""The planning problem: robot, task, trajectory family, rollout settings and objective.
 
-Build it with :func:`build_problem`, inspect it, and evaluate ``problem.objective(X)`` for any
-batch of normalized coefficient vectors; solving it is a separate step (:mod:`planner.plan`).
+Build it with :func:`planner.assemble.build_problem` (or :func:`planner.load_problem` from a
+config), inspect it, and evaluate ``problem.objective(X)`` for any batch of decision vectors;
+solving it is a separate step (:mod:`planner.plan`).
 """
 
 from __future__ import annotations
@@ -17,12 +18,13 @@ from .collision import CollisionModelError
 from .config import SolverSettings
 from .exceptions import TaskError
 from .lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
-from .objective import TERMS, Context, Weights, bound_violation, combine, quaternion_error
+from .limits import violations
+from .objective import TERMS, Context, Weights, combine, quaternion_error
 from .reach import REACH_TOLERANCE, Reach, arm_kinematics, reach_target
 from .robot import FreeFlyingRobot
 from .rollout import Discretization, rollout
-from .task import IKSolution, Task, solve_ik, solve_ik_min_base_offset
-from .trajectory import JointTrajectory
+from .task import IKSolution, Task
+from .trajectory import TrajectoryFamily
 
 #: Default half-width of the search box of each normalized coefficient b_i6, b_i7 [rad].
 DEFAULT_SEARCH_BOUND = 5.0
@@ -85,8 +87,9 @@ class PlanningProblem:
     ik : IKSolution or None
         The IK solution nearest Theta_0 with the base at its initial pose (None when the task
         gives target joints): the paper's Theta_d.
-    trajectory : JointTrajectory
-        Joint trajectory family from theta_0 (to the paper's theta_d) in t_f.
+    trajectory : TrajectoryFamily
+        Joint trajectory family from theta_0 (to the paper's theta_d) in t_f
+        (:mod:`planner.trajectory`; ``[trajectory] kind``).
     weights : Weights
         Scale of each term of F.
     discretization : Discretization
@@ -111,7 +114,7 @@ class PlanningProblem:
     robot: FreeFlyingRobot
     task: Task
     ik: IKSolution | None
-    trajectory: JointTrajectory
+    trajectory: TrajectoryFamily
     weights: Weights = Weights()
     discretization: Discretization = Discretization()
     search_bound: float = DEFAULT_SEARCH_BOUND
@@ -152,7 +155,7 @@ class PlanningProblem:
 
     @property
     def shape_dimension(self) -> int:
-        """Number of path-shape coefficients (2n for the paper's family)."""
+        """Number m of path-shape coefficients (the family's; 2n for the paper's)."""
         return self.trajectory.dimension
 
     @property
@@ -177,7 +180,7 @@ class PlanningProblem:
         return self._box(1.0)
 
     def _box(self, side: float) -> np.ndarray:
-        shape = np.full(self.shape_dimension, side * self.search_bound)
+        shape = self.trajectory.shape_box(self.search_bound)[0 if side < 0 else 1]
         if not self.exact_reach:
             return shape
         return np.concatenate([shape, self.final_joint_bounds[0 if side < 0 else 1]])
@@ -193,7 +196,7 @@ class PlanningProblem:
         if not self.exact_reach or self.ik is None:
             return None
         lower, upper = self.final_joint_bounds
-        return np.concatenate([np.zeros(self.shape_dimension),
+        return np.concatenate([self.trajectory.neutral_shape(),
                                np.clip(self.ik.joints, lower, upper)])
 
     @property
@@ -309,28 +312,9 @@ class PlanningProblem:
                           reach_miss=plans.miss)
 
     def limit_violations(self, shape: np.ndarray, theta_final=None):
-        """``L_rate`` and ``L_acc`` (P,) on the grid of ``constraint_samples`` times.
-
-        The rates and accelerations (a sine and a cosine per sample and joint: most of the
-        cost) are computed only for the rows whose trigonometry-free bounds
-        (:meth:`JointTrajectory.peak_derivative_bounds`) exceed a limit; every other row has
-        zero violation, exactly what the full computation gives.
-        """
-        task = self.task
-        t = np.linspace(0.0, task.duration, self.constraint_samples)
-        theta_final = None if theta_final is None else np.asarray(theta_final)
-        rate_bound, acc_bound = self.trajectory.peak_derivative_bounds(shape, t, theta_final)
-        # "not <=" so that a NaN bound sends the row to the full computation too.
-        check = ~((rate_bound <= task.rate_limit).all(axis=1)
-                  & (acc_bound <= task.acceleration_limit).all(axis=1))
-        rate, acc = np.zeros(shape.shape[0]), np.zeros(shape.shape[0])
-        if check.any():
-            rows = None if theta_final is None or theta_final.ndim == 1 else theta_final[check]
-            _, rates, accs = self.trajectory.evaluate(shape[check], t, derivatives=2,
-                                                      theta_final=rows)
-            rate[check] = bound_violation(rates, task.rate_limit)
-            acc[check] = bound_violation(accs, task.acceleration_limit)
-        return rate, acc
+        """``L_rate`` and ``L_acc`` (P,) of paths ``shape`` (:func:`planner.limits.violations`)."""
+        return violations(self.trajectory, self.task, shape, theta_final,
+                          self.constraint_samples)
 
     @functools.cached_property
     def ranking_problem(self) -> PlanningProblem:
@@ -353,32 +337,3 @@ class PlanningProblem:
         return fitness
 
     __call__ = objective
-
-
-def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights(),
-                  discretization: Discretization = Discretization(),
-                  search_bound: float = DEFAULT_SEARCH_BOUND,
-                  constraint_samples: int = DEFAULT_CONSTRAINT_SAMPLES) -> PlanningProblem:
-    """Check the task against the robot, solve the IK for theta_d and assemble the problem.
-
-    Raises
-    ------
-    TaskError
-        If joint data do not fit the robot; :class:`UnreachableTargetError` if the target
-        position cannot be reached.
-    """
-    task.check_robot(robot)
-    task = task.with_robot_limits(robot)  # per-joint arrays from here on
-    if task.target_joints is not None:
-        ik, theta_final = None, task.target_joints
-    else:
-        ik = solve_ik(robot, task.target_position, task.base_position,
-                      task.base_quaternion_wxyz, task.joint_initial)
-        if task.target_ik == "min_base_offset":
-            ik = solve_ik_min_base_offset(robot, task, ik)
-        theta_final = ik.joints
-    trajectory = JointTrajectory(task.joint_initial, theta_final, robot.lower, robot.upper,
-                                 task.duration)
-    return PlanningProblem(robot=robot, task=task, ik=ik, trajectory=trajectory,
-                           weights=weights, discretization=discretization,
-                           search_bound=search_bound, constraint_samples=constraint_samples)

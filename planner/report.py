@@ -100,6 +100,7 @@ def result_document(plan: Plan) -> dict:
         "joint_end": _list(samples["joints"][-1]),
         "coefficients": _list(plan.coefficients),
         "coefficients_normalized": _list(plan.x[:problem.shape_dimension]),
+        "trajectory_family": traj.describe(),
         "decision": _list(plan.x),
         "fitness": out.fitness,
         "terms": dict(out.terms),

@@ -31,7 +31,7 @@ from .coupling import trajectory_twists
 from .lie import bracket_components, exp_se3_components
 from .ranges import MAX_STEPS
 from .robot import FreeFlyingRobot
-from .trajectory import JointTrajectory
+from .trajectory import TrajectoryFamily
 
 _GAUSS_NODES = {
     4: np.array([0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0]),
@@ -132,7 +132,7 @@ class BaseMotion:
         return self.position[:, -1]
 
 
-def rollout(robot: FreeFlyingRobot, trajectory: JointTrajectory, x,
+def rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
             base_rotation=None, base_position=None,
             discretization: Discretization = Discretization(), record: bool = False,
             theta_final=None) -> BaseMotion:
@@ -142,7 +142,7 @@ def rollout(robot: FreeFlyingRobot, trajectory: JointTrajectory, x,
     ----------
     robot : FreeFlyingRobot
         The system.
-    trajectory : JointTrajectory
+    trajectory : TrajectoryFamily
         Boundary conditions and duration.
     x : array_like, shape (P, 2n) or (2n,)
         Normalized coefficients, one row per trajectory.
@@ -192,7 +192,7 @@ def rollout(robot: FreeFlyingRobot, trajectory: JointTrajectory, x,
                       position=np.ascontiguousarray(poses[..., 3]))
 
 
-def rollout_stepwise(robot: FreeFlyingRobot, trajectory: JointTrajectory, x, q0,
+def rollout_stepwise(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x, q0,
                      steps: int, data: pin.Data | None = None) -> np.ndarray:
     """Reference rollout of one trajectory: a plain per-step loop on the manifold.
 

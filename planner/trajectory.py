@@ -1,70 +1,107 @@
-"""Joint trajectories: each joint a sinusoid of a 7th-order polynomial (paper eqs 3.1–3.11).
+"""Trajectory families: what a path family gives the rollout, limits, replay and report.
 
-For joint i with limits [lo_i, hi_i] the angle is ``theta_i(t) = D1_i sin(s_i(t)) + D2_i`` with
-``D1 = (hi - lo)/2`` and ``D2 = (hi + lo)/2`` (eq 3.2), so the limits can never be exceeded. In
-normalized time ``tau = t / t_f``, ``s_i(tau) = sum_k b_ik tau^k`` with ``b_ik = a_ik t_f^k``.
-The boundary conditions (3.3) fix ``b_0 = s_0``, ``b_1 = b_2 = 0`` and, with ``S = s_d - s_0``::
+A family is the set of rest-to-rest joint paths from ``theta_initial`` to ``theta_final`` in
+``duration`` seconds, indexed by a *shape* vector ``x`` of :attr:`TrajectoryFamily.dimension`
+numbers (the decision the optimizer searches, before the final joints of exact reach). Every
+member starts and ends at rest, inside the joint limits. What the rest of the planner needs:
 
-    b_3 =  10 S -    b_6 - 3 b_7
-    b_4 = -15 S +  3 b_6 + 8 b_7
-    b_5 =   6 S -  3 b_6 - 6 b_7
+- :meth:`TrajectoryFamily.evaluate_by_joint` (and :meth:`~TrajectoryFamily.evaluate`): angles,
+  rates and accelerations of many shapes at many times, optionally with a final joint state per
+  row (exact reach plans ``theta_final`` with the path);
+- :meth:`TrajectoryFamily.peak_derivative_bounds`: bounds provably >= the peak ``|theta_dot|``
+  and ``|theta_ddot|`` over all of ``[0, t_f]`` (the limits are checked on them);
+- :meth:`TrajectoryFamily.shape_box` and :meth:`TrajectoryFamily.neutral_shape`: the search box
+  and the plain path (the correction segment, the exact-reach start);
+- :meth:`TrajectoryFamily.coefficients` / :meth:`TrajectoryFamily.from_coefficients`: the shape
+  in the units a user reads and writes (``--coefficients``, result.json ``coefficients``);
+- :meth:`TrajectoryFamily.describe` and :func:`family_from_description`: the family in
+  result.json (``trajectory_family``), so that export and replay rebuild it.
 
-(the printed eq 3.9 has the opposite sign; see docs/paper-notes.md). The decision vector is
-``x = [b_16, b_17, b_26, b_27, ...]``, the paper's ``a`` (3.11) scaled to radians by ``t_f^6`` and
-``t_f^7``: :func:`to_paper_coefficients` converts.
+A new family is one module: a frozen dataclass subclass of :class:`TrajectoryFamily` whose extra
+fields (with defaults) are its options, decorated with :func:`register_family`; its options are
+then ``[trajectory]`` config keys, next to ``kind``.
 """
 
 from __future__ import annotations
 
-import functools
-import math
+import abc
+import dataclasses
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from .exceptions import TaskError
 
-_K = np.arange(8)
-#: Pieces of [0, t_f] on which :meth:`JointTrajectory.peak_derivative_bounds` bounds s_dot, s_ddot.
-PEAK_SUBINTERVALS = 16
+#: Registered families by name (``[trajectory] kind``).
+FAMILIES: dict = {}
+
+_BASE_FIELDS = ("theta_initial", "theta_final", "lower", "upper", "duration")
 
 
-def free_coefficient_basis() -> np.ndarray:
-    """Return ``B`` of shape (3, 8): coefficients b_0..b_7 as ``B @ [S, b_6, b_7]``."""
-    basis = np.zeros((3, 8))
-    basis[0, 3:6] = [10.0, -15.0, 6.0]
-    basis[1, 3:7] = [-1.0, 3.0, -3.0, 1.0]
-    basis[2, [3, 4, 5, 7]] = [-3.0, 8.0, -6.0, 1.0]
-    return basis
+def register_family(cls):
+    """Class decorator: make a :class:`TrajectoryFamily` subclass available by ``cls.kind``."""
+    if not (isinstance(cls, type) and issubclass(cls, TrajectoryFamily)):
+        raise TypeError("register_family takes a TrajectoryFamily subclass")
+    if not isinstance(getattr(cls, "kind", None), str) or not cls.kind:
+        raise TypeError(f"{cls.__name__}.kind must be a non-empty string")
+    FAMILIES[cls.kind] = cls
+    return cls
 
 
-def to_paper_coefficients(x, duration: float) -> np.ndarray:
-    """Convert normalized coefficients ``[b_16, b_17, ...]`` to the paper's ``a`` (t in s)."""
-    x = np.asarray(x, dtype=float)
-    scale = np.tile([duration ** -6, duration ** -7], x.shape[-1] // 2)
-    return x * scale
+def family_class(kind: str) -> type:
+    """The registered family ``kind``; a :class:`TaskError` naming the choices otherwise."""
+    _load_builtin()
+    try:
+        return FAMILIES[kind]
+    except (KeyError, TypeError):
+        raise TaskError(f"unknown trajectory kind {kind!r}; choose one of "
+                        f"{', '.join(map(repr, FAMILIES))}") from None
 
 
-def from_paper_coefficients(a, duration: float) -> np.ndarray:
-    """Convert the paper's ``a = [a_16, a_17, ...]`` (t in s) to normalized coefficients."""
-    a = np.asarray(a, dtype=float)
-    scale = np.tile([duration ** 6, duration ** 7], a.shape[-1] // 2)
-    return a * scale
+def family_options(kind: str) -> dict:
+    """Option names of family ``kind`` with their defaults (its ``[trajectory]`` keys)."""
+    cls = family_class(kind)
+    return {f.name: f.default for f in dataclasses.fields(cls) if f.name not in _BASE_FIELDS}
+
+
+def build_family(kind: str, theta_initial, theta_final, lower, upper, duration: float,
+                 options=None) -> TrajectoryFamily:
+    """The family ``kind`` with these boundary conditions and ``options`` (a mapping)."""
+    options = dict(options or {})
+    valid = family_options(kind)
+    unknown = sorted(set(options) - set(valid))
+    if unknown:
+        raise TaskError(f"trajectory kind {kind!r} has no option {unknown[0]!r}; its options: "
+                        f"{', '.join(valid) or 'none'}")
+    return family_class(kind)(np.asarray(theta_initial, float), np.asarray(theta_final, float),
+                              np.asarray(lower, float), np.asarray(upper, float),
+                              float(duration), **options)
+
+
+def family_from_description(description, theta_initial, theta_final, lower, upper,
+                            duration: float) -> TrajectoryFamily:
+    """Rebuild a family from :meth:`TrajectoryFamily.describe` (``None``: the paper's)."""
+    description = dict(description or {"kind": "paper"})
+    kind = description.pop("kind", "paper")
+    return build_family(kind, theta_initial, theta_final, lower, upper, duration, description)
 
 
 @dataclass(frozen=True, eq=False)
-class JointTrajectory:
-    """The family of joint trajectories from ``theta_initial`` to ``theta_final`` in ``duration``.
+class TrajectoryFamily(abc.ABC):
+    """Rest-to-rest joint paths from ``theta_initial`` to ``theta_final`` in ``duration``.
 
     Parameters
     ----------
     theta_initial, theta_final : ndarray, shape (n,)
         Joint angles at t = 0 and t = t_f [rad], strictly inside the limits.
     lower, upper : ndarray, shape (n,)
-        Joint limits [rad] that set D1 and D2 (eq 3.2).
+        Joint position limits [rad]; every member of the family stays within them.
     duration : float
         t_f [s].
     """
+
+    kind: ClassVar[str] = ""
 
     theta_initial: np.ndarray
     theta_final: np.ndarray
@@ -98,262 +135,86 @@ class JointTrajectory:
         return self.lower.shape[0]
 
     @property
+    @abc.abstractmethod
     def dimension(self) -> int:
-        """Size of the decision vector, 2n."""
-        return 2 * self.n_joints
+        """Size m of the shape vector."""
 
-    @property
-    def amplitude(self) -> np.ndarray:
-        """D1 = (upper - lower) / 2 [rad] (eq 3.2)."""
-        return 0.5 * (self.upper - self.lower)
+    @abc.abstractmethod
+    def evaluate_by_joint(self, x, t, derivatives: int = 2, theta_final=None) -> tuple:
+        """Angles (and derivatives) of shapes ``x`` (P, m) at times ``t`` (T,): (P, n, T) each.
 
-    @property
-    def offset(self) -> np.ndarray:
-        """D2 = (upper + lower) / 2 [rad] (eq 3.2)."""
-        return 0.5 * (self.upper + self.lower)
-
-    @property
-    def s_initial(self) -> np.ndarray:
-        """s_i(0) = arcsin((theta_0 - D2) / D1) (eq 3.6)."""
-        return np.arcsin((self.theta_initial - self.offset) / self.amplitude)
-
-    @property
-    def s_final(self) -> np.ndarray:
-        """s_i(t_f) = arcsin((theta_d - D2) / D1)."""
-        return np.arcsin((self.theta_final - self.offset) / self.amplitude)
-
-    def span(self, theta_final=None) -> np.ndarray:
-        """``S = s_d - s_0`` of eqs. (3.8)-(3.10): (n,), or (P, n) for per-row final joints.
-
-        Parameters
-        ----------
-        theta_final : array_like (P, n) or (n,), optional
-            Final joint angles Theta_d of each row, strictly inside the limits; the family's
-            own ``theta_final`` by default.
+        ``theta_final`` (P, n) gives each row its own final joints (the family's by default).
+        The time axis is last and the arrays C-contiguous (the rollout's layout). A row's
+        result must not depend on the rows beside it.
         """
-        if theta_final is None:
-            return self.s_final - self.s_initial
-        theta_final = np.asarray(theta_final, dtype=float)
-        return np.arcsin((theta_final - self.offset) / self.amplitude) - self.s_initial
 
-    def polynomial(self, x, theta_final=None) -> np.ndarray:
-        """Return the normalized coefficients b_0..b_7 of s, shape (P, n, 8), for x (P, 2n)."""
-        x = self._checked(x)
-        free = x.reshape(x.shape[0], self.n_joints, 2)
-        span = np.broadcast_to(self.span(theta_final), free.shape[:2])
-        b = np.stack([span, free[..., 0], free[..., 1]], axis=-1) @ free_coefficient_basis()
-        b[..., 0] = self.s_initial
-        return b
+    @abc.abstractmethod
+    def peak_derivative_bounds(self, x, theta_final=None) -> tuple:
+        """Bounds (P, n) each, provably >= the peak |theta_dot| and |theta_ddot| on [0, t_f]."""
 
-    def evaluate(self, x, t, derivatives: int = 2, theta_final=None):
-        """Joint angles and their time derivatives.
+    def shape_box(self, search_bound: float) -> tuple:
+        """Lower and upper corners (m,) of the shape's search box (``[search] bound``)."""
+        return (np.full(self.dimension, -float(search_bound)),
+                np.full(self.dimension, float(search_bound)))
+
+    def neutral_shape(self) -> np.ndarray:
+        """The plain path of the family (zeros: the family's simplest member)."""
+        return np.zeros(self.dimension)
+
+    def coefficients(self, x) -> np.ndarray:
+        """The shape in the units a user reads (result.json ``coefficients``)."""
+        return np.asarray(x, dtype=float).copy()
+
+    def from_coefficients(self, coefficients) -> np.ndarray:
+        """Inverse of :meth:`coefficients` (``--coefficients``)."""
+        return np.asarray(coefficients, dtype=float).copy()
+
+    def options(self) -> dict:
+        """The family's own options (its dataclass fields beyond the boundary conditions)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if f.name not in _BASE_FIELDS}
+
+    def describe(self) -> dict:
+        """``{"kind": ..., **options}``: what result.json records to rebuild the family."""
+        return {"kind": self.kind, **self.options()}
+
+    def with_endpoints(self, theta_initial, theta_final, duration: float | None = None):
+        """The same family (kind, options, limits) between other joint states."""
+        return dataclasses.replace(self, theta_initial=np.asarray(theta_initial, float),
+                                   theta_final=np.asarray(theta_final, float),
+                                   duration=self.duration if duration is None else duration)
+
+    def evaluate(self, x, t, derivatives: int = 2, theta_final=None) -> tuple:
+        """:meth:`evaluate_by_joint` with the time axis in the middle: (P, T, n) each.
 
         Parameters
         ----------
-        x : array_like, shape (P, 2n) or (2n,)
-            Normalized free coefficients.
+        x : array_like, shape (P, m) or (m,)
+            Shapes.
         t : array_like, shape (T,)
             Times [s].
         derivatives : int
             0, 1 or 2: how many time derivatives to return.
         theta_final : array_like (P, n), optional
-            Per-row final joint angles (see :meth:`span`); the family's own by default.
+            Per-row final joint angles; the family's own by default.
 
         Returns
         -------
         tuple of ndarray, each of shape (P, T, n)
             ``theta`` [rad], then ``theta_dot`` [rad/s] and ``theta_ddot`` [rad/s^2] as asked.
-
-        Notes
-        -----
-        ``s = s_0 + S p_S(tau) + b_6 p_6(tau) + b_7 p_7(tau)`` with the three fixed polynomials
-        of :func:`free_coefficient_basis`, tabulated once per call at the T times: every entry
-        of the result is a few elementwise operations, computed the same way whatever the
-        batch (so a row's result does not depend on the rows beside it).
         """
         return tuple(a.transpose(0, 2, 1)
                      for a in self.evaluate_by_joint(x, t, derivatives, theta_final))
 
-    def evaluate_by_joint(self, x, t, derivatives: int = 2, theta_final=None):
-        """:meth:`evaluate` with the time axis last: arrays of shape (P, n, T), C-contiguous.
-
-        The layout the rollout and the rate/acceleration checks use: reductions over time and
-        elementwise operations then run over contiguous memory.
-        """
-        x = self._checked(x)
-        tables = _basis_tables(np.asarray(t, dtype=float).reshape(-1), self.duration,
-                               derivatives)
-        span = self.span(theta_final)
-        s = self._phase(x, tables[0], with_start=True, span=span)
-        amplitude = self.amplitude[:, None]
-        sin_s = np.sin(s)
-        out = [amplitude * sin_s + self.offset[:, None]]
-        if derivatives >= 1:
-            s_dot = self._phase(x, tables[1], span=span)
-            amp_cos = amplitude * np.cos(s)
-            out.append(amp_cos * s_dot)
-        if derivatives >= 2:
-            s_ddot = self._phase(x, tables[2], span=span)
-            out.append(amp_cos * s_ddot - (amplitude * sin_s) * (s_dot * s_dot))
-        return tuple(out)
-
-    def peak_derivative_bounds(self, x, t=None, theta_final=None,
-                               subintervals: int = PEAK_SUBINTERVALS):
-        """Upper bounds of ``max |theta_dot|`` and ``max |theta_ddot|`` over all of [0, t_f].
-
-        ``|theta_dot| = D1 |cos s| |s_dot|`` and
-        ``|theta_ddot| = D1 |cos s s_ddot - sin s s_dot^2|
-        <= D1 (max|cos s| |s_ddot| + max|sin s| s_dot^2)`` (eq. (3.2) differentiated). On each
-        of ``subintervals`` equal pieces of [0, t_f] the polynomials s (degree 7), ``s_dot``
-        (6) and ``s_ddot`` (5) lie between their smallest and largest Bernstein coefficients
-        on that piece (:func:`_bernstein_tables`): that bounds ``|s_dot|``, ``|s_ddot|`` and the
-        range of s, hence ``|cos s|`` and ``|sin s|``, on the piece, and the bounds combine
-        them piece by piece. The bounds are provably >= the true peaks at *every* t, not
-        only at sample times (``tests/test_limits.py`` checks it against dense grids refined by
-        local maximization); they exceed them by O(1/subintervals^2). A relative 1e-12 is added
-        so that they also bound the rates and accelerations :meth:`evaluate` computes, rounding
-        included.
-
-        Parameters
-        ----------
-        x : array_like, shape (P, 2n) or (2n,)
-            Normalized free coefficients.
-        t : ignored
-            Kept for callers that pass their sample times: the bounds cover every t.
-        subintervals : int
-            Pieces of [0, t_f] (the bound tightens as their square).
-
-        Returns
-        -------
-        tuple of ndarray, each of shape (P, n)
-            Bounds on the peak rates [rad/s] and accelerations [rad/s^2] of each joint.
-        """
-        x = self._checked(x)
-        span = np.broadcast_to(self.span(theta_final), (x.shape[0], self.n_joints))
-        return peak_bounds(span, x[:, 0::2], x[:, 1::2], self.amplitude, self.duration,
-                           subintervals, self.s_initial)
-
-    def _checked(self, x) -> np.ndarray:
+    def checked(self, x) -> np.ndarray:
+        """``x`` as a (P, m) float array; a :class:`TaskError` if m is not the dimension."""
         x = np.atleast_2d(np.asarray(x, dtype=float))
         if x.shape[-1] != self.dimension:
-            raise TaskError(f"expected {self.dimension} coefficients (2 per joint), "
-                            f"got {x.shape[-1]}")
+            raise TaskError(f"expected {self.dimension} shape coefficients for the "
+                            f"{self.kind!r} trajectory family, got {x.shape[-1]}")
         return x
 
-    def _phase(self, x: np.ndarray, table: np.ndarray, with_start: bool = False,
-               span=None) -> np.ndarray:
-        """``s`` (or a time derivative, by ``table``) for coefficients x (P, 2n): (P, n, T).
 
-        ``span`` is ``S`` (n,) or per row (P, n); the family's own by default.
-        """
-        phi_span, phi6, phi7 = table
-        span = self.span() if span is None else span
-        fixed = span[..., None] * phi_span
-        if with_start:
-            fixed = self.s_initial[:, None] + fixed
-        return fixed + x[:, 0::2, None] * phi6 + x[:, 1::2, None] * phi7
-
-
-@functools.lru_cache(maxsize=32)
-def _basis_tables_cached(t_bytes: bytes, duration: float, derivatives: int) -> tuple:
-    tau = np.frombuffer(t_bytes, dtype=float) / duration
-    basis = free_coefficient_basis()  # (3, 8)
-    powers = tau[None, :] ** _K[:, None]  # (8, T)
-    tables = [basis @ powers]
-    if derivatives >= 1:
-        d_powers = np.zeros_like(powers)
-        d_powers[1:] = _K[1:, None] * powers[:-1]
-        tables.append((basis @ d_powers) / duration)
-    if derivatives >= 2:
-        dd_powers = np.zeros_like(powers)
-        dd_powers[2:] = (_K[2:, None] * (_K[2:, None] - 1)) * powers[:-2]
-        tables.append((basis @ dd_powers) / duration ** 2)
-    for table in tables:
-        table.flags.writeable = False
-    return tuple(tables)
-
-
-def _basis_tables(t: np.ndarray, duration: float, derivatives: int) -> tuple:
-    """``[p_S, p_6, p_7]`` and their time derivatives at times t [s]: (3, T) tables.
-
-    Entry k holds the k-th derivative with respect to t [1/s^k] (the chain rule's ``t_f^-k``
-    folded in). ``p(0) = p'(0) = p''(0) = 0`` and ``p(1) = [1, 0, 0]``, ``p'(1) = p''(1) = 0``
-    hold exactly, since the powers of 0 and 1 are exact. Tables are cached by time grid: the
-    optimizer evaluates the same node and sample times over and over.
-    """
-    return _basis_tables_cached(np.ascontiguousarray(t, dtype=float).tobytes(),
-                                float(duration), int(derivatives))
-
-
-def _bernstein_matrix(degree: int, start: float, width: float) -> np.ndarray:
-    """``M`` (d+1, d+1): Bernstein coefficients on [start, start + width] = M @ monomials.
-
-    With ``tau = start + width u``, ``c'_j = sum_k c_k C(k, j) start^(k-j) width^j`` are the
-    coefficients in u, and ``beta_i = sum_{j <= i} C(i, j) / C(d, j) c'_j``.
-    """
-    comb = np.array([[math.comb(k, j) for j in range(degree + 1)] for k in range(degree + 1)],
-                    dtype=float)
-    shift = np.array([[comb[k, j] * start ** (k - j) * width ** j if j <= k else 0.0
-                       for k in range(degree + 1)] for j in range(degree + 1)])
-    raise_ = np.array([[comb[i, j] / comb[degree, j] if j <= i else 0.0
-                        for j in range(degree + 1)] for i in range(degree + 1)])
-    return raise_ @ shift
-
-
-@functools.lru_cache(maxsize=8)
-def _bernstein_tables(subintervals: int) -> tuple:
-    """Bernstein coefficients of ``p``, ``d p / d tau``, ``d^2 p / d tau^2``, p = [p_S, p_6, p_7].
-
-    Shapes (3, m, 8), (3, m, 7) and (3, m, 6): per free polynomial, per piece of [0, 1].
-    """
-    basis = free_coefficient_basis()  # (3, 8) monomial coefficients in tau
-    first = basis[:, 1:] * _K[1:]  # (3, 7): degree 6
-    second = first[:, 1:] * _K[1:7]  # (3, 6): degree 5
-    width = 1.0 / subintervals
-    tables = []
-    for poly in (basis, first, second):
-        degree = poly.shape[1] - 1
-        mats = np.stack([_bernstein_matrix(degree, k * width, width)
-                         for k in range(subintervals)])  # (m, d+1, d+1)
-        table = np.einsum("mij,pj->pmi", mats, poly)
-        table.flags.writeable = False
-        tables.append(table)
-    return tuple(tables)
-
-
-def _max_abs_cos_sin(lo: np.ndarray, hi: np.ndarray):
-    """``max |cos|`` and ``max |sin|`` over each interval [lo, hi]."""
-    def peak(f, lo, hi, shift):  # |f| reaches 1 at shift + k pi
-        hits = np.floor((hi - shift) / np.pi) >= np.ceil((lo - shift) / np.pi)
-        return np.where(hits, 1.0, np.maximum(np.abs(f(lo)), np.abs(f(hi))))
-    return peak(np.cos, lo, hi, 0.0), peak(np.sin, lo, hi, 0.5 * np.pi)
-
-
-def peak_bounds(span, b6, b7, amplitude, duration: float, subintervals: int = PEAK_SUBINTERVALS,
-                s_initial=0.0):
-    """Bounds of the peak |theta_dot|, |theta_ddot| per row and joint (see the method above).
-
-    ``span`` is ``S = s_d - s_0`` and ``b6``, ``b7`` the free coefficients, each (P, n) (a span
-    per row is fine); ``amplitude`` is D1 (n,), ``s_initial`` s_0 (n,). On each piece the
-    range of s (its Bernstein hull) also bounds ``|cos s|`` and ``|sin s|``, which makes the
-    bounds converge to the true peaks. Returns two arrays (P, n).
-    """
-    tables = _bernstein_tables(int(subintervals))
-    b6 = np.asarray(b6, float)
-    coeffs = np.stack([np.broadcast_to(span, b6.shape), b6, np.asarray(b7, float)], axis=-1)
-
-    def bernstein(table):  # (P n, d+1, m), as one (P n, 3) x (3, (d+1) m) product
-        t = table.transpose(0, 2, 1)
-        return (coeffs.reshape(-1, 3) @ t.reshape(3, -1)).reshape((-1,) + t.shape[1:])
-
-    phase, first, second = tables
-
-    s = bernstein(phase)  # the Bernstein hull of s - s_0; s_0 (n,) is added per joint
-    start = np.broadcast_to(np.asarray(s_initial, float), b6.shape).reshape(-1, 1)
-    cos_peak, sin_peak = _max_abs_cos_sin(s.min(axis=1) + start, s.max(axis=1) + start)
-    s_dot = np.abs(bernstein(first)).max(axis=1) / duration
-    s_ddot = np.abs(bernstein(second)).max(axis=1) / duration ** 2
-    inflate = 1.0 + 1e-12
-    rate = (cos_peak * s_dot).max(axis=1).reshape(b6.shape)
-    acceleration = (cos_peak * s_ddot + sin_peak * s_dot * s_dot).max(axis=1).reshape(b6.shape)
-    return amplitude * rate * inflate, amplitude * acceleration * inflate
+def _load_builtin():
+    """Register the shipped families (imported lazily: they import this module)."""
+    from .families import paper  # noqa: F401

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.problem import build_problem
+from planner.assemble import build_problem
 from planner.robot import load_robot
 from planner.task import Task
 

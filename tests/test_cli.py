@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 import planner.io
+from planner.assemble import build_problem
 from planner.config import load_settings
 from planner.exceptions import (
     ConfigError,
@@ -32,7 +33,6 @@ from planner.exceptions import (
 )
 from planner.io import atomic_write_json, json_text
 from planner.plan import evaluate_coefficients, optimize
-from planner.problem import build_problem
 from planner.report import TIMING_FIELDS
 from planner.robot import load_robot
 from planner.rollout import Discretization

@@ -239,13 +239,13 @@ def test_clearance_term_bounds_the_exact_shortfall_and_rechecks_densely(paper_co
     import json
 
     from planner.clearance import ClearanceTerm
-    from planner.trajectory import JointTrajectory
+    from planner.families.paper import PaperFamily
 
     robot = paper_collision.robot
     term = ClearanceTerm(paper_collision, build_proxy(paper_collision), clearance=0.02,
                          samples=32)
     x = np.random.default_rng(6).uniform(-5, 5, (30, 12))
-    dip = JointTrajectory(np.zeros(6), np.array([0.0, 0.9, 0.3, 0.0, -0.4, 0.0]),
+    dip = PaperFamily(np.zeros(6), np.array([0.0, 0.9, 0.3, 0.0, -0.4, 0.0]),
                           robot.lower, robot.upper, 8.0)
     t = np.linspace(0.0, 8.0, 32)
     exact = np.stack([paper_collision.distances(th) for th in dip.evaluate(x, t, 0)[0]])
@@ -260,7 +260,7 @@ def test_clearance_term_bounds_the_exact_shortfall_and_rechecks_densely(paper_co
     at = paper_collision.distances(dip.evaluate(x[:1], [found.t], 0)[0][0])[0]
     assert found.t in t_dense and at.min() == pytest.approx(found.min_distance, abs=1e-5)
     assert json.loads(json.dumps(found.as_dict()))["pair"] == list(found.pair)
-    clear = JointTrajectory(np.zeros(6), np.array([0.3, -0.2, 0.1, 0.2, 0.1, 0.0]),
+    clear = PaperFamily(np.zeros(6), np.array([0.3, -0.2, 0.1, 0.2, 0.1, 0.0]),
                             robot.lower, robot.upper, 8.0)
     assert term.penalty(clear, np.zeros((1, 12)))[0] == 0.0
     assert term.check_path(clear, np.zeros(12)).min_distance > 0.02

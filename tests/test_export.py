@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from planner import export, solve
-from planner.trajectory import JointTrajectory
+from planner.families.paper import PaperFamily
 
 TOL = 1e-12
 
@@ -26,7 +26,7 @@ def result(tmp_path_factory):
 
 def family(doc):
     """The paper's family built here from the fields, independently of the export's helper."""
-    traj = JointTrajectory(np.array(doc["joint_initial"]), np.array(doc["joint_final"]),
+    traj = PaperFamily(np.array(doc["joint_initial"]), np.array(doc["joint_final"]),
                            np.array(doc["joint_lower"]), np.array(doc["joint_upper"]),
                            doc["duration"])
     return traj, np.array(doc["coefficients_normalized"])

@@ -21,10 +21,10 @@ from test_cli import PAPER, _snapshot, assert_bad_input, write
 
 import planner.parallel
 import planner.plots
+from planner.assemble import build_problem
 from planner.exceptions import OutputError
 from planner.io import MAX_INPUT_BYTES, read_bytes, staged_output
 from planner.parallel import ParallelObjective, max_workers
-from planner.problem import build_problem
 from planner.robot import load_robot
 from planner.rollout import Discretization
 from planner.solve import main

@@ -13,10 +13,10 @@ from hypothesis import strategies as st
 
 from planner.config import validate
 from planner.exceptions import ConfigError, TaskError
+from planner.families.paper import PaperFamily, peak_bounds
 from planner.mount import mount_arm
 from planner.robot import load_robot
 from planner.task import Task
-from planner.trajectory import JointTrajectory, peak_bounds
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +139,7 @@ def trajectories(draw):
     thetad = lower + (upper - lower) * np.array([draw(inside) for _ in range(n)])
     duration = draw(st.floats(0.5, 10.0))
     x = np.array([draw(st.floats(-40.0, 40.0)) for _ in range(2 * n)])
-    return JointTrajectory(theta0, thetad, lower, upper, duration), x
+    return PaperFamily(theta0, thetad, lower, upper, duration), x
 
 
 @settings(max_examples=150, deadline=None)
@@ -154,7 +154,7 @@ def test_peak_bounds_are_never_below_the_true_peaks(case):
 
 def test_peak_bounds_of_the_paper_case_at_4_s_hold_between_samples(paper_robot):
     """The issue's case: at t_f = 4 s, peaks between the 101 samples exceed the sampled ones."""
-    traj = JointTrajectory(np.zeros(6), np.array([0.9, -0.4, 0.8, 0.3, -1.1, 0.6]),
+    traj = PaperFamily(np.zeros(6), np.array([0.9, -0.4, 0.8, 0.3, -1.1, 0.6]),
                            paper_robot.lower, paper_robot.upper, 4.0)
     x = np.random.default_rng(7).uniform(-5, 5, (20, 12))
     rate_bound, acc_bound = traj.peak_derivative_bounds(x)
@@ -172,7 +172,7 @@ def test_peak_bounds_take_a_span_per_row(paper_robot):
     rng = np.random.default_rng(3)
     finals = rng.uniform(-1.5, 1.5, (5, 6))
     x = rng.uniform(-5, 5, (5, 12))
-    rows = [JointTrajectory(np.zeros(6), f, lower, upper, 6.0) for f in finals]
+    rows = [PaperFamily(np.zeros(6), f, lower, upper, 6.0) for f in finals]
     span = np.stack([r.s_final - r.s_initial for r in rows])
     rate, acc = peak_bounds(span, x[:, 0::2], x[:, 1::2], rows[0].amplitude, 6.0,
                             s_initial=rows[0].s_initial)
@@ -183,7 +183,7 @@ def test_peak_bounds_take_a_span_per_row(paper_robot):
 
 
 def test_per_joint_limits_reach_the_objective(paper_robot):
-    from planner.problem import build_problem
+    from planner.assemble import build_problem
 
     loose = [100.0] * 6
     tight = loose[:2] + [1e-3] + loose[3:]

@@ -5,7 +5,9 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
+from planner.assemble import build_problem
 from planner.coupling import base_twists
+from planner.families.paper import PaperFamily
 from planner.lie import (
     exp_se3,
     quaternion_wxyz_to_rotation,
@@ -13,11 +15,9 @@ from planner.lie import (
     twist_bracket,
 )
 from planner.mount import mount_arm
-from planner.problem import build_problem
 from planner.robot import load_robot
 from planner.rollout import Discretization, rollout, rollout_stepwise
 from planner.task import Task
-from planner.trajectory import JointTrajectory
 
 
 def reference_final_pose(robot, traj, x, rot0, pos0):
@@ -98,7 +98,7 @@ def test_momentum_stays_zero_and_com_does_not_move(paper_robot, paper_problem, s
 
 def test_same_path_in_double_time_ends_in_the_same_pose(paper_robot, paper_problem, samples):
     traj = paper_problem.trajectory
-    slow = JointTrajectory(traj.theta_initial, traj.theta_final, traj.lower, traj.upper,
+    slow = PaperFamily(traj.theta_initial, traj.theta_final, traj.lower, traj.upper,
                            2 * traj.duration)
     fast_motion = rollout(paper_robot, traj, samples)
     slow_motion = rollout(paper_robot, slow, samples)

@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 from conftest import PAPER_BASE_POSITION, PAPER_TARGET
 
+from planner.assemble import build_problem
 from planner.exceptions import TaskError, UnreachableTargetError
-from planner.problem import build_problem
 from planner.task import Task, base_offset, solve_ik
 
 

@@ -1,4 +1,4 @@
-"""The sinusoidal 7th-order polynomial joint trajectories (eqs 3.1-3.11)."""
+"""The sinusoidal 7th-order polynomial joint trajectories (eqs. (3.1)-(3.11))."""
 
 import numpy as np
 import pytest
@@ -7,8 +7,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from planner.exceptions import TaskError
-from planner.trajectory import (
-    JointTrajectory,
+from planner.families.paper import (
+    PaperFamily,
     free_coefficient_basis,
     from_paper_coefficients,
     to_paper_coefficients,
@@ -18,7 +18,7 @@ LOWER = np.array([-np.pi, -2.0, -1.0, -3.0, -0.5, -2.9])
 UPPER = np.array([np.pi, 2.5, 1.5, -0.1, 2.0, 3.7])
 THETA0 = np.array([0.0, 0.3, 0.2, -1.0, 1.0, 0.5])
 THETAD = np.array([-1.2, 2.1, -0.8, -2.5, 0.1, 3.2])
-TRAJ = JointTrajectory(THETA0, THETAD, LOWER, UPPER, 6.0)
+TRAJ = PaperFamily(THETA0, THETAD, LOWER, UPPER, 6.0)
 
 coefficients = arrays(np.float64, (12,), elements=st.floats(-50, 50))
 
@@ -93,9 +93,9 @@ def test_invalid_trajectories(kwargs, match):
     args = dict(theta_initial=THETA0, theta_final=THETAD, lower=LOWER, upper=UPPER, duration=6.0)
     args.update(kwargs)
     with pytest.raises(TaskError, match=match):
-        JointTrajectory(**args)
+        PaperFamily(**args)
 
 
 def test_wrong_number_of_coefficients():
-    with pytest.raises(TaskError, match="expected 12 coefficients"):
+    with pytest.raises(TaskError, match="expected 12 shape coefficients"):
         TRAJ.evaluate(np.zeros(11), [0.0])
