@@ -102,8 +102,8 @@ def plan_table(problem, term, generations: int, rounds: int) -> str:
     The clearance term enters as ``F + penalty / K_clear`` with ``K_clear = 2 mm`` (the weight
     of the base position error): the cost is what matters here, not the weight.
     """
-    minimize, params_cls = OPTIMIZERS["mspso"]
-    params = dataclasses.replace(params_cls(), generations=generations, polish_evaluations=0)
+    spec = OPTIMIZERS["mspso"]
+    params = dataclasses.replace(spec.params(), generations=generations, polish_evaluations=0)
 
     def with_clearance(x):
         return problem.objective(x) + term.penalty(problem.trajectory, x) / 2e-3
@@ -113,7 +113,7 @@ def plan_table(problem, term, generations: int, rounds: int) -> str:
     for _ in range(rounds):
         for name, f in runs.items():
             start = time.perf_counter()
-            minimize(f, problem.lower, problem.upper, np.random.default_rng(0), params)
+            spec.minimize(f, problem.lower, problem.upper, np.random.default_rng(0), params)
             times[name].append(time.perf_counter() - start)
     base = min(times["F (the paper's)"])
     rows = [[name, fmt(min(v)), fmt(float(np.median(v))), fmt(min(v) / base)]

@@ -47,10 +47,11 @@ def summary(values) -> str:
 
 def run(name: str, function, half_width: float, seeds, polish: bool):
     """Best values and evaluations of optimizer ``name`` on ``function``, one per seed."""
-    minimize, params_cls = OPTIMIZERS[name]
-    params = params_cls() if polish else dataclasses.replace(params_cls(), polish_evaluations=0)
+    spec = OPTIMIZERS[name]
+    params = spec.params() if polish else dataclasses.replace(spec.params(), polish_evaluations=0)
     lower, upper = np.full(D, -half_width), np.full(D, half_width)
-    results = [minimize(function, lower, upper, np.random.default_rng(s), params) for s in seeds]
+    results = [spec.minimize(function, lower, upper, np.random.default_rng(s), params)
+               for s in seeds]
     return [r.fun for r in results], [r.evaluations for r in results]
 
 

@@ -107,7 +107,7 @@ def plan_rows(problem, workers_list, rounds: int, optimizer: str = "mspso", seed
 
 def breakdown(problem, workers: int, optimizer: str = "mspso", seed: int = 0):
     """Time inside objective calls vs in the optimizer, for one run with ``workers``."""
-    minimize, params_cls = OPTIMIZERS[optimizer]
+    spec = OPTIMIZERS[optimizer]
     spent = [0.0, 0]
     start = time.perf_counter()
     with ParallelObjective(problem, workers) as objective:
@@ -120,7 +120,8 @@ def breakdown(problem, workers: int, optimizer: str = "mspso", seed: int = 0):
             spent[1] += 1
             return out
 
-        minimize(timed, problem.lower, problem.upper, np.random.default_rng(seed), params_cls())
+        spec.minimize(timed, problem.lower, problem.upper, np.random.default_rng(seed),
+                      spec.params())
         searched = time.perf_counter()
     total = time.perf_counter() - start
     return {"total": total, "start": started - start, "search": searched - started,
@@ -177,9 +178,9 @@ def main(argv=None) -> int:
                  evaluations / loop_wall_nodes, min(walls[1]) / loop_wall_nodes])
     if args.full:
         start = time.perf_counter()
-        minimize, params_cls = OPTIMIZERS["mspso"]
-        full = minimize(StepwiseObjective(problem, steps), problem.lower, problem.upper,
-                        np.random.default_rng(args.seed), params_cls())
+        spec = OPTIMIZERS["mspso"]
+        full = spec.minimize(StepwiseObjective(problem, steps), problem.lower, problem.upper,
+                        np.random.default_rng(args.seed), spec.params())
         wall = time.perf_counter() - start
         rows.append([f"per-step loop, {steps} steps, run (F = {full.fun:.6g})",
                      full.evaluations, wall, None, full.evaluations / wall,

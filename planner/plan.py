@@ -15,8 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import TaskError
-from .optimizers import OPTIMIZERS, OptimizeResult
-from .optimizers.polish import polish_result
+from .optimizers import OPTIMIZERS, OptimizeResult, minimize
 from .parallel import ParallelObjective, max_workers
 from .problem import PlanningProblem
 from .refine import Refinement
@@ -118,11 +117,11 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         Called with ``"refine"`` when the refine stage starts (progress).
     """
     try:
-        minimize, params_cls = OPTIMIZERS[optimizer]
-    except KeyError:
+        spec = OPTIMIZERS[optimizer]
+    except (KeyError, TypeError):
         raise TaskError(f"unknown optimizer '{optimizer}'; choose one of "
                         f"{', '.join(OPTIMIZERS)}") from None
-    params = params_cls()
+    params = spec.params()
     if generations is not None:
         if isinstance(generations, bool) or int(generations) != generations or generations < 0:
             raise TaskError(f"generations must be an integer >= 0, got {generations}")
@@ -149,12 +148,9 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     pool = ParallelObjective(problem, workers)
     try:
         with pool as objective:
-            # the swarm, then its polish (what minimize does itself), so the polish can report
-            result = minimize(objective, problem.lower, problem.upper, rng,
-                              dataclasses.replace(params, polish_evaluations=0),
-                              callback=callback, x0=problem.start_point())
-            result = polish_result(result, _reporting(objective, polish_callback, params),
-                                   problem.lower, problem.upper, params.polish_evaluations)
+            result = minimize(spec, objective, problem.lower, problem.upper, rng, params,
+                              callback=callback, x0=problem.start_point(),
+                              polish_callback=polish_callback)
     except KeyboardInterrupt:
         if result is None:
             raise
@@ -173,22 +169,6 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
                 wall_time_s=time.perf_counter() - start, theta_final=theta,
                 refinement=refinement)
-
-
-def _reporting(objective, callback, params):
-    """``objective`` that also tells ``callback`` the rows it evaluated (the polish's)."""
-    if callback is None or params.polish_evaluations == 0:
-        return objective
-    spent = [0]
-
-    def reported(X):
-        if spent[0] == 0:
-            callback(0, params.polish_evaluations)
-        values = objective(X)
-        spent[0] += len(X)
-        callback(spent[0], params.polish_evaluations)
-        return values
-    return reported
 
 
 def evaluate_coefficients(problem: PlanningProblem, coefficients) -> Plan:

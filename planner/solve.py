@@ -212,7 +212,7 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     if coefficients is not None:
         plan = evaluate_coefficients(problem, coefficients)
     else:
-        params = OPTIMIZERS[optimizer][1]()
+        params = OPTIMIZERS[optimizer].params()
         total = params.generations if generations is None else generations
         progress.stage("search", total, "gen")
 

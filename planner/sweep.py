@@ -159,7 +159,7 @@ def _resolved_generations(settings, generations):
         return generations
     if settings.optimizer.get("generations") is not None:
         return settings.optimizer["generations"]
-    return OPTIMIZERS[settings.optimizer.get("name", "mspso")][1]().generations
+    return OPTIMIZERS[settings.optimizer.get("name", "mspso")].params().generations
 
 
 def _validate(settings, grid) -> list:

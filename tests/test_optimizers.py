@@ -18,18 +18,20 @@ from planner.optimizers import (
     OptimizeResult,
     SimulatedAnnealingPSOParams,
     functions,
+    minimize,
     minimize_mspso,
     minimize_pso,
     minimize_sapso,
     with_generations,
 )
 from planner.optimizers import mspso as mspso_module
-from planner.optimizers.base import confine_to_box, has_converged, swarm_spread
 from planner.optimizers.functions import (
     ROSENBROCK_LOCAL_MINIMUM_12D,
     rosenbrock,
     rosenbrock_gradient,
 )
+from planner.optimizers.kernels import confine_to_box, constriction_factor, swarm_spread
+from planner.optimizers.loop import has_converged
 from planner.optimizers.mspso import (
     child_velocity_limit,
     child_velocity_update,
@@ -37,11 +39,13 @@ from planner.optimizers.mspso import (
     mutation,
     replace_worst,
 )
-from planner.optimizers.pso import constriction_factor
 from planner.optimizers.sapso import boltzmann_roulette, initial_temperature
 
 D = 12
 SHIFT = np.linspace(-2.0, 3.0, D)  # known minimiser of the shifted sphere and Rastrigin
+#: The shipped optimizers, whose tuning tests keep their own tolerances.
+TUNED = ("mspso", "sapso", "pso")
+#: Every registered optimizer (the toy one of tests/plugins.py too): the contract tests.
 NAMES = tuple(OPTIMIZERS)
 
 
@@ -55,25 +59,36 @@ RASTRIGIN_BOX = SPHERE_BOX
 
 
 def run(name, objective, box, seed, params=None, callback=None):
-    minimize, params_class = OPTIMIZERS[name]
-    params = params_class() if params is None else params
-    return minimize(objective, *box, np.random.default_rng(seed), params, callback)
+    return minimize(name, objective, *box, np.random.default_rng(seed), params, callback)
+
+
+SMALL = {
+    "mspso": MultiSwarmPSOParams(
+        elite_size=6, child_size=5, child_inertia=(0.2, 0.6, 1.0), generations=6
+    ),
+    "sapso": SimulatedAnnealingPSOParams(swarm_size=8, generations=6),
+    "pso": GlobalBestPSOParams(swarm_size=8, generations=6),
+}
 
 
 def small_params(name, **changes):
-    """Small swarms and budgets for the behavioural tests."""
-    base = {
-        "mspso": MultiSwarmPSOParams(
-            elite_size=6, child_size=5, child_inertia=(0.2, 0.6, 1.0), generations=6
-        ),
-        "sapso": SimulatedAnnealingPSOParams(swarm_size=8, generations=6),
-        "pso": GlobalBestPSOParams(swarm_size=8, generations=6),
-    }[name]
+    """Small swarms and budgets for the behavioural tests (any other optimizer: 6 generations)."""
+    base = SMALL.get(name) or with_generations(OPTIMIZERS[name].params(), 6)
     return dataclasses.replace(base, **changes)
 
 
 def calls_per_generation(name):
-    return 2 if name == "mspso" else 1
+    """Objective calls per generation, counted on a 1-generation run."""
+    calls = []
+
+    def objective(X):
+        calls.append(len(X))
+        return sphere(X)
+
+    run(name, objective, SPHERE_BOX, 0, small_params(name, generations=0, polish_evaluations=0))
+    initial = len(calls)
+    run(name, objective, SPHERE_BOX, 0, small_params(name, generations=1, polish_evaluations=0))
+    return len(calls) - 2 * initial
 
 
 # --- known-answer problems at the default (paper) budgets -----------------------------------
@@ -87,10 +102,10 @@ SWARM_SPHERE_TOLERANCE = {"mspso": 1e-6, "sapso": 1e-2, "pso": 1e-8}
 
 def swarm_only(name, **changes):
     """The default parameters without the final polish: the paper's methods alone."""
-    return dataclasses.replace(OPTIMIZERS[name][1](), polish_evaluations=0, **changes)
+    return dataclasses.replace(OPTIMIZERS[name].params(), polish_evaluations=0, **changes)
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", TUNED)
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_sphere_reaches_minimum(name, seed):
     result = run(name, sphere, SPHERE_BOX, seed)
@@ -99,7 +114,7 @@ def test_sphere_reaches_minimum(name, seed):
     assert result.status == "max_generations" and result.polish.status == "converged"
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", TUNED)
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_sphere_swarm_alone_gets_close(name, seed):
     result = run(name, sphere, SPHERE_BOX, seed, swarm_only(name))
@@ -116,7 +131,7 @@ def test_sphere_swarm_alone_gets_close(name, seed):
 ROSENBROCK_GLOBAL_OF_TEN = {"mspso": 10, "sapso": 6, "pso": 8}
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", TUNED)
 def test_rosenbrock_reaches_the_minimum(name):
     reached = 0
     for seed in range(10):
@@ -132,7 +147,7 @@ def test_rosenbrock_reaches_the_minimum(name):
     assert reached >= ROSENBROCK_GLOBAL_OF_TEN[name]
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", TUNED)
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_rosenbrock_swarm_alone_reaches_the_valley(name, seed):
     # The swarms alone do not reach f = 0 within their default budgets (20-seed range
@@ -142,7 +157,7 @@ def test_rosenbrock_swarm_alone_reaches_the_valley(name, seed):
     assert result.fun < result.history[0].min() / 20.0
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", TUNED)
 def test_rastrigin_beats_random_search(name):
     lower, upper = RASTRIGIN_BOX
     values = []
@@ -184,7 +199,8 @@ def test_default_budgets():
 
 
 def test_with_generations_sets_the_budget():
-    for name, (_, params_class) in OPTIMIZERS.items():
+    for name, spec in OPTIMIZERS.items():
+        params_class = spec.params
         params = with_generations(params_class(), 3)
         assert params.generations == 3 and isinstance(params, params_class)
         result = run(name, sphere, SPHERE_BOX, 0, params)
@@ -473,7 +489,7 @@ def test_has_converged():
 
 @pytest.mark.parametrize("name", NAMES)
 def test_convergence_stops_the_run(name):
-    _, params_class = OPTIMIZERS[name]
+    params_class = OPTIMIZERS[name].params
     result = run(name, sphere, SPHERE_BOX, 0, with_generations(params_class(), 2000))
     assert result.status == "converged" and not result.interrupted
     assert result.generations < 2000 and result.fun < 1e-10
@@ -521,12 +537,14 @@ def test_objective_sees_big_batches(name):
         sizes.append(len(X))
         return sphere(X)
 
-    result = run(name, objective, SPHERE_BOX, 0, with_generations(OPTIMIZERS[name][1](), 3))
-    swarm_calls = 7 if name == "mspso" else 4
+    result = run(name, objective, SPHERE_BOX, 0, with_generations(OPTIMIZERS[name].params(), 3))
+    swarm_calls = 1 + 3 * calls_per_generation(name)
     if name == "mspso":
         assert sizes[:swarm_calls] == [200] + [200, 40] * 3
-    else:
+    elif name in TUNED:
         assert sizes[:swarm_calls] == [40] * 4
+    else:  # a whole population per call, never one row at a time
+        assert min(sizes[:swarm_calls]) > 1
     # then the polish: one call of D + 1 rows per gradient
     assert len(sizes) > swarm_calls and set(sizes[swarm_calls:]) == {D + 1}
     assert sum(sizes[swarm_calls:]) == result.polish.evaluations

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from planner.optimizers import OPTIMIZERS
+from planner.optimizers import OPTIMIZERS, minimize
 from planner.optimizers.polish import difference_steps, polish
 
 D = 6
@@ -146,18 +146,28 @@ def test_keyboard_interrupt_keeps_the_best_point_so_far():
 # --- the optimizers end with it ----------------------------------------------------------
 
 
+SMALL = {
+    "mspso": dict(elite_size=6, child_size=5, child_inertia=(0.2, 0.6, 1.0), generations=5),
+    "sapso": dict(swarm_size=8, generations=5),
+    "pso": dict(swarm_size=8, generations=5),
+}
+
+
 def small(name, **changes):
-    params = {
-        "mspso": dict(elite_size=6, child_size=5, child_inertia=(0.2, 0.6, 1.0), generations=5),
-        "sapso": dict(swarm_size=8, generations=5),
-        "pso": dict(swarm_size=8, generations=5),
-    }[name]
-    return OPTIMIZERS[name][1](**params, **changes)
+    """Small swarms of 5 generations (another optimizer: its defaults, 5 generations)."""
+    return OPTIMIZERS[name].params(**{"generations": 5, **SMALL.get(name, {}), **changes})
 
 
-def run(name, objective, params):
-    minimize = OPTIMIZERS[name][0]
-    return minimize(objective, LOWER, UPPER, np.random.default_rng(4), params)
+def run(name, objective, params, callback=None):
+    return minimize(name, objective, LOWER, UPPER, np.random.default_rng(4), params, callback)
+
+
+def swarm_calls(name, generations=5):
+    """Objective calls of the swarm part of a run of ``small(name)``."""
+    calls = []
+    run(name, lambda X: calls.append(0) or quadratic(X),
+        small(name, generations=generations, polish_evaluations=0))
+    return len(calls)
 
 
 @pytest.mark.parametrize("name", OPTIMIZERS)
@@ -176,18 +186,17 @@ def test_optimizers_polish_their_best_point(name):
 
 @pytest.mark.parametrize("name", OPTIMIZERS)
 def test_an_interrupted_search_is_not_polished(name):
-    result = OPTIMIZERS[name][0](quadratic, LOWER, UPPER, np.random.default_rng(4), small(name),
-                                 lambda info: info.generation == 2)
+    result = run(name, quadratic, small(name), lambda info: info.generation == 2)
     assert result.status == "interrupted" and result.polish is None
 
 
 @pytest.mark.parametrize("name", OPTIMIZERS)
 def test_keyboard_interrupt_during_the_polish(name):
-    swarm_calls = 1 + 5 * (2 if name == "mspso" else 1)
+    swarm = swarm_calls(name)
     calls = []
 
     def objective(X):
-        if len(calls) == swarm_calls + 2:
+        if len(calls) == swarm + 2:
             raise KeyboardInterrupt
         calls.append(len(X))
         return quadratic(X)
@@ -202,4 +211,4 @@ def test_keyboard_interrupt_during_the_polish(name):
 @pytest.mark.parametrize("name", OPTIMIZERS)
 def test_polish_budget_is_validated(name):
     with pytest.raises(ValueError, match="polish_evaluations"):
-        dataclasses.replace(OPTIMIZERS[name][1](), polish_evaluations=-5)
+        dataclasses.replace(OPTIMIZERS[name].params(), polish_evaluations=-5)

@@ -66,22 +66,22 @@ def test_seeds_choose_the_ik_branch(paper_problem):
 def test_start_point_is_the_first_particle_and_changes_nothing_else():
     lower, upper = -np.ones(4), np.ones(4)
     x0 = np.array([0.1, -0.2, 0.3, 0.0])
-    for name, (minimize, params_cls) in OPTIMIZERS.items():
+    for name, spec in OPTIMIZERS.items():
         seen = []
 
         def f(x):
             seen.append(np.array(x))
             return sphere(x)
 
-        params = params_cls(generations=0, polish_evaluations=0)
-        minimize(f, lower, upper, np.random.default_rng(0), params, x0=x0)
+        params = spec.params(generations=0, polish_evaluations=0)
+        spec.minimize(f, lower, upper, np.random.default_rng(0), params, x0=x0)
         with_start = seen[0]
         seen.clear()
-        minimize(f, lower, upper, np.random.default_rng(0), params)
+        spec.minimize(f, lower, upper, np.random.default_rng(0), params)
         assert np.array_equal(with_start[0], x0), name
         assert np.array_equal(with_start[1:], seen[0][1:]), name
         with pytest.raises(ValueError):
-            minimize(f, lower, upper, np.random.default_rng(0), params, x0=2 * np.ones(4))
+            spec.minimize(f, lower, upper, np.random.default_rng(0), params, x0=2 * np.ones(4))
 
 
 @pytest.fixture(scope="module")

@@ -25,7 +25,7 @@ Step 6 (each generation, elite)
     elite swarm is evaluated in one call.
 Step 7-8
     ``e_best`` is re-selected; the run stops after ``M`` generations or when the convergence test
-    of :func:`planner.optimizers.base.has_converged` holds for the elite swarm.
+    of :func:`planner.optimizers.loop.has_converged` holds for the elite swarm.
 
 Velocity clamping. With the paper's coefficients eq. 5.1 is unstable for every listed ``omega``:
 with fixed attractors the spread of a child particle grows geometrically (by 1e20 to 1e44 over
@@ -51,24 +51,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.optimizers.base import (
-    Callback,
-    Objective,
-    OptimizeResult,
-    Snapshot,
-    check_convergence_fields,
-    check_count,
-    check_real,
-    check_start,
+from planner.optimizers.checks import check_convergence_fields, check_count, check_real, evaluate
+from planner.optimizers.kernels import (
+    child_velocity_limit,
+    child_velocity_update,
     clamp_velocity,
     confine_to_box,
-    evaluate,
-    run_generations,
+    constriction_factor,
+    initial_elite,
+    mutation,
+    replace_worst,
     swarm_spread,
-    validate_problem,
+    velocity_update,
 )
-from planner.optimizers.polish import polish_result
-from planner.optimizers.pso import constriction_factor, velocity_update
+from planner.optimizers.registry import minimize, register_optimizer
+from planner.optimizers.result import Callback, Objective, OptimizeResult, Snapshot
 
 
 @dataclass(frozen=True)
@@ -190,176 +187,11 @@ def swarm_names(n_child_swarms: int) -> tuple[str, ...]:
     return ("elite",) + tuple(f"child{j + 1}" for j in range(n_child_swarms))
 
 
-def child_velocity_update(
-    velocity: np.ndarray,
-    position: np.ndarray,
-    personal_best: np.ndarray,
-    swarm_best: np.ndarray,
-    elite_best: np.ndarray,
-    inertia: np.ndarray,
-    c1: float,
-    c2: float,
-    c3: float,
-    r: np.ndarray,
-) -> np.ndarray:
-    """Eq. 5.1 for all child swarms at once (pure, no clamping).
-
-    Parameters
-    ----------
-    velocity, position, personal_best : numpy.ndarray
-        Shape ``(nS, N_s, D)``.
-    swarm_best : numpy.ndarray
-        Shape ``(nS, D)``: ``g_best`` of each child swarm.
-    elite_best : numpy.ndarray
-        Shape ``(D,)``: ``e_best``, the elite swarm's best personal best.
-    inertia : numpy.ndarray
-        Shape ``(nS,)``: ``omega_j`` of each child swarm.
-    c1, c2, c3 : float
-        Learning factors.
-    r : numpy.ndarray
-        Shape ``(3, nS, N_s, D)``: uniform draws ``r1, r2, r3``.
-
-    Returns
-    -------
-    numpy.ndarray
-        Shape ``(nS, N_s, D)``: new velocities.
-    """
-    r1, r2, r3 = r
-    return (
-        np.asarray(inertia, dtype=float)[:, None, None] * velocity
-        + c1 * r1 * (personal_best - position)
-        + c2 * r2 * (swarm_best[:, None, :] - position)
-        + c3 * r3 * (elite_best - position)
-    )
-
-
-def child_velocity_limit(
-    elite_best_positions: np.ndarray,
-    width: np.ndarray,
-    velocity_clamp: float,
-    elite_fraction: float | None,
-) -> np.ndarray:
-    """Per-dimension velocity cap of the child swarms.
-
-    Parameters
-    ----------
-    elite_best_positions : numpy.ndarray
-        Shape ``(N_e, D)``: personal bests of the elite swarm.
-    width : numpy.ndarray
-        Shape ``(D,)``: ``upper - lower``.
-    velocity_clamp : float
-        Hard cap [box widths].
-    elite_fraction : float or None
-        Fraction of the elite extent; ``None`` for the hard cap only.
-
-    Returns
-    -------
-    numpy.ndarray
-        Shape ``(D,)``: ``min(velocity_clamp * width, max(elite_fraction * extent,
-        sqrt(eps) * width))`` with ``extent`` the max - min of the elite personal bests.
-    """
-    cap = velocity_clamp * width
-    if elite_fraction is None:
-        return cap
-    extent = elite_best_positions.max(axis=0) - elite_best_positions.min(axis=0)
-    floor = np.sqrt(np.finfo(float).eps) * width
-    return np.minimum(cap, np.maximum(elite_fraction * extent, floor))
-
-
-def initial_elite(child_f: np.ndarray, elite_size: int) -> np.ndarray:
-    """Step 2: indices of the best `elite_size` child particles over all child swarms.
-
-    Parameters
-    ----------
-    child_f : numpy.ndarray
-        Shape ``(nS * N_s,)``: values of all child particles, swarm after swarm.
-    elite_size : int
-        ``N_e``.
-
-    Returns
-    -------
-    numpy.ndarray
-        Shape ``(N_e,)`` flat indices, best first (ties: lower index first).
-    """
-    return np.argsort(child_f, kind="stable")[:elite_size]
-
-
-def replace_worst(elite_f: np.ndarray, candidate_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Step 5: pair the best candidates with the worst elite members they beat.
-
-    The best candidate is paired with the worst elite member, the second best with the second
-    worst, and so on; a pair is kept only if the candidate is strictly better. The result is
-    the same as keeping the best ``N_e`` of the union, without duplicating any particle.
-
-    Parameters
-    ----------
-    elite_f : numpy.ndarray
-        Shape ``(N_e,)``: elite personal-best values.
-    candidate_f : numpy.ndarray
-        Shape ``(nS,)``: values of the particles submitted by the child swarms.
-
-    Returns
-    -------
-    elite_index, candidate_index : numpy.ndarray
-        Equal-length integer arrays: elite member ``elite_index[k]`` is replaced by candidate
-        ``candidate_index[k]``.
-    """
-    worst_first = np.argsort(-elite_f, kind="stable")
-    best_first = np.argsort(candidate_f, kind="stable")
-    m = min(worst_first.size, best_first.size)
-    worst_first, best_first = worst_first[:m], best_first[:m]
-    keep = candidate_f[best_first] < elite_f[worst_first]
-    return worst_first[keep], best_first[keep]
-
-
-def mutation(
-    f_now: np.ndarray,
-    f_previous: np.ndarray,
-    epsilon: float,
-    u: np.ndarray,
-    z: np.ndarray,
-    delta: float,
-    sigma: float,
-    width: np.ndarray,
-) -> np.ndarray:
-    """Eq. 5.3 as we read it: the mutagenic factor ``delta_i`` added to each elite position.
-
-    ``Delta f_i = |f(a_i^k) - f(a_i^(k-1))|``. A particle with ``Delta f_i <= epsilon``
-    (stagnating; also two equal infinite values) gets ``U(-delta, delta)`` box widths in every
-    dimension; any other particle, and one without a previous value (``nan``), gets
-    ``N(0, sigma)`` box widths.
-
-    Parameters
-    ----------
-    f_now, f_previous : numpy.ndarray
-        Shape ``(N_e,)``: values at the current and previous generation (``nan``: unknown).
-    epsilon : float
-        Stagnation threshold [objective units].
-    u : numpy.ndarray
-        Shape ``(N_e, D)`` uniform ``[0, 1)`` draws.
-    z : numpy.ndarray
-        Shape ``(N_e, D)`` standard-normal draws.
-    delta, sigma : float
-        Uniform half-width and Gaussian standard deviation [box widths].
-    width : numpy.ndarray
-        Shape ``(D,)``: ``upper - lower``.
-
-    Returns
-    -------
-    numpy.ndarray
-        Shape ``(N_e, D)``: displacement to add to the elite positions.
-    """
-    with np.errstate(invalid="ignore"):
-        stagnant = (f_now == f_previous) | (np.abs(f_now - f_previous) <= epsilon)
-    kick = (2.0 * u - 1.0) * delta * width
-    jitter = z * sigma * width
-    return np.where(stagnant[:, None], kick, jitter)
-
-
 class _MultiSwarm:
     """Mutable state of the elite and child swarms during a run (private)."""
 
     def __init__(self, objective, lower, upper, rng, params: MultiSwarmPSOParams, x0=None):
+        self.swarm_names = swarm_names(params.n_child_swarms)
         self.x0 = x0
         self.objective = objective
         self.lower, self.upper = lower, upper
@@ -503,7 +335,7 @@ def minimize_mspso(
     params : MultiSwarmPSOParams, optional
         Algorithm parameters (paper defaults).
     callback : callable, optional
-        Called with a :class:`~planner.optimizers.base.GenerationInfo` after initialisation and
+        Called with a :class:`~planner.optimizers.result.GenerationInfo` after initialisation and
         every generation; returning a true value stops the run with status ``"interrupted"``.
     x0 : array_like (D,), optional
         A start point in the box: the first particle of the first child swarm (after the
@@ -515,16 +347,8 @@ def minimize_mspso(
         Best point and value, history with columns ``("elite", "child1", ...)`` and the stop
         reason.
     """
-    lower, upper = validate_problem(lower, upper, rng)
-    if not isinstance(params, MultiSwarmPSOParams):
-        raise TypeError(f"params must be MultiSwarmPSOParams, got {type(params).__name__}")
-    swarms = _MultiSwarm(objective, lower, upper, rng, params, check_start(x0, lower, upper))
-    result = run_generations(
-        swarms.initialise,
-        swarms.step,
-        params,
-        swarm_names=swarm_names(params.n_child_swarms),
-        fallback_x=(lower + upper) / 2,
-        callback=callback,
-    )
-    return polish_result(result, objective, lower, upper, params.polish_evaluations)
+    return minimize("mspso", objective, lower, upper, rng, params, callback, x0)
+
+
+register_optimizer("mspso", MultiSwarmPSOParams, _MultiSwarm,
+                   "the paper's multi-swarm PSO (section 5)")

@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-from planner.optimizers.base import Objective, OptimizeResult, check_count, evaluate
+from planner.optimizers.checks import check_count, evaluate
+from planner.optimizers.result import Objective, OptimizeResult
 
 _RELATIVE_STEP = float(np.sqrt(np.finfo(float).eps))
 

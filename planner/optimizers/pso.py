@@ -14,76 +14,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.optimizers.base import (
-    Callback,
-    Objective,
-    OptimizeResult,
-    Snapshot,
-    check_convergence_fields,
-    check_count,
-    check_real,
-    check_start,
+from planner.optimizers.checks import check_convergence_fields, check_count, check_real, evaluate
+from planner.optimizers.kernels import (
     clamp_velocity,
     confine_to_box,
-    evaluate,
-    run_generations,
     swarm_spread,
-    validate_problem,
+    velocity_update,
 )
-from planner.optimizers.polish import polish_result
-
-
-def constriction_factor(phi: float) -> float:
-    """Clerc's constriction coefficient ``chi = 2 / (phi - 2 + sqrt(phi^2 - 4 phi))``.
-
-    Parameters
-    ----------
-    phi : float
-        Sum of the learning factors, e.g. ``c1 + c2``.
-
-    Returns
-    -------
-    float
-        ``chi`` for ``phi > 4`` (0.72984 for ``phi = 4.1``); 1.0 for ``phi <= 4``, where the
-        unconstricted update is already convergent.
-    """
-    if phi <= 4.0:
-        return 1.0
-    return 2.0 / (phi - 2.0 + np.sqrt(phi * phi - 4.0 * phi))
-
-
-def velocity_update(
-    velocity: np.ndarray,
-    position: np.ndarray,
-    personal_best: np.ndarray,
-    guide: np.ndarray,
-    inertia: float,
-    c1: float,
-    c2: float,
-    r1: np.ndarray,
-    r2: np.ndarray,
-) -> np.ndarray:
-    """Global-best PSO velocity ``w v + c1 r1 (p - x) + c2 r2 (g - x)`` (pure, no clamping).
-
-    Parameters
-    ----------
-    velocity, position, personal_best : numpy.ndarray
-        Shape ``(n, D)``.
-    guide : numpy.ndarray
-        Social attractor: shape ``(D,)`` (one global best) or ``(n, D)`` (one per particle).
-    inertia : float
-        Inertia weight ``w``.
-    c1, c2 : float
-        Cognitive and social learning factors.
-    r1, r2 : numpy.ndarray
-        Shape ``(n, D)`` uniform ``[0, 1)`` draws.
-
-    Returns
-    -------
-    numpy.ndarray
-        Shape ``(n, D)``: new velocity.
-    """
-    return inertia * velocity + c1 * r1 * (personal_best - position) + c2 * r2 * (guide - position)
+from planner.optimizers.registry import minimize, register_optimizer
+from planner.optimizers.result import Callback, Objective, OptimizeResult, Snapshot
 
 
 @dataclass(frozen=True)
@@ -146,6 +85,8 @@ class GlobalBestSwarm:
     Subclasses change whom each particle follows (:meth:`_guide`) and the velocity rule
     (:meth:`_velocity`); Simu-APSO does (:mod:`planner.optimizers.sapso`).
     """
+
+    swarm_names = ("swarm",)
 
     def __init__(self, objective, lower, upper, rng, params: GlobalBestPSOParams, x0=None):
         self.objective = objective
@@ -235,7 +176,7 @@ def minimize_pso(
     params : GlobalBestPSOParams, optional
         Algorithm parameters.
     callback : callable, optional
-        Called with a :class:`~planner.optimizers.base.GenerationInfo` after initialisation and
+        Called with a :class:`~planner.optimizers.result.GenerationInfo` after initialisation and
         every generation; returning a true value stops the run with status ``"interrupted"``.
     x0 : array_like (D,), optional
         A start point in the box, evaluated with the initial swarm (scipy's ``x0``).
@@ -245,16 +186,8 @@ def minimize_pso(
     OptimizeResult
         Best point, value, history (one column, ``"swarm"``) and stop reason.
     """
-    lower, upper = validate_problem(lower, upper, rng)
-    if not isinstance(params, GlobalBestPSOParams):
-        raise TypeError(f"params must be GlobalBestPSOParams, got {type(params).__name__}")
-    swarm = GlobalBestSwarm(objective, lower, upper, rng, params, check_start(x0, lower, upper))
-    result = run_generations(
-        swarm.initialise,
-        swarm.step,
-        params,
-        swarm_names=("swarm",),
-        fallback_x=(lower + upper) / 2,
-        callback=callback,
-    )
-    return polish_result(result, objective, lower, upper, params.polish_evaluations)
+    return minimize("pso", objective, lower, upper, rng, params, callback, x0)
+
+
+register_optimizer("pso", GlobalBestPSOParams, GlobalBestSwarm,
+                   "global-best PSO with constriction (the baseline)")

@@ -22,20 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.optimizers.base import (
-    Callback,
-    Objective,
-    OptimizeResult,
-    Snapshot,
-    check_convergence_fields,
-    check_count,
-    check_real,
-    check_start,
-    run_generations,
-    validate_problem,
-)
-from planner.optimizers.polish import polish_result
-from planner.optimizers.pso import GlobalBestSwarm, constriction_factor, velocity_update
+from planner.optimizers.checks import check_convergence_fields, check_count, check_real
+from planner.optimizers.kernels import constriction_factor, velocity_update
+from planner.optimizers.pso import GlobalBestSwarm
+from planner.optimizers.registry import minimize, register_optimizer
+from planner.optimizers.result import Callback, Objective, OptimizeResult, Snapshot
 
 
 @dataclass(frozen=True)
@@ -208,7 +199,7 @@ def minimize_sapso(
     params : SimulatedAnnealingPSOParams, optional
         Algorithm parameters.
     callback : callable, optional
-        Called with a :class:`~planner.optimizers.base.GenerationInfo` after initialisation and
+        Called with a :class:`~planner.optimizers.result.GenerationInfo` after initialisation and
         every generation; returning a true value stops the run with status ``"interrupted"``.
     x0 : array_like (D,), optional
         A start point in the box, evaluated with the initial swarm (scipy's ``x0``).
@@ -218,16 +209,8 @@ def minimize_sapso(
     OptimizeResult
         Best point, value, history (one column, ``"swarm"``) and stop reason.
     """
-    lower, upper = validate_problem(lower, upper, rng)
-    if not isinstance(params, SimulatedAnnealingPSOParams):
-        raise TypeError(f"params must be SimulatedAnnealingPSOParams, got {type(params).__name__}")
-    swarm = _AnnealingSwarm(objective, lower, upper, rng, params, check_start(x0, lower, upper))
-    result = run_generations(
-        swarm.initialise,
-        swarm.step,
-        params,
-        swarm_names=("swarm",),
-        fallback_x=(lower + upper) / 2,
-        callback=callback,
-    )
-    return polish_result(result, objective, lower, upper, params.polish_evaluations)
+    return minimize("sapso", objective, lower, upper, rng, params, callback, x0)
+
+
+register_optimizer("sapso", SimulatedAnnealingPSOParams, _AnnealingSwarm,
+                   "Simu-APSO: simulated-annealing PSO (the paper's comparison, eq. (6.3))")
