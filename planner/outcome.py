@@ -241,7 +241,9 @@ def finish(plan) -> Outcome:
         quat_f = rotation_to_quaternion_wxyz(ev.base_rotation[0])
         pos_f = ev.base_position[0]
     else:
-        terms = {k: 0.0 for k in ev.terms}
+        # the terms the whole motion defines are measured on it; any other (clearance, a
+        # plug-in's) is the first motion's, the one the optimizer shaped
+        terms = {k: float(v[0]) for k, v in ev.terms.items()}
         terms["attitude"] = float(np.linalg.norm(dquat[1:]))
         terms["position"] = float(np.linalg.norm(dpos))
         terms["rate"] = float(bound_violation(samples["joint_rates"][None], task.rate_limit)[0])

@@ -47,7 +47,7 @@ class Evaluation:
     fitness : ndarray (P,)
         F; +inf where any term is not finite.
     terms : dict of ndarray (P,)
-        Each registered term of F by name (:data:`planner.objective.TERMS`).
+        Each term of F by name: those of the problem's weights (:data:`planner.objective.TERMS`).
     quaternion_error : ndarray (P, 4)
         ``[d_eta, dq]`` of eq. (3.15).
     position_error : ndarray (P, 3)
@@ -304,7 +304,8 @@ class PlanningProblem:
             ctx = Context(problem=self, shape=shape,
                           theta_final=np.asarray(plans.joints), quaternion_error=dquat,
                           position_error=dpos, reach_miss=plans.miss)
-            terms = {name: term.function(ctx) for name, term in TERMS.items()}
+            # the terms this problem was built with (its weights), whatever was registered since
+            terms = {name: TERMS[name].function(ctx) for name in self.weights}
             fitness = combine(terms, self.weights)
         return Evaluation(fitness=fitness, terms=terms, quaternion_error=dquat,
                           position_error=dpos, base_rotation=plans.rotation,

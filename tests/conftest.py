@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import numpy as np
+import plugins  # noqa: F401 (registers the toy trajectory family and optimizer)
 import pytest
 
 from planner.assemble import build_problem
