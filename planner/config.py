@@ -16,6 +16,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from .data import data_dir
 from .exceptions import ConfigError
 from .io import read_bytes
 from .ranges import (
@@ -31,8 +32,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-#: Folder of the shipped configs.
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+#: Folder of the shipped configs (see :mod:`planner.data`).
+CONFIG_DIR = data_dir("configs")
 #: The paper's case study: defaults for every key.
 PAPER_CONFIG = CONFIG_DIR / "paper.toml"
 #: Names accepted for ``[robot] urdf`` / ``--robot`` besides URDF paths.

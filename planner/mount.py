@@ -16,12 +16,13 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
+from .data import ROBOT_DIR
 from .exceptions import RobotDescriptionError
 from .io import atomic_write_text
 from .robot import example_robot_data_dir
 
 #: The paper's robot, whose base link is reused for the mounted arms.
-PAPER_URDF = Path(__file__).resolve().parent.parent / "robots" / "paper_6dof.urdf"
+PAPER_URDF = ROBOT_DIR / "paper_6dof.urdf"
 #: Name of the satellite base link in composed URDFs.
 SATELLITE_LINK = "satellite"
 
