@@ -21,11 +21,12 @@ import time
 
 import numpy as np
 
+from planner.ik import solve_ik_min_base_offset
+from planner.momentum import base_offset
 from planner.optimizers import OPTIMIZERS
 from planner.parallel import ParallelObjective
 from planner.plan import Plan, optimize
 from planner.refine import refine
-from planner.task import base_offset, solve_ik_min_base_offset
 
 from .common import machine, paper_problem, table
 

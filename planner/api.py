@@ -81,7 +81,7 @@ def write_plan(plan, out_dir, document: dict | None = None, write_figures=None) 
     document : dict, optional
         The result document if already built (:func:`planner.report.result_document`).
     write_figures : callable, optional
-        ``write_figures([document], folder)``, e.g. :func:`planner.plots.write_figures`.
+        ``write_figures([document], folder)``, e.g. :func:`viz.plots.write_figures`.
 
     Returns
     -------

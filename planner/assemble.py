@@ -14,12 +14,13 @@ from pathlib import Path
 
 from .config import STANDARD_ROBOTS, Settings, SolverSettings
 from .exceptions import PlannerError, TaskError
+from .ik import solve_ik, solve_ik_min_base_offset
 from .mount import compose_urdf
 from .objective import Weights
 from .problem import DEFAULT_CONSTRAINT_SAMPLES, DEFAULT_SEARCH_BOUND, PlanningProblem
 from .robot import FreeFlyingRobot, load_robot
 from .rollout import Discretization
-from .task import Task, solve_ik, solve_ik_min_base_offset
+from .task import Task
 from .trajectory import build_family
 
 

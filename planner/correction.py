@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .ik import solve_ik
 from .lie import rotation_to_quaternion_wxyz
 from .problem import PlanningProblem
 from .rollout import rollout
-from .task import solve_ik
 
 
 @dataclass(frozen=True)

@@ -17,13 +17,14 @@ from .clearance import build_clearance_term
 from .collision import CollisionModelError
 from .config import SolverSettings
 from .exceptions import TaskError
+from .ik import IKSolution
 from .lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from .limits import violations
 from .objective import TERMS, Context, Weights, combine, quaternion_error
 from .reach import REACH_TOLERANCE, Reach, arm_kinematics, reach_target
 from .robot import FreeFlyingRobot
 from .rollout import Discretization, rollout
-from .task import IKSolution, Task
+from .task import Task
 from .trajectory import TrajectoryFamily
 
 #: Default half-width of the search box of each normalized coefficient b_i6, b_i7 [rad].

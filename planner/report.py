@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .momentum import base_offset
 from .objective import TERMS
 from .outcome import REACHED_TOLERANCE, TRAJECTORY_INTERVALS
 from .plan import Plan
-from .task import base_offset
 
 #: Fields that change from run to run of the same seed (everything else is reproducible).
 TIMING_FIELDS = ("wall_time_s", "workers")

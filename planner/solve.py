@@ -315,9 +315,13 @@ def _export_rate(value):
 
 
 def _figure_writer():
-    """``planner.plots.write_figures``, imported before the search so a missing one fails early."""
+    """``viz.plots.write_figures``, imported before the search so a missing one fails early.
+
+    The command line is where the planner and its pictures meet: the core (``planner``) never
+    imports ``viz``; this entry point hands the figure writer to :func:`planner.api.write_plan`.
+    """
     try:
-        from .plots import write_figures
+        from viz.plots import write_figures
     except ImportError as exc:
         raise PlannerError(f"--plots is not available ({exc}); run without --plots") from None
     return write_figures

@@ -1,17 +1,18 @@
 """The planning task: where the system starts, where the end effector must go, and the limits.
 
-The target joint angles ``theta_d`` come from inverse kinematics of the desired end-effector
-position. Two choices (``Task.target_ik``):
+The paper's target joint angles Theta_d come from inverse kinematics of the desired
+end-effector position (:mod:`planner.ik`); ``Task.target_ik`` chooses how:
 
-- ``"nearest"`` (the paper's, default): the IK solution nearest ``theta_0``, with the base held at
-  its initial pose (:func:`solve_ik`).
+- ``"nearest"`` (the paper's, default): the IK solution nearest ``theta_0``, with the base held
+  at its initial pose (:func:`planner.ik.solve_ik`).
 - ``"min_base_offset"``: of all IK solutions with the base at its *desired* final pose, the one
-  that puts the system centre of mass nearest where it is (:func:`solve_ik_min_base_offset`).
-  Momentum conservation keeps the system CoM fixed, so a final configuration whose CoM is
-  elsewhere cannot have the base at its desired pose: that CoM distance (:func:`base_offset`) is
-  the base position error left when the final attitude is exact, whatever the path. The paper's
-  arm is redundant for a position target, and on the paper's case this choice lowers that floor
-  from 39 mm to 22 mm and the optimum of F from 13.68 to about 5.6 (docs/paper-notes.md).
+  that puts the system centre of mass nearest where it is
+  (:func:`planner.ik.solve_ik_min_base_offset`; the momentum floor of
+  :func:`planner.momentum.base_offset`). On the paper's case this lowers that floor from 39 mm
+  to 22 mm and the optimum of F (paper reach) from 13.68 to 7.08 (docs/paper-notes.md).
+
+With ``reach = "exact"`` (the default) Theta_d is planned with the path (:mod:`planner.reach`)
+and this IK solution is only the search's start.
 """
 
 from __future__ import annotations
@@ -20,11 +21,9 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
-import scipy.optimize
 
 from .collision import DEFAULT_CLEARANCE
-from .exceptions import TaskError, UnreachableTargetError
+from .exceptions import TaskError
 from .limits import checked_limit, joint_limits, positive_number
 from .ranges import DURATION_RANGE, MAX_POSITION, check_range
 from .robot import FreeFlyingRobot
@@ -184,175 +183,3 @@ class Task:
 
 def _shown(value) -> str:
     return repr(value) if isinstance(value, str) else str(np.asarray(value).tolist())
-
-
-@dataclass(frozen=True)
-class IKSolution:
-    """Result of :func:`solve_ik`.
-
-    Attributes
-    ----------
-    joints : ndarray (n,)
-        Joint angles reaching the target [rad].
-    residual : float
-        Remaining end-effector position error [m].
-    iterations : int
-        Newton iterations used (of the successful start).
-    """
-
-    joints: np.ndarray
-    residual: float
-    iterations: int
-
-
-def solve_ik(robot: FreeFlyingRobot, target_position, base_position, base_quaternion_wxyz,
-             joint_start, tol: float = 1e-10, max_iter: int = 200, restarts: int = 8,
-             seed: int = 0) -> IKSolution:
-    """Joint angles that put the end effector at ``target_position`` with the base held fixed.
-
-    Damped least squares (Levenberg–Marquardt) on the position residual, starting from
-    ``joint_start`` (so the solution is the one nearest the start) and, if that fails, from
-    seeded random configurations. Iterates are kept a small margin inside the joint limits.
-
-    Parameters
-    ----------
-    robot : FreeFlyingRobot
-    target_position : array_like (3,)
-        Desired end-effector position in the inertial frame [m].
-    base_position, base_quaternion_wxyz : array_like
-        The (fixed) base pose.
-    joint_start : array_like (n,)
-        First guess [rad].
-
-    Raises
-    ------
-    UnreachableTargetError
-        If no start gets closer than 1e-6 m; the message says how far the closest point is.
-    """
-    model = robot.model
-    data = model.createData()
-    target = np.asarray(target_position, dtype=float)
-    q = robot.configuration(base_position, base_quaternion_wxyz, joint_start)
-    margin = 1e-6 * (robot.upper - robot.lower)
-    lo, hi = robot.lower + margin, robot.upper - margin
-    rng = np.random.default_rng(seed)
-    starts = [np.asarray(joint_start, float)] + [rng.uniform(lo, hi) for _ in range(restarts)]
-    best = None
-    for theta in starts:
-        theta = np.clip(np.array(theta, dtype=float), lo, hi)
-        damping = 1e-3
-        for it in range(1, max_iter + 1):
-            q[7:] = theta
-            pin.framesForwardKinematics(model, data, q)
-            err = target - data.oMf[robot.ee_frame_id].translation
-            res = float(np.linalg.norm(err))
-            if res < tol:
-                break
-            pin.computeJointJacobians(model, data, q)
-            jac = pin.getFrameJacobian(model, data, robot.ee_frame_id,
-                                       pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
-            step = jac.T @ np.linalg.solve(jac @ jac.T + damping ** 2 * np.eye(3), err)
-            theta = np.clip(theta + step, lo, hi)
-        if best is None or res < best.residual:
-            best = IKSolution(joints=theta.copy(), residual=res, iterations=it)
-        if best.residual < tol:
-            break
-    if best.residual > 1e-6:
-        raise UnreachableTargetError(
-            f"target_position {np.round(target, 4).tolist()} m is out of reach: "
-            f"the closest end-effector position found is {best.residual:.4g} m away",
-            distance=best.residual)
-    return best
-
-
-def system_com(robot: FreeFlyingRobot, base_position, base_quaternion_wxyz, joints) -> np.ndarray:
-    """Centre of mass of the whole system in the inertial frame [m]."""
-    q = robot.configuration(base_position, base_quaternion_wxyz, joints)
-    return pin.centerOfMass(robot.model, robot.model.createData(), q).copy()
-
-
-def base_offset(robot: FreeFlyingRobot, task: Task, theta_final) -> float:
-    """How far the base must end from its desired pose if the joints end at `theta_final` [m].
-
-    Linear momentum is zero, so the system CoM stays where it starts. With the joints at
-    `theta_final` and the base at its desired pose the CoM would be elsewhere; the distance is
-    the base position error of any path that ends with the desired attitude exactly.
-    """
-    start = system_com(robot, task.base_position, task.base_quaternion_wxyz, task.joint_initial)
-    final = system_com(robot, task.desired_base_position, task.desired_base_quaternion_wxyz,
-                       theta_final)
-    return float(np.linalg.norm(final - start))
-
-
-def solve_ik_min_base_offset(robot: FreeFlyingRobot, task: Task, nearest: IKSolution,
-                             starts: int = 24, seed: int = 0) -> IKSolution:
-    """The IK solution, with the base at its desired pose, whose system CoM is nearest the start.
-
-    Minimizes ``|c(theta) - c_0|^2`` (``c`` the system CoM with the base at the desired pose,
-    ``c_0`` the system CoM at the start, which momentum conservation keeps) subject to the end
-    effector on ``task.target_position``, inside the joint limits: SLSQP with analytic
-    Jacobians from `nearest`, ``theta_0`` and `starts` seeded random configurations; each
-    candidate is finished by :func:`solve_ik` and the one with the smallest offset (ties: the
-    nearest ``theta_0``) is returned. Deterministic for a given `seed`.
-
-    Parameters
-    ----------
-    robot : FreeFlyingRobot
-    task : Task
-        With a ``target_position``.
-    nearest : IKSolution
-        The paper's solution (:func:`solve_ik` from ``theta_0``); returned if nothing better is
-        found.
-
-    Returns
-    -------
-    IKSolution
-    """
-    model = robot.model
-    data = model.createData()
-    target = np.asarray(task.target_position, dtype=float)
-    base = (task.desired_base_position, task.desired_base_quaternion_wxyz)
-    goal = system_com(robot, task.base_position, task.base_quaternion_wxyz, task.joint_initial)
-    margin = 1e-6 * (robot.upper - robot.lower)
-    lo, hi = robot.lower + margin, robot.upper - margin
-    cache: dict = {}
-
-    def kinematics(theta):
-        key = theta.tobytes()
-        if key not in cache:
-            q = robot.configuration(*base, theta)
-            com = pin.centerOfMass(model, data, q).copy()
-            com_jac = pin.jacobianCenterOfMass(model, data, q)[:, 6:].copy()
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacements(model, data)
-            ee = data.oMf[robot.ee_frame_id].translation.copy()
-            ee_jac = pin.getFrameJacobian(model, data, robot.ee_frame_id,
-                                          pin.LOCAL_WORLD_ALIGNED)[:3, 6:].copy()
-            cache.clear()
-            cache[key] = (com, com_jac, ee, ee_jac)
-        return cache[key]
-
-    def offset2(theta):
-        com, com_jac, _, _ = kinematics(theta)
-        return float(np.sum((com - goal) ** 2)), 2.0 * com_jac.T @ (com - goal)
-
-    constraint = {"type": "eq", "fun": lambda t: kinematics(t)[2] - target,
-                  "jac": lambda t: kinematics(t)[3]}
-    rng = np.random.default_rng(seed)
-    candidates = [nearest.joints, task.joint_initial] + [rng.uniform(lo, hi)
-                                                          for _ in range(starts)]
-    best, best_key = nearest, (base_offset(robot, task, nearest.joints), 0.0)
-    for start in candidates:
-        found = scipy.optimize.minimize(
-            offset2, np.clip(start, lo, hi), jac=True, method="SLSQP",
-            bounds=scipy.optimize.Bounds(lo, hi), constraints=[constraint],
-            options={"maxiter": 300, "ftol": 1e-14})
-        try:  # finish on the target exactly (SLSQP meets the constraint only to ~1e-8)
-            ik = solve_ik(robot, target, *base, found.x, restarts=0)
-        except UnreachableTargetError:
-            continue
-        key = (round(base_offset(robot, task, ik.joints), 12),
-               float(np.linalg.norm(ik.joints - task.joint_initial)))
-        if key < best_key:
-            best, best_key = ik, key
-    return best

@@ -333,7 +333,7 @@ ARG_CASES = {
     "coefficients-overflow-after-scaling": (["--coefficients", "0", "1e303", *["0"] * 10],
                                             ["coefficient 2", "t_f^7", "inf"]),
     "workers-over-the-cap": (["--workers", "100000"], ["--workers", "at most"]),
-    "unknown-optimizer": (["--optimizer", "adam"], ["'adam'", "mspso, sapso, pso"]),
+    "unknown-optimizer": (["--optimizer", "adam"], ["'adam'", "mspso, pso, sapso"]),
     "negative-generations": (["--generations", "-1"], ["--generations", ">= 0"]),
     "non-integer-generations": (["--generations", "2.5"], ["--generations", "integer", "2.5"]),
     "negative-seed": (["--seed", "-4"], ["--seed", ">= 0"]),

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from test_cli import PAPER, _snapshot, assert_bad_input, write
 
 import planner.parallel
-import planner.plots
+import viz.plots
 from planner.assemble import build_problem
 from planner.exceptions import OutputError
 from planner.io import MAX_INPUT_BYTES, read_bytes, staged_output
@@ -136,7 +136,7 @@ def test_a_figure_failure_leaves_the_old_output_intact(existing, tmp_path, capfd
         (out / "figures").mkdir()
         (out / "figures" / "fig3_fitness.png").write_bytes(b"old figure")
     before = _snapshot(out)
-    monkeypatch.setattr(planner.plots, "write_figures", _failing_figures)
+    monkeypatch.setattr(viz.plots, "write_figures", _failing_figures)
     code = main([*FAST, "--plots", "--out", str(out), "--quiet"])
     err = capfd.readouterr().err
     assert code == 2, err
@@ -312,13 +312,13 @@ def _row_sums(x):
 def test_sigint_while_saving_keeps_the_whole_output(tmp_path, capfd, monkeypatch):
     import signal
 
-    real = planner.plots.write_figures
+    real = viz.plots.write_figures
 
     def interrupted_figures(results, out_dir):
         os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the figures are drawn
         return real(results, out_dir)
 
-    monkeypatch.setattr(planner.plots, "write_figures", interrupted_figures)
+    monkeypatch.setattr(viz.plots, "write_figures", interrupted_figures)
     out = tmp_path / "out"
     code = main([*FAST, "--plots", "--out", str(out), "--quiet"])
     err = capfd.readouterr().err

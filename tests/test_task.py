@@ -9,7 +9,9 @@ from conftest import PAPER_BASE_POSITION, PAPER_TARGET
 
 from planner.assemble import build_problem
 from planner.exceptions import TaskError, UnreachableTargetError
-from planner.task import Task, base_offset, solve_ik
+from planner.ik import solve_ik
+from planner.momentum import base_offset
+from planner.task import Task
 
 
 def test_ik_reaches_the_paper_target(paper_robot, paper_problem):

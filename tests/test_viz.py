@@ -1,4 +1,4 @@
-"""Tests of the figures (planner.plots, viz.figures) and the replay's static HTML (viz.replay)."""
+"""Tests of the figures (viz.plots, viz.figures) and the replay's static HTML (viz.replay)."""
 
 import ast
 import json
@@ -15,7 +15,7 @@ import pinocchio as pin
 import pytest
 from PIL import Image
 
-from planner import plots
+from viz import plots
 from planner.mount import mount_arm
 from planner.robot import example_robot_data_dir, package_dirs
 from viz import figures, replay

@@ -3,7 +3,7 @@
 One result gives Figs. 3-9 (fitness per swarm, base position, base attitude, joint angles,
 rates, accelerations, end-effector path); several results give each result's figures
 (prefixed ``r1-<optimizer>-``, ...) and the optimizer comparison (Fig. 10). See
-:mod:`planner.plots` for the file names.
+:mod:`viz.plots` for the file names.
 
 Bad input (a missing file, invalid JSON, a missing field) prints one line on stderr and exits with
 code 2 before any figure is written.
@@ -17,7 +17,7 @@ from pathlib import Path
 
 from planner.exceptions import OutputError, PlannerError
 from planner.io import check_output_dir, staged_output
-from planner.plots import write_figures
+from .plots import write_figures
 
 from .result import FIGURE_FIELDS, load_result
 

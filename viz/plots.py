@@ -23,9 +23,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
-from .exceptions import OutputError
-from .io import atomic_write_bytes
-from .lie import rotation_from_first_deg
+from planner.exceptions import OutputError
+from planner.io import atomic_write_bytes
+from planner.lie import rotation_from_first_deg
 
 #: Resolution of the PNG files [dots per inch].
 DPI = 120
