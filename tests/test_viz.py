@@ -15,10 +15,9 @@ import pinocchio as pin
 import pytest
 from PIL import Image
 
-from viz import plots
 from planner.mount import mount_arm
 from planner.robot import example_robot_data_dir, package_dirs
-from viz import figures, replay
+from viz import figures, plots, replay
 from viz.static_html import unpack_commands
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from planner.exceptions import OutputError, PlannerError
 from planner.io import check_output_dir, staged_output
-from .plots import write_figures
 
+from .plots import write_figures
 from .result import FIGURE_FIELDS, load_result
 
 
