@@ -85,7 +85,7 @@ class RandomSearchParams:
 
     generations: int = 20
     population: int = 16
-    polish_evaluations: int = 0
+    polish_evaluations: int = 2000
     convergence_patience: int | None = None
     convergence_ftol: float = 0.0
     convergence_xtol: float = 0.0

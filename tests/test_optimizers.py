@@ -173,7 +173,7 @@ def test_rastrigin_beats_random_search(name):
 
 def test_default_budgets():
     assert MultiSwarmPSOParams().evaluations_per_generation == 240
-    results = {name: run(name, sphere, SPHERE_BOX, 0) for name in NAMES}
+    results = {name: run(name, sphere, SPHERE_BOX, 0) for name in TUNED}
     assert {n: r.generations for n, r in results.items()} == {
         "mspso": 40,
         "sapso": 100,
@@ -487,7 +487,7 @@ def test_has_converged():
     assert swarm_spread(np.array([[0.0, 1.0], [1.0, 1.5]]), np.zeros(2), np.full(2, 4.0)) == 0.25
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", TUNED)
 def test_convergence_stops_the_run(name):
     params_class = OPTIMIZERS[name].params
     result = run(name, sphere, SPHERE_BOX, 0, with_generations(params_class(), 2000))

@@ -73,7 +73,7 @@ def test_a_toy_family_option_of_another_kind_is_an_error(tmp_path):
 def test_a_toy_optimizer_plans_by_its_name(tmp_path):
     problem = planner.load_problem(config(tmp_path, '[optimizer]\nname = "random"\n'),
                                    reach="paper")
-    plan = planner.solve_problem(problem, generations=3, workers=1)
+    plan = planner.solve_problem(problem, generations=3, workers=1, polish_evaluations=0)
     assert plan.optimizer == "random"
     assert plan.optimization.evaluations == 4 * 16 and plan.optimization.swarm_names == (
         "random",)

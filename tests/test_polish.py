@@ -155,7 +155,8 @@ SMALL = {
 
 def small(name, **changes):
     """Small swarms of 5 generations (another optimizer: its defaults, 5 generations)."""
-    return OPTIMIZERS[name].params(**{"generations": 5, **SMALL.get(name, {}), **changes})
+    return OPTIMIZERS[name].params(**{"generations": 5, "polish_evaluations": 2000,
+                                      **SMALL.get(name, {}), **changes})
 
 
 def run(name, objective, params, callback=None):
@@ -210,5 +211,10 @@ def test_keyboard_interrupt_during_the_polish(name):
 
 @pytest.mark.parametrize("name", OPTIMIZERS)
 def test_polish_budget_is_validated(name):
+    # by the parameters themselves, or at the latest by the entry point, before any evaluation
+    calls = []
     with pytest.raises(ValueError, match="polish_evaluations"):
-        dataclasses.replace(OPTIMIZERS[name].params(), polish_evaluations=-5)
+        params = dataclasses.replace(small(name), polish_evaluations=-5)
+        minimize(name, lambda X: calls.append(X) or quadratic(X), LOWER, UPPER,
+                 np.random.default_rng(0), params)
+    assert calls == []

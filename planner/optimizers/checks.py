@@ -166,3 +166,19 @@ def evaluate(objective: Objective, positions: np.ndarray) -> np.ndarray:
             f"{positions.shape}, got shape {values.shape}"
         )
     return np.where(np.isfinite(values), values, np.inf)
+
+
+def check_params(params: Params) -> None:
+    """Check the fields every optimizer's parameters share (:class:`Params`); ValueError if not.
+
+    The optimizer's own fields are its dataclass's to check (in ``__post_init__``).
+    """
+    for name in ("generations", "polish_evaluations", "convergence_patience",
+                 "convergence_ftol", "convergence_xtol"):
+        if not hasattr(params, name):
+            raise TypeError(f"{type(params).__name__} has no field {name!r} (see "
+                            "planner.optimizers.result.Params)")
+    check_count("generations", params.generations, 0)
+    check_count("polish_evaluations", params.polish_evaluations, 0)
+    check_convergence_fields(params.convergence_patience, params.convergence_ftol,
+                             params.convergence_xtol)

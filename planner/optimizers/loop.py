@@ -105,54 +105,42 @@ def run_generations(
             history.append(np.array(snapshot.swarm_best_f, dtype=float))
             best_history.append(snapshot.fun)
             generation = len(history) - 1
-            if callback is not None:
-                info = GenerationInfo(
-                    generation=generation,
-                    evaluations=snapshot.evaluations,
-                    best_f=snapshot.fun,
-                    swarm_best_f=history[-1].copy(),
-                )
-                if callback(info):
-                    status = "interrupted"
-                    message = f"callback requested a stop after generation {generation}"
-                    break
+            if _stop_requested(callback, snapshot, generation, history[-1]):
+                status = "interrupted"
+                message = f"callback requested a stop after generation {generation}"
+                break
             if has_converged(best_history, snapshot.spread, *convergence):
-                patience, ftol, xtol = convergence
-                status = "converged"
-                message = (
-                    f"best value improved by <= {ftol:g} over {patience} generations and the "
-                    f"personal bests span {snapshot.spread:.3g} <= {xtol:g} box widths"
-                )
+                status, message = "converged", _converged_message(convergence, snapshot.spread)
                 break
             if generation >= generations:
                 break
             current = step()
     except KeyboardInterrupt:
         status = "interrupted"
-        done = len(history) - 1
-        message = (
-            "KeyboardInterrupt during initialisation; no point was evaluated"
-            if snapshot is None
-            else f"KeyboardInterrupt; returning the state after generation {done}"
-        )
+        message = ("KeyboardInterrupt during initialisation; no point was evaluated"
+                   if snapshot is None else
+                   f"KeyboardInterrupt; returning the state after generation {len(history) - 1}")
     if snapshot is None:
-        return OptimizeResult(
-            x=np.array(fallback_x, dtype=float),
-            fun=float("inf"),
-            generations=0,
-            evaluations=0,
-            history=np.full((1, len(swarm_names)), np.inf),
-            swarm_names=swarm_names,
-            status=status,
-            message=message,
-        )
-    return OptimizeResult(
-        x=np.array(snapshot.x, dtype=float),
-        fun=float(snapshot.fun),
-        generations=len(history) - 1,
-        evaluations=snapshot.evaluations,
-        history=np.vstack(history),
-        swarm_names=swarm_names,
-        status=status,
-        message=message,
-    )
+        return OptimizeResult(x=np.array(fallback_x, dtype=float), fun=float("inf"),
+                              generations=0, evaluations=0,
+                              history=np.full((1, len(swarm_names)), np.inf),
+                              swarm_names=swarm_names, status=status, message=message)
+    return OptimizeResult(x=np.array(snapshot.x, dtype=float), fun=float(snapshot.fun),
+                          generations=len(history) - 1, evaluations=snapshot.evaluations,
+                          history=np.vstack(history), swarm_names=swarm_names, status=status,
+                          message=message)
+
+
+def _stop_requested(callback, snapshot: Snapshot, generation: int, swarm_best) -> bool:
+    """Report a generation to ``callback``; whether it asked to stop."""
+    if callback is None:
+        return False
+    return bool(callback(GenerationInfo(generation=generation,
+                                        evaluations=snapshot.evaluations,
+                                        best_f=snapshot.fun, swarm_best_f=swarm_best.copy())))
+
+
+def _converged_message(convergence, spread: float) -> str:
+    patience, ftol, xtol = convergence
+    return (f"best value improved by <= {ftol:g} over {patience} generations and the "
+            f"personal bests span {spread:.3g} <= {xtol:g} box widths")

@@ -135,56 +135,59 @@ def polish(
     x0 = np.clip(np.array(x0, dtype=float), lower, upper)
     d = x0.size
     best = {"x": x0.copy(), "f": float(f0)}
-    spent = {"evaluations": 0, "iterations": 0}
     if max_evaluations < d + 1 or not np.isfinite(f0):
         why = (f"the budget ({max_evaluations}) is below one gradient ({d + 1} evaluations)"
                if max_evaluations < d + 1 else "the start value is not finite")
         return PolishResult(x0, float(f0), float(f0), 0, 0, "skipped", f"skipped: {why}")
 
-    def value_and_gradient(x: np.ndarray) -> tuple[float, np.ndarray]:
-        if spent["evaluations"] + d + 1 > max_evaluations:
-            raise _Stop("budget", f"stopped: the evaluation budget ({max_evaluations}) is spent")
-        step = difference_steps(x, lower, upper)
-        rows = np.vstack([x, x + np.diag(step)])
-        values = evaluate(objective, rows)
-        spent["evaluations"] += d + 1
-        k = int(np.argmin(values))
-        if values[k] < best["f"]:
-            best["x"], best["f"] = rows[k].copy(), float(values[k])
-        if not np.all(np.isfinite(values)):
-            raise _Stop("non_finite", "stopped: the objective was not finite near the point")
-        return float(values[0]), (values[1:] - values[0]) / step
-
-    def count_iteration(_xk: np.ndarray) -> None:
-        spent["iterations"] += 1
-
+    gradient = _BatchedGradient(objective, lower, upper, max_evaluations, best)
     try:
-        found = scipy.optimize.minimize(
-            value_and_gradient,
-            x0,
-            jac=True,
-            method="L-BFGS-B",
-            bounds=scipy.optimize.Bounds(lower, upper),
-            callback=count_iteration,
-            options={"maxiter": 10**9, "maxfun": 10**9},
-        )
+        found = scipy.optimize.minimize(gradient, x0, jac=True, method="L-BFGS-B",
+                                        bounds=scipy.optimize.Bounds(lower, upper),
+                                        callback=gradient.count_iteration,
+                                        options={"maxiter": 10**9, "maxfun": 10**9})
     except _Stop as stop:
         status, message = stop.status, stop.message
     except KeyboardInterrupt:
         status, message = "interrupted", "KeyboardInterrupt; returning the best point so far"
     else:
-        converged = bool(found.success)
-        status = "converged" if converged else "stopped"
+        status = "converged" if bool(found.success) else "stopped"
         message = f"L-BFGS-B: {found.message}"
-    return PolishResult(
-        x=best["x"],
-        fun=best["f"],
-        start_fun=float(f0),
-        evaluations=spent["evaluations"],
-        iterations=spent["iterations"],
-        status=status,
-        message=message,
-    )
+    return PolishResult(x=best["x"], fun=best["f"], start_fun=float(f0),
+                        evaluations=gradient.evaluations, iterations=gradient.iterations,
+                        status=status, message=message)
+
+
+class _BatchedGradient:
+    """``x -> (f(x), forward-difference gradient)`` in one objective call of D + 1 rows.
+
+    Keeps the best row evaluated in ``best`` and stops (:class:`_Stop`) before the budget would
+    be exceeded or at the first non-finite value.
+    """
+
+    def __init__(self, objective, lower, upper, max_evaluations: int, best: dict):
+        self.objective, self.lower, self.upper = objective, lower, upper
+        self.max_evaluations, self.best = max_evaluations, best
+        self.evaluations = self.iterations = 0
+
+    def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        d = x.size
+        if self.evaluations + d + 1 > self.max_evaluations:
+            raise _Stop("budget",
+                        f"stopped: the evaluation budget ({self.max_evaluations}) is spent")
+        step = difference_steps(x, self.lower, self.upper)
+        rows = np.vstack([x, x + np.diag(step)])
+        values = evaluate(self.objective, rows)
+        self.evaluations += d + 1
+        k = int(np.argmin(values))
+        if values[k] < self.best["f"]:
+            self.best["x"], self.best["f"] = rows[k].copy(), float(values[k])
+        if not np.all(np.isfinite(values)):
+            raise _Stop("non_finite", "stopped: the objective was not finite near the point")
+        return float(values[0]), (values[1:] - values[0]) / step
+
+    def count_iteration(self, _xk: np.ndarray) -> None:
+        self.iterations += 1
 
 
 def polish_result(

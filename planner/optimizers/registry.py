@@ -17,7 +17,7 @@ from typing import Callable
 
 import numpy as np
 
-from planner.optimizers.checks import check_start, validate_problem
+from planner.optimizers.checks import check_params, check_start, validate_problem
 from planner.optimizers.loop import run_generations
 from planner.optimizers.polish import polish_result
 from planner.optimizers.result import Callback, Objective, OptimizeResult
@@ -115,6 +115,7 @@ def minimize(optimizer, objective: Objective, lower, upper, rng: np.random.Gener
     if not isinstance(params, spec.params):
         raise TypeError(f"params of {spec.name} must be {spec.params.__name__}, got "
                         f"{type(params).__name__}")
+    check_params(params)
     lower, upper = validate_problem(lower, upper, rng)
     search = spec.search(objective, lower, upper, rng, params, check_start(x0, lower, upper))
     result = run_generations(search.initialise, search.step, params,
