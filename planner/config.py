@@ -10,22 +10,23 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import json
-import math
 import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from .config_values import boolean as _boolean
+from .config_values import integer as _integer
+from .config_values import limit as _limit
+from .config_values import nonnegative as _nonnegative
+from .config_values import number as _number
+from .config_values import ranged as _ranged
+from .config_values import string as _string
+from .config_values import vector as _vector
 from .data import data_dir
 from .exceptions import ConfigError
 from .io import read_bytes
-from .ranges import (
-    DURATION_RANGE,
-    MAX_STEPS,
-    SEARCH_BOUND_RANGE,
-    WEIGHT_RANGE,
-    check_range,
-)
+from .ranges import DURATION_RANGE, MAX_STEPS, SEARCH_BOUND_RANGE, WEIGHT_RANGE
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -38,89 +39,6 @@ CONFIG_DIR = data_dir("configs")
 PAPER_CONFIG = CONFIG_DIR / "paper.toml"
 #: Names accepted for ``[robot] urdf`` / ``--robot`` besides URDF paths.
 STANDARD_ROBOTS = ("ur5", "panda")
-
-
-def _number(key, v):
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(f"{key} must be a number, got {v!r}")
-    try:
-        number = float(v)
-    except OverflowError:  # an integer too large for a float
-        raise ConfigError(f"{key} is too large for a number ({len(str(abs(v)))} digits)") \
-            from None
-    if not math.isfinite(number):
-        raise ConfigError(f"{key} must be a finite number, got {v}")
-    return number
-
-
-def _positive(key, v):
-    v = _number(key, v)
-    if v <= 0:
-        raise ConfigError(f"{key} must be > 0, got {v:g}")
-    return v
-
-
-def _ranged(bounds, unit=""):
-    def check(key, v):
-        return check_range(key, _positive(key, v), bounds, ConfigError, unit)
-    return check
-
-
-def _nonnegative(key, v):
-    v = _number(key, v)
-    if v < 0:
-        raise ConfigError(f"{key} must be >= 0, got {v:g}")
-    return v
-
-
-def _integer(key, v, minimum=None, maximum=None):
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise ConfigError(f"{key} must be an integer, got {v!r}")
-    if (minimum is not None and v < minimum) or (maximum is not None and v > maximum):
-        shown = v if abs(v) < 10 ** 30 else f"an integer of {len(str(abs(v)))} digits"
-        within = (f">= {minimum}" if maximum is None
-                  else f"between {minimum} and {maximum}")
-        raise ConfigError(f"{key} must be {within}, got {shown}")
-    return v
-
-
-def _boolean(key, v):
-    if not isinstance(v, bool):
-        raise ConfigError(f"{key} must be true or false, got {v!r}")
-    return v
-
-
-def _string(key, v):
-    if not isinstance(v, str) or not v:
-        raise ConfigError(f"{key} must be a non-empty string, got {v!r}")
-    return v
-
-
-def _vector(size=None):
-    def check(key, v):
-        if not isinstance(v, list):
-            raise ConfigError(f"{key} must be a list of numbers, got {v!r}")
-        if size is not None and len(v) != size:
-            raise ConfigError(f"{key} must have {size} numbers, got {len(v)}")
-        return [_number(f"{key}[{i}]", x) for i, x in enumerate(v)]
-    return check
-
-
-def _limit(urdf: bool):
-    """A joint limit: a number > 0 for every joint, a list of one per joint, or "urdf"."""
-    def check(key, v):
-        if isinstance(v, str):
-            if urdf and v == "urdf":
-                return v
-            raise ConfigError(f"{key} must be a number > 0, a list with one per joint"
-                              + (' or "urdf"' if urdf else "") + f", got {v!r}")
-        if isinstance(v, list):
-            values = _vector()(key, v)
-            if not values or min(values) <= 0:
-                raise ConfigError(f"{key} must be a non-empty list of numbers > 0, got {v}")
-            return values
-        return _positive(key, v)
-    return check
 
 
 SCHEMA = {

@@ -116,32 +116,9 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     stage_callback : callable, optional
         Called with ``"refine"`` when the refine stage starts (progress).
     """
-    try:
-        spec = OPTIMIZERS[optimizer]
-    except (KeyError, TypeError):
-        raise TaskError(f"unknown optimizer '{optimizer}'; choose one of "
-                        f"{', '.join(OPTIMIZERS)}") from None
-    params = spec.params()
-    if generations is not None:
-        if isinstance(generations, bool) or int(generations) != generations or generations < 0:
-            raise TaskError(f"generations must be an integer >= 0, got {generations}")
-        params = dataclasses.replace(params, generations=int(generations))
-    if polish_evaluations is not None:
-        if (isinstance(polish_evaluations, bool) or int(polish_evaluations) != polish_evaluations
-                or polish_evaluations < 0):
-            raise TaskError(f"polish_evaluations must be an integer >= 0, got "
-                            f"{polish_evaluations!r}")
-        params = dataclasses.replace(params, polish_evaluations=int(polish_evaluations))
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise TaskError(f"seed must be an integer >= 0, got {seed!r}")
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise TaskError(f"workers must be an integer >= 1, got {workers!r}")
-    if workers > max_workers():
-        raise TaskError(f"workers must be at most {max_workers()} on this machine (a few per "
-                        f"core, within the open-file limit), got {workers}")
-    if problem.exact_reach and polish_evaluations is None:
-        # exact reach: the local stage is the constrained refine (planner.refine)
-        params = dataclasses.replace(params, polish_evaluations=0)
+    spec, params = _run_params(optimizer, generations, polish_evaluations,
+                               problem.exact_reach)
+    _check_run(seed, workers)
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
     result = None
@@ -184,3 +161,38 @@ def evaluate_coefficients(problem: PlanningProblem, coefficients) -> Plan:
     problem.objective(x[None])
     return Plan(problem=problem, x=x, optimizer=None, seed=None, optimization=None,
                 wall_time_s=time.perf_counter() - start)
+
+
+def _count(name: str, value, minimum: int) -> int:
+    if (isinstance(value, bool) or not isinstance(value, (int, float, np.integer))
+            or int(value) != value or value < minimum):
+        raise TaskError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _run_params(optimizer: str, generations, polish_evaluations, exact_reach: bool):
+    """The registered optimizer and its parameters with the run's budgets, checked."""
+    try:
+        spec = OPTIMIZERS[optimizer]
+    except (KeyError, TypeError):
+        raise TaskError(f"unknown optimizer '{optimizer}'; choose one of "
+                        f"{', '.join(OPTIMIZERS)}") from None
+    params = spec.params()
+    if generations is not None:
+        params = dataclasses.replace(params, generations=_count("generations", generations, 0))
+    if polish_evaluations is not None:
+        params = dataclasses.replace(params, polish_evaluations=_count(
+            "polish_evaluations", polish_evaluations, 0))
+    elif exact_reach:  # exact reach: the local stage is the constrained refine (planner.refine)
+        params = dataclasses.replace(params, polish_evaluations=0)
+    return spec, params
+
+
+def _check_run(seed, workers) -> None:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise TaskError(f"seed must be an integer >= 0, got {seed!r}")
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise TaskError(f"workers must be an integer >= 1, got {workers!r}")
+    if workers > max_workers():
+        raise TaskError(f"workers must be at most {max_workers()} on this machine (a few per "
+                        f"core, within the open-file limit), got {workers}")

@@ -37,6 +37,7 @@ from .plan import evaluate_coefficients, optimize
 from .progress import Progress
 from .ranges import resolution_warning
 from .report import result_document
+from .summary import summary
 
 EXIT_BAD_INPUT = 2
 EXIT_FLAGGED = 3
@@ -84,58 +85,10 @@ def int_arg(name, value, minimum):
     return number
 
 
-def _term_line(doc: dict) -> str:
-    """``F = sum of term / scale``, each term's share named."""
-    shares = [f"{doc['terms'][k] / doc['weights'][k]:.4g} {k}" for k in doc["terms"]]
-    return f"F = {doc['fitness']:.4f} = " + " + ".join(shares)
-
-
 def _float_arg(name, value):
     if not _is_float(value) or not np.isfinite(float(value)):
         raise PlannerError(f"--{name} must be finite numbers, got '{value}'")
     return float(value)
-
-
-def _summary(doc: dict) -> str:
-    t, peak, err = doc["terms"], doc["base_peak"], doc["base_error"]
-    miss_mm = doc["ee_miss"] * 1e3
-    reach = {"exact": "exact reach", "paper": "paper reach: plan, then the (6.8)-(6.9) "
-             "correction", "joints": "joint target"}[doc["reach"]]
-    lines = [
-        _term_line(doc),
-        f"  attitude = ||dq|| = sin(phi/2) = {t['attitude']:.3e}; position = ||dp|| "
-        f"[m]; rate, acceleration = amount over the joint limits (0 = within); reach = "
-        f"end-effector miss over the tolerance [m]; clearance = shortfall below "
-        f"{doc.get('clearance', 0) * 1e3:g} mm between bodies [m]",
-        f"base attitude change {err['attitude_deg']:.4f} deg at the end "
-        f"(peak {peak['attitude_deg']:.3f} deg at t = {peak['attitude_t']:.2f} s)",
-        f"base position error {np.linalg.norm(err['position']) * 1e3:.3f} mm at the end "
-        f"(peak {peak['position'] * 1e3:.2f} mm at t = {peak['position_t']:.2f} s)",
-        f"end effector {miss_mm:.3g} mm from the target at the end: "
-        f"{'reached' if doc['reached'] else 'NOT reached'} ({reach})",
-    ]
-    if doc.get("collision"):
-        c = doc["collision"]
-        lines.append(f"closest approach {c['min_distance'] * 1e3:.1f} mm ({c['pair'][0]} - "
-                     f"{c['pair'][1]} at t = {c['t']:.2f} s): "
-                     f"{'collision-free' if doc['collision_free'] else 'COLLIDES'}")
-    if doc["reach"] == "paper" and doc.get("first_motion"):
-        first = doc["first_motion"]
-        lines.append(f"  before the correction: {first['ee_miss'] * 1e3:.2f} mm from the target, "
-                     f"base {first['attitude_deg']:.4f} deg, "
-                     f"{first['position_error'] * 1e3:.3f} mm, F = {first['fitness']:.4f}")
-    if doc.get("refine"):
-        r = doc["refine"]
-        lines.append(f"refine (SLSQP on path and Theta_d): F {r['start_fitness']:.6f} -> "
-                     f"{r['fitness']:.6f} in {r['evaluations']} rollouts (from the {r['start']} "
-                     "start)")
-    if doc.get("polish"):
-        p = doc["polish"]
-        lines.append(f"polish: F {p['start_fitness']:.6f} -> {p['fitness']:.6f} in "
-                     f"{p['evaluations']} evaluations ({p['status']})")
-    lines.append(f"{doc['evaluations']} evaluations, {doc['generations']} generations, "
-                 f"{doc['wall_time_s']:.2f} s ({doc['status']})")
-    return "\n".join(lines)
 
 
 def _split_coefficients(argv):
@@ -187,21 +140,7 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     check_output_dir(args.out)
     settings = load_settings(args.config, args.robot)
     check_output_dir(out, _output_names(settings, args.plots, args.export is not None))
-    opt = settings.optimizer
-    optimizer = args.optimizer or opt.get("name", "mspso")
-    if optimizer not in OPTIMIZERS:
-        given = "--optimizer" if args.optimizer else "[optimizer] name"
-        raise PlannerError(f"unknown optimizer '{optimizer}' ({given}); choose one of "
-                           f"{', '.join(OPTIMIZERS)}")
-    seed = int_arg("seed", args.seed, 0) if args.seed is not None else opt.get("seed", 0)
-    generations = (int_arg("generations", args.generations, 0) if args.generations is not None
-                   else opt.get("generations"))
-    polish = 0 if args.no_polish else opt.get("polish_evaluations")
-    workers = (int_arg("workers", args.workers, 1) if args.workers is not None
-               else min(default_workers(), max_workers()))
-    if workers > max_workers():
-        raise PlannerError(f"--workers {workers} is more than this machine can run: at most "
-                           f"{max_workers()} (4 per core, within the open-file limit)")
+    optimizer, seed, generations, polish, workers = _search_options(args, settings)
     coefficients = _coefficients(args.coefficients)
     write_figures = _figure_writer() if args.plots else None
     export_rate = _export_rate(args.export)
@@ -212,23 +151,8 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     if coefficients is not None:
         plan = evaluate_coefficients(problem, coefficients)
     else:
-        params = OPTIMIZERS[optimizer].params()
-        total = params.generations if generations is None else generations
-        progress.stage("search", total, "gen")
-
-        def on_generation(info):
-            progress.generation(info)
-            # a signal whose KeyboardInterrupt was absorbed elsewhere still stops the run
-            return interrupts.signum is not None
-        try:
-            plan = optimize(problem, optimizer, seed, generations, workers, on_generation,
-                            polish_evaluations=polish,
-                            refine=problem.solver.refine and not args.no_polish,
-                            polish_callback=progress.polish, stage_callback=progress.begin)
-        finally:
-            progress.close()
-        if plan.interrupted and plan.optimization.evaluations == 0:
-            raise KeyboardInterrupt  # stopped before any plan was evaluated
+        plan = _search(problem, (optimizer, seed, generations, polish, workers), args,
+                       progress, interrupts)
     interrupts.armed = False  # from here on a signal is recorded: the plan is being saved
     progress.begin("correction" if problem.task.reach == "paper" else "result")
     try:
@@ -250,12 +174,55 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     return _report(doc, out, args.quiet, interrupts)
 
 
+def _search_options(args, settings):
+    """Optimizer, seed, generations, polish budget and workers: the options over the config."""
+    opt = settings.optimizer
+    optimizer = args.optimizer or opt.get("name", "mspso")
+    if optimizer not in OPTIMIZERS:
+        given = "--optimizer" if args.optimizer else "[optimizer] name"
+        raise PlannerError(f"unknown optimizer '{optimizer}' ({given}); choose one of "
+                           f"{', '.join(OPTIMIZERS)}")
+    seed = int_arg("seed", args.seed, 0) if args.seed is not None else opt.get("seed", 0)
+    generations = (int_arg("generations", args.generations, 0) if args.generations is not None
+                   else opt.get("generations"))
+    polish = 0 if args.no_polish else opt.get("polish_evaluations")
+    workers = (int_arg("workers", args.workers, 1) if args.workers is not None
+               else min(default_workers(), max_workers()))
+    if workers > max_workers():
+        raise PlannerError(f"--workers {workers} is more than this machine can run: at most "
+                           f"{max_workers()} (4 per core, within the open-file limit)")
+    return optimizer, seed, generations, polish, workers
+
+
+def _search(problem, options, args, progress: Progress, interrupts: Interrupts):
+    """Run the search with a progress bar; a signal stops it (the best plan is kept)."""
+    optimizer, seed, generations, polish, workers = options
+    params = OPTIMIZERS[optimizer].params()
+    total = params.generations if generations is None else generations
+    progress.stage("search", total, "gen")
+
+    def on_generation(info):
+        progress.generation(info)
+        # a signal whose KeyboardInterrupt was absorbed elsewhere still stops the run
+        return interrupts.signum is not None
+    try:
+        plan = optimize(problem, optimizer, seed, generations, workers, on_generation,
+                        polish_evaluations=polish,
+                        refine=problem.solver.refine and not args.no_polish,
+                        polish_callback=progress.polish, stage_callback=progress.begin)
+    finally:
+        progress.close()
+    if plan.interrupted and plan.optimization.evaluations == 0:
+        raise KeyboardInterrupt  # stopped before any plan was evaluated
+    return plan
+
+
 def _report(doc: dict, out: Path, quiet: bool, interrupts: Interrupts) -> int:
     """Print the warnings, the summary and what was saved; return the exit code."""
     for warning in doc["warnings"]:
         print(f"warning: {warning}", file=sys.stderr)
     if not quiet:
-        print(_summary(doc))
+        print(summary(doc))
         print(f"wrote {out / 'result.json'}")
     if interrupts.signum is not None:
         what = ("the best plan so far" if doc["interrupted"]

@@ -7,7 +7,13 @@ from typing import Callable, Sequence
 import numpy as np
 
 from planner.optimizers.checks import check_count
-from planner.optimizers.result import Callback, GenerationInfo, OptimizeResult, Snapshot
+from planner.optimizers.result import (
+    Callback,
+    GenerationInfo,
+    OptimizeResult,
+    Params,
+    Snapshot,
+)
 
 
 def has_converged(
@@ -50,45 +56,18 @@ def has_converged(
     return bool(then - now <= ftol and spread <= xtol)
 
 
-def run_generations(
-    initialise: Callable[[], Snapshot],
-    step: Callable[[], Snapshot],
-    params,
-    *,
-    swarm_names: tuple[str, ...],
-    fallback_x: np.ndarray,
-    callback: Callback | None,
-) -> OptimizeResult:
-    """Run ``initialise`` then up to `generations` calls of ``step`` and build the result.
+def run_generations(initialise: Callable[[], Snapshot], step: Callable[[], Snapshot],
+                    params: Params, *, swarm_names: tuple[str, ...], fallback_x: np.ndarray,
+                    callback: Callback | None) -> OptimizeResult:
+    """Run ``initialise`` then up to ``params.generations`` calls of ``step``; build the result.
 
     After initialisation and after every generation the callback (if any) receives a
-    :class:`GenerationInfo`; if it returns a true value the run stops with status
-    ``"interrupted"``. Otherwise the convergence test (:func:`has_converged`) may stop it with
-    ``"converged"``. A ``KeyboardInterrupt`` raised inside ``initialise``, ``step`` (that is,
-    inside the objective) or the callback is caught and the state after the last *completed*
-    generation is returned with status ``"interrupted"``; if initialisation itself was
-    interrupted there is no evaluated point, so the result has ``x = fallback_x``,
-    ``fun = inf`` and a history row of ``inf``.
-
-    Parameters
-    ----------
-    initialise, step : callable
-        Return a :class:`Snapshot` after initialisation / after one more generation.
-    params : dataclass
-        The optimizer's parameters: ``generations`` (the budget, ``>= 0``) and
-        ``convergence_patience``, ``convergence_ftol``, ``convergence_xtol`` (passed to
-        :func:`has_converged`).
-    swarm_names : tuple of str
-        Names of the columns of the history.
-    fallback_x : numpy.ndarray
-        Reported position if interrupted before anything was evaluated.
-    callback : callable or None
-        Progress callback.
-
-    Returns
-    -------
-    OptimizeResult
-        The result, consistent with the last completed generation.
+    :class:`GenerationInfo`; a true return value stops the run (``"interrupted"``). Otherwise
+    :func:`has_converged` with the ``convergence_*`` fields of ``params`` may stop it
+    (``"converged"``). A ``KeyboardInterrupt`` inside ``initialise``, ``step`` (the objective)
+    or the callback is caught: the state after the last *completed* generation is returned
+    (``"interrupted"``); if initialisation itself was interrupted, ``x = fallback_x``,
+    ``fun = inf`` and one history row of ``inf``. ``swarm_names`` name the history's columns.
     """
     generations = params.generations
     check_count("generations", generations, 0)

@@ -1,0 +1,58 @@
+"""The summary ``python -m planner.solve`` prints: F by term, the base, the end effector, the cost.
+
+Read from the result document (``result.json``), in the units people read: degrees for the
+attitude, millimetres for positions, what each term of F means.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def term_line(doc: dict) -> str:
+    """``F = sum of term / scale``, each term's share named."""
+    shares = [f"{doc['terms'][k] / doc['weights'][k]:.4g} {k}" for k in doc["terms"]]
+    return f"F = {doc['fitness']:.4f} = " + " + ".join(shares)
+
+
+def summary(doc: dict) -> str:
+    """The summary lines of a result document."""
+    t, peak, err = doc["terms"], doc["base_peak"], doc["base_error"]
+    miss_mm = doc["ee_miss"] * 1e3
+    reach = {"exact": "exact reach", "paper": "paper reach: plan, then the eqs. (6.8)-(6.9) "
+             "correction", "joints": "joint target"}[doc["reach"]]
+    lines = [
+        term_line(doc),
+        f"  attitude = ||dq|| = sin(phi/2) = {t['attitude']:.3e}; position = ||dp|| "
+        f"[m]; rate, acceleration = amount over the joint limits (0 = within); reach = "
+        f"end-effector miss over the tolerance [m]; clearance = shortfall below "
+        f"{doc.get('clearance', 0) * 1e3:g} mm between bodies [m]",
+        f"base attitude change {err['attitude_deg']:.4f} deg at the end "
+        f"(peak {peak['attitude_deg']:.3f} deg at t = {peak['attitude_t']:.2f} s)",
+        f"base position error {np.linalg.norm(err['position']) * 1e3:.3f} mm at the end "
+        f"(peak {peak['position'] * 1e3:.2f} mm at t = {peak['position_t']:.2f} s)",
+        f"end effector {miss_mm:.3g} mm from the target at the end: "
+        f"{'reached' if doc['reached'] else 'NOT reached'} ({reach})",
+    ]
+    if doc.get("collision"):
+        c = doc["collision"]
+        lines.append(f"closest approach {c['min_distance'] * 1e3:.1f} mm ({c['pair'][0]} - "
+                     f"{c['pair'][1]} at t = {c['t']:.2f} s): "
+                     f"{'collision-free' if doc['collision_free'] else 'COLLIDES'}")
+    if doc["reach"] == "paper" and doc.get("first_motion"):
+        first = doc["first_motion"]
+        lines.append(f"  before the correction: {first['ee_miss'] * 1e3:.2f} mm from the target, "
+                     f"base {first['attitude_deg']:.4f} deg, "
+                     f"{first['position_error'] * 1e3:.3f} mm, F = {first['fitness']:.4f}")
+    if doc.get("refine"):
+        r = doc["refine"]
+        lines.append(f"refine (SLSQP on path and Theta_d): F {r['start_fitness']:.6f} -> "
+                     f"{r['fitness']:.6f} in {r['evaluations']} rollouts (from the {r['start']} "
+                     "start)")
+    if doc.get("polish"):
+        p = doc["polish"]
+        lines.append(f"polish: F {p['start_fitness']:.6f} -> {p['fitness']:.6f} in "
+                     f"{p['evaluations']} evaluations ({p['status']})")
+    lines.append(f"{doc['evaluations']} evaluations, {doc['generations']} generations, "
+                 f"{doc['wall_time_s']:.2f} s ({doc['status']})")
+    return "\n".join(lines)
