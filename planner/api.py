@@ -90,6 +90,7 @@ def write_plan(plan, out_dir, document: dict | None = None, write_figures=None) 
     """
     from .io import atomic_write_json, atomic_write_text, check_output_dir, staged_output
     from .report import result_document
+    from .schema import ordered
 
     doc = result_document(plan) if document is None else document
     out = Path(out_dir)
@@ -103,7 +104,7 @@ def write_plan(plan, out_dir, document: dict | None = None, write_figures=None) 
         if robot.urdf_text is not None:
             atomic_write_text(stage / urdf_name, robot.urdf_text)
             doc["robot"] = str((out / urdf_name).resolve())
-        atomic_write_json(stage / "result.json", doc)
+        atomic_write_json(stage / "result.json", ordered(doc))
         if write_figures is not None:
             write_figures([doc], stage / "figures")
     return out / "result.json"

@@ -17,9 +17,10 @@ from pathlib import Path
 
 from planner.exceptions import OutputError, PlannerError
 from planner.io import check_output_dir, staged_output
+from planner.schema import FIGURE_FIELDS
 
 from .plots import write_figures
-from .result import FIGURE_FIELDS, load_result
+from .result import load_result
 
 
 class _Parser(argparse.ArgumentParser):

@@ -30,9 +30,10 @@ import umsgpack
 
 from planner.exceptions import OutputError, PlannerError
 from planner.io import atomic_write_bytes, check_output_file
+from planner.schema import REPLAY_FIELDS
 
 from .collision import add_collision
-from .result import REPLAY_FIELDS, load_result, resolve_robot
+from .result import load_result, resolve_robot
 from .scene import PlanScene, add_plan
 from .static_html import CAPTION_CSS, RecordingWindow
 from .sweep_scene import is_sweep, replay_sweep

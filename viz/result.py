@@ -16,24 +16,10 @@ import numpy as np
 from planner.exceptions import PlannerError
 from planner.io import read_bytes
 from planner.ranges import LIMIT_RANGE
+from planner.schema import REPLAY_FIELDS
 
 #: Longest integer literal accepted in a result file (digits): every one converts to a float.
 MAX_INTEGER_DIGITS = 300
-
-#: Fields the replay needs (``trajectory.x`` is the field ``x`` of the ``trajectory`` object).
-REPLAY_FIELDS = (
-    "robot", "joint_names", "ee_target",
-    "trajectory.t", "trajectory.joints", "trajectory.base_position",
-    "trajectory.base_quaternion_wxyz", "trajectory.ee_position",
-)
-
-#: Fields the figures need (``history`` may be an empty list).
-FIGURE_FIELDS = (
-    "joint_names", "ee_target", "history", "rate_limit", "acceleration_limit",
-    "trajectory.t", "trajectory.joints", "trajectory.joint_rates",
-    "trajectory.joint_accelerations", "trajectory.base_position",
-    "trajectory.base_quaternion_wxyz", "trajectory.ee_position",
-)
 
 # Number of columns of each (T, k) trajectory array; None means "one per joint".
 _COLUMNS = {
