@@ -124,7 +124,7 @@ def _cell(value) -> str:
     if isinstance(value, (int, np.integer)):
         return str(value)
     if value is None or not np.isfinite(value):
-        return "–"
+        return "-"
     magnitude = abs(value)
     if magnitude != 0 and (magnitude < 1e-3 or magnitude >= 1e5):
         return f"{value:.2e}"
@@ -134,7 +134,7 @@ def _cell(value) -> str:
 def fmt(value, digits: int = 3) -> str:
     """A number with ``digits`` significant digits (scientific below 1e-3)."""
     if value is None or not np.isfinite(value):
-        return "–"
+        return "-"
     if value != 0 and abs(value) < 1e-3:
         return f"{value:.{digits - 1}e}"
     return f"{value:.{digits}g}"

@@ -1,7 +1,7 @@
 """Reach paper vs exact, our optimizers and CMA-ES, the paper case: ``python -m bench.compare``.
 
 For each reach mode (``paper``: section 6, Theta_d by IK at the initial base then the
-(6.8)-(6.9) correction; ``exact``: Theta_d planned with the path, the default) and each of
+eqs. (6.8)-(6.9) correction; ``exact``: Theta_d planned with the path, the default) and each of
 ``mspso`` (5 x 40 children, 40 elite, 40 generations), ``sapso`` (40 particles, 100
 generations), ``pso`` (40 particles, 245 generations) and pycma's CMA-ES (the multi-swarm's
 budget; needs the ``bench`` extra), over several seeds, through the planner's own path

@@ -42,7 +42,7 @@ FUNCTIONS = {
 def summary(values) -> str:
     """``median (min-max)`` of a list of values."""
     v = np.asarray(values)
-    return f"{np.median(v):.2g} ({v.min():.2g}–{v.max():.2g})"
+    return f"{np.median(v):.2g} ({v.min():.2g}-{v.max():.2g})"
 
 
 def run(name: str, function, half_width: float, seeds, polish: bool):
@@ -77,7 +77,7 @@ def main(argv=None) -> int:
                     f = np.asarray(f)
                     local = int(np.sum(np.abs(f - ROSENBROCK_LOCAL_MINIMUM_12D) < 1e-5))
                     row.append(f"{int(np.sum(f < 1e-8))} / {local}")
-            row.insert(1, f"{min(evaluations)}–{max(evaluations)}")
+            row.insert(1, f"{min(evaluations)}-{max(evaluations)}")
             rows.append(row)
     rng = np.random.default_rng(12345)
     row = ["random search", "9800"]
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
         if label == "Rosenbrock":
             row.append("0 / 0")
     rows.append(row)
-    print(f"## 12-D test functions, seeds 0-{args.seeds - 1}: best value, median (min–max)\n")
+    print(f"## 12-D test functions, seeds 0-{args.seeds - 1}: best value, median (min-max)\n")
     print(table(["optimizer", "evaluations", "sphere", "Rosenbrock",
                  "Rosenbrock: seeds at the global / local minimum", "Rastrigin"], rows,
                 align="lrrrrr") + "\n")

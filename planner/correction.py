@@ -1,4 +1,4 @@
-"""End-effector correction after planning (paper 6.8–6.9).
+"""End-effector correction after planning (paper's eqs. (6.8)-(6.9)).
 
 The plan brings the joints to theta_d, computed with the base at its initial pose; the base has
 moved a little, so the end effector misses the target. The correction solves the IK again with

@@ -268,13 +268,13 @@ def base_twists(robot: FreeFlyingRobot, theta, theta_dot, data: pin.Data | None 
 
 
 def base_jacobian(robot: FreeFlyingRobot, theta, data: pin.Data | None = None) -> np.ndarray:
-    """``J_b(theta)`` (6, n): base twist in the base frame per unit joint rate (eq 2.15)."""
+    """``J_b(theta)`` (6, n): base twist in the base frame per unit joint rate (eq. (2.15))."""
     ag = centroidal_maps(robot, identity_base_configurations(robot, theta), data)[0]
     return -np.linalg.solve(ag[:, :6], ag[:, 6:])
 
 
 def generalized_jacobian(robot: FreeFlyingRobot, q, data: pin.Data | None = None) -> np.ndarray:
-    """The generalized Jacobian ``J*`` (6, n) of eq 2.17 at configuration ``q``.
+    """The generalized Jacobian ``J*`` (6, n) of eq. (2.17) at configuration ``q``.
 
     ``[v_e; omega_e] = J* theta_dot`` for a system with zero momentum, with the end-effector
     velocity (linear velocity of the end-effector frame origin, angular velocity) expressed in

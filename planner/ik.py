@@ -44,7 +44,7 @@ def solve_ik(robot: FreeFlyingRobot, target_position, base_position, base_quater
              seed: int = 0) -> IKSolution:
     """Joint angles that put the end effector at ``target_position`` with the base held fixed.
 
-    Damped least squares (Levenberg–Marquardt) on the position residual, starting from
+    Damped least squares (Levenberg-Marquardt) on the position residual, starting from
     ``joint_start`` (so the solution is the one nearest the start) and, if that fails, from
     seeded random configurations. Iterates are kept a small margin inside the joint limits.
 

@@ -4,7 +4,7 @@
 per joint, or ``"urdf"``: each joint's ``<limit velocity>`` (Pinocchio's
 ``model.velocityLimit``, :attr:`planner.robot.FreeFlyingRobot.velocity_limit`; the Panda's
 2.175 rad/s for joints 1-4 and 2.61 rad/s for 5-7). URDFs carry no acceleration limits, so
-``acceleration_limit`` is a number or a list. The paper's 60 deg/s and 60 deg/s^2 of (6.1)
+``acceleration_limit`` is a number or a list. The paper's 60 deg/s and 60 deg/s^2 of eq. (6.1)
 are the defaults.
 """
 

@@ -2,7 +2,7 @@
 
 With exact reach (the default) the motion is one segment that ends on the target. With
 ``reach = "paper"`` it is the paper's section 6: the planned motion to Theta_d (IK at the initial
-base pose), then the end-effector correction of (6.8)-(6.9) as a second segment of the same
+base pose), then the end-effector correction of eqs. (6.8)-(6.9) as a second segment of the same
 duration (:mod:`planner.correction`). The outcome reports the state at the end of *everything*
 the user executes: the final base pose and its errors, F and its terms, the peak base
 disturbance along the way, and how far the end effector ends from the target.

@@ -4,7 +4,7 @@ The base twist in the base frame, ``xi(t) = J_b(theta(t)) theta_dot(t)``, depend
 trajectory only (see :mod:`planner.coupling`), so the whole rollout is: evaluate the closed-form
 joint trajectories at the quadrature nodes of every step, get all base twists in one batched pass
 (:func:`planner.coupling.trajectory_twists`, several joint states per Pinocchio call), then
-integrate ``g' = g xi^`` on SE(3) with a Magnus integrator (Gauss–Legendre nodes):
+integrate ``g' = g xi^`` on SE(3) with a Magnus integrator (Gauss-Legendre nodes):
 
 - order 4, two nodes per step: ``Omega = h/2 (A1 + A2) + sqrt(3)/12 h^2 [A1, A2]``;
 - order 6, three nodes per step (Blanes, Casas & Ros, 2000).

@@ -30,7 +30,7 @@ from .robot import FreeFlyingRobot
 
 #: Default motion duration t_f [s]; see docs/paper-notes.md ("Duration").
 DEFAULT_DURATION = 8.0
-#: Joint-rate and acceleration bounds of the paper (6.1) [rad/s], [rad/s^2].
+#: Joint-rate and acceleration bounds of the paper eq. (6.1) [rad/s], [rad/s^2].
 PAPER_RATE_LIMIT = np.deg2rad(60.0)
 PAPER_ACCELERATION_LIMIT = np.deg2rad(60.0)
 #: The ways to choose theta_d from a target position (see the module docstring).
@@ -38,7 +38,7 @@ TARGET_IK_METHODS = ("nearest", "min_base_offset")
 #: How a plan reaches a target position: ``"exact"`` plans Theta_d with the path so that the end
 #: effector ends on the target from the base pose the plan produces (:mod:`planner.reach`);
 #: ``"paper"`` is section 6: Theta_d by IK at the initial base pose, then the correction motion
-#: of (6.8)-(6.9).
+#: of eqs. (6.8)-(6.9).
 REACH_MODES = ("exact", "paper")
 
 
@@ -79,11 +79,11 @@ class Task:
     duration : float
         Motion duration t_f [s].
     rate_limit : float, ndarray (n,) or "urdf"
-        Joint-rate bound |theta_dot_i| <= rate_limit_i [rad/s] (6.1): one number for every
+        Joint-rate bound |theta_dot_i| <= rate_limit_i [rad/s] eq. (6.1): one number for every
         joint, one per joint, or ``"urdf"`` for the URDF's ``<limit velocity>`` (resolved by
         :meth:`with_robot_limits`).
     acceleration_limit : float or ndarray (n,)
-        Joint-acceleration bound [rad/s^2] (6.1), one number or one per joint.
+        Joint-acceleration bound [rad/s^2] eq. (6.1), one number or one per joint.
     desired_base_position : ndarray (3,)
         Base position wanted at t_f [m]; the initial one by default.
     desired_base_quaternion_wxyz : ndarray (4,)

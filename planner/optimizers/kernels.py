@@ -139,7 +139,7 @@ def child_velocity_update(
     c3: float,
     r: np.ndarray,
 ) -> np.ndarray:
-    """Eq. 5.1 for all child swarms at once (pure, no clamping).
+    """The child velocity of eq. (5.1), all child swarms at once (pure, no clamping).
 
     Parameters
     ----------
@@ -259,7 +259,7 @@ def mutation(
     sigma: float,
     width: np.ndarray,
 ) -> np.ndarray:
-    """Eq. 5.3 as we read it: the mutagenic factor ``delta_i`` added to each elite position.
+    """Our reading of eq. (5.3): the mutagenic factor ``delta_i`` added to each elite position.
 
     ``Delta f_i = |f(a_i^k) - f(a_i^(k-1))|``. A particle with ``Delta f_i <= epsilon``
     (stagnating; also two equal infinite values) gets ``U(-delta, delta)`` box widths in every

@@ -9,25 +9,25 @@ Step 1-3 (initialisation, generation 0)
     member is the first ``e_best`` (Step 3, "selection of elite particles"; no extra
     evaluation).
 Step 4-5 (each generation, children)
-    Every child particle moves with eq. 5.1,
+    Every child particle moves with eq. (5.1),
     ``v = omega_j v + c1 r1 (p_best - a) + c2 r2 (g_best_j - a) + c3 r3 (e_best - a)``; all
     child particles of all swarms are evaluated in **one** objective call. The best particle of
     the current generation of each child swarm (position, velocity, value) then replaces the
     worst elite member -- worst by personal-best value -- provided it is better
     (:func:`replace_worst`).
 Step 6 (each generation, elite)
-    The elite swarm moves with eq. 5.2, ``a = a + v + delta``. Its velocity is the constriction
+    The elite swarm moves with eq. (5.2), ``a = a + v + delta``. Its velocity is the constriction
     PSO update ``v = chi (v + c1 r1 (p_best - a) + c2 r2 (e_best - a))`` with the learning factors
-    shared with the children (paper 6.2) and ``chi = 0.7298`` from ``phi = c1 + c2 = 4.1``. The
-    mutagenic factor ``delta`` follows our reading of eq. 5.3 (:func:`mutation`): a particle whose
-    value changed by at most ``epsilon`` since the previous generation gets a uniform kick
+    shared with the children (section 6.2) and ``chi = 0.7298`` from ``phi = c1 + c2 = 4.1``. The
+    mutagenic factor ``delta`` follows our reading of eq. (5.3) (:func:`mutation`): a particle
+    whose value changed by at most ``epsilon`` since the previous generation gets a uniform kick
     ``U(-delta, delta)`` box widths, any other a small Gaussian ``N(0, sigma)`` box widths. The
     elite swarm is evaluated in one call.
 Step 7-8
     ``e_best`` is re-selected; the run stops after ``M`` generations or when the convergence test
     of :func:`planner.optimizers.loop.has_converged` holds for the elite swarm.
 
-Velocity clamping. With the paper's coefficients eq. 5.1 is unstable for every listed ``omega``:
+Velocity clamping. With the paper's coefficients eq. (5.1) is unstable for every listed ``omega``:
 with fixed attractors the spread of a child particle grows geometrically (by 1e20 to 1e44 over
 200 iterations in a numerical check; ``c1 + c2 + c3 = 6.1`` is far outside the usual
 second-order stability region, which for two terms is ``c < 24 (1 - omega^2) / (7 - 5 omega)
@@ -103,7 +103,7 @@ class MultiSwarmPSOParams:
         Tighter cap for the child swarms: in dimension ``d`` a child particle moves at most
         this fraction of the current extent (max - min) of the elite personal bests in ``d``
         (never less than ``sqrt(machine eps)`` box widths) (0.2). ``None`` keeps only the
-        box-width cap. Needed because eq. 5.1 with the paper's coefficients is unstable (see
+        box-width cap. Needed because eq. (5.1) with the paper's coefficients is unstable (see
         module docstring).
     convergence_patience : int or None
         Generations over which the elite best value must stagnate for status ``"converged"``

@@ -1,7 +1,7 @@
 """Simulated-annealing PSO ("Simu-APSO"), the paper's comparison method (section 6.3).
 
 The paper gives only the parameters ``[N c1 c2 lambda M D] = [40 2.05 2.05 0.5 100 12]``
-(6.10), neither the algorithm nor a reference. We use the formulation that circulates with
+eq. (6.10), neither the algorithm nor a reference. We use the formulation that circulates with
 exactly these parameters: a widely copied MATLAB SA-PSO program from Chinese textbooks on
 intelligent optimization (recalled, not checked against a printed source), with
 ``T = -f(p_g) / log(0.2)``, ``lambda = 0.5``, ``c1 = c2 = 2.05`` and a constriction factor:
@@ -31,7 +31,7 @@ from planner.optimizers.result import Callback, Objective, OptimizeResult, Snaps
 
 @dataclass(frozen=True)
 class SimulatedAnnealingPSOParams:
-    """Parameters of the simulated-annealing PSO; defaults from the paper's (6.10).
+    """Parameters of the simulated-annealing PSO; defaults from the paper's eq. (6.10).
 
     Attributes
     ----------
