@@ -47,22 +47,22 @@ class Correction:
     iterations: int
 
 
-def correct_end_effector(problem: PlanningProblem, base_rotation, base_position, target=None,
+def correct_end_effector(problem: PlanningProblem, final_rotation, final_position, target=None,
                          tol: float = 1e-9, max_iter: int = 30) -> Correction:
     """Correct the final joint angles for the base pose the plan ends in.
 
     Parameters
     ----------
     problem : PlanningProblem
-    base_rotation, base_position : array_like
-        Base pose at the end of the plan.
+    final_rotation, final_position : array_like
+        Base pose at the end of the planned motion (where the correction starts).
     target : array_like (3,), optional
         End-effector target in the inertial frame [m]; ``task.target_position`` by default.
     """
     robot, task, traj = problem.robot, problem.task, problem.trajectory
     target = np.asarray(task.target_position if target is None else target, dtype=float)
-    rot0 = np.asarray(base_rotation, float)
-    pos0 = np.asarray(base_position, float)
+    rot0 = np.asarray(final_rotation, float)
+    pos0 = np.asarray(final_position, float)
     rot, pos = rot0, pos0
     joints = traj.theta_final
     for it in range(1, max_iter + 1):

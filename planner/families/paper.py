@@ -33,7 +33,11 @@ PEAK_SUBINTERVALS = 16
 
 
 def free_coefficient_basis() -> np.ndarray:
-    """Return ``B`` of shape (3, 8): coefficients b_0..b_7 as ``B @ [S, b_6, b_7]``."""
+    """Return ``B`` of shape (3, 8): coefficients b_0..b_7 as ``B @ [S, b_6, b_7]``.
+
+    Rows are eqs. (3.8)-(3.10) solved for b_3, b_4, b_5 (with the sign of eq. (3.9) corrected,
+    docs/paper-notes.md); b_0 = s_0 and b_1 = b_2 = 0 come from eq. (3.3).
+    """
     basis = np.zeros((3, 8))
     basis[0, 3:6] = [10.0, -15.0, 6.0]
     basis[1, 3:7] = [-1.0, 3.0, -3.0, 1.0]
