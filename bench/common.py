@@ -16,11 +16,9 @@ import time
 import numpy as np
 import pinocchio as pin
 import scipy
-from scipy.integrate import solve_ivp
 
+from planner import reference
 from planner.api import load_problem
-from planner.coupling import base_twists
-from planner.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from planner.rollout import Discretization
 
 
@@ -79,28 +77,9 @@ def machine() -> str:
 
 
 def reference_final_pose(problem, x):
-    """Final base pose by DOP853 (rtol 1e-11) on the quaternion + position ODE.
-
-    An integrator independent of the Magnus rollout (the one of tests/test_rollout.py): the
-    base twist at each right-hand-side call from the centroidal map, the attitude as a
-    quaternion, the position in the inertial frame.
-    """
-    robot, traj = problem.robot, problem.trajectory
-
-    def rhs(t, y):
-        theta, theta_dot = traj.evaluate(x, [t], derivatives=1)
-        xi = base_twists(robot, theta[0], theta_dot[0])[0]
-        ox, oy, oz = xi[3:]
-        omega = np.array([[0, -ox, -oy, -oz], [ox, 0, oz, -oy], [oy, -oz, 0, ox],
-                          [oz, oy, -ox, 0]])
-        quat = y[:4] / np.linalg.norm(y[:4])
-        return np.concatenate([0.5 * omega @ y[:4], quaternion_wxyz_to_rotation(quat) @ xi[:3]])
-
-    y0 = np.concatenate([rotation_to_quaternion_wxyz(problem.initial_rotation),
-                         problem.task.base_position])
-    sol = solve_ivp(rhs, (0.0, traj.duration), y0, method="DOP853", rtol=1e-11, atol=1e-13)
-    quat = sol.y[:4, -1] / np.linalg.norm(sol.y[:4, -1])
-    return quaternion_wxyz_to_rotation(quat), sol.y[4:, -1]
+    """Final base pose of ``problem``'s path ``x`` by DOP853 (:mod:`planner.reference`)."""
+    return reference.reference_final_pose(problem.robot, problem.trajectory, x,
+                                          problem.initial_rotation, problem.task.base_position)
 
 
 def attitude_error(rot_a, rot_b) -> float:

@@ -4,7 +4,7 @@ Multi-swarm PSO with the paper's settings (5 child swarms of 40, an elite swarm 
 40 generations: 9,800 evaluations) on the paper's case, through :func:`planner.plan.optimize`,
 with 1 and 2 worker processes: wall time, evaluations per second, and where the time goes.
 
-For comparison, the per-step-loop engine (:func:`planner.rollout.rollout_stepwise`, one
+For comparison, the per-step-loop engine (:func:`planner.reference.rollout_stepwise`, one
 trajectory at a time, one ``computeCentroidalMap`` + one 6x6 solve + one ``pin.integrate`` per
 step): its step count is the one that reaches the batched engine's accuracy target (final attitude
 within 1e-8 rad of DOP853) on a sample; its per-rollout cost at that count is measured and
@@ -25,7 +25,7 @@ from planner.objective import combine, quaternion_error
 from planner.optimizers import OPTIMIZERS
 from planner.parallel import ParallelObjective
 from planner.plan import optimize
-from planner.rollout import rollout_stepwise
+from planner.reference import rollout_stepwise
 
 from .common import (
     attitude_error,

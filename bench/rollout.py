@@ -2,7 +2,7 @@
 
 Cost (one run, engines interleaved round by round, best and median of the rounds):
 
-- the per-step loop :func:`planner.rollout.rollout_stepwise` (one ``computeCentroidalMap``, one
+- the per-step loop :func:`planner.reference.rollout_stepwise` (one ``computeCentroidalMap``, one
   6x6 solve and one ``pin.integrate`` per step, for one trajectory at a time);
 - the batched engine :func:`planner.rollout.rollout` on a generation of particles, and the full
   objective ``problem.objective`` (rollout plus the terms of F);
@@ -34,7 +34,8 @@ from planner.coupling import (
     trajectory_twists,
 )
 from planner.lie import rotation_to_quaternion_wxyz
-from planner.rollout import Discretization, rollout, rollout_stepwise
+from planner.reference import rollout_stepwise
+from planner.rollout import Discretization, rollout
 
 from .common import (
     attitude_error,

@@ -15,6 +15,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from .arms import STANDARD_ARMS
 from .config_values import boolean as _boolean
 from .config_values import integer as _integer
 from .config_values import limit as _limit
@@ -37,8 +38,8 @@ else:  # pragma: no cover
 CONFIG_DIR = data_dir("configs")
 #: The paper's case study: defaults for every key.
 PAPER_CONFIG = CONFIG_DIR / "paper.toml"
-#: Names accepted for ``[robot] urdf`` / ``--robot`` besides URDF paths.
-STANDARD_ROBOTS = ("ur5", "panda")
+#: Names accepted for ``[robot] urdf`` / ``--robot`` besides URDF paths (:mod:`planner.arms`).
+STANDARD_ROBOTS = tuple(STANDARD_ARMS)
 
 
 SCHEMA = {

@@ -13,9 +13,9 @@ copied base link, the satellite's ``<collision>`` cylinder (:mod:`planner.collis
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
 from pathlib import Path
 
+from .arms import STANDARD_ARMS
 from .data import ROBOT_DIR
 from .exceptions import RobotDescriptionError
 from .io import atomic_write_text
@@ -26,39 +26,6 @@ PAPER_URDF = ROBOT_DIR / "paper_6dof.urdf"
 #: Name of the satellite base link in composed URDFs.
 SATELLITE_LINK = "satellite"
 
-
-@dataclass(frozen=True)
-class ArmSpec:
-    """How to mount one example-robot-data arm.
-
-    Attributes
-    ----------
-    urdf : str
-        Path of the arm's URDF inside example-robot-data's ``robots`` folder.
-    mount_link : str
-        The arm link fixed to the satellite.
-    tool_link : str
-        The link at which ``end_effector`` is attached.
-    drop_links : tuple of str
-        Links removed with the joints attached to them (e.g. a ``world`` link).
-    fix_joints : tuple of str
-        Movable joints turned into fixed joints (not planned).
-    """
-
-    urdf: str
-    mount_link: str
-    tool_link: str
-    drop_links: tuple = ()
-    fix_joints: tuple = ()
-
-
-STANDARD_ARMS = {
-    "ur5": ArmSpec(urdf="ur_description/urdf/ur5_robot.urdf", mount_link="base_link",
-                   tool_link="tool0", drop_links=("world",)),
-    "panda": ArmSpec(urdf="panda_description/urdf/panda.urdf", mount_link="panda_link0",
-                     tool_link="panda_hand_tcp",
-                     fix_joints=("panda_finger_joint1", "panda_finger_joint2")),
-}
 
 _MOUNT_XYZ = "0 0 2"  # top face of the paper's base: l0 / 2 above its centre of mass [m]
 

@@ -25,7 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from .coupling import trajectory_twists
 from .lie import bracket_components, exp_se3_components
@@ -190,39 +189,3 @@ def rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
     return BaseMotion(times=disc.step_times(duration),
                       rotation=np.ascontiguousarray(poses[..., :3]),
                       position=np.ascontiguousarray(poses[..., 3]))
-
-
-def rollout_stepwise(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x, q0,
-                     steps: int, data: pin.Data | None = None) -> np.ndarray:
-    """Reference rollout of one trajectory: a plain per-step loop on the manifold.
-
-    Each step evaluates the joint state at the step midpoint, one ``computeCentroidalMap`` at
-    the full configuration and one 6x6 solve, then ``q <- pin.integrate(q, h v)`` (the exponential
-    midpoint rule, order 2). Slow by design: the baseline of ``bench.rollout`` and an independent
-    check of :func:`rollout` in the tests.
-
-    Returns
-    -------
-    ndarray, shape (steps + 1, nq)
-        Configurations at the step boundaries.
-    """
-    model = robot.model
-    data = model.createData() if data is None else data
-    h = trajectory.duration / steps
-    mid = (np.arange(steps) + 0.5) * h
-    theta_mid, theta_dot_mid = (a[0] for a in trajectory.evaluate(x, mid, derivatives=1))
-    theta_ends = trajectory.evaluate(x, np.arange(steps + 1) * h, derivatives=0)[0][0]
-    out = np.empty((steps + 1, model.nq))
-    q = np.array(q0, dtype=float)
-    out[0] = q
-    v = np.zeros(model.nv)
-    for k in range(steps):
-        q_mid = q.copy()
-        q_mid[7:] = theta_mid[k]
-        ag = pin.computeCentroidalMap(model, data, q_mid)
-        v[:6] = np.linalg.solve(ag[:, :6], -ag[:, 6:] @ theta_dot_mid[k])
-        v[6:] = 0.0
-        q = pin.integrate(model, q, h * v)
-        q[7:] = theta_ends[k + 1]
-        out[k + 1] = q
-    return out

@@ -3,7 +3,6 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-from scipy.integrate import solve_ivp
 
 from planner.assemble import build_problem
 from planner.coupling import base_twists
@@ -15,25 +14,10 @@ from planner.lie import (
     twist_bracket,
 )
 from planner.mount import mount_arm
+from planner.reference import reference_final_pose, rollout_stepwise
 from planner.robot import load_robot
-from planner.rollout import Discretization, rollout, rollout_stepwise
+from planner.rollout import Discretization, rollout
 from planner.task import Task
-
-
-def reference_final_pose(robot, traj, x, rot0, pos0):
-    """DOP853 on the quaternion + position ODE (rtol 1e-11): an independent integrator."""
-    def rhs(t, y):
-        theta, theta_dot = traj.evaluate(x, [t], derivatives=1)
-        xi = base_twists(robot, theta[0], theta_dot[0])[0]
-        w, (ox, oy, oz) = y[:4] / np.linalg.norm(y[:4]), xi[3:]
-        omega = np.array([[0, -ox, -oy, -oz], [ox, 0, oz, -oy], [oy, -oz, 0, ox],
-                          [oz, oy, -ox, 0]])
-        return np.concatenate([0.5 * omega @ y[:4],
-                               quaternion_wxyz_to_rotation(w) @ xi[:3]])
-    y0 = np.concatenate([rotation_to_quaternion_wxyz(rot0), pos0])
-    sol = solve_ivp(rhs, (0.0, traj.duration), y0, method="DOP853", rtol=1e-11, atol=1e-13)
-    quat = sol.y[:4, -1] / np.linalg.norm(sol.y[:4, -1])
-    return quaternion_wxyz_to_rotation(quat), sol.y[4:, -1]
 
 
 def attitude_error(rot_a, rot_b):
