@@ -89,13 +89,13 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
              generations: int | None = None, workers: int = 1, callback=None,
              polish_evaluations: int | None = None, refine: bool = True,
              polish_callback=None, stage_callback=None) -> Plan:
-    """Search the coefficients minimizing F.
+    """Search the decision vector minimizing F, then refine it (exact reach).
 
     Parameters
     ----------
     problem : PlanningProblem
     optimizer : str
-        ``mspso``, ``sapso`` or ``pso`` (see :data:`planner.optimizers.OPTIMIZERS`).
+        A registered optimizer (:data:`planner.optimizers.OPTIMIZERS`).
     seed : int
         Seed of the ``np.random.Generator`` the optimizer draws from.
     generations : int, optional
@@ -111,8 +111,7 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     refine : bool
         With exact reach, finish with the constrained SLSQP of :mod:`planner.refine`.
     polish_callback : callable, optional
-        Called as ``polish_callback(evaluations, budget)`` when the polish starts (0) and after
-        each of its objective calls (progress).
+        ``polish_callback(evaluations, budget)`` as the polish runs (progress).
     stage_callback : callable, optional
         Called with ``"refine"`` when the refine stage starts (progress).
     """

@@ -77,6 +77,27 @@ def plan_warnings(plan: Plan) -> list:
     return warnings
 
 
+def _executed(out, ee_end) -> dict:
+    """The executed motion: the end effector against the target, the collision check, segments."""
+    return {
+        "ee_target": _list(out.target),
+        "ee_final": _list(ee_end),
+        "ee_final_error": _list(np.asarray(out.first_motion["ee_final"]) - out.target),
+        "ee_corrected": None if out.correction and "failed" in out.correction
+        else _list(ee_end),
+        "ee_error": _list(ee_end - out.target),
+        "ee_miss": out.ee_miss,
+        "correction": out.correction,
+        "collision": None if out.collision is None else out.collision.as_dict(),
+        "collision_free": out.collision_free,
+        "segments": [{"kind": s.kind, "start_time": s.start_time,
+                      "duration": s.trajectory.duration,
+                      "joint_initial": _list(s.trajectory.theta_initial),
+                      "joint_final": _list(s.theta_final),
+                      "coefficients_normalized": _list(s.shape)} for s in out.segments],
+    }
+
+
 def result_document(plan: Plan) -> dict:
     """Build the ``result.json`` dictionary of a plan."""
     problem = plan.problem
@@ -116,21 +137,6 @@ def result_document(plan: Plan) -> dict:
                        "attitude_deg": out.attitude_deg},
         "base_peak": out.base_peak(),
         "first_motion": out.first_motion,
-        "ee_target": _list(out.target),
-        "ee_final": _list(ee_end),
-        "ee_final_error": _list(np.asarray(out.first_motion["ee_final"]) - out.target),
-        "ee_corrected": None if out.correction and "failed" in out.correction
-        else _list(ee_end),
-        "ee_error": _list(ee_end - out.target),
-        "ee_miss": out.ee_miss,
-        "correction": out.correction,
-        "collision": None if out.collision is None else out.collision.as_dict(),
-        "collision_free": out.collision_free,
-        "segments": [{"kind": s.kind, "start_time": s.start_time,
-                      "duration": s.trajectory.duration,
-                      "joint_initial": _list(s.trajectory.theta_initial),
-                      "joint_final": _list(s.theta_final),
-                      "coefficients_normalized": _list(s.shape)} for s in out.segments],
         "ik_residual": None if problem.ik is None else problem.ik.residual,
         "target_ik": None if task.target_joints is not None else task.target_ik,
         "base_offset": base_offset(robot, task, theta_d),
@@ -142,6 +148,7 @@ def result_document(plan: Plan) -> dict:
                     "order": problem.discretization.order,
                     "nodes": problem.discretization.nodes},
     }
+    doc.update(_executed(out, ee_end))
     doc.update(_search(plan))
     doc["warnings"] = plan_warnings(plan)
     doc["trajectory"] = _trajectory(samples)

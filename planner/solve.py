@@ -29,6 +29,7 @@ from .api import problem_from_settings, write_plan
 from .config import STANDARD_ROBOTS, companion_config, companion_config_text, load_settings
 from .exceptions import OutputError, PlannerError
 from .export import DEFAULT_RATE, EXPORT_NAMES, sample_times, write_exports
+from .hooks import figure_writer
 from .interrupts import Interrupts
 from .io import atomic_write_text, check_output_dir
 from .optimizers import OPTIMIZERS
@@ -282,16 +283,14 @@ def _export_rate(value):
 
 
 def _figure_writer():
-    """``viz.plots.write_figures``, imported before the search so a missing one fails early.
+    """The plan's figure writer (:func:`planner.hooks.figure_writer`), loaded up front.
 
-    The command line is where the planner and its pictures meet: the core (``planner``) never
-    imports ``viz``; this entry point hands the figure writer to :func:`planner.api.write_plan`.
+    Loaded before the search, so that a missing one fails early (exit 2, nothing written).
     """
     try:
-        from viz.plots import write_figures
-    except ImportError as exc:
+        return figure_writer("plan")
+    except PlannerError as exc:
         raise PlannerError(f"--plots is not available ({exc}); run without --plots") from None
-    return write_figures
 
 
 def _one_line(text: str) -> str:

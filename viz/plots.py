@@ -15,7 +15,6 @@ and each file is written to a temporary name in the output folder, then renamed.
 from __future__ import annotations
 
 import io
-import re
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +25,8 @@ from matplotlib.ticker import FuncFormatter
 from planner.exceptions import OutputError
 from planner.io import atomic_write_bytes
 from planner.lie import rotation_from_first_deg
+
+from . import labels
 
 #: Resolution of the PNG files [dots per inch].
 DPI = 120
@@ -59,7 +60,7 @@ def write_figures(results: list, out_dir) -> list[Path]:
     written = []
     several = len(results) > 1
     for i, result in enumerate(results, start=1):
-        prefix = f"r{i}-{_slug(result.get('optimizer', 'result'))}-" if several else ""
+        prefix = f"r{i}-{labels.slug(result.get('optimizer', 'result'))}-" if several else ""
         for name, draw in _PER_RESULT:
             fig = draw(result)
             if fig is not None:
@@ -73,26 +74,26 @@ def write_figures(results: list, out_dir) -> list[Path]:
 
 def fitness_figure(result: dict) -> Figure | None:
     """Best F of every swarm against the generation (Fig. 3); None without history."""
-    history = _history(result)
+    history = labels.history(result)
     if history is None:
         return None
-    generations = _generations(result, history.shape[0])
+    generations = labels.generations(result, history.shape[0])
     names = result.get("swarm_names") or [f"swarm {j + 1}" for j in range(history.shape[1])]
     fig, ax = _figure()
     for j in range(history.shape[1]):
         ax.plot(generations, history[:, j], lw=1.3, label=str(names[j]))
-    polish = _polish(result)
+    polish = labels.polish(result)
     shown = [history.ravel()]
     if polish is not None:
         ax.plot([generations[-1]], [polish["fitness"]], "k*", ms=11,
                 label=f"polished (+{polish['evaluations']} ev.)")
         shown.append([polish["fitness"]])
-    ax.plot(generations, _best_so_far(history), "k--", lw=1.6,
+    ax.plot(generations, labels.best_so_far(history), "k--", lw=1.6,
             label="best so far")
     _log_y(ax, np.concatenate(shown))
     ax.set_xlabel("generation (0: initial swarms)" if generations[0] == 0 else "generation")
     ax.set_ylabel("best fitness F [-]")
-    ax.set_title(_title(result, "Best fitness of every swarm"))
+    ax.set_title(labels.title(result, "Best fitness of every swarm"))
     fig.legend(loc="outside right upper", fontsize=8)
     return fig
 
@@ -106,7 +107,7 @@ def base_position_figure(result: dict) -> Figure:
     start = ", ".join(f"{v:.4g}" for v in p[0])
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("base position change p_b - p_b0 [mm]")
-    ax.set_title(_title(result, "Base position"))
+    ax.set_title(labels.title(result, "Base position"))
     ax.legend(title=f"p_b0 = [{start}] m", fontsize=9, title_fontsize=9)
     return fig
 
@@ -133,7 +134,7 @@ def base_attitude_figure(result: dict) -> Figure:
     bottom.legend(title="initial base frame", fontsize=8, title_fontsize=8)
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
-    top.set_title(_title(result, "Base attitude change"))
+    top.set_title(labels.title(result, "Base attitude change"))
     return fig
 
 
@@ -183,7 +184,7 @@ def ee_path_figure(result: dict) -> Figure:
     for setter, mid in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), 0.5 * (lo + hi)):
         setter(mid - half, mid + half)
     ax.set_box_aspect((1, 1, 1))
-    ax.set_title(_title(result, "End-effector path"))
+    ax.set_title(labels.title(result, "End-effector path"))
     ax.legend(loc="upper left", fontsize=8)
     return fig
 
@@ -196,9 +197,9 @@ def comparison_figure(results: list) -> Figure | None:
     """
     curves = []
     for result in results:
-        history = _history(result)
+        history = labels.history(result)
         if history is not None:
-            curves.append((result, _best_so_far(history)))
+            curves.append((result, labels.best_so_far(history)))
     if not curves:
         return None
     fig = Figure(figsize=(_SIZE[0] * 1.6, _SIZE[1]), layout="constrained")
@@ -206,10 +207,10 @@ def comparison_figure(results: list) -> Figure | None:
     by_generation, by_evaluation = fig.subplots(1, 2, sharey=True)
     shown = []
     for result, best in curves:
-        polish = _polish(result)
+        polish = labels.polish(result)
         final = best[-1] if polish is None else min(best[-1], polish["fitness"])
-        label = _label(result) + f", F = {final:.4g}"
-        generations = _generations(result, best.size)
+        label = labels.label(result) + f", F = {final:.4g}"
+        generations = labels.generations(result, best.size)
         line, = by_generation.plot(generations, best, lw=1.6, label=label)
         color = line.get_color()
         if polish is not None:
@@ -265,7 +266,7 @@ def _joint_figure(result, key, ylabel, title, bound):
                            label=f"±bound {names[j]} ({bounds[j]:.3g})" if sign > 0 else None)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(ylabel)
-    ax.set_title(_title(result, title))
+    ax.set_title(labels.title(result, title))
     fig.legend(loc="outside right upper", fontsize=8)
     return fig
 
@@ -288,34 +289,12 @@ def _traj(result, key) -> np.ndarray:
     return np.asarray(result["trajectory"][key], dtype=float)
 
 
-def _polish(result):
-    """The result's polish record, if it has a usable one (``polish`` in result.json)."""
-    polish = result.get("polish")
-    if not isinstance(polish, dict):
-        return None
-    fitness, evaluations = polish.get("fitness"), polish.get("evaluations")
-    usable = (isinstance(fitness, (int, float)) and np.isfinite(fitness)
-              and isinstance(evaluations, (int, float)) and evaluations >= 0)
-    return polish if usable else None
 
 
-def _history(result):
-    history = result.get("history") or []
-    if not history:
-        return None
-    return np.asarray([row if isinstance(row, (list, tuple)) else [row] for row in history],
-                      dtype=float)
 
 
-def _best_so_far(history) -> np.ndarray:
-    """Best F over the swarms and the generations so far (NaN entries are ignored)."""
-    return np.fmin.accumulate(np.fmin.reduce(history, axis=1))
 
 
-def _generations(result, rows) -> np.ndarray:
-    """Generation numbers of the history rows: from 0 when row 0 is the initial swarm."""
-    first = 0 if result.get("generations") == rows - 1 else 1
-    return np.arange(first, first + rows)
 
 
 def _log_y(ax, values):
@@ -331,26 +310,3 @@ def _log_y(ax, values):
         plain = FuncFormatter(lambda value, _: f"{value:.4g}")
         ax.yaxis.set_major_formatter(plain)
         ax.yaxis.set_minor_formatter(plain)
-
-
-def _mode(result) -> str:
-    """How the plan was made: optimizer and seed (and "swarm only"), or given coefficients."""
-    if not result.get("optimizer"):
-        return "given coefficients"
-    seed = "" if result.get("seed") is None else f" (seed {result['seed']})"
-    alone = "polish" in result and _polish(result) is None and not result.get("refine")
-    return f"{result['optimizer']}{seed}" + (", swarm only" if alone else "")
-
-
-def _label(result) -> str:
-    """Robot and mode, e.g. ``ur5_on_satellite, mspso (seed 0)``."""
-    robot = Path(str(result.get("robot", ""))).stem
-    return f"{robot}, {_mode(result)}" if robot else _mode(result)
-
-
-def _title(result, what) -> str:
-    return f"{what}: {_label(result)}"
-
-
-def _slug(text) -> str:
-    return re.sub(r"[^A-Za-z0-9_.]+", "-", str(text)).strip("-") or "result"

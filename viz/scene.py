@@ -212,16 +212,7 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
     root = vis[ROOT]
     root.set_transform(_translation(-center + _set_look(vis, radius)))
 
-    viewer = MeshcatVisualizer(robot.model, None, robot.visual_model)
-    viewer.initViewer(viewer=vis)
-    viewer.loadViewerModel(rootNodeName=f"{ROOT}/robot")
-    names = [viewer.getViewerNodeName(g, pin.GeometryType.VISUAL)
-             for g in robot.visual_model.geometryObjects]
-    scales = [np.asarray(g.meshScale, float) for g in robot.visual_model.geometryObjects]
-
-    # Static pose at t = 0 (with mesh scale), then the animation (position + quaternion).
-    for name, placement, scale in zip(names, poses[0], scales):
-        vis[name].set_transform(placement.homogeneous @ np.diag(np.append(scale, 1.0)))
+    names = _load_robot(vis, robot, poses[0])
 
     _markers(root, result, ee_position, gauges, magnified, radius)
     animation = Animation(default_framerate=time_scale)
@@ -237,6 +228,20 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
                      center=center, radius=radius,
                      base_magnification=magnification["base"],
                      com_magnification=magnification.get("com"), legend=legend)
+
+
+def _load_robot(vis, robot, first_poses) -> list:
+    """Load the robot's meshes under ``ROOT/robot`` at its pose at t = 0; their node names."""
+    viewer = MeshcatVisualizer(robot.model, None, robot.visual_model)
+    viewer.initViewer(viewer=vis)
+    viewer.loadViewerModel(rootNodeName=f"{ROOT}/robot")
+    names = [viewer.getViewerNodeName(g, pin.GeometryType.VISUAL)
+             for g in robot.visual_model.geometryObjects]
+    scales = [np.asarray(g.meshScale, float) for g in robot.visual_model.geometryObjects]
+    # the static pose carries the mesh scale; the animation then sets position + quaternion
+    for name, placement, scale in zip(names, first_poses, scales):
+        vis[name].set_transform(placement.homogeneous @ np.diag(np.append(scale, 1.0)))
+    return names
 
 
 def _framing(robot, poses, points, gauges):

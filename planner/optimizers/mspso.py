@@ -174,11 +174,6 @@ class MultiSwarmPSOParams:
 def swarm_names(n_child_swarms: int) -> tuple[str, ...]:
     """Column names of the history: ``("elite", "child1", ..., "child<nS>")``.
 
-    Parameters
-    ----------
-    n_child_swarms : int
-        Number of child swarms.
-
     Returns
     -------
     tuple of str
