@@ -108,7 +108,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     case = QUICK if args.quick else FULL
     settings = load_settings()
-    settings = replace(settings, optimizer={**settings.optimizer, "polish_evaluations": 0})
+    settings = replace(settings, optimizer=replace(settings.optimizer, polish_evaluations=0))
     grid = parse_grid(case["grid"])
     seeds = [point_seed(0, t) for t in grid.targets]
     generations = case["generations"]

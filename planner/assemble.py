@@ -8,12 +8,13 @@ into those parts. The CLI, the sweep and :func:`planner.load_problem` all go thr
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 from dataclasses import replace
 from pathlib import Path
 
 from .config import STANDARD_ROBOTS, Settings, SolverSettings
-from .exceptions import PlannerError, TaskError
+from .exceptions import TaskError
 from .ik import solve_ik, solve_ik_min_base_offset
 from .mount import compose_urdf
 from .objective import Weights
@@ -62,12 +63,8 @@ def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights
 
 
 def solver_settings(settings: Settings) -> SolverSettings:
-    """The :class:`SolverSettings` of a config."""
-    opt = settings.optimizer
-    return SolverSettings(name=opt.get("name", "mspso"), seed=opt.get("seed", 0),
-                          generations=opt.get("generations"),
-                          polish_evaluations=opt.get("polish_evaluations"),
-                          refine=opt.get("refine", True))
+    """The :class:`SolverSettings` of a config (its ``[optimizer]`` section)."""
+    return settings.optimizer
 
 
 def robot_from_settings(settings: Settings) -> FreeFlyingRobot:
@@ -99,25 +96,25 @@ def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = No
         ``[task]`` keys that replace the config's (e.g. ``target_position=[x, y, z]``);
         giving ``target_position`` drops a configured ``target_joints`` and vice versa.
     """
-    values = dict(settings.task)
-    if "target_position" in task:
-        values.pop("target_joints", None)
-    if "target_joints" in task:
-        values.pop("target_position", None)
-    values.update(task)
     robot = robot_from_settings(settings) if robot is None else robot
-    try:
-        task_value = Task(**values)
-    except TypeError as exc:
-        raise TaskError(f"incomplete [task]: {exc}") from None
-    weights = Weights.from_config(settings.weights)
-    try:
-        disc = Discretization(**settings.rollout)
-    except ValueError as exc:
-        raise PlannerError(f"[rollout]: {exc}") from None
-    options = dict(settings.trajectory)
-    kind = options.pop("kind", "paper")
-    problem = build_problem(robot, task_value, weights, disc, settings.search_bound,
-                            trajectory=kind, trajectory_options=options)
+    task_value = _task_with(settings.task, task)
+    problem = build_problem(robot, task_value, settings.weights, settings.rollout,
+                            settings.search_bound, trajectory=settings.trajectory.kind,
+                            trajectory_options=settings.trajectory.as_dict())
     return replace(problem, solver=solver_settings(settings),
                    config_files=tuple(str(Path(s).resolve()) for s in settings.sources))
+
+
+def _task_with(task: Task, changes: dict) -> Task:
+    """``task`` with some ``[task]`` keys replaced; a target replaces the other kind of target."""
+    if not changes:
+        return task
+    changes = dict(changes)
+    if "target_position" in changes:
+        changes.setdefault("target_joints", None)
+    if "target_joints" in changes:
+        changes.setdefault("target_position", None)
+    try:
+        return dataclasses.replace(task, **changes)
+    except TypeError as exc:
+        raise TaskError(f"unknown [task] key: {exc}") from None

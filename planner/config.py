@@ -15,6 +15,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from .arms import STANDARD_ARMS
 from .config_values import boolean as _boolean
 from .config_values import integer as _integer
@@ -27,7 +29,10 @@ from .config_values import vector as _vector
 from .data import data_dir
 from .exceptions import ConfigError
 from .io import read_bytes
+from .objective import Weights
 from .ranges import DURATION_RANGE, MAX_STEPS, SEARCH_BOUND_RANGE, WEIGHT_RANGE
+from .rollout import Discretization
+from .task import Task
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -161,43 +166,6 @@ def validate(raw: dict, source) -> dict:
 
 
 @dataclass(frozen=True)
-class Settings:
-    """Everything a planning run needs, as read from the config files.
-
-    Attributes
-    ----------
-    robot : str
-        URDF path (absolute) or a standard arm name.
-    ee_frame : str
-        End-effector frame.
-    task : dict
-        Keyword arguments of :class:`planner.task.Task`.
-    weights : dict
-        The ``[objective]`` scales by config key (``K_q``, ``K_p``, ...).
-    search_bound : float
-        Half-width of the search box [rad].
-    rollout : dict
-        ``steps`` and ``order`` of the Magnus integrator.
-    trajectory : dict
-        ``kind`` of the trajectory family and its options.
-    optimizer : dict
-        ``name``, ``seed`` and optionally ``generations`` and ``polish_evaluations``.
-    sources : tuple of str
-        The files read, in layering order.
-    """
-
-    robot: str
-    ee_frame: str
-    task: dict
-    weights: dict
-    search_bound: float
-    rollout: dict
-    optimizer: dict
-    sources: tuple
-    trajectory: dict = dataclasses.field(default_factory=dict)
-
-
-@dataclass(frozen=True)
 class SolverSettings:
     """The ``[optimizer]`` section: what :func:`solve_problem` runs when not told otherwise.
 
@@ -220,6 +188,77 @@ class SolverSettings:
     generations: int | None = None
     polish_evaluations: int | None = None
     refine: bool = True
+
+
+@dataclass(frozen=True)
+class TrajectorySettings:
+    """The ``[trajectory]`` section: the joint-path family and its options.
+
+    Attributes
+    ----------
+    kind : str
+        Registered family (:data:`planner.trajectory.FAMILIES`).
+    options : tuple of (str, value)
+        The family's options as given (``[trajectory]`` keys besides ``kind``).
+    """
+
+    kind: str = "paper"
+    options: tuple = ()
+
+    def as_dict(self) -> dict:
+        """The options as a dict."""
+        return dict(self.options)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything a planning run needs, as read from the config files, typed.
+
+    Attributes
+    ----------
+    robot : str
+        URDF path (absolute) or a standard arm name.
+    ee_frame : str
+        End-effector frame.
+    task : Task
+        The ``[task]`` section (:class:`planner.task.Task`).
+    weights : Weights
+        The ``[objective]`` scales (:class:`planner.objective.Weights`).
+    search_bound : float
+        Half-width of the search box [rad].
+    rollout : Discretization
+        Steps and order of the Magnus integrator (:class:`planner.rollout.Discretization`).
+    optimizer : SolverSettings
+        The ``[optimizer]`` section.
+    sources : tuple of str
+        The files read, in layering order.
+    trajectory : TrajectorySettings
+        The ``[trajectory]`` section.
+    """
+
+    robot: str
+    ee_frame: str
+    task: Task
+    weights: Weights
+    search_bound: float
+    rollout: Discretization
+    optimizer: SolverSettings
+    sources: tuple
+    trajectory: TrajectorySettings = TrajectorySettings()
+
+    def record(self) -> dict:
+        """The settings as JSON values (lists, numbers, strings), ``sources`` left out."""
+        def plain(value):
+            if isinstance(value, np.ndarray):
+                return value.tolist()
+            return float(value) if isinstance(value, np.floating) else value
+        task = {f.name: plain(getattr(self.task, f.name))
+                for f in dataclasses.fields(self.task)}
+        return {"robot": self.robot, "ee_frame": self.ee_frame, "task": task,
+                "weights": self.weights.as_dict(), "search_bound": self.search_bound,
+                "rollout": dataclasses.asdict(self.rollout),
+                "optimizer": dataclasses.asdict(self.optimizer),
+                "trajectory": {"kind": self.trajectory.kind, **self.trajectory.as_dict()}}
 
 
 def _resolve_robot(value: str, source: Path) -> str:
@@ -283,7 +322,29 @@ def load_settings(config=None, robot=None) -> Settings:
         robot_value = robot if robot in STANDARD_ROBOTS else str(Path(robot).resolve())
     _check_trajectory(merged["trajectory"], layers[-1])
     return Settings(robot=robot_value, ee_frame=merged["robot"].get("ee_frame", "end_effector"),
-                    task=dict(merged["task"]), weights=dict(merged["objective"]),
-                    search_bound=merged["search"]["bound"], rollout=dict(merged["rollout"]),
-                    optimizer=dict(merged["optimizer"]), sources=tuple(map(str, layers)),
-                    trajectory=dict(merged["trajectory"]))
+                    task=_task(merged["task"]), weights=Weights.from_config(merged["objective"]),
+                    search_bound=merged["search"]["bound"],
+                    rollout=_discretization(merged["rollout"]),
+                    optimizer=SolverSettings(**merged["optimizer"]),
+                    sources=tuple(map(str, layers)),
+                    trajectory=_trajectory(merged["trajectory"]))
+
+
+def _task(values: dict) -> Task:
+    try:
+        return Task(**values)
+    except TypeError as exc:
+        raise ConfigError(f"incomplete [task]: {exc}") from None
+
+
+def _discretization(values: dict) -> Discretization:
+    try:
+        return Discretization(**values)
+    except ValueError as exc:
+        raise ConfigError(f"[rollout]: {exc}") from None
+
+
+def _trajectory(values: dict) -> TrajectorySettings:
+    options = dict(values)
+    kind = options.pop("kind", "paper")
+    return TrajectorySettings(kind=kind, options=tuple(sorted(options.items())))

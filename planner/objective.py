@@ -146,6 +146,9 @@ class Weights(Mapping):
     def __setattr__(self, name, value):
         raise AttributeError("Weights are read-only")
 
+    def __reduce__(self):  # pickled as its values (a worker process rebuilds it as they are)
+        return (_weights_from_values, (dict(self._values),))
+
     def __eq__(self, other):
         return isinstance(other, Weights) and self._values == other._values
 
@@ -164,6 +167,12 @@ class Weights(Mapping):
         """Scales from an ``[objective]`` section keyed by :attr:`Term.config_key`."""
         by_key = {term.config_key: name for name, term in TERMS.items()}
         return cls(**{by_key[k]: v for k, v in section.items() if k in by_key})
+
+
+def _weights_from_values(values: dict) -> Weights:
+    weights = object.__new__(Weights)
+    object.__setattr__(weights, "_values", dict(values))
+    return weights
 
 
 def quaternion_error(desired_wxyz: np.ndarray, final_wxyz: np.ndarray) -> np.ndarray:

@@ -178,15 +178,15 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
 def _search_options(args, settings):
     """Optimizer, seed, generations, polish budget and workers: the options over the config."""
     opt = settings.optimizer
-    optimizer = args.optimizer or opt.get("name", "mspso")
+    optimizer = args.optimizer or opt.name
     if optimizer not in OPTIMIZERS:
         given = "--optimizer" if args.optimizer else "[optimizer] name"
         raise PlannerError(f"unknown optimizer '{optimizer}' ({given}); choose one of "
                            f"{', '.join(OPTIMIZERS)}")
-    seed = int_arg("seed", args.seed, 0) if args.seed is not None else opt.get("seed", 0)
+    seed = int_arg("seed", args.seed, 0) if args.seed is not None else opt.seed
     generations = (int_arg("generations", args.generations, 0) if args.generations is not None
-                   else opt.get("generations"))
-    polish = 0 if args.no_polish else opt.get("polish_evaluations")
+                   else opt.generations)
+    polish = 0 if args.no_polish else opt.polish_evaluations
     workers = (int_arg("workers", args.workers, 1) if args.workers is not None
                else min(default_workers(), max_workers()))
     if workers > max_workers():

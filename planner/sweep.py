@@ -158,14 +158,14 @@ def run_points(client, settings, grid, pending, seeds, generations, store, progr
 def _resolved_generations(settings, generations):
     if generations is not None:
         return generations
-    if settings.optimizer.get("generations") is not None:
-        return settings.optimizer["generations"]
-    return OPTIMIZERS[settings.optimizer.get("name", "mspso")].params().generations
+    if settings.optimizer.generations is not None:
+        return settings.optimizer.generations
+    return OPTIMIZERS[settings.optimizer.name].params().generations
 
 
 def _validate(settings, grid) -> list:
     """Fail on bad settings before anything runs; return the robot's joint names."""
-    name = settings.optimizer.get("name", "mspso")
+    name = settings.optimizer.name
     if name not in OPTIMIZERS:
         raise PlannerError(f"unknown optimizer '{name}' ([optimizer] name); choose one of "
                            f"{', '.join(OPTIMIZERS)}")
@@ -216,7 +216,7 @@ def run(argv=None) -> int:
     grid = parse_grid(args.grid)
     settings = load_settings(args.config, args.robot)
     seed = (int_arg("seed", args.seed, 0) if args.seed is not None
-            else settings.optimizer.get("seed", 0))
+            else settings.optimizer.seed)
     generations = (int_arg("generations", args.generations, 0)
                    if args.generations is not None else None)
     if args.scheduler is not None and args.workers is not None:

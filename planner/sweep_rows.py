@@ -23,7 +23,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -94,8 +93,7 @@ def row_table(row: dict) -> pa.Table:
 
 def settings_record(settings) -> dict:
     """The resolved settings of a sweep as JSON values, with the URDF's content hash."""
-    record = asdict(settings)
-    record.pop("sources")
+    record = settings.record()
     path = Path(settings.robot)
     record["urdf_sha256"] = (hashlib.sha256(path.read_bytes()).hexdigest()
                              if path.is_file() else None)

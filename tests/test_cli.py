@@ -8,6 +8,7 @@ and nothing written to the output folder. Most cases call :func:`planner.solve.m
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import json
 import os
@@ -53,7 +54,7 @@ def paper_robot():
 @pytest.fixture(scope="module")
 def paper_problem(paper_robot):
     # Few Magnus steps: these tests check error handling, not accuracy.
-    return build_problem(paper_robot, Task(**PAPER.task), discretization=Discretization(steps=4))
+    return build_problem(paper_robot, PAPER.task, discretization=Discretization(steps=4))
 
 
 def _snapshot(folder: Path):
@@ -391,7 +392,7 @@ def test_api_errors(tmp_path, paper_robot, paper_problem):
         load_robot(PAPER_URDF, "hand")
     with pytest.raises(ConfigError, match="did you mean 'duration'"):
         load_settings(write(tmp_path / "c.toml", "[task]\nduraton = 2.0\n"))
-    task = dict(PAPER.task)
+    task = {f.name: getattr(PAPER.task, f.name) for f in dataclasses.fields(PAPER.task)}
     with pytest.raises(TaskError, match="unit quaternion"):
         Task(**{**task, "base_quaternion_wxyz": [0, 0, 0, 0]})
     with pytest.raises(TaskError, match="duration"):

@@ -1,7 +1,9 @@
 """A composed arm URDF carries its config: ``--robot OUT/ur5_on_satellite.urdf`` plans like ur5."""
 
+import dataclasses
 import json
 
+import numpy as np
 import pytest
 
 from planner import solve
@@ -23,7 +25,10 @@ def test_the_cli_writes_the_config_beside_the_composed_urdf(composed):
     assert urdf.is_file() and companion_config(urdf).is_file()
     by_path = load_settings(robot=str(urdf))
     by_name = load_settings(robot="ur5")
-    assert by_path.task == by_name.task and by_path.ee_frame == by_name.ee_frame
+    for field in dataclasses.fields(by_name.task):
+        a, b = getattr(by_path.task, field.name), getattr(by_name.task, field.name)
+        assert np.array_equal(a, b) if a is not None else b is None, field.name
+    assert by_path.ee_frame == by_name.ee_frame
     assert by_path.robot == str(urdf.resolve())
     assert by_path.sources[-1] == str(companion_config(urdf))
 
@@ -45,8 +50,9 @@ def test_an_explicit_config_wins_over_the_companion(composed, tmp_path):
     config = tmp_path / "mine.toml"
     config.write_text("[task]\nduration = 5.0\n")
     settings = load_settings(config, str(out / "OUT" / "ur5_on_satellite.urdf"))
-    assert settings.task["duration"] == 5.0
-    assert settings.task["target_position"] == load_settings().task["target_position"]
+    assert settings.task.duration == 5.0
+    np.testing.assert_array_equal(settings.task.target_position,
+                                  load_settings().task.target_position)
 
 
 def test_a_broken_companion_is_named(tmp_path):
