@@ -222,16 +222,17 @@ def main(argv=None) -> int:
 def _floor_per_node(problem) -> float:
     """Best per-state time of the bare ``computeCentroidalMap`` calls the engine makes [s].
 
-    :data:`planner.coupling.GROUP_SIZE` joint states per call, on the model of as many copies.
+    :data:`planner.grouped.GROUP_SIZE` joint states per call, on the model of as many copies.
     """
     from itertools import repeat
 
-    from planner.coupling import _GROUPED_MODELS, GROUP_SIZE, identity_base_configurations
+    from planner.coupling import identity_base_configurations
+    from planner.grouped import GROUP_SIZE, grouped_model
     robot = problem.robot
     rng = np.random.default_rng(0)
     q = identity_base_configurations(robot, rng.uniform(-1, 1, (14400, robot.n_joints)))
     rows = list(q.reshape(-1, GROUP_SIZE * robot.model.nq))
-    grouped, data = _GROUPED_MODELS.get(robot.model)
+    grouped, data = grouped_model(robot.model)
     f = pin.computeCentroidalMap
     return min(timings(lambda: list(map(f, repeat(grouped), repeat(data), rows)), 5)) / 14400
 

@@ -27,12 +27,8 @@ import pinocchio as pin
 
 from planner import lie
 from planner import rollout as rollout_module
-from planner.coupling import (
-    _GROUPED_MODELS,
-    GROUP_SIZE,
-    identity_base_configurations,
-    trajectory_twists,
-)
+from planner.coupling import identity_base_configurations
+from planner.grouped import GROUP_SIZE, grouped_model, trajectory_twists
 from planner.lie import rotation_to_quaternion_wxyz
 from planner.reference import rollout_stepwise
 from planner.rollout import Discretization, rollout
@@ -67,7 +63,7 @@ def cost_table(problem, particles: int, rounds: int, loop_steps: int = 400) -> t
     rows = list(identity_base_configurations(robot, theta.reshape(-1, robot.n_joints)))
     model, f = robot.model, pin.computeCentroidalMap
     loop_x = x[:2]
-    grouped, grouped_data = _GROUPED_MODELS.get(model)
+    grouped, grouped_data = grouped_model(model)
     group_rows = list(np.ascontiguousarray(rows).reshape(-1, GROUP_SIZE * model.nq))
 
     engines = {
@@ -116,7 +112,7 @@ def stage_table(problem, particles: int, rounds: int) -> str:
     h = traj.duration / disc.steps
     omega = rollout_module._magnus_components(node_twists, h, disc.order)
     model, f = robot.model, pin.computeCentroidalMap
-    grouped, grouped_data = _GROUPED_MODELS.get(model)
+    grouped, grouped_data = grouped_model(model)
     q = identity_base_configurations(robot, np.ascontiguousarray(th).reshape(-1, robot.n_joints))
     group_rows = list(q.reshape(-1, GROUP_SIZE * model.nq))
     stages = {

@@ -3,7 +3,7 @@
 The base twist in the base frame, ``xi(t) = J_b(theta(t)) theta_dot(t)``, depends on the joint
 trajectory only (see :mod:`planner.coupling`), so the whole rollout is: evaluate the closed-form
 joint trajectories at the quadrature nodes of every step, get all base twists in one batched pass
-(:func:`planner.coupling.trajectory_twists`, several joint states per Pinocchio call), then
+(:func:`planner.grouped.trajectory_twists`, several joint states per Pinocchio call), then
 integrate ``g' = g xi^`` on SE(3) with a Magnus integrator (Gauss-Legendre nodes):
 
 - order 4, two nodes per step: ``Omega = h/2 (A1 + A2) + sqrt(3)/12 h^2 [A1, A2]``;
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .coupling import trajectory_twists
+from .grouped import trajectory_twists
 from .lie import bracket_components, exp_se3_components
 from .ranges import MAX_STEPS
 from .robot import FreeFlyingRobot

@@ -134,7 +134,7 @@ def test_generalized_jacobian_predicts_end_effector_velocity(paper_robot, paper_
 def test_grouped_twists_equal_one_state_per_call(robot, rng):
     """The rollout's grouped evaluation (8 states per Pinocchio call, Schur solve about the
     group's CoM) equals the plain one-state-per-call solve, padding included."""
-    from planner.coupling import trajectory_twists
+    from planner.grouped import trajectory_twists
     theta = rng.uniform(robot.lower, robot.upper, (3, 13, robot.n_joints))
     theta_dot = rng.normal(size=theta.shape)
     grouped = trajectory_twists(robot, theta, theta_dot)          # (6, P, K)
