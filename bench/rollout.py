@@ -110,7 +110,7 @@ def stage_table(problem, particles: int, rounds: int) -> str:
     xi = trajectory_twists(robot, th, thd).reshape(6, particles, disc.steps, m)
     node_twists = [np.ascontiguousarray(xi[..., j].transpose(0, 2, 1)) for j in range(m)]
     h = traj.duration / disc.steps
-    omega = rollout_module._magnus_components(node_twists, h, disc.order)
+    omega = rollout_module.magnus_components(node_twists, h, disc.order)
     model, f = robot.model, pin.computeCentroidalMap
     grouped, grouped_data = grouped_model(model)
     q = identity_base_configurations(robot, np.ascontiguousarray(th).reshape(-1, robot.n_joints))
@@ -121,7 +121,7 @@ def stage_table(problem, particles: int, rounds: int) -> str:
         "base twists (trajectory_twists)": lambda: trajectory_twists(robot, th, thd),
         f"  of which the bare calls ({GROUP_SIZE} states per call)":
             lambda: list(map(f, repeat(grouped), repeat(grouped_data), group_rows)),
-        "Magnus increments": lambda: rollout_module._magnus_components(node_twists, h,
+        "Magnus increments": lambda: rollout_module.magnus_components(node_twists, h,
                                                                        disc.order),
         "exponentials": lambda: lie.exp_se3_components(omega),
         "whole rollout": lambda: rollout(robot, traj, x, problem.initial_rotation,

@@ -82,7 +82,7 @@ class Discretization:
         return (starts[:, None] + h * _GAUSS_NODES[self.order][None, :]).ravel()
 
 
-def _magnus_components(nodes, h: float, order: int) -> np.ndarray:
+def magnus_components(nodes, h: float, order: int) -> np.ndarray:
     """Magnus step ``Omega`` for ``g' = g xi^`` from component-first body twists at the nodes.
 
     ``nodes[j]`` is the twist (6, ...) at Gauss-Legendre node j of the step of length ``h``
@@ -167,7 +167,7 @@ def rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
     # (6, P, K) -> per node j of a step, particles innermost: (6, steps, P).
     xi = xi.reshape(6, n_part, disc.steps, m)
     nodes = [np.ascontiguousarray(xi[..., j].transpose(0, 2, 1)) for j in range(m)]
-    d_rot, d_pos = exp_se3_components(_magnus_components(nodes, duration / disc.steps, disc.order))
+    d_rot, d_pos = exp_se3_components(magnus_components(nodes, duration / disc.steps, disc.order))
     # Poses as 3x4 blocks [R | p] and each step's increment as a 4x4 [[dR, dp], [0, 1]]: one
     # product per step composes rotation and position at once (the zero and unit entries add
     # nothing to the sums, so this rounds exactly like p + R dp and R dR).
