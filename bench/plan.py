@@ -9,12 +9,21 @@ trajectory at a time, one ``computeCentroidalMap`` + one 6x6 solve + one ``pin.i
 step): its step count is the one that reaches the batched engine's accuracy target (final attitude
 within 1e-8 rad of DOP853) on a sample; its per-rollout cost at that count is measured and
 extrapolated to the plan's evaluation count. ``--full`` really runs the plan with it (slow).
+
+Exact reach against the paper's reach (``--reach`` for this part alone): the default plan
+(``reach = "exact"``: the swarm, then the refine stage) and the paper-settings plan
+(``reach = "paper"``: the swarm, its polish, then the (6.8)-(6.9) correction), each timed from
+:func:`planner.plan.optimize` to its :attr:`~planner.plan.Plan.outcome` (what ``planner.solve``
+does before it writes), 2 workers, rounds interleaved; the ratio of the medians is the issue's
+figure (at most 3).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import resource
+import statistics
 import time
 
 import numpy as np
@@ -105,6 +114,53 @@ def plan_rows(problem, workers_list, rounds: int, optimizer: str = "mspso", seed
     return walls, results
 
 
+def reach_rows(rounds: int, workers: int = 2, seed: int = 0, generations=None):
+    """Wall times [s] of the paper-reach and exact-reach plans, rounds interleaved, and F."""
+    problems = {reach: paper_problem(reach=reach) for reach in ("paper", "exact")}
+    walls, fitness = {reach: [] for reach in problems}, {}
+    cpus = {reach: [] for reach in problems}
+    refine = []
+    for _ in range(rounds):
+        for reach, problem in problems.items():
+            cpu = _cpu_time()
+            start = time.perf_counter()
+            stages = {}
+            plan = optimize(problem, "mspso", seed=seed, workers=workers,
+                            generations=generations,
+                            stage_callback=lambda s: stages.setdefault(s, time.perf_counter()))
+            fitness[reach] = plan.outcome.fitness
+            walls[reach].append(time.perf_counter() - start)
+            cpus[reach].append(_cpu_time() - cpu)
+            if "refine" in stages:
+                refine.append(start + plan.wall_time_s - stages["refine"])
+    return walls, cpus, fitness, refine
+
+
+def _cpu_time() -> float:
+    """CPU seconds of this process and of its finished (joined) children, the workers."""
+    own, children = (resource.getrusage(who) for who in (resource.RUSAGE_SELF,
+                                                          resource.RUSAGE_CHILDREN))
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def print_reach(rounds: int, seed: int, generations=None) -> float:
+    """Print the exact-vs-paper reach table; returns the ratio of the median walls."""
+    walls, cpus, fitness, refine = reach_rows(rounds, seed=seed, generations=generations)
+    med = statistics.median
+    ratio = med(walls["exact"]) / med(walls["paper"])
+    print("## Exact reach vs the paper's reach (multi-swarm PSO, paper settings, 2 workers)\n")
+    print(f"Seed {seed}; {rounds} interleaved rounds; wall from `optimize` to the plan's "
+          "outcome.\n")
+    print(table(["reach", "F at the end", "best wall [s]", "median wall [s]", "median CPU [s]"],
+                [[reach, f"{fitness[reach]:.6f}", min(w), med(w), med(cpus[reach])]
+                 for reach, w in walls.items()]) + "\n")
+    print(f"Of the exact-reach plan, the refine stage: median {med(refine):.2f} s.\n")
+    print(f"Wall time of the exact-reach plan / the paper-reach plan (medians, this run): "
+          f"{ratio:.2f} (the issue asks at most 3); of the CPU time (main process and workers, "
+          f"less sensitive to other load): {med(cpus['exact']) / med(cpus['paper']):.2f}\n")
+    return ratio
+
+
 def breakdown(problem, workers: int, optimizer: str = "mspso", seed: int = 0):
     """Time inside objective calls vs in the optimizer, for one run with ``workers``."""
     minimize, params_cls = OPTIMIZERS[optimizer]
@@ -134,6 +190,8 @@ def main(argv=None) -> int:
     parser.add_argument("--rounds", type=int, default=5, help="runs per worker count (5)")
     parser.add_argument("--seed", type=int, default=0, help="optimizer seed (0)")
     parser.add_argument("--quick", action="store_true", help="2 rounds")
+    parser.add_argument("--reach", action="store_true",
+                        help="only the exact-vs-paper reach table")
     parser.add_argument("--full", action="store_true",
                         help="really run the plan with the per-step loop (tens of minutes)")
     args = parser.parse_args(argv)
@@ -141,6 +199,9 @@ def main(argv=None) -> int:
     problem = paper_problem()
     disc = problem.discretization
     print(f"Machine: {machine()}\n")
+    print_reach(rounds, args.seed, generations=2 if args.quick else None)
+    if args.reach:
+        return 0
 
     walls, results = plan_rows(problem, (1, 2), rounds, seed=args.seed)
     evaluations = results[1].evaluations

@@ -168,7 +168,7 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         if stage_callback is not None:
             stage_callback("refine")
         ev = problem.evaluate(x[None])
-        with ParallelObjective(problem.path_values, workers) as values:
+        with ParallelObjective(problem.ranking_problem.path_values, workers) as values:
             refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
                                      float(ev.fitness[0]), values)
         theta = refinement.theta_final

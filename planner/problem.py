@@ -31,7 +31,7 @@ DEFAULT_CONSTRAINT_SAMPLES = 101
 #: Magnus steps of the coarse rollout on which exact reach converges first (planner.reach).
 REACH_COARSE_STEPS = 6
 #: Magnus steps of the rollouts the swarm ranks exact-reach plans by (PlanningProblem).
-RANKING_STEPS = 14
+RANKING_STEPS = 10
 #: End-effector tolerance of the plans the swarm ranks [m] (the final plan: reach_tolerance).
 RANKING_REACH_TOLERANCE = 1e-6
 

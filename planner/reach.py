@@ -82,11 +82,11 @@ def arm_kinematics(robot: FreeFlyingRobot, theta, with_base: bool = True,
     frame = robot.ee_frame_id
     for i in range(n_rows):
         q[7:] = theta[i]
-        if with_com:
-            com_jac[i] = pin.jacobianCenterOfMass(model, data, q)[:, 6:]
-            com[i] = data.com[0]
         pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
+        if with_com:  # from the joint Jacobians just computed
+            com_jac[i] = pin.jacobianCenterOfMass(model, data, True)[:, 6:]
+            com[i] = data.com[0]
+        pin.updateFramePlacement(model, data, frame)
         ee[i] = data.oMf[frame].translation
         ee_jac[i] = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
         if with_base:
@@ -271,5 +271,23 @@ def reach_target(robot: FreeFlyingRobot, final_pose, target, seeds, lower, upper
         state.rollouts[:] = 0
     state.observe(rows, *final_pose(rows, state.theta))
     state.run(good, final_pose, tol, max_rollouts - 1)
+    return Reach(joints=state.theta, rotation=state.rot, position=state.pos, miss=state.miss,
+                 rollouts=state.rollouts)
+
+
+def settle_reach(robot: FreeFlyingRobot, final_pose, target, theta, lower, upper,
+                 tol: float = REACH_TOLERANCE, max_rollouts: int = MAX_ROLLOUTS) -> Reach:
+    """The quasi-Newton iteration of :func:`reach_target` from given Theta_d, no kinematic start.
+
+    For joint angles already near the target (a few mm or less), e.g. the optimum of the refine
+    stage on a cheaper rollout (:mod:`planner.refine`): the minimum-norm steps move ``theta``
+    only as far as the residual asks, so the plan's F barely changes. Parameters as for
+    :func:`reach_target`, with ``theta`` (P, n) [rad] in place of the seeds.
+    """
+    theta = np.clip(np.atleast_2d(np.asarray(theta, dtype=float)), lower, upper)
+    state = _Iterate(robot, np.asarray(target, dtype=float), theta.copy(), lower, upper)
+    rows = np.arange(theta.shape[0])
+    state.observe(rows, *final_pose(rows, state.theta))
+    state.run(rows, final_pose, tol, max_rollouts - 1)
     return Reach(joints=state.theta, rotation=state.rot, position=state.pos, miss=state.miss,
                  rollouts=state.rollouts)

@@ -8,10 +8,17 @@ constraints; the end effector is measured from the base pose the rollout gives),
 search box and the joint limits. scipy's SLSQP does it with gradients by batched forward
 differences (one rollout batch of D + 1 rows per gradient of F and of the constraint).
 
-It starts from the swarm's best plan and from the paper's own start (b = 0, Theta_d the IK
-solution nearest Theta_0, base held): the two are often in different basins (measured on the
-paper case: 12.18 from the swarm's basin, 12.03 from the paper's; docs/paper-notes.md), and the
-best plan that reaches is kept. Deterministic: no random numbers.
+SLSQP runs on the swarm's ranking rollout (``PlanningProblem.ranking_problem``: half the Magnus
+steps, F within about 1e-5 of the accurate one) and stops at an absolute change of F of
+:data:`F_TOLERANCE`; :func:`planner.reach.settle_reach` then puts the end effector on the target
+to ``reach_tolerance`` on the accurate rollout (1-5 rollouts, Theta_d moves by the residual
+only) and the plan is scored there. docs/paper-notes.md, "Exact reach", has the measurements.
+
+It starts from the swarm's best plan (at most :data:`SWARM_START_ITERATIONS`: the swarm has
+found the basin, SLSQP polishes) and from the paper's own start (b = 0, Theta_d the IK solution
+nearest Theta_0, base held; at most :data:`PAPER_START_ITERATIONS`): the two are often in
+different basins (paper case without clearance: 12.18 from the swarm's, 12.03 from the
+paper's), and the best plan that reaches is kept. Deterministic: no random numbers.
 """
 
 from __future__ import annotations
@@ -22,8 +29,15 @@ import numpy as np
 import scipy.optimize
 from threadpoolctl import threadpool_limits
 
-#: SLSQP iterations per start at most.
-MAX_ITERATIONS = 300
+from .reach import settle_reach
+
+#: SLSQP iterations from the swarm's best plan at most.
+SWARM_START_ITERATIONS = 10
+#: SLSQP iterations from the paper's start at most (on the paper case without clearance it is
+#: within 3e-4 of its limit, F = 12.0317, after 100 and converges after 114).
+PAPER_START_ITERATIONS = 100
+#: SLSQP's stopping tolerance on the change of F (absolute; F is about 12 on the paper case).
+F_TOLERANCE = 1e-9
 #: Relative forward-difference step (of max(|y|, 1)).
 DIFFERENCE_STEP = 1e-7
 
@@ -60,19 +74,21 @@ class Refinement:
 class _Cached:
     """F, the constraint and their forward-difference Jacobians, once per point, when asked.
 
-    ``values(Y) -> (P, 4)`` is :meth:`PlanningProblem.path_values` (or a worker pool of it):
-    F less its reach term (the equality constraint replaces it), then the constraint.
+    ``values(Y) -> (P, 4)`` is :meth:`PlanningProblem.path_values` of the ranking problem (or a
+    worker pool of it): F less its reach term (the equality constraint replaces it), then the
+    constraint. ``single`` evaluates the lone points of SLSQP's line search in this process (a
+    round trip to a worker costs more than the row; the values are the same either way).
     """
 
-    def __init__(self, values):
-        self.values_of, self.evaluations = values, 0
+    def __init__(self, values, single):
+        self.values_of, self.single, self.evaluations = values, single, 0
         self.points, self.slopes = {}, {}
 
     def value(self, y: np.ndarray):
         """``(F, constraint)`` at y."""
         key = y.tobytes()
         if key not in self.points:
-            v = self.values_of(y[None])[0]
+            v = self.single(y[None])[0]
             self.evaluations += 1
             self.points = {key: (v[0], v[1:])}
         return self.points[key]
@@ -101,20 +117,23 @@ def refine(problem, shape, theta_final, fitness: float, values=None) -> Refineme
     fitness : float
         Its F; a start's result replaces it only if lower and on the target.
     values : callable, optional
-        ``problem.path_values`` evaluated elsewhere (e.g. a
+        ``problem.ranking_problem.path_values`` evaluated elsewhere (e.g. a
         :class:`planner.parallel.ParallelObjective` of it); the problem's own by default.
     """
     m = problem.shape_dimension
     lo_j, hi_j = problem.final_joint_bounds
     bounds = scipy.optimize.Bounds(np.concatenate([np.full(m, -problem.search_bound), lo_j]),
                                    np.concatenate([np.full(m, problem.search_bound), hi_j]))
-    cached = _Cached(problem.path_values if values is None else values)
+    single = problem.ranking_problem.path_values
+    cached = _Cached(single if values is None else values, single)
     best = Refinement(np.asarray(shape, float), np.asarray(theta_final, float), float(fitness),
                       0.0, 0, "none")
-    starts = {"swarm": np.concatenate([shape, theta_final])}
+    starts = {"swarm": (np.concatenate([shape, theta_final]), SWARM_START_ITERATIONS)}
     if problem.ik is not None:
-        starts["paper"] = np.concatenate([np.zeros(m), problem.ik.joints])
-    for name, y0 in starts.items():
+        starts["paper"] = (np.concatenate([np.zeros(m), problem.ik.joints]),
+                           PAPER_START_ITERATIONS)
+    settling = 0
+    for name, (y0, iterations) in starts.items():
         y0 = np.clip(y0, bounds.lb, bounds.ub)
         # one BLAS thread: SLSQP's path (and so the plan) must not depend on the machine's
         # thread settings (a Dask worker runs with one, a shell with all cores)
@@ -124,10 +143,23 @@ def refine(problem, shape, theta_final, fitness: float, values=None) -> Refineme
                 method="SLSQP", bounds=bounds,
                 constraints=[{"type": "eq", "fun": lambda y: cached.value(y)[1],
                               "jac": lambda y: cached.slope(y)[1]}],
-                options={"maxiter": MAX_ITERATIONS, "ftol": 1e-12})
-        ev = problem.evaluate_path(found.x[None, :m], found.x[None, m:])
+                options={"maxiter": iterations, "ftol": F_TOLERANCE})
+        shape_found, theta, rollouts = _settled(problem, found.x, lo_j, hi_j)
+        settling += rollouts
+        ev = problem.evaluate_path(shape_found[None], theta[None])
         f, miss = float(ev.fitness[0]), float(ev.reach_miss[0])
         if np.isfinite(f) and miss <= problem.reach_tolerance and f < best.fitness:
-            best = Refinement(found.x[:m].copy(), found.x[m:].copy(), f, miss, 0, name)
+            best = Refinement(shape_found, theta, f, miss, 0, name)
     return Refinement(best.shape, best.theta_final, best.fitness, best.miss,
-                      cached.evaluations, best.start)
+                      cached.evaluations + settling, best.start)
+
+
+def _settled(problem, y, lower, upper):
+    """``(shape, Theta_d, rollouts)``: y's Theta_d put on the target on the accurate rollout."""
+    m = problem.shape_dimension
+    shape = y[:m].copy()
+    with np.errstate(all="ignore"):
+        reach = settle_reach(problem.robot, lambda rows, theta: problem.final_pose(
+                                 shape[None], theta), problem.task.target_position,
+                             y[None, m:], lower, upper, tol=problem.reach_tolerance)
+    return shape, reach.joints[0].copy(), int(reach.rollouts[0])
