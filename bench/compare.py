@@ -8,9 +8,10 @@ budget; needs the ``bench`` extra), over several seeds, through the planner's ow
 (:func:`planner.plan.optimize`, then :attr:`planner.plan.Plan.outcome`: the numbers
 ``result.json`` reports, at the end of everything the user executes): F, the final and peak base
 attitude, the base position error, the end-effector miss and the wall time. Exact reach is
-multimodal (IK branches): the table of end configurations groups the final Theta_d of every run
-into branches (joint-space clusters 0.3 rad apart) with their F. The paper's claim: multi-swarm
-F = 4.83 vs Simu-APSO 20.82.
+multimodal (IK branches): the tables of end configurations group the Theta_d of every run, where
+the search ended and where the refine stage left it, into branches (joint-space clusters 0.3 rad
+apart) with their F; "refine kept" counts which start of :mod:`planner.refine` gave each plan
+(``none``: the search's own plan). The paper's claim: multi-swarm F = 4.83 vs Simu-APSO 20.82.
 """
 
 from __future__ import annotations
@@ -35,8 +36,11 @@ PAPER_F = {"mspso": 4.83, "sapso": 20.82}
 CMA_BUDGET = 9800
 
 
-def plan_cma(problem, seed: int, workers: int, generations: int | None) -> Plan:
-    """Pycma's CMA-ES on the same objective, then (exact reach) the same refine stage."""
+def plan_cma(problem, seed: int, workers: int, generations: int | None):
+    """Pycma's CMA-ES on the same objective, then (exact reach) the same refine stage.
+
+    Returns the :class:`~planner.plan.Plan` and the point the search ended on.
+    """
     import cma
 
     budget = CMA_BUDGET if generations is None else 40 * (generations + 1)
@@ -50,27 +54,30 @@ def plan_cma(problem, seed: int, workers: int, generations: int | None) -> Plan:
         while not es.stop():
             xs = es.ask()
             es.tell(xs, list(objective(np.array(xs))))
-    x = np.asarray(es.result.xbest, dtype=float)
+    x = found = np.asarray(es.result.xbest, dtype=float)
     theta, refinement = None, None
     if problem.exact_reach:
         ev = problem.evaluate(x[None])
-        refinement = refine(problem, x[:problem.shape_dimension], ev.theta_final[0],
-                            float(ev.fitness[0]))
+        with ParallelObjective(problem.ranking_problem.path_values, workers) as values:
+            refinement = refine(problem, x[:problem.shape_dimension], ev.theta_final[0],
+                                float(ev.fitness[0]), values)
         theta = refinement.theta_final
         x = np.concatenate([refinement.shape, theta])
     return Plan(problem=problem, x=x, optimizer="cma", seed=seed, optimization=None,
                 wall_time_s=time.perf_counter() - start, theta_final=theta,
-                refinement=refinement)
+                refinement=refinement), found
 
 
 def run(problem, name: str, seeds, workers: int, generations: int | None) -> dict:
     """Plan with optimizer ``name`` for each seed; what the outcome of each plan reports."""
-    out = {k: [] for k in ("F", "att", "peak", "pos", "miss", "wall", "theta")}
+    out = {k: [] for k in ("F", "att", "peak", "pos", "miss", "wall", "theta", "swarm_F",
+                           "swarm_theta", "start")}
     for seed in seeds:
         if name == "cma":
-            plan = plan_cma(problem, seed, workers, generations)
+            plan, found = plan_cma(problem, seed, workers, generations)
         else:
             plan = optimize(problem, name, seed=seed, workers=workers, generations=generations)
+            found = plan.optimization.x
         outcome = plan.outcome
         out["F"].append(outcome.fitness)
         out["att"].append(outcome.attitude_deg)
@@ -79,6 +86,11 @@ def run(problem, name: str, seeds, workers: int, generations: int | None) -> dic
         out["miss"].append(1e3 * outcome.ee_miss)
         out["wall"].append(plan.wall_time_s)
         out["theta"].append(outcome.segments[0].theta_final)
+        if problem.exact_reach:  # where the search ended, before the refine
+            ev = problem.evaluate(np.asarray(found, dtype=float)[None])
+            out["swarm_F"].append(float(ev.fitness[0]))
+            out["swarm_theta"].append(ev.theta_final[0])
+            out["start"].append("none" if plan.refinement is None else plan.refinement.start)
     return out
 
 
@@ -116,29 +128,34 @@ def main(argv=None) -> int:
     except ImportError:
         print("(pycma not installed: pip install -e '.[bench]' for the CMA-ES rows)")
     print(f"Machine: {machine()}\n")
-    rows, ends, walls = [], [], {}
+    rows, walls, results = [], {}, {}
     med = statistics.median
     for reach in ("paper", "exact"):
         problem = paper_problem(reach=reach)
         for name in names:
-            r = run(problem, name, seeds, args.workers, generations)
+            r = results[reach, name] = run(problem, name, seeds, args.workers, generations)
             walls[reach, name] = med(r["wall"])
-            if reach == "exact":
-                ends += [(name, th, f) for th, f in zip(r["theta"], r["F"])]
-            rows.append([reach, name, f"{med(r['F']):.4f}", f"{min(r['F']):.4f}",
-                         f"{med(r['att']):.3f}", f"{med(r['peak']):.2f}",
+            searched = f"{med(r['swarm_F']):.4f}" if r["swarm_F"] else "-"
+            won = ", ".join(f"{s} {r['start'].count(s)}" for s in sorted(set(r["start"])))
+            rows.append([reach, name, f"{med(r['F']):.4f}", f"{min(r['F']):.4f}", searched,
+                         won or "-", f"{med(r['att']):.3f}", f"{med(r['peak']):.2f}",
                          f"{med(r['pos']):.2f}", f"{max(r['miss']):.2e}",
                          f"{med(r['wall']):.2f}", PAPER_F.get(name, "-")])
     print(f"## Reach paper vs exact, {len(seeds)} seeds, {args.workers} workers\n")
-    print(table(["reach", "optimizer", "median F", "best F", "median final attitude [deg]",
+    print(table(["reach", "optimizer", "median F", "best F", "median F of the search",
+                 "refine kept (start: runs)", "median final attitude [deg]",
                  "median peak attitude [deg]", "median base position [mm]",
                  "worst EE miss [mm]", "median wall [s]", "paper's F"], rows) + "\n")
     ratio = walls["exact", "mspso"] / walls["paper", "mspso"]
-    print(f"Wall time of the exact-reach mspso plan / the paper-reach one (this run): "
+    print(f"Wall time of the exact-reach mspso plan / the paper-reach one (medians, this run): "
           f"{ratio:.2f}\n")
-    print("## Where exact reach ends: branches of Theta_d over all runs\n")
-    print(table(["Theta_d (rounded) [rad]", "runs", "best F", "median F", "optimizers"],
-                branches(ends), align="lrrrl") + "\n")
+    for title, key, f_key in (("the searches end (before the refine)", "swarm_theta",
+                               "swarm_F"), ("the plans end (after the refine)", "theta", "F")):
+        ends = [(name, th, f) for name in names
+                for th, f in zip(results["exact", name][key], results["exact", name][f_key])]
+        print(f"## Exact reach: where {title}, branches of Theta_d over all runs\n")
+        print(table(["Theta_d (rounded) [rad]", "runs", "best F", "median F", "optimizers"],
+                    branches(ends), align="lrrrl") + "\n")
     problem = paper_problem(reach="paper")
     robot, task = problem.robot, problem.task
     floor = solve_ik_min_base_offset(robot, task, problem.ik)
