@@ -102,10 +102,11 @@ class PlanningProblem:
         End-effector tolerance of exact reach [m].
     ranking_steps : int or None
         With exact reach, the Magnus steps of the rollouts behind :meth:`objective` (what the
-        swarm ranks plans by); :meth:`evaluate`, the refine stage and the report use
-        ``discretization``. Fewer steps make each evaluation cheaper at an error far below the
-        differences the swarm ranks by (docs/paper-notes.md, "Exact reach"); the swarm's plans
-        end within :data:`RANKING_REACH_TOLERANCE` of the target. None: the same.
+        swarm ranks plans by) and the refine stage's SLSQP; :meth:`evaluate`, the refine's
+        final plan and the report use ``discretization``. Fewer steps make each evaluation
+        cheaper at an error far below the differences the swarm ranks by
+        (docs/paper-notes.md, "Exact reach"); the swarm's plans end within
+        :data:`RANKING_REACH_TOLERANCE` of the target. None: the same.
     """
 
     robot: FreeFlyingRobot

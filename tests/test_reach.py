@@ -13,6 +13,7 @@ import pinocchio as pin
 import pytest
 
 import planner
+import planner.reach
 from planner.optimizers import OPTIMIZERS
 from planner.optimizers.functions import sphere
 from planner.rollout import rollout
@@ -61,6 +62,38 @@ def test_seeds_choose_the_ik_branch(paper_problem):
     plans = problem.resolve(x)
     assert np.all(plans.miss <= problem.reach_tolerance)
     assert np.linalg.norm(plans.joints[0] - plans.joints[1]) > 1.0
+
+
+def test_settle_reach_stays_where_it_starts(paper_problem):
+    """The refine stage's last step: from Theta_d a small step off the target (as the refine's
+    cheaper rollout leaves it), the iteration lands on the target and moves Theta_d by about
+    what the miss asks, not back to a kinematic IK solution (about 0.1 rad away)."""
+    problem = paper_problem
+    m = problem.shape_dimension
+    rng = np.random.default_rng(5)
+    x = np.zeros((3, problem.dimension))
+    x[:, :m] = rng.uniform(-1.0, 1.0, (3, m))
+    x[:, m:] = problem.ik.joints
+    exact = problem.resolve(x).joints
+    start = exact + rng.normal(0.0, 1e-4, exact.shape)
+    lower, upper = problem.final_joint_bounds
+    settled = planner.reach.settle_reach(
+        problem.robot, lambda rows, theta: problem.final_pose(x[rows, :m], theta),
+        problem.task.target_position, start, lower, upper, tol=problem.reach_tolerance)
+    assert np.all(settled.rollouts <= planner.reach.MAX_ROLLOUTS)
+    assert np.all(np.abs(settled.joints - start).max(axis=1) < 2e-3)
+    assert np.all(np.abs(settled.joints - exact).max(axis=1) < 2e-3)
+    motion = rollout(problem.robot, problem.trajectory, x[:, :m], problem.initial_rotation,
+                     problem.task.base_position, problem.discretization,
+                     theta_final=settled.joints)
+    for i in range(3):
+        ee = _ee_from_pose(problem.robot, motion.final_rotation[i], motion.final_position[i],
+                           settled.joints[i])
+        assert np.linalg.norm(ee - problem.task.target_position) <= 1e-8
+        kinematic = planner.reach.fixed_base_ik(
+            problem.robot, problem.task.target_position, problem.initial_rotation,
+            problem.task.base_position, start[i:i + 1], lower, upper)[0]
+        assert np.abs(kinematic - start[i]).max() > 1e-2  # what a kinematic start would do
 
 
 def test_start_point_is_the_first_particle_and_changes_nothing_else():
