@@ -105,6 +105,38 @@ class _Cached:
         return self.slopes[key]
 
 
+class _Limits:
+    """The joint limits as inequality constraints: limit less the provable peak bound, >= 0.
+
+    F's rate and acceleration terms look at ``constraint_samples`` times only, and SLSQP drives
+    a joint to its limit there when that pays (measured: the UR5 with 2 generations ended
+    6e-5 rad/s over its rate limit between samples). The bounds of
+    :meth:`JointTrajectory.peak_derivative_bounds` hold at every t, so a plan that keeps them
+    is within its limits everywhere; they need no rollout (the Jacobian is a cheap batch).
+    """
+
+    def __init__(self, problem):
+        self.problem = problem
+        task = problem.task
+        self.limits = np.concatenate([np.broadcast_to(task.rate_limit, problem.robot.n_joints),
+                                      np.broadcast_to(task.acceleration_limit,
+                                                      problem.robot.n_joints)])
+
+    def _margins(self, y: np.ndarray) -> np.ndarray:
+        m = self.problem.shape_dimension
+        rate, acc = self.problem.trajectory.peak_derivative_bounds(y[:, :m], None, y[:, m:])
+        return self.limits - np.concatenate([rate, acc], axis=1)
+
+    def margins(self, y: np.ndarray) -> np.ndarray:
+        """``limit - bound`` (2n,) at y: rates, then accelerations."""
+        return self._margins(y[None])[0]
+
+    def slope(self, y: np.ndarray) -> np.ndarray:
+        """Their Jacobian (2n, D) by forward differences."""
+        h = DIFFERENCE_STEP * np.maximum(np.abs(y), 1.0)
+        return ((self._margins(y + np.diag(h)) - self.margins(y)) / h[:, None]).T
+
+
 def refine(problem, shape, theta_final, fitness: float, values=None) -> Refinement:
     """Constrained local search from the given plan and from the paper's start.
 
@@ -124,6 +156,7 @@ def refine(problem, shape, theta_final, fitness: float, values=None) -> Refineme
     lo_j, hi_j = problem.final_joint_bounds
     bounds = scipy.optimize.Bounds(np.concatenate([np.full(m, -problem.search_bound), lo_j]),
                                    np.concatenate([np.full(m, problem.search_bound), hi_j]))
+    limits = _Limits(problem)
     single = problem.ranking_problem.path_values
     cached = _Cached(single if values is None else values, single)
     best = Refinement(np.asarray(shape, float), np.asarray(theta_final, float), float(fitness),
@@ -142,7 +175,8 @@ def refine(problem, shape, theta_final, fitness: float, values=None) -> Refineme
                 lambda y: cached.value(y)[0], y0, jac=lambda y: cached.slope(y)[0],
                 method="SLSQP", bounds=bounds,
                 constraints=[{"type": "eq", "fun": lambda y: cached.value(y)[1],
-                              "jac": lambda y: cached.slope(y)[1]}],
+                              "jac": lambda y: cached.slope(y)[1]},
+                             {"type": "ineq", "fun": limits.margins, "jac": limits.slope}],
                 options={"maxiter": iterations, "ftol": F_TOLERANCE})
         shape_found, theta, rollouts = _settled(problem, found.x, lo_j, hi_j)
         settling += rollouts
