@@ -19,7 +19,8 @@ import pinocchio as pin
 from .correction import correct_end_effector
 from .exceptions import TaskError, UnreachableTargetError
 from .lie import rotation_to_quaternion_wxyz
-from .objective import attitude_degrees, bound_violation, combine, quaternion_error
+from .limits import check_limits
+from .objective import attitude_degrees, combine, quaternion_error
 from .rollout import Discretization, rollout
 from .trajectory import JointTrajectory
 
@@ -84,6 +85,9 @@ class Outcome:
     collision : PathClearance or None
         The exact (coal) check of every segment on a dense grid: where the motion comes
         closest to a collision (None without collision geometry).
+    limits : LimitCheck or None
+        The peak joint rates and accelerations over every segment, checked densely and
+        bounded provably (:func:`planner.limits.check_limits`).
     """
 
     segments: tuple
@@ -98,6 +102,7 @@ class Outcome:
     first_motion: dict
     correction: dict | None
     collision: object = None
+    limits: object = None
 
     @property
     def collision_free(self) -> bool | None:
@@ -234,6 +239,7 @@ def finish(plan) -> Outcome:
     dquat = quaternion_error(task.desired_base_quaternion_wxyz, quat_f)
     dpos = pos_f - task.desired_base_position
     miss = float(np.linalg.norm(samples["ee_position"][-1] - target))
+    limits = check_limits(segments, task.rate_limit, task.acceleration_limit)
     if len(segments) == 1:
         terms = {k: float(v[0]) for k, v in ev.terms.items()}
         # the objective's own final pose (its rollout resolution), so F is the optimizer's F
@@ -244,16 +250,18 @@ def finish(plan) -> Outcome:
         terms = {k: 0.0 for k in ev.terms}
         terms["attitude"] = float(np.linalg.norm(dquat[1:]))
         terms["position"] = float(np.linalg.norm(dpos))
-        terms["rate"] = float(bound_violation(samples["joint_rates"][None], task.rate_limit)[0])
-        terms["acceleration"] = float(bound_violation(samples["joint_accelerations"][None],
-                                                      task.acceleration_limit)[0])
+        # the objective's own terms: the excess of the segments' provable peak bounds
+        terms["rate"] = float(np.maximum(limits.rate_bound - limits.rate_limit, 0).sum())
+        terms["acceleration"] = float(np.maximum(
+            limits.acceleration_bound - limits.acceleration_limit, 0).sum())
     fitness = float(combine({k: np.array([v]) for k, v in terms.items()}, problem.weights)[0])
     return Outcome(segments=segments, samples=samples, terms=terms, fitness=fitness,
                    quaternion_error=np.asarray(dquat), position_error=np.asarray(dpos),
                    base_final={"position": np.asarray(pos_f).tolist(),
                                "quaternion_wxyz": np.asarray(quat_f).tolist()},
                    target=target, ee_miss=miss, first_motion=_first_motion(problem, ev, target),
-                   correction=correction, collision=check_collisions(problem, segments))
+                   correction=correction, collision=check_collisions(problem, segments),
+                   limits=limits)
 
 
 __all__ = ["Outcome", "Segment", "finish", "plan_segments", "sample_segments"]

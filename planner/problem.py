@@ -17,7 +17,8 @@ from .collision import CollisionModelError
 from .config import SolverSettings
 from .exceptions import TaskError
 from .lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
-from .objective import TERMS, Context, Weights, bound_violation, combine, quaternion_error
+from .limits import LIMIT_PIECES, bound_excess
+from .objective import TERMS, Context, Weights, combine, quaternion_error
 from .reach import REACH_TOLERANCE, Reach, arm_kinematics, reach_target
 from .robot import FreeFlyingRobot
 from .rollout import Discretization, rollout
@@ -26,8 +27,6 @@ from .trajectory import JointTrajectory
 
 #: Default half-width of the search box of each normalized coefficient b_i6, b_i7 [rad].
 DEFAULT_SEARCH_BOUND = 5.0
-#: Uniform samples per trajectory at which the rate and acceleration bounds are checked.
-DEFAULT_CONSTRAINT_SAMPLES = 101
 #: Magnus steps of the coarse rollout on which exact reach converges first (planner.reach).
 REACH_COARSE_STEPS = 6
 #: Magnus steps of the rollouts the swarm ranks exact-reach plans by (PlanningProblem).
@@ -92,8 +91,8 @@ class PlanningProblem:
     discretization : Discretization
     search_bound : float
         Half-width of the box of each path-shape coefficient [rad].
-    constraint_samples : int
-        Grid size of the rate/acceleration checks.
+    limit_pieces : int
+        Pieces of [0, t_f] of the peak bounds behind the rate/acceleration terms.
     solver : SolverSettings
         The configured optimizer (what :func:`planner.solve_problem` runs by default).
     config_files : tuple of str
@@ -115,7 +114,7 @@ class PlanningProblem:
     weights: Weights = Weights()
     discretization: Discretization = Discretization()
     search_bound: float = DEFAULT_SEARCH_BOUND
-    constraint_samples: int = DEFAULT_CONSTRAINT_SAMPLES
+    limit_pieces: int = LIMIT_PIECES
     solver: SolverSettings = SolverSettings()
     config_files: tuple = ()
     reach_tolerance: float = REACH_TOLERANCE
@@ -309,28 +308,15 @@ class PlanningProblem:
                           reach_miss=plans.miss)
 
     def limit_violations(self, shape: np.ndarray, theta_final=None):
-        """``L_rate`` and ``L_acc`` (P,) on the grid of ``constraint_samples`` times.
+        """``L_rate`` and ``L_acc`` (P,): the excess of the provable peak bounds.
 
-        The rates and accelerations (a sine and a cosine per sample and joint: most of the
-        cost) are computed only for the rows whose trigonometry-free bounds
-        (:meth:`JointTrajectory.peak_derivative_bounds`) exceed a limit; every other row has
-        zero violation, exactly what the full computation gives.
+        :func:`planner.limits.bound_excess` on ``limit_pieces`` pieces of [0, t_f]: zero
+        proves the plan within its limits at every t, not only at sample times.
         """
         task = self.task
-        t = np.linspace(0.0, task.duration, self.constraint_samples)
         theta_final = None if theta_final is None else np.asarray(theta_final)
-        rate_bound, acc_bound = self.trajectory.peak_derivative_bounds(shape, t, theta_final)
-        # "not <=" so that a NaN bound sends the row to the full computation too.
-        check = ~((rate_bound <= task.rate_limit).all(axis=1)
-                  & (acc_bound <= task.acceleration_limit).all(axis=1))
-        rate, acc = np.zeros(shape.shape[0]), np.zeros(shape.shape[0])
-        if check.any():
-            rows = None if theta_final is None or theta_final.ndim == 1 else theta_final[check]
-            _, rates, accs = self.trajectory.evaluate(shape[check], t, derivatives=2,
-                                                      theta_final=rows)
-            rate[check] = bound_violation(rates, task.rate_limit)
-            acc[check] = bound_violation(accs, task.acceleration_limit)
-        return rate, acc
+        return bound_excess(self.trajectory, shape, theta_final, task.rate_limit,
+                            task.acceleration_limit, self.limit_pieces)
 
     @functools.cached_property
     def ranking_problem(self) -> PlanningProblem:
@@ -358,7 +344,7 @@ class PlanningProblem:
 def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights(),
                   discretization: Discretization = Discretization(),
                   search_bound: float = DEFAULT_SEARCH_BOUND,
-                  constraint_samples: int = DEFAULT_CONSTRAINT_SAMPLES) -> PlanningProblem:
+                  limit_pieces: int = LIMIT_PIECES) -> PlanningProblem:
     """Check the task against the robot, solve the IK for theta_d and assemble the problem.
 
     Raises
@@ -381,4 +367,4 @@ def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights
                                  task.duration)
     return PlanningProblem(robot=robot, task=task, ik=ik, trajectory=trajectory,
                            weights=weights, discretization=discretization,
-                           search_bound=search_bound, constraint_samples=constraint_samples)
+                           search_bound=search_bound, limit_pieces=limit_pieces)

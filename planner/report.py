@@ -68,6 +68,9 @@ def plan_warnings(plan: Plan) -> list:
         c = out.collision
         warnings.append(f"the plan collides: {c.pair[0]} and {c.pair[1]} are "
                         f"{-c.min_distance * 1e3:.3g} mm inside each other at t = {c.t:.2f} s")
+    limits = out.limits.warning(problem.robot.joint_names)
+    if limits is not None:
+        warnings.append(limits)
     shape = plan.x[:problem.shape_dimension]
     outside = float(np.max(np.abs(shape))) / problem.search_bound
     if outside > 1.0:
@@ -135,6 +138,7 @@ def result_document(plan: Plan) -> dict:
         "base_offset": base_offset(robot, task, theta_d),
         "rate_limit": _list(task.rate_limit),
         "acceleration_limit": _list(task.acceleration_limit),
+        "limits": out.limits.as_dict(),
         "clearance": task.clearance,
         "search_bound": problem.search_bound,
         "rollout": {"steps": problem.discretization.steps,

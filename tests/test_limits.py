@@ -197,6 +197,78 @@ def test_per_joint_limits_reach_the_objective(paper_robot):
     free = with_limits(**base)
     assert free.evaluate(np.zeros(12)).terms["rate"][0] == 0.0
     limited = with_limits(**{**base, "rate_limit": tight})
-    t = np.linspace(0.0, limited.task.duration, limited.constraint_samples)
+    t = np.linspace(0.0, limited.task.duration, 4001)
     peak = np.abs(limited.trajectory.evaluate(np.zeros(12), t)[1][0, :, 2]).max()
-    assert limited.evaluate(np.zeros(12)).terms["rate"][0] == pytest.approx(peak - 1e-3)
+    bound = limited.trajectory.peak_derivative_bounds(np.zeros(12),
+                                                      subintervals=limited.limit_pieces)[0]
+    term = limited.evaluate(np.zeros(12)).terms["rate"][0]
+    assert term == pytest.approx(bound[0, 2] - 1e-3)
+    assert peak - 1e-3 <= term <= (peak - 1e-3) * 1.01  # the bound is within 1 % here
+
+
+def test_a_plan_the_101_sample_grid_passes_is_caught_between_samples(paper_robot):
+    """The issue's case at t_f = 4 s: an acceleration peak between the samples of a 101-point
+    grid exceeds the limit; L_acc (the bound's excess) and the saved plan's check both see it."""
+    from planner.limits import check_limits
+    from planner.outcome import Segment
+    from planner.problem import build_problem
+
+    problem = build_problem(paper_robot, task(reach="paper", duration=4.0))
+    traj = problem.trajectory
+    x = np.random.default_rng(7).uniform(-5, 5, (40, 12))
+    grid = np.abs(traj.evaluate(x, np.linspace(0, 4.0, 101))[2]).max(axis=1)
+    dense = np.abs(traj.evaluate(x, np.linspace(0, 4.0, 40001))[2]).max(axis=1)
+    row, joint = np.unravel_index(np.argmax(dense / grid), grid.shape)
+    assert dense[row, joint] > grid[row, joint] * (1 + 1e-4)
+    limit = np.full(6, 100.0)
+    limit[joint] = 0.5 * (grid[row, joint] + dense[row, joint])  # the grid says within
+    limited = dataclasses.replace(problem, task=task(
+        reach="paper", duration=4.0, rate_limit=100.0,
+        acceleration_limit=limit.tolist()).with_robot_limits(paper_robot))
+    assert limited.evaluate(x[row]).terms["acceleration"][0] >= dense[row, joint] - limit[joint]
+    seg = Segment(traj, x[row], traj.theta_final, 0.0, "plan")
+    check = check_limits([seg], np.full(6, 100.0), limit)
+    assert not check.within and not check.proved
+    assert check.acceleration_peak[joint] >= dense[row, joint] * (1 - 1e-12)
+    assert check.warning(paper_robot.joint_names).startswith(
+        f"limits exceeded: joint {paper_robot.joint_names[joint]} peaks at acceleration")
+    relaxed = check_limits([seg], np.full(6, 100.0), np.full(6, 100.0))
+    assert relaxed.within and relaxed.proved and relaxed.warning(paper_robot.joint_names) is None
+
+
+@settings(max_examples=25, deadline=None)
+@given(trajectories())
+def test_the_saved_plan_check_finds_the_true_peaks(case):
+    """check_limits' refined peaks equal the peaks found by a bounded maximizer, and lie below
+    the provable bounds it reports."""
+    from planner.limits import check_limits
+    from planner.outcome import Segment
+
+    traj, x = case
+    check = check_limits([Segment(traj, x, traj.theta_final, 0.0, "plan")],
+                         np.full(traj.n_joints, 1e3), np.full(traj.n_joints, 1e3))
+    rate_peak, acc_peak = true_peaks(traj, x[None])
+    np.testing.assert_allclose(check.rate_peak, rate_peak, rtol=1e-7, atol=1e-12)
+    np.testing.assert_allclose(check.acceleration_peak, acc_peak, rtol=1e-7, atol=1e-12)
+    assert np.all(check.rate_bound >= check.rate_peak * (1 - 1e-12))
+    assert np.all(check.acceleration_bound >= check.acceleration_peak * (1 - 1e-12))
+    _, rate, acc = traj.evaluate(x, check.rate_peak_t)
+    np.testing.assert_allclose(np.abs(rate[0]).diagonal(), check.rate_peak, rtol=1e-12)
+
+
+def test_the_cli_flags_a_plan_over_its_limits(tmp_path, capsys):
+    from planner.solve import main
+
+    config = tmp_path / "c.toml"
+    config.write_text("[task]\nacceleration_limit = 0.02\n")
+    out = tmp_path / "out"
+    code = main(["--config", str(config), "--generations", "1", "--workers", "1", "--out",
+                 str(out), "--quiet"])
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("warning:")]
+    doc = json.loads((out / "result.json").read_text())
+    assert code == 3 and len(lines) == 1 and lines[0].startswith("warning: limits exceeded")
+    assert doc["limits"]["within"] is False and doc["warnings"] == [lines[0][9:]]
+    peak = np.array(doc["limits"]["acceleration_peak"])
+    sampled = np.abs(np.array(doc["trajectory"]["joint_accelerations"])).max(axis=0)
+    assert np.all(peak >= sampled * (1 - 1e-12)) and peak.max() > 0.02
+    assert doc["terms"]["acceleration"] >= np.maximum(peak - 0.02, 0).sum() - 1e-12

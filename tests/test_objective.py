@@ -33,7 +33,7 @@ def test_each_term_recomputed_from_a_rollout(reach, paper_robot, paper_problem,
     x = x[:, :m]
     motion = rollout(paper_robot, traj, x, problem.initial_rotation, task.base_position,
                      problem.discretization, theta_final=theta_d)
-    t = np.linspace(0, task.duration, problem.constraint_samples)
+    t = np.linspace(0, task.duration, 4001)
     for i in range(len(x)):
         # attitude: vector part of conj(Q_desired) * Q_final, with Pinocchio's quaternions
         w, qx, qy, qz = task.desired_base_quaternion_wxyz
@@ -43,17 +43,20 @@ def test_each_term_recomputed_from_a_rollout(reach, paper_robot, paper_problem,
             np.linalg.norm([q_err.x, q_err.y, q_err.z]), abs=1e-14)
         assert ev.terms["position"][i] == pytest.approx(
             np.linalg.norm(motion.final_position[i] - task.desired_base_position), abs=1e-14)
-        # rate/acceleration: per joint, the peak excess over the bound, summed
-        rate_excess = acc_excess = 0.0
-        for j in range(traj.n_joints):
-            rates = [traj.evaluate(x[i], [tk], theta_final=theta_d[i:i + 1])[1][0, 0, j]
-                     for tk in t]
-            accs = [traj.evaluate(x[i], [tk], theta_final=theta_d[i:i + 1])[2][0, 0, j]
-                    for tk in t]
-            rate_excess += max(0.0, max(abs(r) for r in rates) - task.rate_limit[j])
-            acc_excess += max(0.0, max(abs(a) for a in accs) - task.acceleration_limit[j])
+        # rate/acceleration: per joint, the excess of the provable peak bound, summed; the
+        # bound is >= the peak on a dense grid, so each term is >= the dense excess
+        end = theta_d[i:i + 1]
+        rate_b, acc_b = traj.peak_derivative_bounds(x[i], theta_final=end,
+                                                    subintervals=problem.limit_pieces)
+        rate_excess = np.maximum(rate_b[0] - task.rate_limit, 0.0).sum()
+        acc_excess = np.maximum(acc_b[0] - task.acceleration_limit, 0.0).sum()
         assert ev.terms["rate"][i] == pytest.approx(rate_excess, abs=1e-12)
         assert ev.terms["acceleration"][i] == pytest.approx(acc_excess, abs=1e-12)
+        _, rates, accs = traj.evaluate(x[i], t, theta_final=end)
+        peak_rate, peak_acc = np.abs(rates[0]).max(axis=0), np.abs(accs[0]).max(axis=0)
+        assert np.all(rate_b[0] >= peak_rate) and np.all(acc_b[0] >= peak_acc)
+        assert rate_excess >= np.maximum(peak_rate - task.rate_limit, 0.0).sum()
+        assert acc_excess >= np.maximum(peak_acc - task.acceleration_limit, 0.0).sum()
         w = problem.weights
         expected = (ev.terms["attitude"][i] / w.attitude + ev.terms["position"][i] / w.position
                     + rate_excess / w.rate + acc_excess / w.acceleration
