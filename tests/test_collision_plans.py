@@ -1,6 +1,13 @@
-"""Saved plans are collision-free and within the limits along the whole motion, checked here
-independently: the trajectory family re-evaluated at 2001 times (planner.export.resample, not the
-saved samples) and coal distances through Pinocchio (planner.collision), not the swarm's proxy."""
+"""The default plans, at their full budget, are collision-free and within the limits along the
+whole saved motion, checked here independently: the trajectory family re-evaluated at 2001
+times (planner.export.resample, not the saved samples) and coal distances through Pinocchio
+(planner.collision), not the swarm's proxy nor the planner's own check.
+
+One plan per case, shared by the tests of that case (module-scoped): the paper's case, the paper's
+case at t_f = 4 s (where the acceleration limit is active), ``--robot ur5`` and ``--robot panda``
+with their default configs, the default 40 generations and the refine (measured: about 11-40 s
+per plan on the 2-core machine, depending on its load; docs/collision.md).
+"""
 
 from __future__ import annotations
 
@@ -9,37 +16,83 @@ import json
 import numpy as np
 import pytest
 
-import planner
 from planner.collision import build_collision_model
 from planner.export import resample
+from planner.robot import load_robot
 from planner.solve import main
 
-#: 2001 samples over the paper's 8 s.
-RATE = 250.0
+#: Dense samples over each plan's motion.
+SAMPLES = 2001
+#: Relative tolerance of the limit checks (planner.limits.LIMIT_TOLERANCE).
+TOLERANCE = 1e-9
+CASES = {"paper": [], "paper-4s": ["duration = 4.0"], "ur5": ["--robot", "ur5"],
+         "panda": ["--robot", "panda"]}
 
 
-def _plan(tmp_path, *args):
-    out = tmp_path / "out"
+@pytest.fixture(scope="module", params=list(CASES))
+def plan(request, tmp_path_factory):
+    """(case, result.json, robot, dense samples, collision model) of one default plan."""
+    folder = tmp_path_factory.mktemp(request.param)
+    args = list(CASES[request.param])
+    if args and "=" in args[0]:
+        config = folder / "c.toml"
+        config.write_text("[task]\n" + "\n".join(args) + "\n")
+        args = ["--config", str(config)]
+    out = folder / "out"
     assert main([*args, "--workers", "2", "--out", str(out), "--quiet"]) == 0
-    return json.loads((out / "result.json").read_text())
+    doc = json.loads((out / "result.json").read_text())
+    robot = load_robot(doc["robot"])
+    dense = resample(doc, (SAMPLES - 1) / doc["duration"], robot)
+    assert dense.t.size >= SAMPLES
+    return request.param, doc, robot, dense, build_collision_model(robot)
 
 
-@pytest.mark.parametrize("arm, generations", [(None, None), ("ur5", "2"), ("panda", "2")])
-def test_saved_plan_is_collision_free_and_within_limits(tmp_path, arm, generations):
-    args = ([] if arm is None else ["--robot", arm]) + (
-        [] if generations is None else ["--generations", generations])
-    doc = _plan(tmp_path, *args)
-    robot = planner.load_problem(robot=arm).robot
-    dense = resample(doc, RATE, robot)
-    assert dense.t.size >= 2001
-    check = build_collision_model(robot).check(dense.positions)
-    worst = int(np.argmin(check.min_distance))
-    assert check.min_distance[worst] > 0.0, (check.pair_names[worst], dense.t[worst])
+def satellite_pairs(collision) -> np.ndarray:
+    """Which checked pairs involve the satellite body (objects on the free-flyer joint)."""
+    objects = collision.geometry.geometryObjects
+    root = collision.robot.model.getJointId("root_joint")
+    return np.array([root in (objects[i].parentJoint, objects[j].parentJoint)
+                     for i, j in collision.pairs])
+
+
+def test_the_full_budget_was_planned(plan):
+    case, doc, *_ = plan
+    assert doc["generations"] == 40 and doc["refine"] is not None
+    assert doc["duration"] == (4.0 if case == "paper-4s" else 8.0)
+    assert doc["warnings"] == [] and doc["reached"] is True
+
+
+def test_no_arm_point_inside_the_satellite_and_no_self_collision(plan):
+    case, doc, robot, dense, collision = plan
+    distances = collision.distances(dense.positions)  # (T, K), coal, signed
+    on_satellite = satellite_pairs(collision)
+    assert on_satellite.any() and (~on_satellite).any()
+    for name, pairs in (("satellite", on_satellite), ("self", ~on_satellite)):
+        d = distances[:, pairs]
+        t, k = np.unravel_index(np.argmin(d), d.shape)
+        where = np.asarray(collision.pair_names, dtype=object)[pairs][k]
+        assert d[t, k] > 0.0, (name, where, dense.t[t])
     assert doc["collision_free"] is True
-    assert doc["collision"]["min_distance"] == pytest.approx(check.min_distance[worst],
-                                                             abs=2e-3)
-    # per-joint limits (the panda's own URDF rates) hold at every dense sample
-    assert np.all(np.abs(dense.velocities) <= np.asarray(doc["rate_limit"]) + 1e-9)
-    assert np.all(np.abs(dense.accelerations) <= np.asarray(doc["acceleration_limit"]) + 1e-9)
-    if arm == "panda":
-        np.testing.assert_allclose(doc["rate_limit"], robot.velocity_limit)
+    # the plan's own check (2001 samples) finds the closest approach this one does
+    assert doc["collision"]["min_distance"] == pytest.approx(distances.min(), abs=2e-3)
+
+
+def test_peak_rates_and_accelerations_are_within_the_per_joint_limits(plan):
+    case, doc, robot, dense, _ = plan
+    rate_limit, acc_limit = np.asarray(doc["rate_limit"]), np.asarray(doc["acceleration_limit"])
+    rate = np.abs(dense.velocities).max(axis=0)
+    acc = np.abs(dense.accelerations).max(axis=0)
+    assert np.all(rate <= rate_limit * (1 + TOLERANCE)), rate / rate_limit
+    assert np.all(acc <= acc_limit * (1 + TOLERANCE)), acc / acc_limit
+    limits = doc["limits"]
+    assert limits["within"] is True and limits["proved"] is True
+    # the reported peaks are the dense maxima (refined between samples: never below them),
+    # and the provable bounds are above both
+    for peak, sampled, bound in ((limits["rate_peak"], rate, limits["rate_bound"]),
+                                 (limits["acceleration_peak"], acc, limits["acceleration_bound"])):
+        assert np.all(np.asarray(peak) >= sampled * (1 - 1e-12))
+        np.testing.assert_allclose(peak, sampled, rtol=1e-5)
+        assert np.all(np.asarray(bound) >= np.asarray(peak) * (1 - 1e-12))
+    if case == "panda":  # its own URDF rates, not the paper's one limit
+        np.testing.assert_allclose(rate_limit, robot.velocity_limit)
+        assert len(set(rate_limit.tolist())) == 2
