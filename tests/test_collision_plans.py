@@ -96,3 +96,37 @@ def test_peak_rates_and_accelerations_are_within_the_per_joint_limits(plan):
     if case == "panda":  # its own URDF rates, not the paper's one limit
         np.testing.assert_allclose(rate_limit, robot.velocity_limit)
         assert len(set(rate_limit.tolist())) == 2
+
+
+#: Beside the satellite, 0.15 m below its top face and 0.17 m outside its side: the paper arm
+#: (on the top face) reaches it only over the edge (docs/collision.md, "A target behind the
+#: satellite": picked from 20000 random collision-free states, the reachable points below the top
+#: face lie within 0.25 m of it; without the clearance term link6 passes 1.38 m into the base).
+BEHIND = [2.169, -0.592, -1.246]
+
+
+def test_a_target_behind_the_satellite_is_planned_around_it_or_flagged(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["--target", *map(str, BEHIND), "--generations", "10", "--workers", "2",
+                 "--out", str(out), "--quiet"])
+    doc = json.loads((out / "result.json").read_text())
+    robot = load_robot(doc["robot"])
+    collision = build_collision_model(robot)
+    # behind: below the top face of the satellite's cylinder and outside its side
+    base = np.asarray(doc["base_initial"]["position"])
+    assert BEHIND[2] < base[2] + 2.0 and np.hypot(*(np.asarray(BEHIND[:2]) - base[:2])) > 2.0
+    dense = resample(doc, (SAMPLES - 1) / doc["duration"], robot)
+    check = collision.check(dense.positions)
+    k = int(np.argmin(check.min_distance))
+    warnings = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("warning:")]
+    assert doc["reached"] is True
+    if code == 0:
+        assert doc["collision_free"] is True and check.min_distance[k] > 0.0 and not warnings
+    else:
+        assert code == 3 and doc["collision_free"] is False
+        assert len(warnings) == 1 and check.min_distance[k] < 0.0
+        pair = doc["collision"]["pair"]
+        assert sorted(pair) == sorted(check.pair_names[k])
+        assert all(link in warnings[0] for link in pair)
+        assert doc["collision"]["min_distance"] == pytest.approx(check.min_distance[k],
+                                                                 abs=2e-3)
