@@ -5,7 +5,8 @@ generation of the paper's case: the batched rollout (:func:`planner.rollout.roll
 discretization) against the capsule proxy (:mod:`planner.proxy`) at T time samples per
 trajectory, and against the exact coal check (:mod:`planner.collision`) at the same samples.
 
-Plan: the paper's swarm with and without the term, interleaved in one run.
+Plan: the planner's default plan of the paper's case (swarm and refine) with and without the
+term, interleaved in one run.
 
 Resolution: for coefficient vectors across the search box, the smallest proxy distance over the
 whole path on a dense grid (2001 samples) against the one seen on T uniform samples (the
@@ -16,14 +17,12 @@ of the sampled path is zero while the dense one is not.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 
 import numpy as np
 
-from planner.clearance import ClearanceTerm
+from planner.api import load_problem, solve_problem
 from planner.collision import DEFAULT_CLEARANCE, build_collision_model, clearance_penalty
-from planner.optimizers import OPTIMIZERS
 from planner.proxy import build_proxy
 from planner.rollout import rollout
 
@@ -96,31 +95,35 @@ def resolution_table(problem, proxy, count: int) -> str:
                                   "median miss [mm]", "shortfall hidden"], rows)
 
 
-def plan_table(problem, term, generations: int, rounds: int) -> str:
-    """Wall time of the paper's swarm (mspso, one process, no polish) with and without the term.
+def plan_table(generations: int, rounds: int) -> str:
+    """Wall time of the planner's default plan with and without the clearance term.
 
-    The clearance term enters as ``F + penalty / K_clear`` with ``K_clear = 2 mm`` (the weight
-    of the base position error): the cost is what matters here, not the weight.
+    The CLI's problem (exact reach, mspso) of the paper's case, seed 0, one worker process,
+    the swarm alone and the swarm then the refine, each with ``[task] clearance`` = 0 (no term)
+    and at its default, interleaved round by round.
     """
-    minimize, params_cls = OPTIMIZERS["mspso"]
-    params = dataclasses.replace(params_cls(), generations=generations, polish_evaluations=0)
-
-    def with_clearance(x):
-        return problem.objective(x) + term.penalty(problem.trajectory, x) / 2e-3
-
-    runs = {"F (the paper's)": problem.objective, "F + clearance term": with_clearance}
-    times = {name: [] for name in runs}
+    problems = {"without": load_problem(clearance=0.0), "with": load_problem()}
+    assert problems["without"].clearance_term is None
+    runs = [(stage, refine, term) for stage, refine in (("swarm", False), ("swarm + refine", True))
+            for term in problems]
+    times, fitness = {run: [] for run in runs}, {}
     for _ in range(rounds):
-        for name, f in runs.items():
+        for run in runs:
             start = time.perf_counter()
-            minimize(f, problem.lower, problem.upper, np.random.default_rng(0), params)
-            times[name].append(time.perf_counter() - start)
-    base = min(times["F (the paper's)"])
-    rows = [[name, fmt(min(v)), fmt(float(np.median(v))), fmt(min(v) / base)]
-            for name, v in times.items()]
-    return (f"mspso, {generations} generations, seed 0, one process, no polish, {rounds} "
-            "rounds interleaved.\n\n"
-            + table(["objective", "best [s]", "median [s]", "best / F"], rows))
+            plan = solve_problem(problems[run[2]], seed=0, workers=1, generations=generations,
+                                 refine=run[1])
+            times[run].append(time.perf_counter() - start)
+            fitness[run] = plan.evaluation().fitness[0]
+    rows = [[stage, term, fmt(min(v)), fmt(float(np.median(v))),
+             fmt(min(v) / min(times[(stage, refine, "without")])), fmt(fitness[(stage, refine,
+                                                                               term)])]
+            for (stage, refine, term), v in times.items()]
+    return (f"The paper's case as the CLI plans it (exact reach, mspso, {generations} "
+            f"generations; then the refine or not), seed 0, one worker, {rounds} rounds "
+            "interleaved; without the term: `[task] clearance = 0`; with it: the default "
+            f"{DEFAULT_CLEARANCE:g} m (F includes the term).\n\n"
+            + table(["stage", "clearance term", "best [s]", "median [s]", "best / without",
+                     "F"], rows))
 
 
 def main(argv=None) -> int:
@@ -142,8 +145,7 @@ def main(argv=None) -> int:
     print(cost_table(problem, collision, proxy, 40 if args.quick else args.particles,
                      args.samples, 2 if args.quick else args.rounds) + "\n")
     print("## Plan wall time with the clearance term\n")
-    term = ClearanceTerm(collision, proxy, DEFAULT_CLEARANCE, args.samples)
-    print(plan_table(problem, term, 3 if args.quick else 40, 1 if args.quick else 3) + "\n")
+    print(plan_table(3 if args.quick else 40, 1 if args.quick else 2) + "\n")
     print("## Time samples the proxy needs along the path\n")
     print(resolution_table(problem, proxy, 20 if args.quick else args.paths) + "\n")
     return 0
