@@ -18,7 +18,7 @@ from .exceptions import TaskError
 from .ik import solve_ik, solve_ik_min_base_offset
 from .mount import compose_urdf
 from .objective import Weights
-from .problem import DEFAULT_CONSTRAINT_SAMPLES, DEFAULT_SEARCH_BOUND, PlanningProblem
+from .problem import DEFAULT_SEARCH_BOUND, PlanningProblem
 from .robot import FreeFlyingRobot, load_robot
 from .rollout import Discretization
 from .task import Task
@@ -28,7 +28,6 @@ from .trajectory import build_family
 def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights(),
                   discretization: Discretization = Discretization(),
                   search_bound: float = DEFAULT_SEARCH_BOUND,
-                  constraint_samples: int = DEFAULT_CONSTRAINT_SAMPLES,
                   trajectory: str = "paper", trajectory_options=None) -> PlanningProblem:
     """Check the task against the robot, solve the IK for Theta_d and assemble the problem.
 
@@ -59,7 +58,7 @@ def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights
                           task.duration, trajectory_options)
     return PlanningProblem(robot=robot, task=task, ik=ik, trajectory=family,
                            weights=weights, discretization=discretization,
-                           search_bound=search_bound, constraint_samples=constraint_samples)
+                           search_bound=search_bound)
 
 
 def solver_settings(settings: Settings) -> SolverSettings:

@@ -19,7 +19,7 @@ from .config import SolverSettings
 from .exceptions import TaskError
 from .ik import IKSolution
 from .lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
-from .limits import violations
+from .limits import bound_excess
 from .objective import TERMS, Context, Weights, combine, quaternion_error
 from .reach import REACH_TOLERANCE, Reach, arm_kinematics, reach_target
 from .robot import FreeFlyingRobot
@@ -29,8 +29,6 @@ from .trajectory import TrajectoryFamily
 
 #: Default half-width of the search box of each normalized coefficient b_i6, b_i7 [rad].
 DEFAULT_SEARCH_BOUND = 5.0
-#: Uniform samples per trajectory at which the rate and acceleration bounds are checked.
-DEFAULT_CONSTRAINT_SAMPLES = 101
 #: Magnus steps of the coarse rollout on which exact reach converges first (planner.reach).
 REACH_COARSE_STEPS = 6
 #: Magnus steps of the rollouts the swarm ranks exact-reach plans by (PlanningProblem).
@@ -96,8 +94,6 @@ class PlanningProblem:
     discretization : Discretization
     search_bound : float
         Half-width of the box of each path-shape coefficient [rad].
-    constraint_samples : int
-        Grid size of the rate/acceleration checks.
     solver : SolverSettings
         The configured optimizer (what :func:`planner.solve_problem` runs by default).
     config_files : tuple of str
@@ -120,7 +116,6 @@ class PlanningProblem:
     weights: Weights = Weights()
     discretization: Discretization = Discretization()
     search_bound: float = DEFAULT_SEARCH_BOUND
-    constraint_samples: int = DEFAULT_CONSTRAINT_SAMPLES
     solver: SolverSettings = SolverSettings()
     config_files: tuple = ()
     reach_tolerance: float = REACH_TOLERANCE
@@ -315,9 +310,15 @@ class PlanningProblem:
                           reach_miss=plans.miss)
 
     def limit_violations(self, shape: np.ndarray, theta_final=None):
-        """``L_rate`` and ``L_acc`` (P,) of paths ``shape`` (:func:`planner.limits.violations`)."""
-        return violations(self.trajectory, self.task, shape, theta_final,
-                          self.constraint_samples)
+        """``L_rate`` and ``L_acc`` (P,): the excess of the provable peak bounds.
+
+        :func:`planner.limits.bound_excess` (the family's peak bounds over all of [0, t_f]): zero
+        proves the plan within its limits at every t, not only at sample times.
+        """
+        task = self.task
+        theta_final = None if theta_final is None else np.asarray(theta_final)
+        return bound_excess(self.trajectory, shape, theta_final, task.rate_limit,
+                            task.acceleration_limit)
 
     @functools.cached_property
     def ranking_problem(self) -> PlanningProblem:

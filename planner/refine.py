@@ -108,11 +108,12 @@ class _Cached:
 class _Limits:
     """The joint limits as inequality constraints: limit less the provable peak bound, >= 0.
 
-    F's rate and acceleration terms look at ``constraint_samples`` times only, and SLSQP drives
-    a joint to its limit there when that pays (measured: the UR5 with 2 generations ended
-    6e-5 rad/s over its rate limit between samples). The bounds of
-    :meth:`JointTrajectory.peak_derivative_bounds` hold at every t, so a plan that keeps them
-    is within its limits everywhere; they need no rollout (the Jacobian is a cheap batch).
+    F's rate and acceleration terms are penalties, which SLSQP trades against the rest of F
+    when that pays (measured before they were bounds: the UR5 with 2 generations ended 6e-5
+    rad/s over its rate limit between samples). As constraints, the bounds of
+    :meth:`planner.trajectory.TrajectoryFamily.peak_derivative_bounds` hold at every t, so a
+    plan that keeps them is within its limits everywhere; they need no rollout (the Jacobian is
+    a cheap batch).
     """
 
     def __init__(self, problem):
@@ -124,7 +125,7 @@ class _Limits:
 
     def _margins(self, y: np.ndarray) -> np.ndarray:
         m = self.problem.shape_dimension
-        rate, acc = self.problem.trajectory.peak_derivative_bounds(y[:, :m], None, y[:, m:])
+        rate, acc = self.problem.trajectory.peak_derivative_bounds(y[:, :m], y[:, m:])
         return self.limits - np.concatenate([rate, acc], axis=1)
 
     def margins(self, y: np.ndarray) -> np.ndarray:

@@ -29,7 +29,9 @@ from .bernstein import max_abs_cos_sin, piecewise_coefficients
 
 _K = np.arange(8)
 #: Pieces of [0, t_f] on which :meth:`PaperFamily.peak_derivative_bounds` bounds s_dot, s_ddot.
-PEAK_SUBINTERVALS = 16
+#: 32 pieces put the bound within 0.1-3 % of the true peak at about the cost of evaluating the
+#: family at 101 samples (docs/collision.md): the resolution of F's rate/acceleration terms.
+PEAK_SUBINTERVALS = 32
 
 
 def free_coefficient_basis() -> np.ndarray:
