@@ -106,14 +106,14 @@ def refine(problem, shape, theta_final, fitness: float, values=None) -> Refineme
     """
     m = problem.shape_dimension
     lo_j, hi_j = problem.final_joint_bounds
-    bounds = scipy.optimize.Bounds(np.concatenate([np.full(m, -problem.search_bound), lo_j]),
-                                   np.concatenate([np.full(m, problem.search_bound), hi_j]))
+    box = problem.trajectory.shape_box(problem.search_bound)  # the family's search box
+    bounds = scipy.optimize.Bounds(np.concatenate([box[0], lo_j]), np.concatenate([box[1], hi_j]))
     cached = _Cached(problem.path_values if values is None else values)
     best = Refinement(np.asarray(shape, float), np.asarray(theta_final, float), float(fitness),
                       0.0, 0, "none")
     starts = {"swarm": np.concatenate([shape, theta_final])}
     if problem.ik is not None:
-        starts["paper"] = np.concatenate([np.zeros(m), problem.ik.joints])
+        starts["paper"] = np.concatenate([problem.trajectory.neutral_shape(), problem.ik.joints])
     for name, y0 in starts.items():
         y0 = np.clip(y0, bounds.lb, bounds.ub)
         # one BLAS thread: SLSQP's path (and so the plan) must not depend on the machine's

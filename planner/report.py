@@ -69,7 +69,9 @@ def plan_warnings(plan: Plan) -> list:
         warnings.append(f"the plan collides: {c.pair[0]} and {c.pair[1]} are "
                         f"{-c.min_distance * 1e3:.3g} mm inside each other at t = {c.t:.2f} s")
     shape = plan.x[:problem.shape_dimension]
-    outside = float(np.max(np.abs(shape))) / problem.search_bound
+    lower, upper = problem.lower[:problem.shape_dimension], problem.upper[:problem.shape_dimension]
+    centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
+    outside = float(np.max(np.abs(shape - centre) / half))  # the paper's: |x| / bound
     if outside > 1.0:
         warnings.append(
             f"coefficients reach {outside:.3g} times the search bound ({problem.search_bound} "

@@ -217,4 +217,4 @@ class TrajectoryFamily(abc.ABC):
 
 def _load_builtin():
     """Register the shipped families (imported lazily: they import this module)."""
-    from .families import paper  # noqa: F401
+    from .families import bspline, paper  # noqa: F401

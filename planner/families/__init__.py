@@ -1,6 +1,7 @@
 """The shipped trajectory families (see :mod:`planner.trajectory` for the interface).
 
-Importing this package registers them: ``paper`` (:mod:`planner.families.paper`).
+Importing this package registers them: ``paper`` (:mod:`planner.families.paper`) and
+``bspline`` (:mod:`planner.families.bspline`).
 """
 
-from . import paper  # noqa: F401
+from . import bspline, paper  # noqa: F401
