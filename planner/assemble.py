@@ -119,4 +119,5 @@ def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = No
     problem = build_problem(robot, task_value, weights, disc, settings.search_bound,
                             trajectory=kind, trajectory_options=options)
     return replace(problem, solver=solver_settings(settings),
-                   config_files=tuple(str(Path(s).resolve()) for s in settings.sources))
+                   config_files=tuple(str(Path(s).resolve()) for s in settings.sources),
+                   attitude_tolerance_deg=settings.weights.get("attitude_tolerance_deg"))

@@ -145,10 +145,16 @@ SCHEMA = {
 
 
 def _objective_keys() -> dict:
-    """``[objective]`` keys: the scale of every registered term (planner.objective.TERMS)."""
+    """``[objective]`` keys: the scale of every registered term (planner.objective.TERMS).
+
+    Beside them ``attitude_tolerance_deg``: the final attitude as a constraint instead
+    (planner.attitude), in (0, 180] degrees.
+    """
     from .objective import TERMS
 
-    return {term.config_key: _ranged(WEIGHT_RANGE) for term in TERMS.values()}
+    keys = {term.config_key: _ranged(WEIGHT_RANGE) for term in TERMS.values()}
+    keys["attitude_tolerance_deg"] = _ranged((0.0, 180.0), " deg")
+    return keys
 
 
 def _option_check(default):

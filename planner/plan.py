@@ -170,9 +170,26 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
                                      float(ev.fitness[0]), values)
         theta = refinement.theta_final
         x = np.concatenate([refinement.shape, theta])
+    if problem.exact_reach and problem.attitude_tolerance_deg is not None \
+            and not result.interrupted:
+        refinement = _attitude_stage(problem, x, theta, stage_callback)
+        theta, x = refinement.theta_final, np.concatenate([refinement.shape,
+                                                           refinement.theta_final])
     return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
                 wall_time_s=time.perf_counter() - start, theta_final=theta,
                 refinement=refinement)
+
+
+def _attitude_stage(problem, x, theta, stage_callback) -> Refinement:
+    """The attitude-first stage (planner.attitude) from the plan ``x`` (Theta_d ``theta``)."""
+    from .attitude import attitude_first
+
+    if stage_callback is not None:
+        stage_callback("attitude")
+    if theta is None:
+        theta = problem.evaluate(x[None]).theta_final[0]
+    return attitude_first(problem, x[:problem.shape_dimension], np.asarray(theta, float),
+                          problem.attitude_tolerance_deg)
 
 
 def _reporting(objective, callback, params):

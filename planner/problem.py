@@ -109,6 +109,9 @@ class PlanningProblem:
         ``discretization``. Fewer steps make each evaluation cheaper at an error far below the
         differences the swarm ranks by (docs/paper-notes.md, "Exact reach"); the swarm's plans
         end within :data:`RANKING_REACH_TOLERANCE` of the target. None: the same.
+    attitude_tolerance_deg : float or None
+        ``[objective] attitude_tolerance_deg``: with exact reach, the swarm's plan is finished
+        with the final attitude change as a constraint (:mod:`planner.attitude`) [deg].
     """
 
     robot: FreeFlyingRobot
@@ -123,10 +126,14 @@ class PlanningProblem:
     config_files: tuple = ()
     reach_tolerance: float = REACH_TOLERANCE
     ranking_steps: int | None = RANKING_STEPS
+    attitude_tolerance_deg: float | None = None
 
     def __post_init__(self):
         if not (np.isfinite(self.search_bound) and self.search_bound > 0):
             raise TaskError(f"search_bound must be > 0, got {self.search_bound}")
+        tol = self.attitude_tolerance_deg
+        if tol is not None and not (isinstance(tol, (int, float)) and 0 < tol <= 180):
+            raise TaskError(f"attitude_tolerance_deg must be a number in (0, 180], got {tol!r}")
 
     @functools.cached_property
     def clearance_term(self):

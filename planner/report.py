@@ -68,6 +68,10 @@ def plan_warnings(plan: Plan) -> list:
         c = out.collision
         warnings.append(f"the plan collides: {c.pair[0]} and {c.pair[1]} are "
                         f"{-c.min_distance * 1e3:.3g} mm inside each other at t = {c.t:.2f} s")
+    tol = problem.attitude_tolerance_deg
+    if tol is not None and out.attitude_deg > tol:
+        warnings.append(f"the final attitude changes {out.attitude_deg:.3g} deg, more than "
+                        f"attitude_tolerance_deg = {tol:g}: the least found")
     shape = plan.x[:problem.shape_dimension]
     lower, upper = problem.lower[:problem.shape_dimension], problem.upper[:problem.shape_dimension]
     centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
@@ -140,6 +144,7 @@ def result_document(plan: Plan) -> dict:
         "acceleration_limit": _list(task.acceleration_limit),
         "clearance": task.clearance,
         "search_bound": problem.search_bound,
+        "attitude_tolerance_deg": problem.attitude_tolerance_deg,
         "rollout": {"steps": problem.discretization.steps,
                     "order": problem.discretization.order,
                     "nodes": problem.discretization.nodes},

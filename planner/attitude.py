@@ -1,0 +1,224 @@
+"""Attitude first: the final base attitude as a constraint, ``[objective] attitude_tolerance_deg``.
+
+For a satellite the attitude matters most; F weighs it against the rest. With a tolerance eps
+the local stage after the swarm (and after :mod:`planner.refine`) works on the path variables
+``y = [shape, Theta_d]`` in two SLSQP phases (scipy), each from the given plan and from the
+paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
+
+1. minimize ``||dq(y)||^2`` (dq the vector part of the error quaternion of eq. (3.15), so
+   ``||dq|| = sin(phi / 2)`` for a final attitude change phi) subject to the end effector on
+   the target (3 equalities: exact reach), ``|theta_dot|, |theta_ddot| <= limits`` (per joint,
+   the peak over the constraint grid, with a relative margin :data:`LIMIT_MARGIN`), every
+   checked pair of bodies at least its clearance threshold apart (proxy distances at the
+   clearance term's samples) and y in the family's box and the joint limits. Measured on the
+   paper case with the B-spline family (K = 4): about 30 iterations to 1e-10 deg, where F with
+   the attitude as one weighted term stalls at tenths of a degree (issue 13);
+2. from a phase-1 plan within eps / 2, minimize the rest of F (F less its attitude and reach
+   terms: the base position error, the limit and clearance penalties being zero there) subject
+   to ``||dq|| <= sin(eps / 4)`` and the same constraints.
+
+The rollout quantities (F, dq, ee) and their Jacobians come from one batched central-difference
+call per point (:mod:`planner.gradients`); the limit and clearance constraints need the joint
+path only (no rollout). A few minimum-norm Gauss-Newton steps on Theta_d then put the end
+effector within the reach tolerance (1e-9 m). Of all results the feasible one with the least
+rest of F is kept, else the one with the least attitude change.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.optimize
+from threadpoolctl import threadpool_limits
+
+from .gradients import central_differences
+from .objective import attitude_degrees
+from .refine import MAX_ITERATIONS, Refinement
+
+#: Relative slack on the limits the constraints keep (rounding, a grid that sees the peak).
+LIMIT_MARGIN = 1e-3
+#: Unit of the end-effector equality constraints [m] (1 cm: residuals of order 1).
+EE_SCALE = 1e-2
+#: Unit of ||dq|| in the least-attitude objective (measured: 1e-3 converges in ~30 SLSQP
+#: iterations on the paper case, a unit near the tolerance's sin(eps/4) does not converge).
+ATTITUDE_UNIT = 1e-3
+#: SLSQP iterations of phase 2 at most (the base position is mostly fixed by momentum and the
+#: target: measured on the paper case, 300 iterations lower F by < 1 %).
+REST_ITERATIONS = 50
+
+
+class _Point:
+    """A function's value and central-difference Jacobian at the last point asked, each once."""
+
+    def __init__(self, function):
+        self.function, self.rows = function, 0
+        self.values, self.jacobians = {}, {}
+
+    def value(self, y: np.ndarray) -> np.ndarray:
+        """The function at y (one row)."""
+        key = y.tobytes()
+        if key not in self.values:
+            self.values = {key: self.function(y[None])[0]}
+            self.rows += 1
+        return self.values[key]
+
+    def jacobian(self, y: np.ndarray) -> np.ndarray:
+        """Its Jacobian at y, one batch of 2D + 1 rows."""
+        key = y.tobytes()
+        if key not in self.jacobians:
+            jac = central_differences(self.function, y)
+            self.jacobians = {key: jac.matrix}
+            self.values = {key: jac.value}
+            self.rows += jac.rows
+        return self.jacobians[key]
+
+
+def _path_constraints(problem):
+    """``g(Y) (P, c) >= 0``: the rate/acceleration limits and the clearance of rows Y."""
+    m = problem.shape_dimension
+    family, task = problem.trajectory, problem.task
+    t = np.linspace(0.0, task.duration, problem.constraint_samples)
+    slack = 1.0 - LIMIT_MARGIN
+    term, thresholds = problem.clearance_term, problem.clearance_thresholds
+
+    def g(rows):
+        _, rate, acc = family.evaluate(rows[:, :m], t, 2, theta_final=rows[:, m:])
+        out = [slack - np.abs(rate).max(axis=1) / task.rate_limit,
+               slack - np.abs(acc).max(axis=1) / task.acceleration_limit]
+        if term is not None:
+            d = term.distances(family, rows[:, :m], rows[:, m:])
+            out.append((d.min(axis=1) - thresholds) / max(term.clearance, 1e-3))
+        return np.concatenate(out, axis=1)
+    return g
+
+
+def _rollout_function(problem):
+    """``(P, D) -> (P, 7)``: [F less attitude and reach, dq (3), ee - target (3)] of rows y."""
+    m, w = problem.shape_dimension, problem.weights
+
+    def f(rows):
+        ev = problem.evaluate_path(rows[:, :m], rows[:, m:])
+        rest = ev.fitness - ev.terms["attitude"] / w["attitude"] - ev.terms["reach"] / w["reach"]
+        ee = ev.base_position + np.einsum("pij,pj->pi", ev.base_rotation,
+                                          problem.ee_in_base(rows[:, m:]))
+        return np.column_stack([rest, ev.quaternion_error[:, 1:],
+                                ee - problem.task.target_position])
+    return f
+
+
+def _minimize(objective, gradient, y0, bounds, constraints, ftol: float,
+              maxiter: int = MAX_ITERATIONS):
+    """SLSQP from y0 within ``bounds``; returns its point."""
+    # one BLAS thread: the path (and so the plan) must not depend on the thread settings
+    with np.errstate(all="ignore"), threadpool_limits(limits=1, user_api="blas"):
+        return scipy.optimize.minimize(
+            objective, np.clip(y0, bounds.lb, bounds.ub), jac=gradient, method="SLSQP",
+            bounds=bounds, constraints=constraints,
+            options={"maxiter": maxiter, "ftol": ftol}).x
+
+
+def _constraints(rollout: _Point, path: _Point, attitude_scale=None) -> list:
+    """The constraints: end effector on target (in cm), the path's limits and clearance.
+
+    With ``attitude_scale`` s also the box ``|dq_i| <= s / sqrt(3)`` (inside ``||dq|| <= s``),
+    divided by s: smooth and well scaled, unlike ``||dq||^2 <= s^2``.
+    """
+    out = [{"type": "eq", "fun": lambda y: rollout.value(y)[4:] / EE_SCALE,
+            "jac": lambda y: rollout.jacobian(y)[4:] / EE_SCALE},
+           {"type": "ineq", "fun": path.value, "jac": path.jacobian}]
+    if attitude_scale is not None:
+        s = attitude_scale
+        sign = np.repeat([1.0, -1.0], 3)
+
+        def attitude(y):
+            return (s / np.sqrt(3.0) - sign * np.tile(rollout.value(y)[1:4], 2)) / s
+
+        def attitude_jac(y):
+            return -sign[:, None] * np.tile(rollout.jacobian(y)[1:4], (2, 1)) / s
+        out.append({"type": "ineq", "fun": attitude, "jac": attitude_jac})
+    return out
+
+
+def _least_attitude(y0, bounds, rollout: _Point, path: _Point):
+    """Phase 1: minimize ``(||dq|| / ATTITUDE_UNIT)^2`` subject to reach, limits, clearance."""
+    def objective(y):
+        return float(rollout.value(y)[1:4] @ rollout.value(y)[1:4]) / ATTITUDE_UNIT ** 2
+
+    def gradient(y):
+        return 2.0 * rollout.value(y)[1:4] @ rollout.jacobian(y)[1:4] / ATTITUDE_UNIT ** 2
+    return _minimize(objective, gradient, y0, bounds, _constraints(rollout, path), 1e-12)
+
+
+def _least_rest(y0, bounds, scale: float, rollout: _Point, path: _Point):
+    """Phase 2: minimize the rest of F subject to ``||dq|| <= scale`` and the others."""
+    return _minimize(lambda y: rollout.value(y)[0], lambda y: rollout.jacobian(y)[0], y0,
+                     bounds, _constraints(rollout, path, scale), 1e-10, REST_ITERATIONS)
+
+
+def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinement:
+    """The plan with final attitude change <= ``tolerance_deg`` nearest the given one.
+
+    Parameters
+    ----------
+    problem : PlanningProblem
+        With exact reach.
+    shape, theta_final : ndarray
+        The plan to start from (the swarm's best, refined).
+    tolerance_deg : float
+        eps [deg].
+
+    Returns
+    -------
+    Refinement
+        ``start`` names the start of the kept plan (``"swarm"``, ``"paper"``); its ``fitness``
+        is the full F, ``miss`` the end-effector distance [m]. Of the results the feasible one
+        (every constraint within 1e-9 relative, the end effector within the reach tolerance)
+        with the least objective is kept, else the one with the least attitude change.
+    """
+    m = problem.shape_dimension
+    box = problem.trajectory.shape_box(problem.search_bound)
+    lo_j, hi_j = problem.final_joint_bounds
+    bounds = scipy.optimize.Bounds(np.concatenate([box[0], lo_j]), np.concatenate([box[1], hi_j]))
+    rollout, path = _Point(_rollout_function(problem)), _Point(_path_constraints(problem))
+    starts = {"swarm": np.concatenate([shape, theta_final])}
+    if problem.ik is not None:
+        starts["paper"] = np.concatenate([problem.trajectory.neutral_shape(), problem.ik.joints])
+    scale = np.sin(np.radians(tolerance_deg) / 4.0)  # half the tolerance: a margin
+    ranked = []
+    for name, y0 in starts.items():
+        y = _least_attitude(y0, bounds, rollout, path)
+        candidates = [y]
+        if np.linalg.norm(rollout.value(y)[1:4]) <= scale and path.value(y).min() >= 0.0:
+            candidates.append(_least_rest(y, bounds, scale, rollout, path))
+        ranked += [_rank(problem, name, y, tolerance_deg, rollout, path) for y in candidates]
+    _, _, name, y, miss, fitness = min(ranked, key=lambda r: (r[0], r[1]))
+    return Refinement(y[:m].copy(), y[m:].copy(), fitness, miss, rollout.rows + path.rows,
+                      name)
+
+
+def _rank(problem, name, y, tolerance_deg, rollout: _Point, path: _Point) -> tuple:
+    """``(infeasible, objective or attitude, name, y, miss, F)`` of a result, on target."""
+    m = problem.shape_dimension
+    y = _on_target(problem, y, rollout)
+    ev = problem.evaluate_path(y[None, :m], y[None, m:])
+    miss, degrees = float(ev.reach_miss[0]), float(attitude_degrees(ev.terms["attitude"][0]))
+    feasible = (degrees <= tolerance_deg and miss <= problem.reach_tolerance
+                and path.function(y[None]).min() >= -LIMIT_MARGIN)
+    rest = float(rollout.value(y)[0])
+    return (not feasible, rest if feasible else degrees, name, y, miss, float(ev.fitness[0]))
+
+
+def _on_target(problem, y, rollout: _Point, steps: int = 3):
+    """Least-change Gauss-Newton steps on Theta_d until the end effector is within tolerance.
+
+    SLSQP ends within ~1e-8 m; the reach tolerance is 1e-9 m. The minimum-norm step keeps
+    Theta_d where it was (the reach iteration of :mod:`planner.reach` may move it along the
+    arm's self-motion, and the attitude with it).
+    """
+    m = problem.shape_dimension
+    for _ in range(steps):
+        residual = rollout.value(y)[4:]
+        if np.linalg.norm(residual) <= 0.1 * problem.reach_tolerance:
+            break
+        step = np.linalg.lstsq(rollout.jacobian(y)[4:, m:], residual, rcond=None)[0]
+        y = np.concatenate([y[:m], y[m:] - step])
+    return y
