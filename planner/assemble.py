@@ -14,6 +14,7 @@ from pathlib import Path
 
 from .config import STANDARD_ROBOTS, Settings, SolverSettings
 from .exceptions import PlannerError, TaskError
+from .mintime import MINIMUM, NOMINAL_DURATION
 from .mount import compose_urdf
 from .objective import Weights
 from .problem import DEFAULT_CONSTRAINT_SAMPLES, DEFAULT_SEARCH_BOUND, PlanningProblem
@@ -104,6 +105,9 @@ def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = No
     if "target_joints" in task:
         values.pop("target_position", None)
     values.update(task)
+    minimum_time = values.get("duration") == MINIMUM
+    if minimum_time:  # search at the nominal duration, then retime (planner.mintime)
+        values["duration"] = NOMINAL_DURATION
     robot = robot_from_settings(settings) if robot is None else robot
     try:
         task_value = Task(**values)
@@ -120,4 +124,5 @@ def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = No
                             trajectory=kind, trajectory_options=options)
     return replace(problem, solver=solver_settings(settings),
                    config_files=tuple(str(Path(s).resolve()) for s in settings.sources),
-                   attitude_tolerance_deg=settings.weights.get("attitude_tolerance_deg"))
+                   attitude_tolerance_deg=settings.weights.get("attitude_tolerance_deg"),
+                   minimum_time=minimum_time)

@@ -127,7 +127,8 @@ SCHEMA = {
     "task": {
         "base_position": _vector(3), "base_quaternion_wxyz": _vector(4),
         "joint_initial": _vector(), "target_position": _vector(3), "target_joints": _vector(),
-        "duration": _ranged(DURATION_RANGE, " s"), "rate_limit": _limit(urdf=True),
+        "duration": lambda k, v: v if v == "min" else _ranged(DURATION_RANGE, " s")(k, v),
+        "rate_limit": _limit(urdf=True),
         "acceleration_limit": _limit(urdf=False), "clearance": _nonnegative,
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
         "target_ik": _string, "reach": _string,

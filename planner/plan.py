@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import TaskError
+from .mintime import at_minimum_time
 from .optimizers import OPTIMIZERS, OptimizeResult
 from .optimizers.polish import polish_result
 from .parallel import ParallelObjective, max_workers
@@ -175,6 +176,8 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         refinement = _attitude_stage(problem, x, theta, stage_callback)
         theta, x = refinement.theta_final, np.concatenate([refinement.shape,
                                                            refinement.theta_final])
+    if problem.minimum_time:
+        problem, _ = at_minimum_time(problem, x, theta)
     return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
                 wall_time_s=time.perf_counter() - start, theta_final=theta,
                 refinement=refinement)

@@ -112,6 +112,9 @@ class PlanningProblem:
     attitude_tolerance_deg : float or None
         ``[objective] attitude_tolerance_deg``: with exact reach, the swarm's plan is finished
         with the final attitude change as a constraint (:mod:`planner.attitude`) [deg].
+    minimum_time : bool
+        ``[task] duration = "min"``: the search runs at the task's (nominal) duration, the
+        plan is then retimed to the least t_f within the limits (:mod:`planner.mintime`).
     """
 
     robot: FreeFlyingRobot
@@ -127,6 +130,7 @@ class PlanningProblem:
     reach_tolerance: float = REACH_TOLERANCE
     ranking_steps: int | None = RANKING_STEPS
     attitude_tolerance_deg: float | None = None
+    minimum_time: bool = False
 
     def __post_init__(self):
         if not (np.isfinite(self.search_bound) and self.search_bound > 0):

@@ -145,6 +145,7 @@ def result_document(plan: Plan) -> dict:
         "clearance": task.clearance,
         "search_bound": problem.search_bound,
         "attitude_tolerance_deg": problem.attitude_tolerance_deg,
+        "minimum_time": problem.minimum_time,
         "rollout": {"steps": problem.discretization.steps,
                     "order": problem.discretization.order,
                     "nodes": problem.discretization.nodes},
