@@ -72,13 +72,21 @@ class _Point:
         return self.jacobians[key]
 
 
-def _path_constraints(problem):
-    """``g(Y) (P, c) >= 0``: the rate/acceleration limits and the clearance of rows Y."""
+def _path_constraints(problem, start=None):
+    """``g(Y) (P, c) >= 0``: the rate/acceleration limits and the clearance of rows Y.
+
+    A pair whose proxy distance along the ``start`` row (y) is already below its threshold
+    must only come no closer than that (the capsule proxy over-covers the bodies: on the UR5
+    the IK solution itself has proxy capsules 14 mm deep, the exact geometry 13 mm apart).
+    """
     m = problem.shape_dimension
     family, task = problem.trajectory, problem.task
     t = np.linspace(0.0, task.duration, problem.constraint_samples)
     slack = 1.0 - LIMIT_MARGIN
     term, thresholds = problem.clearance_term, problem.clearance_thresholds
+    if term is not None and start is not None:
+        along = term.distances(family, start[None, :m], start[None, m:])[0].min(axis=0)
+        thresholds = np.minimum(thresholds, along)
 
     def g(rows):
         _, rate, acc = family.evaluate(rows[:, :m], t, 2, theta_final=rows[:, m:])
@@ -86,7 +94,7 @@ def _path_constraints(problem):
                slack - np.abs(acc).max(axis=1) / task.acceleration_limit]
         if term is not None:
             d = term.distances(family, rows[:, :m], rows[:, m:])
-            out.append((d.min(axis=1) - thresholds) / max(term.clearance, 1e-3))
+            out.append(((d[:, 1:] - thresholds) / max(term.clearance, 1e-3)).reshape(len(d), -1))
         return np.concatenate(out, axis=1)
     return g
 
@@ -169,42 +177,51 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
     Returns
     -------
     Refinement
-        ``start`` names the start of the kept plan (``"swarm"``, ``"paper"``); its ``fitness``
-        is the full F, ``miss`` the end-effector distance [m]. Of the results the feasible one
-        (every constraint within 1e-9 relative, the end effector within the reach tolerance)
-        with the least objective is kept, else the one with the least attitude change.
+        ``start`` names the start of the kept plan (``"swarm"``, ``"paper"``, or ``"none"``
+        for the given plan itself); its ``fitness`` is the full F, ``miss`` the end-effector
+        distance [m]. A feasible result with the least rest of F is kept; else the least
+        attitude among those on target, within the limits and clear; else the least attitude.
     """
     m = problem.shape_dimension
     box = problem.trajectory.shape_box(problem.search_bound)
     lo_j, hi_j = problem.final_joint_bounds
     bounds = scipy.optimize.Bounds(np.concatenate([box[0], lo_j]), np.concatenate([box[1], hi_j]))
-    rollout, path = _Point(_rollout_function(problem)), _Point(_path_constraints(problem))
-    starts = {"swarm": np.concatenate([shape, theta_final])}
+    rollout = _Point(_rollout_function(problem))
+    given = np.concatenate([shape, theta_final])
+    starts = {"swarm": given}
     if problem.ik is not None:
         starts["paper"] = np.concatenate([problem.trajectory.neutral_shape(), problem.ik.joints])
     scale = np.sin(np.radians(tolerance_deg) / 4.0)  # half the tolerance: a margin
-    ranked = []
+    rows = 0
+    ranked = [_rank(problem, "none", given, tolerance_deg, rollout,
+                    _Point(_path_constraints(problem, given)))]
     for name, y0 in starts.items():
+        y0 = np.clip(y0, bounds.lb, bounds.ub)
+        path = _Point(_path_constraints(problem, y0))
         y = _least_attitude(y0, bounds, rollout, path)
         candidates = [y]
         if np.linalg.norm(rollout.value(y)[1:4]) <= scale and path.value(y).min() >= 0.0:
             candidates.append(_least_rest(y, bounds, scale, rollout, path))
         ranked += [_rank(problem, name, y, tolerance_deg, rollout, path) for y in candidates]
+        rows += path.rows
     _, _, name, y, miss, fitness = min(ranked, key=lambda r: (r[0], r[1]))
-    return Refinement(y[:m].copy(), y[m:].copy(), fitness, miss, rollout.rows + path.rows,
-                      name)
+    return Refinement(y[:m].copy(), y[m:].copy(), fitness, miss, rollout.rows + rows, name)
 
 
 def _rank(problem, name, y, tolerance_deg, rollout: _Point, path: _Point) -> tuple:
-    """``(infeasible, objective or attitude, name, y, miss, F)`` of a result, on target."""
+    """``(tier, objective or attitude, name, y, miss, F)`` of a result, put on target.
+
+    Tier 0: every constraint met (ranked by the rest of F); 1: on target, within the limits
+    and clear but above the tolerance (by attitude); 2: the others (by attitude).
+    """
     m = problem.shape_dimension
     y = _on_target(problem, y, rollout)
     ev = problem.evaluate_path(y[None, :m], y[None, m:])
     miss, degrees = float(ev.reach_miss[0]), float(attitude_degrees(ev.terms["attitude"][0]))
-    feasible = (degrees <= tolerance_deg and miss <= problem.reach_tolerance
-                and path.function(y[None]).min() >= -LIMIT_MARGIN)
+    admissible = miss <= problem.reach_tolerance and path.function(y[None]).min() >= -LIMIT_MARGIN
+    tier = 2 - int(admissible) - int(admissible and degrees <= tolerance_deg)
     rest = float(rollout.value(y)[0])
-    return (not feasible, rest if feasible else degrees, name, y, miss, float(ev.fitness[0]))
+    return (tier, rest if tier == 0 else degrees, name, y, miss, float(ev.fitness[0]))
 
 
 def _on_target(problem, y, rollout: _Point, steps: int = 3):
