@@ -189,8 +189,10 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
     rollout = _Point(_rollout_function(problem))
     given = np.concatenate([shape, theta_final])
     starts = {"swarm": given}
-    if problem.ik is not None:
-        starts["paper"] = np.concatenate([problem.trajectory.neutral_shape(), problem.ik.joints])
+    paper = None if problem.ik is None else np.concatenate([problem.trajectory.neutral_shape(),
+                                                             problem.ik.joints])
+    if paper is not None and not np.array_equal(paper, given):
+        starts["paper"] = paper
     scale = np.sin(np.radians(tolerance_deg) / 4.0)  # half the tolerance: a margin
     rows = 0
     ranked = [_rank(problem, "none", given, tolerance_deg, rollout,
@@ -221,6 +223,8 @@ def _rank(problem, name, y, tolerance_deg, rollout: _Point, path: _Point) -> tup
     admissible = miss <= problem.reach_tolerance and path.function(y[None]).min() >= -LIMIT_MARGIN
     tier = 2 - int(admissible) - int(admissible and degrees <= tolerance_deg)
     rest = float(rollout.value(y)[0])
+    if not (np.isfinite(rest) and np.isfinite(degrees)):
+        return (3, np.inf, name, y, miss, np.inf)
     return (tier, rest if tier == 0 else degrees, name, y, miss, float(ev.fitness[0]))
 
 
@@ -234,8 +238,11 @@ def _on_target(problem, y, rollout: _Point, steps: int = 3):
     m = problem.shape_dimension
     for _ in range(steps):
         residual = rollout.value(y)[4:]
-        if np.linalg.norm(residual) <= 0.1 * problem.reach_tolerance:
+        if not np.linalg.norm(residual) > 0.1 * problem.reach_tolerance:  # or not finite
             break
-        step = np.linalg.lstsq(rollout.jacobian(y)[4:, m:], residual, rcond=None)[0]
+        jacobian = rollout.jacobian(y)[4:, m:]
+        if not np.all(np.isfinite(jacobian)):
+            break
+        step = np.linalg.lstsq(jacobian, residual, rcond=None)[0]
         y = np.concatenate([y[:m], y[m:] - step])
     return y
