@@ -24,7 +24,8 @@ import threading
 import time
 from pathlib import Path
 
-from .api import problem_from_settings, robot_from_settings, solve_problem
+from .api import problem_from_settings, solve_problem
+from .assemble import robot_from_settings
 from .config import STANDARD_ROBOTS, load_settings
 from .exceptions import OutputError, PlannerError, UnreachableTargetError
 from .grid import GRID_SYNTAX, parse_grid, point_seed
