@@ -9,8 +9,9 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
    ``||dq|| = sin(phi / 2)`` for a final attitude change phi) subject to the end effector on
    the target (3 equalities: exact reach), ``|theta_dot|, |theta_ddot| <= limits`` (per joint,
    the peak over the constraint grid, with a relative margin :data:`LIMIT_MARGIN`), every
-   checked pair of bodies at least its clearance threshold apart (proxy distances at the
-   clearance term's samples) and y in the family's box and the joint limits. Measured on the
+   checked pair of bodies at least its clearance threshold apart at each of the clearance
+   term's samples (proxy distances; a pair the start plan already brings closer must come no
+   closer than it does there) and y in the family's box and the joint limits. Measured on the
    paper case with the B-spline family (K = 4): about 30 iterations to 1e-10 deg, where F with
    the attitude as one weighted term stalls at tenths of a degree (issue 13);
 2. from a phase-1 plan within eps / 2, minimize the rest of F (F less its attitude and reach
