@@ -101,7 +101,9 @@ def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = No
                             settings.search_bound, trajectory=settings.trajectory.kind,
                             trajectory_options=settings.trajectory.as_dict())
     return replace(problem, solver=solver_settings(settings),
-                   config_files=tuple(str(Path(s).resolve()) for s in settings.sources))
+                   config_files=tuple(str(Path(s).resolve()) for s in settings.sources),
+                   attitude_tolerance_deg=settings.attitude_tolerance_deg,
+                   minimum_time=settings.minimum_time)
 
 
 def _task_with(task: Task, changes: dict) -> Task:

@@ -32,7 +32,7 @@ from .io import read_bytes
 from .objective import Weights
 from .ranges import DURATION_RANGE, MAX_STEPS, SEARCH_BOUND_RANGE, WEIGHT_RANGE
 from .rollout import Discretization
-from .task import Task
+from .task import DEFAULT_DURATION, Task
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -52,7 +52,9 @@ SCHEMA = {
     "task": {
         "base_position": _vector(3), "base_quaternion_wxyz": _vector(4),
         "joint_initial": _vector(), "target_position": _vector(3), "target_joints": _vector(),
-        "duration": _ranged(DURATION_RANGE, " s"), "rate_limit": _limit(urdf=True),
+        "duration": lambda k, v: v if v == MINIMUM_DURATION else _ranged(DURATION_RANGE,
+                                                                         " s")(k, v),
+        "rate_limit": _limit(urdf=True),
         "acceleration_limit": _limit(urdf=False), "clearance": _nonnegative,
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
         "target_ik": _string, "reach": _string,
@@ -69,11 +71,21 @@ SCHEMA = {
 }
 
 
+#: ``[task] duration`` meaning "the least t_f within the limits" (planner.mintime).
+MINIMUM_DURATION = "min"
+
+
 def _objective_keys() -> dict:
-    """``[objective]`` keys: the scale of every registered term (planner.objective.TERMS)."""
+    """``[objective]`` keys: the scale of every registered term (planner.objective.TERMS).
+
+    Beside them ``attitude_tolerance_deg``: the final attitude as a constraint instead
+    (planner.attitude), in (0, 180] degrees.
+    """
     from .objective import TERMS
 
-    return {term.config_key: _ranged(WEIGHT_RANGE) for term in TERMS.values()}
+    keys = {term.config_key: _ranged(WEIGHT_RANGE) for term in TERMS.values()}
+    keys["attitude_tolerance_deg"] = _ranged((0.0, 180.0), " deg")
+    return keys
 
 
 def _option_check(default):
@@ -234,6 +246,12 @@ class Settings:
         The files read, in layering order.
     trajectory : TrajectorySettings
         The ``[trajectory]`` section.
+    attitude_tolerance_deg : float or None
+        ``[objective] attitude_tolerance_deg``: the final attitude as a constraint
+        (planner.attitude) [deg].
+    minimum_time : bool
+        ``[task] duration = "min"``: ``task`` has the nominal duration the search runs at; the
+        plan is then retimed to the least t_f within the limits (planner.mintime).
     """
 
     robot: str
@@ -245,6 +263,8 @@ class Settings:
     optimizer: SolverSettings
     sources: tuple
     trajectory: TrajectorySettings = TrajectorySettings()
+    attitude_tolerance_deg: float | None = None
+    minimum_time: bool = False
 
     def record(self) -> dict:
         """The settings as JSON values (lists, numbers, strings), ``sources`` left out."""
@@ -323,6 +343,8 @@ def load_settings(config=None, robot=None) -> Settings:
     _check_trajectory(merged["trajectory"], layers[-1])
     return Settings(robot=robot_value, ee_frame=merged["robot"].get("ee_frame", "end_effector"),
                     task=_task(merged["task"]), weights=Weights.from_config(merged["objective"]),
+                    attitude_tolerance_deg=merged["objective"].get("attitude_tolerance_deg"),
+                    minimum_time=merged["task"].get("duration") == MINIMUM_DURATION,
                     search_bound=merged["search"]["bound"],
                     rollout=_discretization(merged["rollout"]),
                     optimizer=SolverSettings(**merged["optimizer"]),
@@ -331,6 +353,8 @@ def load_settings(config=None, robot=None) -> Settings:
 
 
 def _task(values: dict) -> Task:
+    if values.get("duration") == MINIMUM_DURATION:  # searched at the nominal duration
+        values = {**values, "duration": DEFAULT_DURATION}
     try:
         return Task(**values)
     except TypeError as exc:

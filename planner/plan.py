@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import TaskError
+from .mintime import at_minimum_time
 from .optimizers import OPTIMIZERS, OptimizeResult, minimize
 from .parallel import ParallelObjective, max_workers
 from .problem import PlanningProblem
@@ -131,7 +132,19 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         if result is None:
             raise
         pool.close(terminate=True)  # Ctrl-C while the workers stopped: the search had ended
-    x = np.asarray(result.x, dtype=float)
+    problem, x, theta, refinement = _local_stages(problem, np.asarray(result.x, dtype=float),
+                                                  result, refine, workers, stage_callback)
+    return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
+                wall_time_s=time.perf_counter() - start, theta_final=theta,
+                refinement=refinement)
+
+
+def _local_stages(problem, x, result, refine: bool, workers: int, stage_callback):
+    """After the search: the refine (exact reach), the attitude stage, the retiming.
+
+    Returns the (possibly retimed) problem, the decision vector, Theta_d (None: the decision
+    vector's own) and the local stage's record.
+    """
     theta, refinement = None, None
     if problem.exact_reach and refine and not result.interrupted:
         if stage_callback is not None:
@@ -142,9 +155,26 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
                                      float(ev.fitness[0]), values)
         theta = refinement.theta_final
         x = np.concatenate([refinement.shape, theta])
-    return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
-                wall_time_s=time.perf_counter() - start, theta_final=theta,
-                refinement=refinement)
+    if problem.exact_reach and problem.attitude_tolerance_deg is not None \
+            and not result.interrupted:
+        refinement = _attitude_stage(problem, x, theta, stage_callback)
+        theta, x = refinement.theta_final, np.concatenate([refinement.shape,
+                                                           refinement.theta_final])
+    if problem.minimum_time:
+        problem, _ = at_minimum_time(problem, x, theta)
+    return problem, x, theta, refinement
+
+
+def _attitude_stage(problem, x, theta, stage_callback) -> Refinement:
+    """The attitude-first stage (planner.attitude) from the plan ``x`` (Theta_d ``theta``)."""
+    from .attitude import attitude_first
+
+    if stage_callback is not None:
+        stage_callback("attitude")
+    if theta is None:
+        theta = problem.evaluate(x[None]).theta_final[0]
+    return attitude_first(problem, x[:problem.shape_dimension], np.asarray(theta, float),
+                          problem.attitude_tolerance_deg)
 
 
 def evaluate_coefficients(problem: PlanningProblem, coefficients) -> Plan:

@@ -153,10 +153,9 @@ def refine(problem, shape, theta_final, fitness: float, values=None) -> Refineme
         ``problem.ranking_problem.path_values`` evaluated elsewhere (e.g. a
         :class:`planner.parallel.ParallelObjective` of it); the problem's own by default.
     """
-    m = problem.shape_dimension
     lo_j, hi_j = problem.final_joint_bounds
-    bounds = scipy.optimize.Bounds(np.concatenate([np.full(m, -problem.search_bound), lo_j]),
-                                   np.concatenate([np.full(m, problem.search_bound), hi_j]))
+    box = problem.trajectory.shape_box(problem.search_bound)  # the family's search box
+    bounds = scipy.optimize.Bounds(np.concatenate([box[0], lo_j]), np.concatenate([box[1], hi_j]))
     limits = _Limits(problem)
     single = problem.ranking_problem.path_values
     cached = _Cached(single if values is None else values, single)
@@ -164,7 +163,7 @@ def refine(problem, shape, theta_final, fitness: float, values=None) -> Refineme
                       0.0, 0, "none")
     starts = {"swarm": (np.concatenate([shape, theta_final]), SWARM_START_ITERATIONS)}
     if problem.ik is not None:
-        starts["paper"] = (np.concatenate([np.zeros(m), problem.ik.joints]),
+        starts["paper"] = (np.concatenate([problem.trajectory.neutral_shape(), problem.ik.joints]),
                            PAPER_START_ITERATIONS)
     settling = 0
     for name, (y0, iterations) in starts.items():

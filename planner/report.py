@@ -71,8 +71,14 @@ def plan_warnings(plan: Plan) -> list:
     limits = out.limits.warning(problem.robot.joint_names)
     if limits is not None:
         warnings.append(limits)
+    tol = problem.attitude_tolerance_deg
+    if tol is not None and out.attitude_deg > tol:
+        warnings.append(f"the final attitude changes {out.attitude_deg:.3g} deg, more than "
+                        f"attitude_tolerance_deg = {tol:g}: the least found")
     shape = plan.x[:problem.shape_dimension]
-    outside = float(np.max(np.abs(shape))) / problem.search_bound
+    lower, upper = problem.lower[:problem.shape_dimension], problem.upper[:problem.shape_dimension]
+    centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
+    outside = float(np.max(np.abs(shape - centre) / half))  # the paper's: |x| / bound
     if outside > 1.0:
         warnings.append(
             f"coefficients reach {outside:.3g} times the search bound ({problem.search_bound} "
@@ -148,6 +154,8 @@ def result_document(plan: Plan) -> dict:
         "limits": out.limits.as_dict(),
         "clearance": task.clearance,
         "search_bound": problem.search_bound,
+        "attitude_tolerance_deg": problem.attitude_tolerance_deg,
+        "minimum_time": problem.minimum_time,
         "rollout": {"steps": problem.discretization.steps,
                     "order": problem.discretization.order,
                     "nodes": problem.discretization.nodes},

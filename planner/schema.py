@@ -22,9 +22,10 @@ RESULT_FIELDS = (
     "base_initial", "base_final", "base_desired", "base_error", "base_peak", "first_motion",
     "ik_residual", "target_ik", "base_offset",
     # limits and clearance
-    "rate_limit", "acceleration_limit", "clearance", "collision", "collision_free",
+    "rate_limit", "acceleration_limit", "limits", "clearance", "collision", "collision_free",
     # the search
-    "search_bound", "rollout", "evaluations", "generations", "status", "wall_time_s", "workers",
+    "search_bound", "attitude_tolerance_deg", "minimum_time", "rollout", "evaluations",
+    "generations", "status", "wall_time_s", "workers",
     "history", "swarm_names", "polish", "refine", "interrupted",
     # the end effector
     "ee_target", "ee_final", "ee_final_error", "ee_corrected", "ee_error", "ee_miss",

@@ -208,9 +208,9 @@ def test_per_joint_limits_reach_the_objective(paper_robot):
 def test_a_plan_the_101_sample_grid_passes_is_caught_between_samples(paper_robot):
     """The issue's case at t_f = 4 s: an acceleration peak between the samples of a 101-point
     grid exceeds the limit; L_acc (the bound's excess) and the saved plan's check both see it."""
+    from planner.assemble import build_problem
     from planner.limits import check_limits
     from planner.outcome import Segment
-    from planner.problem import build_problem
 
     problem = build_problem(paper_robot, task(reach="paper", duration=4.0))
     traj = problem.trajectory
