@@ -66,7 +66,12 @@ def test_duration_min_through_the_cli(tmp_path):
                  "--workers", "1"]) == 0
     doc = json.loads((out / "result.json").read_text())
     assert doc["minimum_time"] is True and doc["duration"] < 8.0
-    assert doc["terms"]["rate"] == doc["terms"]["acceleration"] == 0.0
+    # within the limits on the dense check; F's rate/acceleration terms are the excess of the
+    # provable bounds, which sit a few per cent above the true peaks a retimed plan touches
+    assert doc["limits"]["within"] and doc["warnings"] == []
+    worst = max(doc["terms"]["rate"] / max(doc["rate_limit"]),
+                doc["terms"]["acceleration"] / max(doc["acceleration_limit"]))
+    assert worst < 0.05
     assert doc["trajectory"]["t"][-1] == pytest.approx(doc["duration"])
     with pytest.raises(ConfigError, match="duration"):
         path.write_text('[task]\nduration = "fast"\n')
