@@ -48,9 +48,10 @@ def plan_cma(problem, seed: int, workers: int, generations: int | None):
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
     with ParallelObjective(problem, workers) as objective:
-        x0 = rng.uniform(problem.lower, problem.upper)
-        es = cma.CMAEvolutionStrategy(x0, 0.3 * float(np.min(problem.upper - problem.lower)),
-                                      {"bounds": [list(problem.lower), list(problem.upper)],
+        lower, upper = problem.box_lower, problem.box_upper
+        x0 = rng.uniform(lower, upper)
+        es = cma.CMAEvolutionStrategy(x0, 0.3 * float(np.min(upper - lower)),
+                                      {"bounds": [list(lower), list(upper)],
                                        "seed": seed + 1, "maxfevals": budget, "verbose": -9})
         while not es.stop():
             xs = es.ask()

@@ -176,7 +176,7 @@ def breakdown(problem, workers: int, optimizer: str = "mspso", seed: int = 0):
             spent[1] += 1
             return out
 
-        spec.minimize(timed, problem.lower, problem.upper, np.random.default_rng(seed),
+        spec.minimize(timed, problem.box_lower, problem.box_upper, np.random.default_rng(seed),
                       spec.params())
         searched = time.perf_counter()
     total = time.perf_counter() - start
@@ -240,8 +240,8 @@ def main(argv=None) -> int:
     if args.full:
         start = time.perf_counter()
         spec = OPTIMIZERS["mspso"]
-        full = spec.minimize(StepwiseObjective(problem, steps), problem.lower, problem.upper,
-                        np.random.default_rng(args.seed), spec.params())
+        full = spec.minimize(StepwiseObjective(problem, steps), problem.box_lower,
+                             problem.box_upper, np.random.default_rng(args.seed), spec.params())
         wall = time.perf_counter() - start
         rows.append([f"per-step loop, {steps} steps, run (F = {full.fun:.6g})",
                      full.evaluations, wall, None, full.evaluations / wall,

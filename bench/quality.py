@@ -38,7 +38,7 @@ BUDGET = _PAPER.n_child_swarms * _PAPER.child_size + _PAPER.generations * \
 
 def run_mspso(objective, problem, seed, polish_evaluations=0):
     params = MultiSwarmPSOParams(polish_evaluations=polish_evaluations)
-    result = minimize_mspso(objective, problem.lower, problem.upper,
+    result = minimize_mspso(objective, problem.box_lower, problem.box_upper,
                             np.random.default_rng(seed), params)
     return result.x, result.fun
 
@@ -55,7 +55,7 @@ def run_pyswarms(objective, problem, seed):
     opt = pyswarms.single.GlobalBestPSO(
         n_particles=particles, dimensions=problem.dimension,
         options={"c1": 1.49618, "c2": 1.49618, "w": 0.7298},
-        bounds=(problem.lower, problem.upper))
+        bounds=(problem.box_lower, problem.box_upper))
     cost, pos = opt.optimize(objective, iters=BUDGET // particles, verbose=False)
     return np.asarray(pos), float(cost)
 
@@ -64,10 +64,10 @@ def run_cma(objective, problem, seed):
     import cma
 
     rng = np.random.default_rng(seed)
-    x0 = rng.uniform(problem.lower, problem.upper)
-    sigma0 = 0.3 * (problem.upper[0] - problem.lower[0])
+    x0 = rng.uniform(problem.box_lower, problem.box_upper)
+    sigma0 = 0.3 * (problem.box_upper[0] - problem.box_lower[0])
     es = cma.CMAEvolutionStrategy(x0, sigma0, {
-        "bounds": [list(problem.lower), list(problem.upper)], "seed": seed + 1,
+        "bounds": [list(problem.box_lower), list(problem.box_upper)], "seed": seed + 1,
         "maxfevals": BUDGET, "verbose": -9})
     while not es.stop():
         xs = es.ask()
@@ -81,8 +81,8 @@ def run_de(objective, problem, seed):
     popsize = 15
     population = popsize * problem.dimension
     generations = BUDGET // population - 1
-    res = differential_evolution(lambda xt: objective(xt.T), list(zip(problem.lower,
-                                                                      problem.upper)),
+    res = differential_evolution(lambda xt: objective(xt.T), list(zip(problem.box_lower,
+                                                                      problem.box_upper)),
                                  popsize=popsize, maxiter=generations, tol=0.0, atol=0.0,
                                  polish=False, vectorized=True, updating="deferred", rng=seed)
     return res.x, float(res.fun)

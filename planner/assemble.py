@@ -13,7 +13,7 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
-from .config import STANDARD_ROBOTS, Settings, SolverSettings
+from .config import STANDARD_ROBOTS
 from .exceptions import TaskError
 from .ik import solve_ik, solve_ik_min_base_offset
 from .mount import compose_urdf
@@ -21,6 +21,7 @@ from .objective import Weights
 from .problem import DEFAULT_SEARCH_BOUND, PlanningProblem
 from .robot import FreeFlyingRobot, load_robot
 from .rollout import Discretization
+from .settings import Settings, SolverSettings
 from .task import Task
 from .trajectory import build_family
 

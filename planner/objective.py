@@ -65,6 +65,38 @@ class Context:
         return self._cache["limits"]
 
 
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """Everything the objective computes for a batch of P decision vectors.
+
+    Attributes
+    ----------
+    fitness : ndarray (P,)
+        F; +inf where any term is not finite.
+    terms : dict of ndarray (P,)
+        Each term of F by name: those of the problem's weights (:data:`planner.objective.TERMS`).
+    quaternion_error : ndarray (P, 4)
+        ``[d_eta, dq]`` of eq. (3.15).
+    position_error : ndarray (P, 3)
+        ``p_final - p_desired`` [m].
+    base_rotation, base_position : ndarray (P, 3, 3), (P, 3)
+        Final base pose.
+    theta_final : ndarray (P, n)
+        Final joint angles Theta_d of each plan [rad].
+    reach_miss : ndarray (P,) or None
+        End-effector distance from the target at t_f [m] (exact reach only).
+    """
+
+    fitness: np.ndarray
+    terms: dict
+    quaternion_error: np.ndarray
+    position_error: np.ndarray
+    base_rotation: np.ndarray
+    base_position: np.ndarray
+    theta_final: np.ndarray
+    reach_miss: np.ndarray | None = None
+
+
 @dataclass(frozen=True)
 class Term:
     """One term of F.

@@ -47,7 +47,7 @@ class Plan:
     """
 
     def evaluation(self):
-        """The problem's :class:`~planner.problem.Evaluation` of this plan (one row)."""
+        """The problem's :class:`~planner.objective.Evaluation` of this plan (one row)."""
         if self.theta_final is None:
             return self.problem.evaluate(self.x[None])
         m = self.problem.shape_dimension
@@ -125,7 +125,7 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     pool = ParallelObjective(problem, workers)
     try:
         with pool as objective:
-            result = minimize(spec, objective, problem.lower, problem.upper, rng, params,
+            result = minimize(spec, objective, problem.box_lower, problem.box_upper, rng, params,
                               callback=callback, x0=problem.start_point(),
                               polish_callback=polish_callback)
     except KeyboardInterrupt:

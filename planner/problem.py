@@ -15,15 +15,15 @@ import numpy as np
 
 from .clearance import build_clearance_term
 from .collision import CollisionModelError
-from .config import SolverSettings
 from .exceptions import TaskError
 from .ik import IKSolution
 from .lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from .limits import bound_excess
-from .objective import TERMS, Context, Weights, combine, quaternion_error
+from .objective import TERMS, Context, Evaluation, Weights, combine, quaternion_error
 from .reach import REACH_TOLERANCE, Reach, arm_kinematics, reach_target
 from .robot import FreeFlyingRobot
 from .rollout import Discretization, rollout
+from .settings import SolverSettings
 from .task import Task
 from .trajectory import TrajectoryFamily
 
@@ -35,38 +35,6 @@ REACH_COARSE_STEPS = 6
 RANKING_STEPS = 10
 #: End-effector tolerance of the plans the swarm ranks [m] (the final plan: reach_tolerance).
 RANKING_REACH_TOLERANCE = 1e-6
-
-
-@dataclass(frozen=True, eq=False)
-class Evaluation:
-    """Everything the objective computes for a batch of P decision vectors.
-
-    Attributes
-    ----------
-    fitness : ndarray (P,)
-        F; +inf where any term is not finite.
-    terms : dict of ndarray (P,)
-        Each term of F by name: those of the problem's weights (:data:`planner.objective.TERMS`).
-    quaternion_error : ndarray (P, 4)
-        ``[d_eta, dq]`` of eq. (3.15).
-    position_error : ndarray (P, 3)
-        ``p_final - p_desired`` [m].
-    base_rotation, base_position : ndarray (P, 3, 3), (P, 3)
-        Final base pose.
-    theta_final : ndarray (P, n)
-        Final joint angles Theta_d of each plan [rad].
-    reach_miss : ndarray (P,) or None
-        End-effector distance from the target at t_f [m] (exact reach only).
-    """
-
-    fitness: np.ndarray
-    terms: dict
-    quaternion_error: np.ndarray
-    position_error: np.ndarray
-    base_rotation: np.ndarray
-    base_position: np.ndarray
-    theta_final: np.ndarray
-    reach_miss: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,13 +146,13 @@ class PlanningProblem:
         return self.robot.lower + margin, self.robot.upper - margin
 
     @property
-    def lower(self) -> np.ndarray:
-        """Lower corner of the search box."""
+    def box_lower(self) -> np.ndarray:
+        """Lower corner of the decision vector's search box (joint limits: ``robot.lower``)."""
         return self._box(-1.0)
 
     @property
-    def upper(self) -> np.ndarray:
-        """Upper corner of the search box."""
+    def box_upper(self) -> np.ndarray:
+        """Upper corner of the search box of the decision vector."""
         return self._box(1.0)
 
     def _box(self, side: float) -> np.ndarray:

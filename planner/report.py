@@ -76,7 +76,8 @@ def plan_warnings(plan: Plan) -> list:
         warnings.append(f"the final attitude changes {out.attitude_deg:.3g} deg, more than "
                         f"attitude_tolerance_deg = {tol:g}: the least found")
     shape = plan.x[:problem.shape_dimension]
-    lower, upper = problem.lower[:problem.shape_dimension], problem.upper[:problem.shape_dimension]
+    m = problem.shape_dimension
+    lower, upper = problem.box_lower[:m], problem.box_upper[:m]
     centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
     outside = float(np.max(np.abs(shape - centre) / half))  # the paper's: |x| / bound
     if outside > 1.0:

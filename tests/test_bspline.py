@@ -136,7 +136,7 @@ def test_config_selects_the_family(tmp_path, paper_robot):
     assert isinstance(problem.trajectory, BSplineFamily)
     assert problem.trajectory.control_points == 5
     assert problem.shape_dimension == 30 and problem.dimension == 36
-    np.testing.assert_allclose(problem.lower[:30], np.repeat(paper_robot.lower, 5))
+    np.testing.assert_allclose(problem.box_lower[:30], np.repeat(paper_robot.lower, 5))
     with pytest.raises(ConfigError, match="control_points"):
         load_settings(write_config(tmp_path, '[trajectory]\ncontrol_points = 4\n'))
     with pytest.raises(ConfigError, match="control_points"):

@@ -27,7 +27,7 @@ def problem(request, paper_robot, paper_task):
 
 def test_the_plan_at_t_min_touches_a_limit_and_faster_breaks_one(problem, rng):
     m = problem.shape_dimension
-    lo, hi = problem.lower[:m], problem.upper[:m]
+    lo, hi = problem.box_lower[:m], problem.box_upper[:m]
     shape = problem.trajectory.neutral_shape() + 0.1 * (hi - lo) * rng.uniform(-0.5, 0.5, m)
     theta = problem.ik.joints
     x = np.concatenate([shape, theta])

@@ -21,7 +21,7 @@ def test_each_term_recomputed_from_a_rollout(reach, paper_robot, paper_problem,
     task, traj = problem.task, problem.trajectory
     rng = np.random.default_rng(11)
     m = problem.shape_dimension
-    x = rng.uniform(problem.lower, problem.upper, (4, problem.dimension))
+    x = rng.uniform(problem.box_lower, problem.box_upper, (4, problem.dimension))
     x[0, :m] = 0.0
     x[3, :m] = 25.0 * np.sign(x[3, :m])   # far outside the box: large rates and accelerations
     if reach == "exact":

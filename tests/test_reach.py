@@ -31,7 +31,7 @@ def _ee_from_pose(robot, rotation, position, theta):
 def test_resolved_plans_end_on_the_target(paper_problem):
     problem = paper_problem
     rng = np.random.default_rng(3)
-    x = rng.uniform(problem.lower, problem.upper, (24, problem.dimension))
+    x = rng.uniform(problem.box_lower, problem.box_upper, (24, problem.dimension))
     x[:8, problem.shape_dimension:] = problem.ik.joints  # seeds on the paper's branch
     plans = problem.resolve(x)
     reached = plans.miss <= problem.reach_tolerance

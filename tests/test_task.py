@@ -132,7 +132,8 @@ def test_base_offset_is_the_base_error_left_at_the_exact_attitude(paper_robot, o
             desired_base_quaternion_wxyz=[np.cos(angle / 2), 0, 0, np.sin(angle / 2)])
         problem = build_problem(paper_robot, task)
     task = problem.task
-    x = np.random.default_rng(5).uniform(problem.lower, problem.upper, (6, problem.dimension))
+    x = np.random.default_rng(5).uniform(problem.box_lower, problem.box_upper,
+                                         (6, problem.dimension))
     ev = problem.evaluate(x)
     offset = base_offset(paper_robot, task, problem.trajectory.theta_final)
     q = paper_robot.configuration(np.zeros(3), [1, 0, 0, 0], problem.trajectory.theta_final)
