@@ -198,17 +198,24 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     rounds = 2 if args.quick else args.rounds
     problem = paper_problem()
-    disc = problem.discretization
     print(f"Machine: {machine()}\n")
     print_reach(rounds, args.seed, generations=2 if args.quick else None)
     if args.reach:
         return 0
 
-    walls, results = plan_rows(problem, (1, 2), rounds, seed=args.seed)
+    walls, evaluations = print_engines(problem, rounds, args.seed, args.full)
+    print_breakdown(problem, evaluations, args.seed)
+    return 0
+
+
+def print_engines(problem, rounds: int, seed: int, full_run: bool):
+    """The paper-settings plan with 1 and 2 workers against the per-step loop; its walls."""
+    disc = problem.discretization
+    walls, results = plan_rows(problem, (1, 2), rounds, seed=seed)
     evaluations = results[1].evaluations
     same = results[1].fun == results[2].fun and np.array_equal(results[1].x, results[2].x)
     print("## The paper-settings plan (multi-swarm PSO, 40 generations)\n")
-    print(f"Seed {args.seed}; Magnus-{disc.order}, {disc.steps} steps ({disc.nodes} nodes); "
+    print(f"Seed {seed}; Magnus-{disc.order}, {disc.steps} steps ({disc.nodes} nodes); "
           f"best and median of {rounds} runs of `planner.plan.optimize` (pool start-up "
           f"included). Same F and x with 1 and 2 workers: {'yes' if same else 'NO'} "
           f"(F = {results[1].fun:.6g}).\n")
@@ -237,11 +244,11 @@ def main(argv=None) -> int:
     rows.append([f"per-step loop, {disc.nodes} steps (as many nodes, less accurate), "
                  "extrapolated", evaluations, loop_wall_nodes, None,
                  evaluations / loop_wall_nodes, min(walls[1]) / loop_wall_nodes])
-    if args.full:
+    if full_run:
         start = time.perf_counter()
         spec = OPTIMIZERS["mspso"]
         full = spec.minimize(StepwiseObjective(problem, steps), problem.box_lower,
-                             problem.box_upper, np.random.default_rng(args.seed), spec.params())
+                             problem.box_upper, np.random.default_rng(seed), spec.params())
         wall = time.perf_counter() - start
         rows.append([f"per-step loop, {steps} steps, run (F = {full.fun:.6g})",
                      full.evaluations, wall, None, full.evaluations / wall,
@@ -254,9 +261,15 @@ def main(argv=None) -> int:
           f"2-worker batched plan over the loop at the accuracy target: "
           f"{loop_wall / min(walls[2]):.0f}×.\n")
 
+    return walls, evaluations
+
+
+def print_breakdown(problem, evaluations: int, seed: int) -> None:
+    """Where the time of the plan goes, with 1 and 2 workers."""
+    disc = problem.discretization
     print("## Where the time of the plan goes\n")
-    one = breakdown(problem, 1, seed=args.seed)
-    two = breakdown(problem, 2, seed=args.seed)
+    one = breakdown(problem, 1, seed=seed)
+    two = breakdown(problem, 2, seed=seed)
     floor = _floor_per_node(problem)
     pin_total = floor * evaluations * disc.nodes
     rows = [
@@ -277,7 +290,8 @@ def main(argv=None) -> int:
           "perfectly parallel, the remainder being the parallel overhead; floor: the engine's "
           f"bare Pinocchio calls, {floor * 1e6:.2f} µs per node (8 states per call).\n")
     print(table(["", "1 worker [s]", "2 workers [s]"], rows) + "\n")
-    return 0
+
+
 
 
 def _floor_per_node(problem) -> float:
