@@ -9,8 +9,11 @@ The points run on a Dask ``LocalCluster`` (``--workers`` processes, one thread e
 existing cluster (``--scheduler tcp://HOST:PORT``; its workers need this package and the robot's
 files). Dask schedules, retries a point whose worker died and reports failures; this process
 writes each row as its plan finishes (:mod:`planner.sweep_rows`), so rerunning the same command
-resumes. Exit codes: 0 done, 2 bad input (one ``error:`` line, nothing written), 3 some points
-failed (one ``warning:`` line; rerun to retry them), 130/143 interrupted (finished rows kept).
+resumes, and a tqdm bar shows the points done and the time left. When every point has run (also
+when the same command finds them all done) it draws ``OUT/map.png`` (:mod:`planner.sweep_map`).
+Exit codes: 0 done, 2 bad input (one ``error:`` line, nothing written), 3 some points failed or
+the map could not be written (one ``warning:`` line; rerun to retry), 130/143 interrupted
+(finished rows kept, no map: ``python -m viz.map OUT`` draws the rows there).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from .optimizers import OPTIMIZERS
 from .parallel import default_workers, signals_ignored
 from .report import result_document
 from .solve import int_arg
+from .sweep_map import save_map
 from .sweep_rows import SweepStore, row_from_document, sweep_manifest, unreachable_row
 
 EXIT_BAD_INPUT, EXIT_FLAGGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 143
@@ -194,19 +198,33 @@ def _m(value) -> str:
     return f"{round(float(value), 9) + 0.0:.4g}"
 
 
-def _summary(store, total: int) -> str:
-    rows = store.read()
+def _summary(rows, out, total: int) -> str:
     reached = rows[rows["reached"]]
-    lines = [f"{len(rows)} of {total} points in {store.rows_dir} "
+    lines = [f"{len(rows)} of {total} points in {out / 'rows'} "
              f"({len(rows) - len(reached)} unreachable)"]
     if len(reached):
         best = reached.loc[reached["attitude_final_deg"].idxmin()]
         lines.append(f"least base attitude change {best['attitude_final_deg']:.4g} deg at target "
                      f"({_m(best['x'])}, {_m(best['y'])}, {_m(best['z'])}) m (point "
                      f"{int(best['point'])}, seed {int(best['seed'])}, F {best['F']:.4g})")
-    lines.append(f"pictures: python -m viz.map {store.out}; python -m viz.replay {store.out} "
-                 "--html map.html")
     return "\n".join(lines)
+
+
+def _finish(store, manifest: dict, total: int) -> str | None:
+    """Print the summary and write ``OUT/map.png`` of the finished rows (if any).
+
+    Returns the reason the map is missing (the rows are kept), or None.
+    """
+    rows = store.read()
+    print(_summary(rows, store.out, total))
+    if rows.empty:
+        return None
+    try:
+        path = save_map(manifest, rows, store.out / "map.png")
+    except OutputError as exc:  # the rows are written: a flag, not bad input
+        return f"no map ({exc}); draw it with python -m viz.map {store.out}"
+    print(f"map: {path}; the scene: python -m viz.replay {store.out} --html map.html")
+    return None
 
 
 def run(argv=None) -> int:
@@ -233,8 +251,7 @@ def run(argv=None) -> int:
     seeds = [point_seed(seed, t) for t in grid.targets]
     pending = [i for i in range(len(grid)) if i not in store.finished()]
     if not pending:
-        print(_summary(store, len(grid)))
-        return 0
+        return _flag(_finish(store, manifest, len(grid)), [], len(grid))
     from tqdm import tqdm
 
     with dask_client(args.scheduler, workers) as client:
@@ -244,14 +261,20 @@ def run(argv=None) -> int:
                   desc="sweep", smoothing=0.1) as progress:
             failures = run_points(client, settings, grid, pending, seeds, generations, store,
                                   progress)
-    print(_summary(store, len(grid)))
+    return _flag(_finish(store, manifest, len(grid)), failures, len(grid))
+
+
+def _flag(no_map: str | None, failures: list, total: int) -> int:
+    """The exit code; failed points or a missing map are one ``warning:`` line (exit 3)."""
+    reasons = [] if no_map is None else [no_map]
     if failures:
         point, message = failures[0]
-        print(f"warning: {len(failures)} of {len(grid)} points failed (point {point}: "
-              f"{' '.join(message.split())}); rerun the same command to retry them",
-              file=sys.stderr)
-        return EXIT_FLAGGED
-    return 0
+        reasons.insert(0, f"{len(failures)} of {total} points failed (point {point}: "
+                          f"{' '.join(message.split())}); rerun the same command to retry them")
+    if not reasons:
+        return 0
+    print(f"warning: {'; '.join(reasons)}", file=sys.stderr)
+    return EXIT_FLAGGED
 
 
 def main(argv=None) -> int:

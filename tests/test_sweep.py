@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -120,12 +121,66 @@ def test_solve_bad_target_is_one_error_line(tmp_path, capsys, values):
     assert not out.exists()
 
 
-def test_same_command_again_recomputes_nothing(swept, tiny_config, capsys):
+def _is_png(path):
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return image.format == "PNG" and image.size
+
+
+def test_the_sweep_writes_its_map(swept):
+    from planner.sweep_map import DPI, PANEL
+
+    # one height: one panel (a second panel would double the width)
+    assert _is_png(swept / "map.png") == (round(PANEL[0] * DPI), round(PANEL[1] * DPI))
+    assert not list(swept.glob(".map.png.*"))  # written beside, then renamed
+
+
+def test_same_command_again_recomputes_nothing_and_redraws_the_map(swept, tiny_config, capsys):
     before = _stats(swept)
+    (swept / "map.png").unlink()
     assert sweep_main(["--config", str(tiny_config), "--grid", BOX, "--out", str(swept),
                        "--workers", "2", "--generations", "1", "--seed", "5"]) == 0
     assert _stats(swept) == before
-    assert "9 of 9 points" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "9 of 9 points" in out and f"map: {swept / 'map.png'}" in out
+    assert _is_png(swept / "map.png")
+
+
+def _rows_of_three_heights():
+    import itertools
+
+    import pandas as pd
+
+    points = itertools.product([0.1, 0.2, 0.3], [1.0, 1.2], [0.2, 0.4, 0.6])  # z, y, x
+    rows = pd.DataFrame([(x, y, z) for z, y, x in points], columns=["x", "y", "z"])
+    rows["point"] = range(len(rows))
+    rows["attitude_final_deg"] = np.arange(len(rows)) * 0.1 + 0.5
+    rows["reached"] = True
+    rows.loc[[4, 13], ["reached", "attitude_final_deg"]] = [False, np.nan]
+    return rows
+
+
+def test_the_map_has_one_heatmap_per_height_on_one_scale():
+    from matplotlib.collections import QuadMesh
+
+    from planner.sweep_map import draw_map
+
+    rows = _rows_of_three_heights()
+    fig = draw_map({"robot": "arm.urdf", "points": 18, "grid": "g"}, rows)
+    panels = [ax for ax in fig.axes if ax.get_visible() and ax.get_title().startswith("z = ")]
+    assert [ax.get_title() for ax in panels] == ["z = 0.1 m", "z = 0.2 m", "z = 0.3 m"]
+    meshes = [[c for c in ax.collections if isinstance(c, QuadMesh)][0] for ax in panels]
+    for ax, mesh, z in zip(panels, meshes, (0.1, 0.2, 0.3)):
+        part = rows[rows["z"] == z].sort_values(["y", "x"])
+        cells = np.ma.filled(mesh.get_array().astype(float), np.nan).ravel()
+        np.testing.assert_array_equal(cells, part["attitude_final_deg"])  # blank = unreachable
+        lost = [c.get_offsets() for c in ax.collections if c.get_label() == "unreachable"]
+        expected = part.loc[~part["reached"], ["x", "y"]].to_numpy()
+        assert (len(lost) == 1 and np.array_equal(lost[0], expected)) if len(expected) \
+            else not lost
+    values = rows["attitude_final_deg"]
+    assert all((m.norm.vmin, m.norm.vmax) == (values.min(), values.max()) for m in meshes)
 
 
 @pytest.mark.parametrize("change, named", [
@@ -142,7 +197,9 @@ def test_a_different_sweep_in_the_same_out_is_an_error(swept, tiny_config, tmp_p
             "--generations": "1", "--seed": "5"}
     args[change[0]] = str(other) if change[1] == "OTHER" else change[1]
     manifest = (swept / "manifest.json").read_text()
+    picture = (swept / "map.png").read_bytes()
     assert sweep_main([item for pair in args.items() for item in pair]) == 2
+    assert (swept / "map.png").read_bytes() == picture
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and named in err[0]
     assert "different sweep" in err[0]
@@ -204,13 +261,18 @@ def test_sigint_keeps_finished_rows_and_the_same_command_resumes(tiny_config, tm
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     kept = _stats(out)
-    assert 1 <= len(kept) < 9
+    assert 1 <= len(kept) < 9 and not (out / "map.png").exists()
     done = subprocess.run(_command(tiny_config, out), capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 0, done.stderr
     rows = read_rows(out)
     assert sorted(rows["point"]) == list(range(9))
     assert {k: v for k, v in _stats(out).items() if k in kept} == kept  # not recomputed
+    assert _is_png(out / "map.png")
+    # the bar starts at the kept points and ends with the time taken and the time left
+    bars = re.findall(r"sweep: +(\d+)%\|[^|]*\| (\d)/9 \[(\d\d:\d\d)<([^,]+),", done.stderr)
+    assert bars[0][1] == str(len(kept)) and bars[-1][1:2] == ("9",), done.stderr
+    assert bars[-1][3] == "00:00" and bars[-1][0] == "100"
 
 
 def test_a_killed_worker_loses_no_row(tiny_config, tmp_path):

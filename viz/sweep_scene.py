@@ -23,8 +23,8 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from planner.exceptions import OutputError
 from planner.io import atomic_write_bytes
+from planner.sweep_map import LABEL, VALUE, load_sweep
 
-from .map import LABEL, VALUE, load_sweep
 from .scene import ROOT, RobotVisuals, _bounds, _set_look, _sphere, _translation
 from .static_html import RecordingWindow
 
