@@ -13,7 +13,9 @@ Columns: ``point`` (index in the grid), ``x``, ``y``, ``z`` (target [m]), ``reac
 ``collision_free`` (None when the plan does not say), ``F``, ``term_<name>`` for each term of F,
 ``attitude_final_deg`` and ``attitude_peak_deg`` (base attitude change at the end and its peak
 during the motion [deg], the peak None when the plan does not report it),
-``base_position_error_m``, ``ee_miss_m`` (end effector to target at the end of the plan [m]),
+``base_position_error_m``, ``ee_miss_m`` (end effector to target at the end of the plan, after
+the correction of eqs. (6.8)-(6.9) if the paper's reach made one [m]; ``reached`` is this within
+:data:`planner.outcome.REACHED_TOLERANCE`),
 ``evaluations``, ``wall_s`` (on the worker [s]), ``seed``, ``worker`` and ``error`` (why an
 unreachable point has no plan).
 """
@@ -55,8 +57,8 @@ def row_from_document(doc: dict, *, point: int, target, seed: int, wall_s: float
                       worker: str | None) -> dict:
     """The row of one plan from its result document (:func:`planner.report.result_document`).
 
-    Fields a plan may not report yet are read with defaults: ``reached`` True,
-    ``collision_free`` None, ``base_peak`` None.
+    Fields a plan may not report are read with defaults: ``reached`` True, ``collision_free``
+    None (no collision geometry), ``base_peak`` None, ``ee_miss`` the first motion's miss.
     """
     peak = doc.get("base_peak") or {}
     collision_free = doc.get("collision_free")
@@ -68,7 +70,7 @@ def row_from_document(doc: dict, *, point: int, target, seed: int, wall_s: float
         "attitude_final_deg": float(doc["base_error"]["attitude_deg"]),
         "attitude_peak_deg": peak.get("attitude_deg"),
         "base_position_error_m": _norm(doc["base_error"]["position"]),
-        "ee_miss_m": _norm(doc["ee_final_error"]),
+        "ee_miss_m": float(doc["ee_miss"]) if "ee_miss" in doc else _norm(doc["ee_final_error"]),
         "evaluations": int(doc["evaluations"]), "wall_s": float(wall_s), "seed": int(seed),
         "worker": worker, "error": None,
     }

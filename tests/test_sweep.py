@@ -16,6 +16,7 @@ import psutil
 import pytest
 
 from planner.grid import parse_grid, point_seed
+from planner.outcome import REACHED_TOLERANCE
 from planner.solve import main as solve_main
 from planner.sweep import main as sweep_main
 from planner.sweep_rows import read_rows, row_from_document
@@ -82,9 +83,12 @@ def test_row_builder_reads_fields_a_plan_may_not_have_yet():
     assert row["reached"] is True and row["collision_free"] is None
     assert row["attitude_peak_deg"] is None and row["term_clearance"] == 0.5
     assert row["base_position_error_m"] == pytest.approx(0.005)
-    doc.update(reached=False, collision_free=False, base_peak={"attitude_deg": 4.0})
+    assert row["ee_miss_m"] == 0.0
+    doc.update(reached=False, collision_free=False, base_peak={"attitude_deg": 4.0},
+               ee_miss=0.25)  # the miss after a correction, not the first motion's
     row = row_from_document(doc, point=3, target=(1, 2, 3), seed=9, wall_s=0.1, worker=None)
     assert (row["reached"], row["collision_free"], row["attitude_peak_deg"]) == (False, False, 4.0)
+    assert row["ee_miss_m"] == 0.25
 
 
 def test_nine_rows_each_reruns_alone_with_planner_solve(swept, tiny_config, tmp_path):
@@ -93,6 +97,12 @@ def test_nine_rows_each_reruns_alone_with_planner_solve(swept, tiny_config, tmp_
     assert list(rows["point"]) == list(range(9))
     np.testing.assert_array_equal(rows[["x", "y", "z"]].to_numpy(), grid.targets)
     assert rows["reached"].all() and rows["worker"].str.startswith("tcp://").all()
+    assert (rows["ee_miss_m"] <= REACHED_TOLERANCE).all()
+    # the peak along the motion is at least the change at its end (the base starts as desired;
+    # the sampled path's last point and the rollout's end agree to ~1e-9 deg)
+    assert (rows["attitude_peak_deg"] >= rows["attitude_final_deg"] - 1e-6).all()
+    assert (rows["attitude_peak_deg"] > 0).all()
+    assert rows["collision_free"].notna().all()  # the paper arm has collision geometry
     assert len(set(rows["seed"])) == 9
     np.testing.assert_allclose(np.degrees(2 * np.arcsin(rows["term_attitude"])),
                                rows["attitude_final_deg"])
