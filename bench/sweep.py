@@ -19,8 +19,10 @@ Reported: plans per minute, the speed-up of 2 workers over 1 (the target is 1.8 
 cores) and Dask's overhead per plan against the direct call (the target is 5 % or less), in
 wall time and in CPU time. On a shared machine the wall speed-up is capped by the cores the
 other processes leave (the second worker competes with them for a core): the cores each way got
-(its workers' CPU seconds over its wall) are printed beside it, with the load average. Every way
-must give the same F for every point.
+(its workers' CPU seconds over its wall) are printed beside it, with the load average, and the
+speed-up a core per worker would give, 2 x (busy time per worker, 2 over 1) / (CPU per plan, 2
+over 1). The table's columns are medians per way, the ratios medians of per-round ratios: under
+a changing load the two differ. Every way must give the same F for every point.
 """
 
 from __future__ import annotations
@@ -170,8 +172,8 @@ def report(case, runs, starts, loads) -> None:
           f"{speed[2]:.2f}; target >= 1.8), where the 2 workers got {cores[0]:.2f}x the cores "
           f"of the 1 worker from the machine; CPU per plan with 2 workers / with 1: "
           f"{cpu_two[0]:.3f}, time inside a plan per worker with 2 / with 1: {busy[0]:.3f}; "
-          f"so on 2 idle cores: 2 x {busy[0]:.3f} / {cpu_two[0]:.3f} = "
-          f"{2 * busy[0] / cpu_two[0]:.2f}x")
+          f"so with a core per worker (at the CPU per plan measured here): 2 x {busy[0]:.3f} / "
+          f"{cpu_two[0]:.3f} = {2 * busy[0] / cpu_two[0]:.2f}x")
     wall = _ratio(runs, "one", "direct", "wall")
     cpu = _ratio(runs, "one", "direct", "cpu")
     inside = statistics.median(r["wall"] / r["plans_wall"] for r in runs["one"])
