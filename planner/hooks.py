@@ -3,9 +3,9 @@
 The data flows one way, planner -> viz: ``planner`` never imports ``viz``. The command line
 still draws figures on request (``planner.solve --plots``): the installed distribution declares
 its writers as entry points of the group ``ffplanner.figures`` (pyproject.toml,
-``[project.entry-points."ffplanner.figures"]``; ``plan = "viz.plots:write_figures"``), and
-:func:`figure_writer` loads the one asked for. Another package can supply its own by declaring
-the same group.
+``[project.entry-points."ffplanner.figures"]``: ``plan`` for ``planner.solve``, ``sweep`` for
+the map ``planner.sweep`` writes), and :func:`figure_writer` loads the one asked for. Another
+package can supply its own by declaring the same group.
 """
 
 from __future__ import annotations

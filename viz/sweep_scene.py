@@ -24,9 +24,9 @@ from pinocchio.visualize import MeshcatVisualizer
 from planner.exceptions import OutputError
 from planner.io import atomic_write_bytes
 
-from .map import LABEL, VALUE, load_sweep
 from .scene import ROOT, RobotVisuals, _bounds, _set_look, _sphere, _translation
 from .static_html import RecordingWindow
+from .sweep_map import LABEL, VALUE, load_sweep
 
 #: Colour of unreachable targets (0xRRGGBB) and of the marker around the least disturbed one.
 UNREACHABLE, BEST = 0x404040, 0xFFFFFF
