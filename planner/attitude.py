@@ -33,7 +33,7 @@ from threadpoolctl import threadpool_limits
 
 from .gradients import central_differences
 from .objective import attitude_degrees
-from .refine import MAX_ITERATIONS, Refinement
+from .refine import Refinement
 
 #: Relative slack on the limits the constraints keep (rounding, a grid that sees the peak).
 LIMIT_MARGIN = 1e-3
@@ -45,6 +45,11 @@ ATTITUDE_UNIT = 1e-3
 #: SLSQP iterations of phase 2 at most (the base position is mostly fixed by momentum and the
 #: target: measured on the paper case, 300 iterations lower F by < 1 %).
 REST_ITERATIONS = 50
+#: Samples of the rate/acceleration/clearance constraints along the path (smooth constraints for
+#: SLSQP; the saved plan's limits are then checked densely, planner.limits.check_limits).
+CONSTRAINT_SAMPLES = 101
+#: SLSQP iterations of the attitude phase (least ||dq||^2; about 28 are needed on the paper case).
+MAX_ITERATIONS = 300
 
 
 class _Point:
@@ -82,7 +87,7 @@ def _path_constraints(problem, start=None):
     """
     m = problem.shape_dimension
     family, task = problem.trajectory, problem.task
-    t = np.linspace(0.0, task.duration, problem.constraint_samples)
+    t = np.linspace(0.0, task.duration, CONSTRAINT_SAMPLES)
     slack = 1.0 - LIMIT_MARGIN
     term, thresholds = problem.clearance_term, problem.clearance_thresholds
     if term is not None and start is not None:
