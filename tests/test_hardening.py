@@ -8,6 +8,7 @@ valid inputs (F finite or a non-zero exit). The signal tests with real processes
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import json
 import os
@@ -28,7 +29,6 @@ from planner.parallel import ParallelObjective, max_workers
 from planner.robot import load_robot
 from planner.rollout import Discretization
 from planner.solve import main
-from planner.task import Task
 
 FAST = ["--generations", "1", "--optimizer", "pso", "--workers", "1", "--no-polish"]
 
@@ -222,7 +222,7 @@ def test_too_coarse_rollout_is_flagged_with_its_error(paper_plan_coefficients, t
     assert doc["warnings"] == [line[len("warning: "):] for line in lines]
     # independently: the default resolution gives a clearly different F for the same plan
     robot = load_robot(PAPER.robot, PAPER.ee_frame)
-    fine = build_problem(robot, Task(**PAPER.task, reach="paper"),
+    fine = build_problem(robot, dataclasses.replace(PAPER.task, reach="paper"),
                          discretization=Discretization(steps=112))
     f_fine = fine.objective(np.array(doc["coefficients_normalized"])[None])[0]
     first = doc["first_motion"]["fitness"]  # the planned motion at steps = 1
@@ -374,7 +374,7 @@ def test_ctrl_c_while_the_workers_stop_keeps_the_finished_search(monkeypatch):
     from planner.plan import optimize
 
     robot = load_robot(PAPER.robot, PAPER.ee_frame)
-    problem = build_problem(robot, Task(**PAPER.task), discretization=Discretization(steps=4))
+    problem = build_problem(robot, PAPER.task, discretization=Discretization(steps=4))
     real_close = ParallelObjective.close
     calls = []
 
