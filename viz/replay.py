@@ -16,12 +16,8 @@ exits with code 2, writing nothing.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import json
-import signal
 import sys
-import time
 import webbrowser
 from pathlib import Path
 
@@ -33,6 +29,7 @@ from planner.io import atomic_write_bytes, check_output_file
 from planner.schema import REPLAY_FIELDS
 
 from .collision import add_collision
+from .live import live_visualizer, wait_for_ctrl_c
 from .result import load_result, resolve_robot
 from .scene import PlanScene, add_plan
 from .static_html import CAPTION_CSS, RecordingWindow
@@ -158,26 +155,13 @@ def show_caption(window, text: str) -> None:
 def serve(result: dict, urdf: Path, time_scale: float = 1.0, loop: bool = True,
           open_browser: bool = False, collision: bool = False) -> None:
     """Start a meshcat server, draw the plan, print the URL and wait (until Ctrl-C)."""
-    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its own banner
-        vis = meshcat.Visualizer()
-    server = vis.window.server_proc
-    # Stop the server also when terminated (kill, systemd, CI timeouts), not only on Ctrl-C.
-    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
-    try:
-        print(f"meshcat viewer: {vis.url()}", flush=True)
+    with live_visualizer() as vis:
         scene = add_plan(vis, result, urdf, time_scale=time_scale, loop=loop)
         text = caption(result, urdf, scene, time_scale, loop) + (
             "\n" + add_collision(vis, result, urdf).caption if collision else "")
         show_caption(vis.window, text)
         print(text, flush=True)
-        print("press Ctrl-C to quit", flush=True)
-        if open_browser:
-            webbrowser.open(vis.url())
-        while True:
-            time.sleep(3600)
-    finally:
-        server.kill()
-        server.wait()
+        wait_for_ctrl_c(vis, open_browser)
 
 
 def main(argv=None) -> int:

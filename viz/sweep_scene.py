@@ -9,9 +9,6 @@ sphere. ``--html FILE`` writes one self-contained page instead of starting a ser
 
 from __future__ import annotations
 
-import contextlib
-import io
-import time
 import webbrowser
 from pathlib import Path
 
@@ -24,6 +21,7 @@ from pinocchio.visualize import MeshcatVisualizer
 from planner.exceptions import OutputError
 from planner.io import atomic_write_bytes
 
+from .live import live_visualizer, wait_for_ctrl_c
 from .scene import ROOT, RobotVisuals, _bounds, _set_look, _sphere, _translation
 from .static_html import RecordingWindow
 from .sweep_map import LABEL, VALUE, load_sweep
@@ -115,20 +113,9 @@ def write_sweep_html(out_dir, html: Path) -> int:
 def serve_sweep(out_dir, open_browser: bool = False) -> None:
     """Start a meshcat server, draw the sweep, print the URL and wait (until Ctrl-C)."""
     manifest, rows = load_sweep(out_dir)
-    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its own banner
-        vis = meshcat.Visualizer()
-    server = vis.window.server_proc
-    try:
-        print(f"meshcat viewer: {vis.url()}", flush=True)
+    with live_visualizer() as vis:
         print(add_sweep(vis, manifest, rows), flush=True)
-        print("press Ctrl-C to quit", flush=True)
-        if open_browser:
-            webbrowser.open(vis.url())
-        while True:
-            time.sleep(3600)
-    finally:
-        server.kill()
-        server.wait()
+        wait_for_ctrl_c(vis, open_browser)
 
 
 def replay_sweep(args) -> int:
