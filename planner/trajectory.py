@@ -169,6 +169,20 @@ class TrajectoryFamily(abc.ABC):
         """Inverse of :meth:`coefficients` (``--coefficients``)."""
         return np.asarray(coefficients, dtype=float).copy()
 
+    def checked_coefficients(self, coefficients, noun: str, per_joint: str) -> np.ndarray:
+        """``coefficients`` as a flat float vector of the shape's size, all finite.
+
+        The check :meth:`from_coefficients` implementations share; ``noun`` and ``per_joint``
+        name what the user gives (e.g. ``"control points"``, ``"4"``) in the error.
+        """
+        values = np.asarray(coefficients, dtype=float).reshape(-1)
+        if values.size != self.dimension:
+            raise TaskError(f"expected {self.dimension} {noun} ({per_joint} for each of "
+                            f"{self.n_joints} joints), got {values.size}")
+        if not np.all(np.isfinite(values)):
+            raise TaskError(f"{noun} must be finite numbers")
+        return values
+
     def options(self) -> dict:
         """The family's own options (its dataclass fields beyond the boundary conditions)."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)

@@ -209,10 +209,5 @@ class BSplineFamily(TrajectoryFamily):
 
     def from_coefficients(self, coefficients) -> np.ndarray:
         """The shape from control-point angles [rad], checked to be finite, of the right size."""
-        x = np.asarray(coefficients, dtype=float).reshape(-1)
-        if x.size != self.dimension:
-            raise TaskError(f"expected {self.dimension} control points ({self.control_points} "
-                            f"for each of {self.n_joints} joints), got {x.size}")
-        if not np.all(np.isfinite(x)):
-            raise TaskError("control points must be finite numbers")
-        return x
+        return self.checked_coefficients(coefficients, "control points",
+                                         str(self.control_points))

@@ -187,12 +187,7 @@ class PaperFamily(TrajectoryFamily):
 
     def from_coefficients(self, coefficients) -> np.ndarray:
         """The shape of the paper's coefficients ``a`` (t in s); checked to be evaluable."""
-        a = np.asarray(coefficients, dtype=float).reshape(-1)
-        if a.size != self.dimension:
-            raise TaskError(f"expected {self.dimension} coefficients (a_i6, a_i7 for each of "
-                            f"{self.n_joints} joints), got {a.size}")
-        if not np.all(np.isfinite(a)):
-            raise TaskError("coefficients must be finite numbers")
+        a = self.checked_coefficients(coefficients, "coefficients", "a_i6, a_i7")
         with np.errstate(over="ignore"):  # an overflow is reported below
             x = from_paper_coefficients(a, self.duration)
         worst = int(np.argmax(np.abs(x)))
