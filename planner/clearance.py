@@ -102,10 +102,11 @@ class ClearanceTerm:
 
         ``thresholds`` (K,) replaces ``clearance`` pair by pair (see :meth:`thresholds`).
         """
-        d = self.distances(trajectory, x, theta_final)
         if thresholds is None:
-            return clearance_penalty(d, self.clearance)
-        return np.maximum(thresholds - d, 0.0).max(axis=-2).sum(axis=-1)
+            return clearance_penalty(self.distances(trajectory, x, theta_final), self.clearance)
+        t = np.linspace(0.0, trajectory.duration, self.samples)
+        theta, = trajectory.evaluate(x, t, derivatives=0, theta_final=theta_final)
+        return self.proxy.shortfall(theta, thresholds).sum(axis=-1)
 
     def check_path(self, trajectory, x, samples: int = DENSE_SAMPLES,
                    theta_final=None) -> PathClearance:

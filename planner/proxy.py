@@ -25,6 +25,7 @@ numpy over the joint placements and axes.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import coal
@@ -34,6 +35,7 @@ import scipy.spatial
 
 from .collision import SATELLITE_JOINT, CollisionModel, CollisionModelError
 from .distances import primitive_distances, segment_distances
+from .proxy_kernel import ProxyArrays, proxy_arrays, proxy_distances, proxy_shortfall
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
 #: Sides of the polygon circumscribing a cylinder's circle.
@@ -216,8 +218,28 @@ class CapsuleProxy:
             out[:, caps] = world.transpose(1, 2, 0).reshape(3, caps.size, 2, batch)
         return out
 
-    def distances(self, theta, chunk: int = 1024) -> np.ndarray:
-        """Proxy distance of every pair at joint states theta (..., n): shape (..., K) [m]."""
+    @functools.cached_property
+    def arrays(self) -> ProxyArrays:
+        """The proxy flattened for the compiled loop of :mod:`planner.proxy_kernel`."""
+        return proxy_arrays(self, _joint_axis)
+
+    def distances(self, theta) -> np.ndarray:
+        """Proxy distance of every pair at joint states theta (..., n): shape (..., K) [m].
+
+        Compiled (:func:`planner.proxy_kernel.proxy_distances`); equal to
+        :meth:`numpy_distances` to rounding.
+        """
+        theta = np.asarray(theta, dtype=float)
+        flat = theta.reshape(-1, theta.shape[-1])
+        return proxy_distances(self.arrays, flat).reshape(theta.shape[:-1] + (self.n_pairs,))
+
+    def shortfall(self, theta, thresholds) -> np.ndarray:
+        """Per path and pair, the peak of ``max(thresholds - d, 0)``: theta (P, T, n) -> (P, K)."""
+        return proxy_shortfall(self.arrays, np.asarray(theta, dtype=float),
+                               np.asarray(thresholds, dtype=float))
+
+    def numpy_distances(self, theta, chunk: int = 1024) -> np.ndarray:
+        """:meth:`distances` in vectorized numpy: the batched statement of the same formulas."""
         theta = np.asarray(theta, dtype=float)
         flat = theta.reshape(-1, theta.shape[-1])
         out = np.empty((self.n_pairs, flat.shape[0]))

@@ -1,0 +1,51 @@
+"""The compiled proxy (planner.proxy_kernel) against its numpy statement (planner.proxy)."""
+
+import numpy as np
+import pytest
+from conftest import PAPER_URDF
+
+from planner.collision import build_collision_model
+from planner.mount import mount_arm
+from planner.proxy import build_proxy
+from planner.robot import load_robot
+
+
+@pytest.fixture(scope="module", params=["paper", "ur5", "panda"])
+def proxy(request, tmp_path_factory):
+    """The paper arm (satellite cylinder), the mounted UR5 and Panda (boxes on the satellite)."""
+    urdf = PAPER_URDF if request.param == "paper" else mount_arm(
+        request.param, tmp_path_factory.mktemp(request.param))
+    return build_proxy(build_collision_model(load_robot(urdf)))
+
+
+def states(proxy, count, seed):
+    robot_model = proxy.model
+    n = robot_model.nq - 7
+    lower = robot_model.lowerPositionLimit[7:]
+    upper = robot_model.upperPositionLimit[7:]
+    lower = np.where(np.isfinite(lower) & (lower > -10), lower, -np.pi)
+    upper = np.where(np.isfinite(upper) & (upper < 10), upper, np.pi)
+    return np.random.default_rng(seed).uniform(lower, upper, (count, n))
+
+
+def test_kernel_distances_equal_the_numpy_statement(proxy):
+    theta = states(proxy, 3000, 1)
+    fast, ref = proxy.distances(theta), proxy.numpy_distances(theta)
+    assert fast.shape == ref.shape == (3000, proxy.n_pairs)
+    assert (ref < 0).any() and (ref > 0.05).any()  # touching and far pairs both covered
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("threshold", [0.0, 0.02, 0.3, 2.0])
+def test_shortfall_skips_only_pairs_that_keep_the_threshold(proxy, threshold):
+    # at 2 m nearly every check is active, at 0 almost none: a skip that is not a true lower
+    # bound of the proxy distance would change the shortfall of some pair here
+    theta = states(proxy, 40 * 32, 2).reshape(40, 32, -1)
+    thresholds = np.full(proxy.n_pairs, threshold)
+    thresholds[::3] *= 0.5  # per-pair thresholds (a pair that starts closer keeps less)
+    ref = np.maximum(thresholds - proxy.numpy_distances(theta), 0.0).max(axis=1)
+    fast = proxy.shortfall(theta, thresholds)
+    assert fast.shape == (40, proxy.n_pairs)
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
+    if threshold >= 0.3:
+        assert (ref > 0).any()
