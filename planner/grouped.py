@@ -19,7 +19,7 @@ from .coupling import row_blocks, solve_symmetric3_rows
 from .robot import FreeFlyingRobot
 
 #: Joint states per ``computeCentroidalMap`` call in :func:`trajectory_twists`.
-GROUP_SIZE = 8
+GROUP_SIZE = 6
 #: Grouped models kept per thread (each with its Data: ~40 MB for the paper's arm).
 _GROUPED_MODELS_KEPT = 3
 
@@ -89,20 +89,15 @@ def grouped_model(model: pin.Model):
     return _GROUPED_MODELS.get(model)
 
 
-def trajectory_twists(robot: FreeFlyingRobot, theta, theta_dot) -> np.ndarray:
-    """Base twists along P trajectories, component-first: joint states (P, K, n) -> (6, P, K).
+def grouped_maps(robot: FreeFlyingRobot, theta, theta_dot):
+    """Centroidal maps of P trajectories' joint states, :data:`GROUP_SIZE` per Pinocchio call.
 
-    Pinocchio evaluates :data:`GROUP_SIZE` joint states of one trajectory per call, on a model of
-    as many copies of the robot side by side (:func:`side_by_side`), each at the identity base
-    pose: the binding's cost per call (about 40% of a call for one state) is paid once per group.
-    The copies' momenta are then taken about the CoM of the group rather than each its own, so
-    the base block of the map is full, ``A_b = [[m I, L], [M, I']]`` with ``M = m [c - c_G]x``,
-    and the angular velocity comes from its Schur complement
-    ``S = I' - M L / m`` (the inertia about the copy's own CoM):
-    ``omega = -S^-1 (h_ang - M h_lin / m)``, ``v = -(h_lin + L omega) / m``.
-
-    A trajectory's groups hold only its own states (the last one padded with the robot at rest),
-    so its result does not depend on the other trajectories of the batch.
+    Joint states (P, K, n) each, each trajectory padded to a multiple of the group size with
+    the robot at rest, so that a trajectory's groups hold only its own states (its result does
+    not depend on the other trajectories of the batch). Returns ``(maps, rates, padded)``:
+    maps (G, 6, g, nv) with joint state i of the flattened (trajectory, padded node) list in
+    slot ``i % g`` of group ``i // g``, each copy at the identity base pose; the rates (G g, n)
+    of the same states; and the padded node count per trajectory.
     """
     theta = np.asarray(theta, dtype=float)
     n_traj, n_states, n = theta.shape
@@ -121,6 +116,26 @@ def trajectory_twists(robot: FreeFlyingRobot, theta, theta_dot) -> np.ndarray:
                                               rows)), dtype=float)
            for rows in row_blocks(groups)]
     raw = (raw[0] if len(raw) == 1 else np.concatenate(raw)).reshape(-1, 6, g, model.nv)
+    return raw, rates.reshape(-1, n), padded
+
+
+def trajectory_twists(robot: FreeFlyingRobot, theta, theta_dot) -> np.ndarray:
+    """Base twists along P trajectories, component-first: joint states (P, K, n) -> (6, P, K).
+
+    Pinocchio evaluates :data:`GROUP_SIZE` joint states of one trajectory per call, on a model of
+    as many copies of the robot side by side (:func:`side_by_side`), each at the identity base
+    pose: the binding's cost per call is paid once per group (:func:`grouped_maps`).
+    The copies' momenta are then taken about the CoM of the group rather than each its own, so
+    the base block of the map is full, ``A_b = [[m I, L], [M, I']]`` with ``M = m [c - c_G]x``,
+    and the angular velocity comes from its Schur complement
+    ``S = I' - M L / m`` (the inertia about the copy's own CoM):
+    ``omega = -S^-1 (h_ang - M h_lin / m)``, ``v = -(h_lin + L omega) / m``.
+    The rollout does the same per node in compiled code (:mod:`planner.rollout_kernel`); this
+    is the vectorized statement it is tested against.
+    """
+    n_traj, n_states, n = np.shape(theta)
+    raw, rates, padded = grouped_maps(robot, theta, theta_dot)
+    g = GROUP_SIZE
     # A_m theta_dot, (6, groups, g) -> (6, N); operands of a fixed layout (see twists_from_maps).
     h = np.einsum("gikj,gkj->igk", raw[..., 6:], rates.reshape(-1, g, n)).reshape(6, -1)
     entry_rows, entry_cols = _GROUPED_ENTRIES

@@ -13,11 +13,12 @@ Each step is ``g_{k+1} = g_k exp(Omega_k)``: the pose stays on SE(3) exactly, an
 has the stated order for this left-invariant equation (xi is a body twist). The integration
 is vectorized over particles; the steps themselves are a short loop of batched 3x3 products.
 
-Internally twists are laid out component-first, ``(6, ...)`` with ``[v, omega]`` along the first
-axis, so that every operation of the Magnus step, the exponential and the composition runs
-elementwise over contiguous rows of particles (see bench/rollout.py for what that saves). Every
-particle goes through the same elementwise operations whatever the batch, so a row's result does
-not depend on the rows beside it.
+After Pinocchio (:func:`planner.grouped.grouped_maps`), the twist solve, the Magnus step, its
+exponential and the composition run node by node in one compiled loop
+(:func:`planner.rollout_kernel.integrate`); :func:`magnus_components` and
+:func:`planner.grouped.trajectory_twists` are their vectorized numpy statement, which the tests
+compare it with. Every trajectory goes through the same operations whatever the batch, so a
+row's result does not depend on the rows beside it.
 """
 
 from __future__ import annotations
@@ -26,10 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .grouped import trajectory_twists
-from .lie import bracket_components, exp_se3_components
+from .grouped import grouped_maps
+from .lie import bracket_components
 from .ranges import MAX_STEPS
 from .robot import FreeFlyingRobot
+from .rollout_kernel import integrate
 from .trajectory import TrajectoryFamily
 
 _GAUSS_NODES = {
@@ -160,32 +162,15 @@ def rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
     n_part = x.shape[0]
     disc = discretization
     duration = trajectory.duration
-    m = disc.nodes_per_step
     theta, theta_dot = trajectory.evaluate_by_joint(x, disc.node_times(duration), derivatives=1,
                                                     theta_final=theta_final)
-    xi = trajectory_twists(robot, theta.transpose(0, 2, 1), theta_dot.transpose(0, 2, 1))
-    # (6, P, K) -> per node j of a step, particles innermost: (6, steps, P).
-    xi = xi.reshape(6, n_part, disc.steps, m)
-    nodes = [np.ascontiguousarray(xi[..., j].transpose(0, 2, 1)) for j in range(m)]
-    d_rot, d_pos = exp_se3_components(magnus_components(nodes, duration / disc.steps, disc.order))
-    # Poses as 3x4 blocks [R | p] and each step's increment as a 4x4 [[dR, dp], [0, 1]]: one
-    # product per step composes rotation and position at once (the zero and unit entries add
-    # nothing to the sums, so this rounds exactly like p + R dp and R dR).
-    step = np.zeros((4, 4) + d_pos.shape[1:])  # (4, 4, K, P)
-    step[:3, :3], step[:3, 3], step[3, 3] = d_rot, d_pos, 1.0
-    pose = np.empty((3, 4, n_part))
-    pose[:, :3] = (np.eye(3) if base_rotation is None
-                   else np.asarray(base_rotation, float))[:, :, None]
-    pose[:, 3] = (np.zeros(3) if base_position is None
-                  else np.asarray(base_position, float))[:, None]
-    poses = [pose]
-    for k in range(disc.steps):
-        pose = (pose[:, :, None] * step[None, :, :, k]).sum(axis=1)
-        if record:
-            poses.append(pose)
-    if not record:
-        poses = [pose]
-    poses = np.stack(poses).transpose(3, 0, 1, 2)  # (P, K + 1 or 1, 3, 4)
+    maps, rates, padded = grouped_maps(robot, theta.transpose(0, 2, 1),
+                                       theta_dot.transpose(0, 2, 1))
+    pose = np.empty((3, 4))
+    pose[:, :3] = np.eye(3) if base_rotation is None else np.asarray(base_rotation, float)
+    pose[:, 3] = np.zeros(3) if base_position is None else np.asarray(base_position, float)
+    poses = integrate(maps, rates, robot.total_mass, n_part, padded, disc.steps, disc.order,
+                      duration / disc.steps, pose, record)  # (P, K + 1 or 1, 3, 4)
     return BaseMotion(times=disc.step_times(duration),
                       rotation=np.ascontiguousarray(poses[..., :3]),
                       position=np.ascontiguousarray(poses[..., 3]))
