@@ -104,11 +104,10 @@ def bound_excess(trajectory, shape, theta_final, rate_limit, acceleration_limit)
     ``sum_i max(B_i - limit_i, 0)`` with ``B_i`` from
     :meth:`planner.trajectory.TrajectoryFamily.peak_derivative_bounds` (>= the peak of joint i
     over all of [0, t_f], not only at sample times), so a zero term proves the plan within
-    its limits everywhere.
+    its limits everywhere (:meth:`~planner.trajectory.TrajectoryFamily.peak_excess`).
     """
-    rate, acc = trajectory.peak_derivative_bounds(shape, theta_final=theta_final)
-    return (np.maximum(rate - rate_limit, 0.0).sum(axis=-1),
-            np.maximum(acc - acceleration_limit, 0.0).sum(axis=-1))
+    return trajectory.peak_excess(shape, rate_limit, acceleration_limit,
+                                  theta_final=theta_final)
 
 
 def _refined_peaks(trajectory, x, theta_final, t, values, order: int, iterations: int = 60):

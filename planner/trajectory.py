@@ -152,6 +152,16 @@ class TrajectoryFamily(abc.ABC):
     def peak_derivative_bounds(self, x, theta_final=None) -> tuple:
         """Bounds (P, n) each, provably >= the peak |theta_dot| and |theta_ddot| on [0, t_f]."""
 
+    def peak_excess(self, x, rate_limit, acceleration_limit, theta_final=None) -> tuple:
+        """``(L_rate, L_acc)`` (P,): ``sum_i max(bound_i - limit_i, 0)`` of those bounds.
+
+        What F's rate and acceleration terms are; a family may compute it faster than its
+        bounds (e.g. skip a joint that is clearly within), as long as the value is the same.
+        """
+        rate, acc = self.peak_derivative_bounds(x, theta_final=theta_final)
+        return (np.maximum(rate - rate_limit, 0.0).sum(axis=-1),
+                np.maximum(acc - acceleration_limit, 0.0).sum(axis=-1))
+
     def shape_box(self, search_bound: float) -> tuple:
         """Lower and upper corners (m,) of the shape's search box (``[search] bound``)."""
         return (np.full(self.dimension, -float(search_bound)),

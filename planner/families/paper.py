@@ -25,6 +25,7 @@ import numpy as np
 from ..exceptions import TaskError
 from ..ranges import MAX_NORMALIZED_COEFFICIENT
 from ..trajectory import TrajectoryFamily, register_family
+from . import peak_kernel
 from .bernstein import max_abs_cos_sin, piecewise_coefficients
 
 _K = np.arange(8)
@@ -77,25 +78,25 @@ class PaperFamily(TrajectoryFamily):
         """Size of the decision vector, 2n."""
         return 2 * self.n_joints
 
-    @property
+    @functools.cached_property
     def amplitude(self) -> np.ndarray:
-        """D1 = (upper - lower) / 2 [rad] (eq. (3.2))."""
-        return 0.5 * (self.upper - self.lower)
+        """D1 = (upper - lower) / 2 [rad] (eq. (3.2)); read-only, computed once."""
+        return _frozen(0.5 * (self.upper - self.lower))
 
-    @property
+    @functools.cached_property
     def offset(self) -> np.ndarray:
         """D2 = (upper + lower) / 2 [rad] (eq. (3.2))."""
-        return 0.5 * (self.upper + self.lower)
+        return _frozen(0.5 * (self.upper + self.lower))
 
-    @property
+    @functools.cached_property
     def s_initial(self) -> np.ndarray:
         """s_i(0) = arcsin((theta_0 - D2) / D1) (eq. (3.6))."""
-        return np.arcsin((self.theta_initial - self.offset) / self.amplitude)
+        return _frozen(np.arcsin((self.theta_initial - self.offset) / self.amplitude))
 
-    @property
+    @functools.cached_property
     def s_final(self) -> np.ndarray:
         """s_i(t_f) = arcsin((theta_d - D2) / D1)."""
-        return np.arcsin((self.theta_final - self.offset) / self.amplitude)
+        return _frozen(np.arcsin((self.theta_final - self.offset) / self.amplitude))
 
     def span(self, theta_final=None) -> np.ndarray:
         """``S = s_d - s_0`` of eqs. (3.8)-(3.10): (n,), or (P, n) for per-row final joints.
@@ -178,8 +179,21 @@ class PaperFamily(TrajectoryFamily):
         """
         x = self.checked(x)
         span = np.broadcast_to(self.span(theta_final), (x.shape[0], self.n_joints))
-        return peak_bounds(span, x[:, 0::2], x[:, 1::2], self.amplitude, self.duration,
-                           subintervals, self.s_initial)
+        return peak_kernel.peak_bounds(_bernstein_tables(int(subintervals)), span, x[:, 0::2],
+                                       x[:, 1::2], self.amplitude, self.s_initial,
+                                       self.duration)
+
+    def peak_excess(self, x, rate_limit, acceleration_limit, theta_final=None):
+        """``L_rate``, ``L_acc`` (P,) of :meth:`peak_derivative_bounds`, compiled.
+
+        :func:`planner.families.peak_kernel.peak_excess`: no trigonometry for the joints that
+        are clearly within their limits.
+        """
+        x = self.checked(x)
+        span = np.broadcast_to(self.span(theta_final), (x.shape[0], self.n_joints))
+        return peak_kernel.peak_excess(_bernstein_tables(PEAK_SUBINTERVALS), span, x[:, 0::2],
+                                       x[:, 1::2], self.amplitude, self.s_initial,
+                                       self.duration, rate_limit, acceleration_limit)
 
     def coefficients(self, x) -> np.ndarray:
         """The paper's ``a = [a_16, a_17, a_26, ...]`` (t in s) of shape ``x``, eq. (3.11)."""
@@ -211,6 +225,11 @@ class PaperFamily(TrajectoryFamily):
         if with_start:
             fixed = self.s_initial[:, None] + fixed
         return fixed + x[:, 0::2, None] * phi6 + x[:, 1::2, None] * phi7
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
 
 
 @functools.lru_cache(maxsize=32)
@@ -264,6 +283,9 @@ def _bernstein_tables(subintervals: int) -> tuple:
 def peak_bounds(span, b6, b7, amplitude, duration: float, subintervals: int = PEAK_SUBINTERVALS,
                 s_initial=0.0):
     """Bounds of the peak |theta_dot|, |theta_ddot| per row and joint (see the method above).
+
+    The vectorized statement of what :mod:`planner.families.peak_kernel` computes (the family
+    calls the kernel; the tests compare the two).
 
     ``span`` is ``S = s_d - s_0`` and ``b6``, ``b7`` the free coefficients, each (P, n) (a span
     per row is fine); ``amplitude`` is D1 (n,), ``s_initial`` s_0 (n,). On each piece the

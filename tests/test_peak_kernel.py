@@ -1,0 +1,55 @@
+"""The compiled peak bounds of the paper's family against their numpy statement."""
+
+import numpy as np
+import pytest
+
+from planner.families.paper import PEAK_SUBINTERVALS, PaperFamily, peak_bounds
+
+
+@pytest.fixture(params=[8.0, 2.5])
+def family(request):
+    """The paper arm's family at 8 s and, to break the limits often, at 2.5 s."""
+    lower, upper = np.full(6, -np.pi), np.full(6, np.pi)
+    return PaperFamily(theta_initial=np.zeros(6), theta_final=np.array([0.3, -0.8, 1.1, 0.2,
+                                                                        -0.4, 0.9]),
+                       lower=lower, upper=upper, duration=request.param)
+
+
+def numpy_bounds(family, x):
+    span = np.broadcast_to(family.span(), (x.shape[0], 6))
+    return peak_bounds(span, x[:, 0::2], x[:, 1::2], family.amplitude, family.duration,
+                       PEAK_SUBINTERVALS, family.s_initial)
+
+
+def test_kernel_bounds_equal_the_numpy_statement(family, rng):
+    x = rng.uniform(-5, 5, (500, 12)) * rng.uniform(0, 1, (500, 1))
+    for fast, ref in zip(family.peak_derivative_bounds(x), numpy_bounds(family, x)):
+        np.testing.assert_allclose(fast, ref, rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("per_joint", [False, True])
+def test_excess_equals_the_excess_of_the_bounds(family, rng, per_joint):
+    # rows from within every limit to far over them (limits at quantiles of the bounds): the kernel
+    # skips the trigonometry of joints its cruder bound already puts within; the sum must not
+    # change
+    x = rng.uniform(-5, 5, (500, 12)) * rng.uniform(0, 1, (500, 1))
+    rate, acc = numpy_bounds(family, x)
+    if per_joint:
+        rate_limit, acc_limit = np.quantile(rate, 0.9, axis=0), np.quantile(acc, 0.9, axis=0)
+    else:
+        rate_limit, acc_limit = np.median(rate.max(axis=1)), np.median(acc.max(axis=1))
+    ref = (np.maximum(rate - rate_limit, 0).sum(-1), np.maximum(acc - acc_limit, 0).sum(-1))
+    fast = family.peak_excess(x, rate_limit, acc_limit)
+    for f, r in zip(fast, ref):
+        np.testing.assert_allclose(f, r, rtol=1e-12, atol=1e-14)
+        assert (r == 0).any() and (r > 0).any()  # both cases occur
+
+
+def test_per_row_final_joints(family, rng):
+    x = rng.uniform(-2, 2, (50, 12))
+    theta = rng.uniform(-1, 1, (50, 6))
+    span = family.span(theta)
+    ref = peak_bounds(span, x[:, 0::2], x[:, 1::2], family.amplitude, family.duration,
+                      PEAK_SUBINTERVALS, family.s_initial)
+    for fast, r in zip(family.peak_derivative_bounds(x, theta_final=theta), ref):
+        np.testing.assert_allclose(fast, r, rtol=1e-13)
