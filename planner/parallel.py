@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import ctypes.util
+import functools
 import multiprocessing
 import os
 import signal
@@ -81,7 +82,11 @@ def _worker(conn, objective, parent: int, inherited=()) -> None:
         if x is None:
             return
         try:
-            reply = (True, objective(x))
+            if isinstance(x, tuple):  # (method name, rows): see ParallelObjective.method
+                name, x = x
+                reply = (True, getattr(objective, name)(x))
+            else:
+                reply = (True, objective(x))
         except Exception as exc:  # noqa: BLE001 - sent back and raised in the main process
             reply = (False, exc)
         try:
@@ -223,13 +228,25 @@ class ParallelObjective:
 
     def __call__(self, x) -> np.ndarray:
         """Evaluate the rows of ``x`` (n, D)."""
+        return self._evaluate(x)
+
+    def method(self, name: str):
+        """``f(X)`` evaluating ``objective.<name>(X)`` in the same workers, split the same way.
+
+        E.g. the accurate :meth:`~planner.problem.PlanningProblem.fitness` of a problem whose
+        ``__call__`` is its cheaper ranking objective.
+        """
+        getattr(self.objective, name)  # an AttributeError here, not in a worker
+        return functools.partial(self._evaluate, method=name)
+
+    def _evaluate(self, x, method: str | None = None) -> np.ndarray:
         x = np.atleast_2d(np.asarray(x, dtype=float))
         if not self._procs or x.shape[0] < 2:
-            return self.objective(x)
+            return (self.objective if method is None else getattr(self.objective, method))(x)
         self._drain()
         chunks = np.array_split(x, min(self.workers, x.shape[0]))
         for i, chunk in enumerate(chunks):
-            self._conns[i].send(chunk)
+            self._conns[i].send(chunk if method is None else (method, chunk))
             self._pending[i] += 1
         results = [self._receive(i) for i in range(len(chunks))]
         return np.concatenate(results)

@@ -122,12 +122,17 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
     result = None
+    if workers > 1:  # build (clearance model) and load (compiled kernels) once, then fork
+        problem.objective(0.5 * (problem.box_lower + problem.box_upper)[None])
     pool = ParallelObjective(problem, workers)
     try:
         with pool as objective:
+            # the swarm ranks on the cheaper rollout, the polish minimizes the accurate F
+            accurate = (None if problem.ranking_problem is problem
+                        else objective.method("fitness"))
             result = minimize(spec, objective, problem.box_lower, problem.box_upper, rng, params,
                               callback=callback, x0=problem.start_point(),
-                              polish_callback=polish_callback)
+                              polish_callback=polish_callback, polish_objective=accurate)
     except KeyboardInterrupt:
         if result is None:
             raise

@@ -69,12 +69,13 @@ class PlanningProblem:
     reach_tolerance : float
         End-effector tolerance of exact reach [m].
     ranking_steps : int or None
-        With exact reach, the Magnus steps of the rollouts behind :meth:`objective` (what the
-        swarm ranks plans by) and the refine stage's SLSQP; :meth:`evaluate`, the refine's
-        final plan and the report use ``discretization``. Fewer steps make each evaluation
-        cheaper at an error far below the differences the swarm ranks by
-        (docs/paper-notes.md, "Exact reach"); the swarm's plans end within
-        :data:`RANKING_REACH_TOLERANCE` of the target. None: the same.
+        The Magnus steps of the rollouts behind :meth:`objective` (what the swarm ranks plans
+        by) and, with exact reach, the refine stage's SLSQP; :meth:`evaluate`,
+        :meth:`fitness` (the polish), the refine's final plan and the report use
+        ``discretization``. Fewer steps make each evaluation cheaper at an error far below the
+        differences the swarm ranks by (docs/paper-notes.md, "Ranking vs the final plan");
+        with exact reach the swarm's plans end within :data:`RANKING_REACH_TOLERANCE` of the
+        target. None: the same.
     attitude_tolerance_deg : float or None
         ``[objective] attitude_tolerance_deg``: with exact reach, the swarm's plan is finished
         with the final attitude change as a constraint (:mod:`planner.attitude`) [deg].
@@ -303,7 +304,7 @@ class PlanningProblem:
     def ranking_problem(self) -> PlanningProblem:
         """The problem with the rollout :meth:`objective` ranks by (see ``ranking_steps``)."""
         steps = self.ranking_steps
-        if not self.exact_reach or steps is None or steps >= self.discretization.steps:
+        if steps is None or steps >= self.discretization.steps:
             return self
         disc = Discretization(steps=steps, order=self.discretization.order)
         return dataclasses.replace(self, discretization=disc, ranking_steps=None,
@@ -311,12 +312,25 @@ class PlanningProblem:
                                                        RANKING_REACH_TOLERANCE))
 
     def objective(self, x) -> np.ndarray:
-        """F for each row of ``x`` (P, D): the array-only function the optimizers see."""
-        x = np.atleast_2d(np.asarray(x, dtype=float))
-        fitness = np.full(x.shape[0], np.inf)
-        finite = np.all(np.isfinite(x), axis=1)
-        if finite.any():
-            fitness[finite] = self.ranking_problem.evaluate(x[finite]).fitness
-        return fitness
+        """F for each row of ``x`` (P, D) on the ranking rollout: what the swarm minimizes.
+
+        The array-only function the optimizers see (``ranking_steps``); non-finite rows score
+        +inf. :meth:`fitness` is the same on the accurate rollout.
+        """
+        return _fitness(self.ranking_problem, x)
+
+    def fitness(self, x) -> np.ndarray:
+        """F for each row of ``x`` (P, D) on ``discretization``: what the polish minimizes."""
+        return _fitness(self, x)
 
     __call__ = objective
+
+
+def _fitness(problem: PlanningProblem, x) -> np.ndarray:
+    """``problem.evaluate(x).fitness`` with every non-finite row scored +inf."""
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    fitness = np.full(x.shape[0], np.inf)
+    finite = np.all(np.isfinite(x), axis=1)
+    if finite.any():
+        fitness[finite] = problem.evaluate(x[finite]).fitness
+    return fitness

@@ -47,7 +47,8 @@ class PolishResult:
     start_fun : float
         Objective value at the start point (the swarm's best).
     evaluations : int
-        Objective evaluations (rows) spent, a multiple of ``D + 1`` and at most the budget.
+        Objective evaluations (rows) spent, a multiple of ``D + 1`` (plus the one that rescores
+        the start, see :func:`polish_result`) and at most the budget.
     iterations : int
         Completed L-BFGS-B iterations.
     status : str
@@ -196,6 +197,7 @@ def polish_result(
     lower: np.ndarray,
     upper: np.ndarray,
     max_evaluations: int,
+    rescore: bool = False,
 ) -> OptimizeResult:
     """Polish the best point of a finished swarm run and return the updated result.
 
@@ -210,11 +212,14 @@ def polish_result(
     result : OptimizeResult
         The swarm run.
     objective : callable
-        The objective the swarm minimized.
+        The objective the swarm minimized, or (``rescore``) the one the polish minimizes.
     lower, upper : numpy.ndarray
         Its search box.
     max_evaluations : int
         The polish budget (rows), ``>= 0``.
+    rescore : bool
+        ``objective`` is not the swarm's: the best point is evaluated on it first (one row of
+        the budget), and ``fun`` is its value there even if the polish finds nothing better.
 
     Returns
     -------
@@ -222,7 +227,11 @@ def polish_result(
     """
     if result.interrupted or max_evaluations == 0:
         return result
-    done = polish(objective, result.x, result.fun, lower, upper, max_evaluations)
+    start_fun, spent = result.fun, 0
+    if rescore:
+        start_fun, spent = float(evaluate(objective, np.asarray(result.x)[None])[0]), 1
+    done = polish(objective, result.x, start_fun, lower, upper, max_evaluations - spent)
+    done = dataclasses.replace(done, evaluations=done.evaluations + spent)
     changes = {"x": done.x, "fun": done.fun, "evaluations": result.evaluations + done.evaluations,
                "polish": done}
     if done.status == "interrupted":

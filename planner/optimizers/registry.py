@@ -47,10 +47,10 @@ class OptimizerSpec:
 
     def minimize(self, objective: Objective, lower, upper, rng: np.random.Generator,
                  params=None, callback: Callback | None = None, x0=None,
-                 polish_callback=None) -> OptimizeResult:
+                 polish_callback=None, polish_objective=None) -> OptimizeResult:
         """:func:`minimize` with this optimizer."""
         return minimize(self, objective, lower, upper, rng, params, callback, x0,
-                        polish_callback)
+                        polish_callback, polish_objective)
 
 
 #: Registered optimizers by name, in registration order.
@@ -80,7 +80,8 @@ def optimizer_spec(name: str) -> OptimizerSpec:
 
 def minimize(optimizer, objective: Objective, lower, upper, rng: np.random.Generator,
              params=None, callback: Callback | None = None, x0=None,
-             polish_callback: Callable[[int, int], None] | None = None) -> OptimizeResult:
+             polish_callback: Callable[[int, int], None] | None = None,
+             polish_objective: Objective | None = None) -> OptimizeResult:
     """Minimize ``objective`` over the box ``[lower, upper]`` with a registered optimizer.
 
     Parameters
@@ -104,6 +105,9 @@ def minimize(optimizer, objective: Objective, lower, upper, rng: np.random.Gener
     polish_callback : callable, optional
         ``polish_callback(evaluations, budget)`` when the polish starts (0) and after each of
         its objective calls (progress).
+    polish_objective : callable, optional
+        What the polish minimizes, if not ``objective``: e.g. an accurate version of a cheaper
+        objective the swarm ranks by. The swarm's best is evaluated on it once first.
 
     Returns
     -------
@@ -122,8 +126,9 @@ def minimize(optimizer, objective: Objective, lower, upper, rng: np.random.Gener
                              swarm_names=tuple(search.swarm_names),
                              fallback_x=(lower + upper) / 2, callback=callback)
     budget = params.polish_evaluations
-    return polish_result(result, _reporting(objective, polish_callback, budget), lower, upper,
-                         budget)
+    return polish_result(result, _reporting(objective if polish_objective is None
+                                            else polish_objective, polish_callback, budget),
+                         lower, upper, budget, rescore=polish_objective is not None)
 
 
 def _reporting(objective, callback, budget: int):
