@@ -22,6 +22,8 @@ import coal
 import numba
 import numpy as np
 
+from .compiled import CACHE, kernel_array
+
 #: Pieces of each capsule's segment in the tangent bound against a primitive
 #: (:func:`planner.distances.primitive_distances`' default).
 PRIMITIVE_PIECES = 4
@@ -33,7 +35,8 @@ class ProxyArrays:
     """A :class:`~planner.proxy.CapsuleProxy` as flat arrays for the compiled loop.
 
     Joints ``2 .. J - 1`` (the arm): ``parents``, ``q_index`` (column of the joint state),
-    ``prismatic`` (0 or 1), ``fixed_rotation``/``fixed_translation`` (joint placement),
+    ``prismatic`` (0 or 1), ``aligned`` (a in 0-2 for an axis +-e_a, else -1),
+    ``fixed_rotation``/``fixed_translation`` (joint placement),
     ``axes``; capsules: ``capsule_joint``, ``capsule_ends`` (C, 2, 3), ``radii``; capsule pairs
     ``(pair, a, b)``; primitive checks ``(kind, size, rotation, translation)`` per primitive
     and ``(primitive, pair, capsule)`` per capsule checked against one.
@@ -43,6 +46,7 @@ class ProxyArrays:
     parents: np.ndarray
     q_index: np.ndarray
     prismatic: np.ndarray
+    aligned: np.ndarray
     fixed_rotation: np.ndarray
     fixed_translation: np.ndarray
     axes: np.ndarray
@@ -59,7 +63,7 @@ class ProxyArrays:
 
     def arguments(self) -> tuple:
         """The arrays in the order the compiled functions take them."""
-        return (self.parents, self.q_index, self.prismatic, self.fixed_rotation,
+        return (self.parents, self.q_index, self.prismatic, self.aligned, self.fixed_rotation,
                 self.fixed_translation, self.axes, self.capsule_joint, self.capsule_ends,
                 self.radii, self.capsule_pairs, self.primitive_kind, self.primitive_size,
                 self.primitive_rotation, self.primitive_translation, self.primitive_checks)
@@ -76,6 +80,8 @@ def proxy_arrays(proxy, joint_axis) -> ProxyArrays:
         kind, axes[j] = joint_axis(model.joints[j])
         prismatic[j] = kind == "P"
         q_index[j] = model.joints[j].idx_q - 7
+    aligned = np.array([int(np.argmax(np.abs(a))) if np.count_nonzero(a) == 1 else -1
+                        for a in axes], dtype=np.int64)
     kinds, sizes, rotations, translations, checks = [], [], [], [], []
     for g, (shape, placement, pairs, caps) in enumerate(proxy.primitive_pairs):
         if isinstance(shape, coal.Box):
@@ -90,7 +96,7 @@ def proxy_arrays(proxy, joint_axis) -> ProxyArrays:
     pair, a, b = proxy.capsule_pairs
     return ProxyArrays(
         n_joints=model.njoints, parents=np.array([model.parents[j] for j in joints], np.int64),
-        q_index=q_index, prismatic=prismatic,
+        q_index=q_index, prismatic=prismatic, aligned=aligned,
         fixed_rotation=np.array([model.jointPlacements[j].rotation for j in joints]),
         fixed_translation=np.array([model.jointPlacements[j].translation for j in joints]),
         axes=axes, capsule_joint=np.asarray(proxy.joint, np.int64),
@@ -107,7 +113,7 @@ def proxy_arrays(proxy, joint_axis) -> ProxyArrays:
 
 def proxy_distances(arrays: ProxyArrays, theta: np.ndarray) -> np.ndarray:
     """Proxy distance of every pair at joint states theta (B, n): shape (B, K) [m]."""
-    theta = np.require(theta, dtype=float, requirements=["C", "W"])
+    theta = kernel_array(theta)
     out = np.empty((theta.shape[0], arrays.n_pairs))
     _distances(theta, *arrays.arguments(), np.full(arrays.n_pairs, np.inf), out)
     return out
@@ -119,17 +125,18 @@ def proxy_shortfall(arrays: ProxyArrays, theta: np.ndarray, thresholds: np.ndarr
     ``theta`` (P, T, n); ``thresholds`` (K,) [m]. Capsule pairs whose bounding spheres keep the
     threshold are not computed (their shortfall is 0 either way).
     """
-    theta = np.require(theta, dtype=float, requirements=["C", "W"])
+    theta = kernel_array(theta)
     n_paths, n_times, n = theta.shape
     distances = np.empty((n_paths * n_times, arrays.n_pairs))
     _distances(theta.reshape(-1, n), *arrays.arguments(),
-               np.require(thresholds, dtype=float, requirements=["C", "W"]), distances)
+               kernel_array(thresholds), distances)
     shortfall = np.maximum(thresholds - distances.reshape(n_paths, n_times, -1), 0.0)
     return shortfall.max(axis=1)
 
 
-@numba.njit(cache=True)
-def _distances(theta, parents, q_index, prismatic, fixed_rotation, fixed_translation, axes,
+@numba.njit(cache=CACHE)
+def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixed_translation,
+               axes,
                capsule_joint, capsule_ends, radii, capsule_pairs, primitive_kind,
                primitive_size, primitive_rotation, primitive_translation, primitive_checks,
                skip_at, out):  # pragma: no cover - compiled
@@ -143,12 +150,13 @@ def _distances(theta, parents, q_index, prismatic, fixed_rotation, fixed_transla
     rot = np.zeros((n_joints, 3, 3))
     pos = np.zeros((n_joints, 3))
     ends = np.empty((n_caps, 2, 3))
+    scratch = np.empty((3, 3))
     for i in range(3):
         rot[0, i, i] = 1.0
         rot[1, i, i] = 1.0
     for s in range(theta.shape[0]):
-        _forward_kinematics(theta[s], parents, q_index, prismatic, fixed_rotation,
-                            fixed_translation, axes, rot, pos)
+        _forward_kinematics(theta[s], parents, q_index, prismatic, aligned, fixed_rotation,
+                            fixed_translation, axes, rot, pos, scratch)
         for c in range(n_caps):
             j = capsule_joint[c]
             for e in range(2):
@@ -185,11 +193,13 @@ def _distances(theta, parents, q_index, prismatic, fixed_rotation, fixed_transla
                 row[k] = gap
 
 
-@numba.njit(cache=True)
-def _forward_kinematics(q, parents, q_index, prismatic, fixed_rotation, fixed_translation,
-                        axes, rot, pos):  # pragma: no cover - compiled
-    """Joint placements at the identity base: ``oMi[j] = oMi[parent] M_j exp(axis q_j)``."""
-    r_fixed = np.empty((3, 3))
+@numba.njit(cache=CACHE)
+def _forward_kinematics(q, parents, q_index, prismatic, aligned, fixed_rotation,
+                        fixed_translation, axes, rot, pos, r_fixed):  # pragma: no cover
+    """Joint placements at the identity base: ``oMi[j] = oMi[parent] M_j exp(axis q_j)``.
+
+    ``r_fixed`` (3, 3) is scratch space.
+    """
     for j in range(2, parents.size):
         p = parents[j]
         for i in range(3):
@@ -207,6 +217,16 @@ def _forward_kinematics(q, parents, q_index, prismatic, fixed_rotation, fixed_tr
                 rot[j, i, :] = r_fixed[i, :]
                 pos[j, i] += (r_fixed[i, 0] * x + r_fixed[i, 1] * y + r_fixed[i, 2] * z) * angle
             continue
+        a = aligned[j]
+        if a >= 0:  # the axis is +-e_a: exp(K angle) mixes two columns only
+            u, v = (a + 1) % 3, (a + 2) % 3
+            sn, cs = np.sin(angle) * (x + y + z), np.cos(angle)  # x + y + z: the axis's sign
+            for i in range(3):
+                fu, fv = r_fixed[i, u], r_fixed[i, v]
+                rot[j, i, a] = r_fixed[i, a]
+                rot[j, i, u] = cs * fu + sn * fv
+                rot[j, i, v] = cs * fv - sn * fu
+            continue
         sn, vc = np.sin(angle), 1.0 - np.cos(angle)
         # Rodrigues: exp(K angle) = I + sin K + (1 - cos) K^2 for the unit axis's K
         e00, e11, e22 = 1.0 - vc * (y * y + z * z), 1.0 - vc * (x * x + z * z), \
@@ -221,7 +241,7 @@ def _forward_kinematics(q, parents, q_index, prismatic, fixed_rotation, fixed_tr
             rot[j, i, 2] = a0 * e02 + a1 * e12 + a2 * e22
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _sphere_gap(a, b):  # pragma: no cover - compiled
     """Distance between the bounding spheres of segments a, b (2, 3), radii not subtracted."""
     d2 = 0.0
@@ -235,7 +255,7 @@ def _sphere_gap(a, b):  # pragma: no cover - compiled
     return np.sqrt(d2) - 0.5 * np.sqrt(la2) - 0.5 * np.sqrt(lb2)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _segment_distance(p1, q1, p2, q2):  # pragma: no cover - compiled
     """:func:`planner.distances.segment_distances` for one pair (Ericson, 5.1.9); ends (3,)."""
     a = e = b = c = f = 0.0
@@ -264,7 +284,7 @@ def _segment_distance(p1, q1, p2, q2):  # pragma: no cover - compiled
     return np.sqrt(gap2)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _primitive_distance(kind, size, rotation, translation, start, end):  # pragma: no cover
     """:func:`planner.distances.primitive_distances` for one segment (world ends)."""
     s0, s1, s2 = start[0] - translation[0], start[1] - translation[1], start[2] - translation[2]
@@ -299,7 +319,7 @@ def _primitive_distance(kind, size, rotation, translation, start, end):  # pragm
     return min(bound, lowest)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _midpoint_bound(kind, size, rotation, translation, start, end):  # pragma: no cover
     """A lower bound of :func:`_primitive_distance`: ``sdf(mid) - |d| (1/2 + 1/pieces)``."""
     m0 = 0.5 * (start[0] + end[0]) - translation[0]
@@ -314,7 +334,7 @@ def _midpoint_bound(kind, size, rotation, translation, start, end):  # pragma: n
     return value - length * (0.5 + 1.0 / PRIMITIVE_PIECES) - 1e-12 * (1.0 + length)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _sdf(kind, s0, s1, s2, x, y, z, dx, dy, dz):  # pragma: no cover - compiled
     """:func:`planner.distances.sdf` with its slope along d for one point (sizes s0-s2)."""
     if kind == 0:  # box of half sides s0, s1, s2

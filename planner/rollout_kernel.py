@@ -19,6 +19,8 @@ import math
 import numba
 import numpy as np
 
+from .compiled import CACHE, kernel_array
+
 _SQRT3_12 = math.sqrt(3.0) / 12.0
 _SQRT15 = math.sqrt(15.0)
 
@@ -45,13 +47,12 @@ def integrate(maps: np.ndarray, rates: np.ndarray, mass: float, n_traj: int, pad
         Keep the pose at every step boundary (else the final one only).
     """
     out = np.empty((n_traj, steps + 1 if record else 1, 3, 4))
-    _integrate(*(np.require(a, dtype=float, requirements=["C", "W"]) for a in (maps, rates)),
-               float(mass), int(padded), int(steps), int(order), float(h),
-               np.require(pose, dtype=float, requirements=["C", "W"]), bool(record), out)
+    _integrate(kernel_array(maps), kernel_array(rates), float(mass), int(padded), int(steps),
+               int(order), float(h), kernel_array(pose), bool(record), out)
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _integrate(maps, rates, mass, padded, steps, order, h, pose0, record,
                out):  # pragma: no cover - compiled
     g = maps.shape[2]
@@ -82,7 +83,7 @@ def _integrate(maps, rates, mass, padded, steps, order, h, pose0, record,
             out[p, 0] = pose
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _twist(block, slot, rate, mass, h, out):  # pragma: no cover - compiled
     """:func:`planner.grouped.twists_about_group_com` for one state of a grouped map.
 
@@ -125,7 +126,7 @@ def _twist(block, slot, rate, mass, h, out):  # pragma: no cover - compiled
     out[2] = -(h[2] + (l20 * w0 + l21 * w1 + l22 * w2)) / mass
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _bracket(a, b, out):  # pragma: no cover - compiled
     """:func:`planner.lie.bracket_components` of two twists (6,)."""
     out[0] = (a[4] * b[2] - a[5] * b[1]) - (b[4] * a[2] - b[5] * a[1])
@@ -136,7 +137,7 @@ def _bracket(a, b, out):  # pragma: no cover - compiled
     out[5] = a[3] * b[4] - a[4] * b[3]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _magnus4(xi, h, work, out):  # pragma: no cover - compiled
     """Order-4 Magnus exponent of one step (:func:`planner.rollout.magnus_components`)."""
     c = work[0]
@@ -145,7 +146,7 @@ def _magnus4(xi, h, work, out):  # pragma: no cover - compiled
         out[i] = (0.5 * h) * (xi[0, i] + xi[1, i]) + (_SQRT3_12 * h * h) * c[i]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _magnus6(xi, h, work, out):  # pragma: no cover - compiled
     """Order-6 Magnus exponent of one step (Blanes, Casas & Ros, 2000), as in the numpy one.
 
@@ -170,7 +171,7 @@ def _magnus6(xi, h, work, out):  # pragma: no cover - compiled
         out[i] = -(b1[i] + b3[i] / 12.0 + (1.0 / 240.0) * c1[i])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _exp_se3(xi, rot, pos):  # pragma: no cover - compiled
     """:func:`planner.lie.exp_se3_components` of one twist (Rodrigues, Taylor below 1e-4)."""
     v0, v1, v2, w0, w1, w2 = xi[0], xi[1], xi[2], xi[3], xi[4], xi[5]
@@ -197,7 +198,7 @@ def _exp_se3(xi, rot, pos):  # pragma: no cover - compiled
     pos[2] = cth2 * v2 + (bw0 * v1 - bw1 * v0) + wv * w2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _compose(pose, rot, pos):  # pragma: no cover - compiled
     """``[R | p] <- [R dR | p + R dp]`` in place."""
     for i in range(3):

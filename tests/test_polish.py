@@ -218,3 +218,22 @@ def test_polish_budget_is_validated(name):
         minimize(name, lambda X: calls.append(X) or quadratic(X), LOWER, UPPER,
                  np.random.default_rng(0), params)
     assert calls == []
+
+
+@pytest.mark.parametrize("name", OPTIMIZERS)
+def test_a_polish_objective_is_what_the_polish_minimizes(name):
+    # the swarm ranks on a biased copy (as the paper case ranks on a coarser rollout); the
+    # polish must re-score the swarm's best on the accurate function and minimize that one
+    def biased(X):
+        return quadratic(X) + 0.05 * np.sin(7.0 * X).sum(axis=1) + 0.3
+
+    swarm = run(name, biased, small(name, polish_evaluations=0))
+    accurate = Recorder(quadratic)
+    result = minimize(name, biased, LOWER, UPPER, np.random.default_rng(4),
+                      small(name, polish_evaluations=400), polish_objective=accurate)
+    np.testing.assert_array_equal(accurate.batches[0], swarm.x[None])  # re-scored first
+    assert result.polish.start_fun == quadratic(swarm.x[None])[0] != swarm.fun
+    assert result.fun == quadratic(result.x[None])[0] <= result.polish.start_fun
+    assert result.polish.evaluations == len(accurate.rows) <= 400
+    assert result.evaluations == swarm.evaluations + result.polish.evaluations
+    assert result.fun < quadratic(swarm.x[None])[0] - 1.0  # and it did polish

@@ -18,6 +18,8 @@ import math
 import numba
 import numpy as np
 
+from ..compiled import CACHE, kernel_array
+
 #: The relative inflation of the bounds (they also bound the rounded rates and accelerations).
 INFLATE = 1.0 + 1e-12
 
@@ -50,18 +52,14 @@ def peak_excess(tables, span, b6, b7, amplitude, s_initial, duration: float, rat
 def _run(tables, span, b6, b7, amplitude, s_initial, duration, rate_limit, acc_limit):
     shape = np.shape(b6)
     rate, acc = np.empty(shape), np.empty(shape)
-    _bounds(*(_arg(t) for t in tables), _arg(np.broadcast_to(span, shape)), _arg(b6), _arg(b7),
-            _arg(amplitude), _arg(np.broadcast_to(s_initial, shape[-1:])), float(duration),
-            _arg(rate_limit), _arg(acc_limit), rate, acc)
+    arrays = [*tables, np.broadcast_to(span, shape), b6, b7, amplitude,
+              np.broadcast_to(s_initial, shape[-1:])]
+    _bounds(*map(kernel_array, arrays), float(duration), kernel_array(rate_limit),
+            kernel_array(acc_limit), rate, acc)
     return rate, acc
 
 
-def _arg(array) -> np.ndarray:
-    """A C-contiguous, writable float64 array (one compiled signature whatever the caller's)."""
-    return np.require(array, dtype=float, requirements=["C", "W"])
-
-
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _bounds(phase, first, second, span, b6, b7, amplitude, s_initial, duration, rate_limit,
             acc_limit, rate, acc):  # pragma: no cover - compiled
     """Fill ``rate``, ``acc`` (P, n).
@@ -104,7 +102,7 @@ def _bounds(phase, first, second, span, b6, b7, amplitude, s_initial, duration, 
             acc[p, i] = amp * best_acc * inflate
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _hull_abs_max(table, k, c0, c1, c2):  # pragma: no cover - compiled
     """``max_j |c . table[:, k, j]|``: the largest Bernstein coefficient's size on piece k."""
     best = 0.0
@@ -113,7 +111,7 @@ def _hull_abs_max(table, k, c0, c1, c2):  # pragma: no cover - compiled
     return best
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _abs_peak(lo, hi, shift, cosine):  # pragma: no cover - compiled
     """``max |f|`` over [lo, hi] for f = cos (shift 0) or sin (shift pi/2): 1 at shift + k pi."""
     if math.floor((hi - shift) / math.pi) >= math.ceil((lo - shift) / math.pi):
