@@ -1,4 +1,4 @@
-"""The swarm ranks on a coarser rollout; the polish, the plan and the report on the accurate one."""
+"""The swarm ranks on a coarser rollout; the polish, the plan and the report on the exact one."""
 
 import numpy as np
 
