@@ -1,4 +1,4 @@
-"""The swarm ranks on a coarser rollout; the polish, the plan and the report on the exact one."""
+"""The swarm ranks on a coarser rollout; the polish, plan and report on the accurate one."""
 
 import numpy as np
 
