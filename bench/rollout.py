@@ -4,10 +4,12 @@ Cost (one run, engines interleaved round by round, best and median of the rounds
 
 - the per-step loop :func:`planner.reference.rollout_stepwise` (one ``computeCentroidalMap``, one
   6x6 solve and one ``pin.integrate`` per step, for one trajectory at a time);
-- the batched engine :func:`planner.rollout.rollout` on a generation of particles, and the full
-  objective ``problem.objective`` (rollout plus the terms of F);
+- the batched engine :func:`planner.rollout.rollout` on a generation of particles, F on that
+  accurate rollout (``problem.fitness``: rollout plus every term of F, the clearance included)
+  and F as the swarm ranks it (``problem.objective``, on the coarser ranking rollout);
 - the bare ``pin.computeCentroidalMap`` calls on prepared configurations: the floor for any engine
-  that gets the coupling from Pinocchio one joint state at a time.
+  that gets the coupling from Pinocchio one joint state at a time, and the grouped floor (the
+  same calls on the model of ``GROUP_SIZE`` copies the engine uses).
 
 Then the batched engine stage by stage (where its time goes), and the accuracy table: the error of
 the final base pose against DOP853 (rtol 1e-11) over samples across the search box, for Magnus 4
@@ -28,10 +30,11 @@ import pinocchio as pin
 from planner import lie
 from planner import rollout as rollout_module
 from planner.coupling import identity_base_configurations
-from planner.grouped import GROUP_SIZE, grouped_model, trajectory_twists
+from planner.grouped import GROUP_SIZE, grouped_maps, grouped_model, trajectory_twists
 from planner.lie import rotation_to_quaternion_wxyz
 from planner.reference import rollout_stepwise
 from planner.rollout import Discretization, rollout
+from planner.rollout_kernel import integrate
 
 from .common import (
     attitude_error,
@@ -56,6 +59,7 @@ def cost_table(problem, particles: int, rounds: int, loop_steps: int = 400) -> t
     rng = np.random.default_rng(0)
     x = rng.uniform(-problem.search_bound, problem.search_bound, (particles, problem.dimension))
     nodes = particles * disc.nodes
+    ranking = problem.ranking_problem.discretization
     data = robot.model.createData()
     q0 = robot.configuration(problem.task.base_position, problem.task.base_quaternion_wxyz,
                              traj.theta_initial)
@@ -73,7 +77,9 @@ def cost_table(problem, particles: int, rounds: int, loop_steps: int = 400) -> t
         "batched rollout": (
             lambda: rollout(robot, traj, x, problem.initial_rotation,
                             problem.task.base_position, disc), nodes),
-        "batched objective (rollout + F)": (lambda: problem.objective(x), nodes),
+        "F on the accurate rollout (problem.fitness)": (lambda: problem.fitness(x), nodes),
+        f"F as the swarm ranks ({ranking.steps}-step rollout, per node of its own)": (
+            lambda: problem.objective(x), particles * ranking.nodes),
         "bare computeCentroidalMap calls": (
             lambda: list(map(f, repeat(model), repeat(data), rows)), nodes),
         f"bare calls on {GROUP_SIZE} robot copies ({GROUP_SIZE} states per call)": (
@@ -84,14 +90,16 @@ def cost_table(problem, particles: int, rounds: int, loop_steps: int = 400) -> t
         for name, (fn, n) in engines.items():
             samples[name].extend(t / n for t in timings(fn, 1))
     floor = min(samples["bare computeCentroidalMap calls"])
+    grouped_floor = min(samples[f"bare calls on {GROUP_SIZE} robot copies ({GROUP_SIZE} "
+                                "states per call)"])
     loop = min(samples["per-step loop (rollout_stepwise)"])
     out_rows, best = [], {}
     for name, values in samples.items():
         b, m = best_and_median(values)
         best[name] = b
-        out_rows.append([name, b * 1e6, m * 1e6, b / floor, loop / b])
+        out_rows.append([name, b * 1e6, m * 1e6, b / floor, b / grouped_floor, loop / b])
     header = ["engine", "best [µs/node]", "median [µs/node]", "× bare Pinocchio floor",
-              "speed-up vs per-step loop"]
+              "× grouped floor", "speed-up vs per-step loop"]
     note = (f"{particles} particles × {disc.nodes} nodes (Magnus-{disc.order}, {disc.steps} "
             f"steps) for the batched engine; the per-step loop at {loop_steps} steps, "
             f"{len(loop_x)} trajectories; best and median of {rounds} rounds.")
@@ -99,40 +107,53 @@ def cost_table(problem, particles: int, rounds: int, loop_steps: int = 400) -> t
 
 
 def stage_table(problem, particles: int, rounds: int) -> str:
-    """The batched objective stage by stage, per node (best of ``rounds``)."""
+    """F on the accurate rollout stage by stage, per node (best of ``rounds``)."""
     robot, traj, disc = problem.robot, problem.trajectory, problem.discretization
     x = np.random.default_rng(1).uniform(-problem.search_bound, problem.search_bound,
                                          (particles, problem.dimension))
-    m, nodes = disc.nodes_per_step, particles * disc.nodes
+    nodes = particles * disc.nodes
     t_nodes = disc.node_times(traj.duration)
     theta, theta_dot = traj.evaluate_by_joint(x, t_nodes, derivatives=1)
     th, thd = theta.transpose(0, 2, 1), theta_dot.transpose(0, 2, 1)
-    xi = trajectory_twists(robot, th, thd).reshape(6, particles, disc.steps, m)
-    node_twists = [np.ascontiguousarray(xi[..., j].transpose(0, 2, 1)) for j in range(m)]
+    maps, rates, padded = grouped_maps(robot, th, thd)
     h = traj.duration / disc.steps
-    omega = rollout_module.magnus_components(node_twists, h, disc.order)
+    pose = np.hstack([problem.initial_rotation, np.reshape(problem.task.base_position, (3, 1))])
     model, f = robot.model, pin.computeCentroidalMap
     grouped, grouped_data = grouped_model(model)
     q = identity_base_configurations(robot, np.ascontiguousarray(th).reshape(-1, robot.n_joints))
     group_rows = list(q.reshape(-1, GROUP_SIZE * model.nq))
+    term, task = problem.clearance_term, problem.task
     stages = {
         "joint states at the nodes (trajectory)":
             lambda: traj.evaluate_by_joint(x, t_nodes, derivatives=1),
-        "base twists (trajectory_twists)": lambda: trajectory_twists(robot, th, thd),
+        "centroidal maps (grouped_maps)": lambda: grouped_maps(robot, th, thd),
         f"  of which the bare calls ({GROUP_SIZE} states per call)":
             lambda: list(map(f, repeat(grouped), repeat(grouped_data), group_rows)),
-        "Magnus increments": lambda: rollout_module.magnus_components(node_twists, h,
-                                                                       disc.order),
-        "exponentials": lambda: lie.exp_se3_components(omega),
+        "twists, Magnus steps, poses (compiled, rollout_kernel.integrate)":
+            lambda: integrate(maps, rates, robot.total_mass, particles, padded, disc.steps,
+                              disc.order, h, pose, False),
+        "  the same in vectorized numpy (its statement)":
+            lambda: _numpy_integration(robot, th, thd, disc, h),
         "whole rollout": lambda: rollout(robot, traj, x, problem.initial_rotation,
-                                         problem.task.base_position, disc),
-        "rate/acceleration terms": lambda: problem.limit_violations(x),
-        "whole objective": lambda: problem.objective(x),
+                                         task.base_position, disc),
+        "rate/acceleration terms (peak_excess)": lambda: problem.limit_violations(x),
+        "clearance term (capsule proxy, 32 samples)": lambda: term.penalty(
+            traj, x, None, problem.clearance_thresholds),
+        "whole F (problem.fitness)": lambda: problem.fitness(x),
     }
     best = {name: min(timings(fn, rounds)) / nodes for name, fn in stages.items()}
-    total = best["whole objective"]
+    total = best["whole F (problem.fitness)"]
     out = [[name, b * 1e6, 100 * b / total] for name, b in best.items()]
-    return table(["stage", "best [µs/node]", "% of objective"], out)
+    return table(["stage", "best [µs/node]", "% of F"], out)
+
+
+def _numpy_integration(robot, th, thd, disc, h) -> None:
+    """Twists, Magnus steps and their exponentials as the numpy passes of the statement."""
+    xi = trajectory_twists(robot, th, thd).reshape(6, th.shape[0], disc.steps,
+                                                   disc.nodes_per_step)
+    nodes = [np.ascontiguousarray(xi[..., j].transpose(0, 2, 1))
+             for j in range(disc.nodes_per_step)]
+    lie.exp_se3_components(rollout_module.magnus_components(nodes, h, disc.order))
 
 
 def profile_text(problem, particles: int, calls: int = 10, top: int = 14) -> str:

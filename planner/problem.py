@@ -32,7 +32,7 @@ DEFAULT_SEARCH_BOUND = 5.0
 #: Magnus steps of the coarse rollout on which exact reach converges first (planner.reach).
 REACH_COARSE_STEPS = 6
 #: Magnus steps of the rollouts the swarm ranks exact-reach plans by (PlanningProblem).
-RANKING_STEPS = 10
+RANKING_STEPS = 8
 #: End-effector tolerance of the plans the swarm ranks [m] (the final plan: reach_tolerance).
 RANKING_REACH_TOLERANCE = 1e-6
 
@@ -307,9 +307,13 @@ class PlanningProblem:
         if steps is None or steps >= self.discretization.steps:
             return self
         disc = Discretization(steps=steps, order=self.discretization.order)
-        return dataclasses.replace(self, discretization=disc, ranking_steps=None,
-                                   reach_tolerance=max(self.reach_tolerance,
-                                                       RANKING_REACH_TOLERANCE))
+        ranking = dataclasses.replace(self, discretization=disc, ranking_steps=None,
+                                      reach_tolerance=max(self.reach_tolerance,
+                                                          RANKING_REACH_TOLERANCE))
+        # one clearance model for both (building one loads the meshes: 0.3 s)
+        ranking.__dict__["clearance_term"] = self.clearance_term
+        ranking.__dict__["clearance_thresholds"] = self.clearance_thresholds
+        return ranking
 
     def objective(self, x) -> np.ndarray:
         """F for each row of ``x`` (P, D) on the ranking rollout: what the swarm minimizes.

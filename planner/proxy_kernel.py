@@ -7,8 +7,10 @@ batch, about 3.5 us per joint state on the paper's arm (15 pairs). This module c
 numbers state by state in one ``numba.njit`` loop (:func:`proxy_distances`), with the same
 formulas in the same order of operations, so it agrees with the numpy version to rounding
 (``tests/test_proxy_kernel.py``), and :func:`proxy_shortfall` reduces them to the clearance
-term's per-pair shortfall without ever computing a capsule pair whose bounding spheres already
-keep the threshold (exact: two capsules are at least as far apart as their bounding spheres).
+term's per-pair shortfall without finishing a check whose cheap lower bound already keeps the
+threshold (exact skips: two capsules are at least as far apart as their bounding spheres, and a
+capsule's tangent bound against the satellite is at least that of its segment's two end
+tangents).
 ``python -m bench.collision`` measures both against the numpy version.
 
 The proxy's geometry is flattened into :class:`ProxyArrays` once per proxy.
@@ -37,9 +39,11 @@ class ProxyArrays:
     Joints ``2 .. J - 1`` (the arm): ``parents``, ``q_index`` (column of the joint state),
     ``prismatic`` (0 or 1), ``aligned`` (a in 0-2 for an axis +-e_a, else -1),
     ``fixed_rotation``/``fixed_translation`` (joint placement),
-    ``axes``; capsules: ``capsule_joint``, ``capsule_ends`` (C, 2, 3), ``radii``; capsule pairs
-    ``(pair, a, b)``; primitive checks ``(kind, size, rotation, translation)`` per primitive
-    and ``(primitive, pair, capsule)`` per capsule checked against one.
+    ``axes``; capsules: ``capsule_joint``, ``capsule_ends`` (C, 2, 3), ``radii``, ``reach``
+    (radius of the sphere about the segment's midpoint that holds the capsule); capsule pairs
+    ``(pair, a, b)``; primitive checks ``(kind, size, rotation, translation, reach)`` per
+    primitive (reach: the radius of its circumscribed sphere about its centre, the placement's
+    origin) and ``(primitive, pair, capsule)`` per capsule checked against one.
     """
 
     n_joints: int
@@ -53,18 +57,21 @@ class ProxyArrays:
     capsule_joint: np.ndarray
     capsule_ends: np.ndarray
     radii: np.ndarray
+    reach: np.ndarray
     capsule_pairs: np.ndarray
     primitive_kind: np.ndarray
     primitive_size: np.ndarray
     primitive_rotation: np.ndarray
     primitive_translation: np.ndarray
+    primitive_reach: np.ndarray
     primitive_checks: np.ndarray
     n_pairs: int
 
     def arguments(self) -> tuple:
         """The arrays in the order the compiled functions take them."""
         return (self.parents, self.q_index, self.prismatic, self.aligned, self.fixed_rotation,
-                self.fixed_translation, self.axes, self.capsule_joint, self.capsule_ends,
+                self.fixed_translation, self.axes, self.reach, self.primitive_reach,
+                self.capsule_joint, self.capsule_ends,
                 self.radii, self.capsule_pairs, self.primitive_kind, self.primitive_size,
                 self.primitive_rotation, self.primitive_translation, self.primitive_checks)
 
@@ -82,14 +89,16 @@ def proxy_arrays(proxy, joint_axis) -> ProxyArrays:
         q_index[j] = model.joints[j].idx_q - 7
     aligned = np.array([int(np.argmax(np.abs(a))) if np.count_nonzero(a) == 1 else -1
                         for a in axes], dtype=np.int64)
-    kinds, sizes, rotations, translations, checks = [], [], [], [], []
+    kinds, sizes, rotations, translations, checks, reaches = [], [], [], [], [], []
     for g, (shape, placement, pairs, caps) in enumerate(proxy.primitive_pairs):
         if isinstance(shape, coal.Box):
             kinds.append(_BOX)
             sizes.append(np.asarray(shape.halfSide, dtype=float))
+            reaches.append(float(np.linalg.norm(sizes[-1])))
         else:
             kinds.append(_CYLINDER)
             sizes.append(np.array([shape.radius, shape.halfLength, 0.0]))
+            reaches.append(float(np.hypot(shape.radius, shape.halfLength)))
         rotations.append(placement.rotation)
         translations.append(placement.translation)
         checks.extend((g, k, c) for k, c in zip(pairs, caps))
@@ -102,11 +111,14 @@ def proxy_arrays(proxy, joint_axis) -> ProxyArrays:
         axes=axes, capsule_joint=np.asarray(proxy.joint, np.int64),
         capsule_ends=np.ascontiguousarray(proxy.ends, dtype=float),
         radii=np.asarray(proxy.radii, dtype=float),
+        reach=(0.5 * np.linalg.norm(proxy.ends[:, 1] - proxy.ends[:, 0], axis=1) + proxy.radii)
+        * (1 + 1e-12) + 1e-12,
         capsule_pairs=np.array([pair, a, b], dtype=np.int64).reshape(3, -1),
         primitive_kind=np.array(kinds, dtype=np.int64),
         primitive_size=np.array(sizes, dtype=float).reshape(-1, 3),
         primitive_rotation=np.array(rotations, dtype=float).reshape(-1, 3, 3),
         primitive_translation=np.array(translations, dtype=float).reshape(-1, 3),
+        primitive_reach=np.array(reaches, dtype=float) * (1 + 1e-12) + 1e-12,
         primitive_checks=np.array(checks, dtype=np.int64).reshape(-1, 3),
         n_pairs=int(proxy.n_pairs))
 
@@ -136,13 +148,13 @@ def proxy_shortfall(arrays: ProxyArrays, theta: np.ndarray, thresholds: np.ndarr
 
 @numba.njit(cache=CACHE)
 def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixed_translation,
-               axes,
+               axes, reach, primitive_reach,
                capsule_joint, capsule_ends, radii, capsule_pairs, primitive_kind,
                primitive_size, primitive_rotation, primitive_translation, primitive_checks,
                skip_at, out):  # pragma: no cover - compiled
     """Fill ``out`` (B, K).
 
-    A check whose cheap lower bound (bounding spheres; the midpoint's sdf) is at least
+    A check whose cheap lower bound (bounding spheres; the segment's end tangents) is at least
     ``skip_at[k]`` gets that bound instead of its distance (inf: every distance computed).
     """
     n_joints = parents.size
@@ -150,6 +162,7 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
     rot = np.zeros((n_joints, 3, 3))
     pos = np.zeros((n_joints, 3))
     ends = np.empty((n_caps, 2, 3))
+    mids = np.empty((n_caps, 3))
     scratch = np.empty((3, 3))
     for i in range(3):
         rot[0, i, i] = 1.0
@@ -166,11 +179,13 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
                                      + rot[j, i, 2] * capsule_ends[c, e, 2]) + pos[j, i]
         row = out[s]
         row[:] = np.inf
+        for c in range(n_caps):
+            for i in range(3):
+                mids[c, i] = 0.5 * (ends[c, 0, i] + ends[c, 1, i])
         for m in range(capsule_pairs.shape[1]):
             k, a, b = capsule_pairs[0, m], capsule_pairs[1, m], capsule_pairs[2, m]
-            sphere = _sphere_gap(ends[a], ends[b]) - radii[a] - radii[b]
-            if sphere >= skip_at[k]:
-                gap = sphere
+            if _apart(mids[a], mids[b], skip_at[k] + reach[a] + reach[b]):
+                gap = skip_at[k]  # the bounding spheres keep the threshold
             else:
                 gap = _segment_distance(ends[a, 0], ends[a, 1], ends[b, 0], ends[b, 1]) \
                     - (radii[a] + radii[b])
@@ -178,17 +193,14 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
                 row[k] = gap
         for m in range(primitive_checks.shape[0]):
             g, k, c = primitive_checks[m, 0], primitive_checks[m, 1], primitive_checks[m, 2]
-            # every tangent bound is >= sdf(mid) - |d| (1/2 + 1/pieces) (the sdf and its
-            # tangents are 1-Lipschitz), so above skip_at that lower bound decides the same
-            sphere = _midpoint_bound(primitive_kind[g], primitive_size[g],
-                                     primitive_rotation[g], primitive_translation[g],
-                                     ends[c, 0], ends[c, 1]) - radii[c]
-            if sphere >= skip_at[k]:
-                gap = sphere
+            if _apart(mids[c], primitive_translation[g],
+                      skip_at[k] + reach[c] + primitive_reach[g]):
+                gap = skip_at[k]  # the capsule's sphere keeps it from the primitive's
             else:
                 gap = _primitive_distance(primitive_kind[g], primitive_size[g],
                                           primitive_rotation[g], primitive_translation[g],
-                                          ends[c, 0], ends[c, 1]) - radii[c]
+                                          ends[c, 0], ends[c, 1], skip_at[k] + radii[c]) \
+                    - radii[c]
             if gap < row[k]:
                 row[k] = gap
 
@@ -242,17 +254,12 @@ def _forward_kinematics(q, parents, q_index, prismatic, aligned, fixed_rotation,
 
 
 @numba.njit(cache=CACHE)
-def _sphere_gap(a, b):  # pragma: no cover - compiled
-    """Distance between the bounding spheres of segments a, b (2, 3), radii not subtracted."""
-    d2 = 0.0
-    la2 = 0.0
-    lb2 = 0.0
-    for i in range(3):
-        c = 0.5 * (a[0, i] + a[1, i]) - 0.5 * (b[0, i] + b[1, i])
-        d2 += c * c
-        la2 += (a[1, i] - a[0, i]) ** 2
-        lb2 += (b[1, i] - b[0, i]) ** 2
-    return np.sqrt(d2) - 0.5 * np.sqrt(la2) - 0.5 * np.sqrt(lb2)
+def _apart(a, b, distance):  # pragma: no cover - compiled
+    """Whether points a, b (3,) are at least ``distance`` apart (false for a negative one)."""
+    if distance < 0:
+        return False
+    d0, d1, d2 = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    return d0 * d0 + d1 * d1 + d2 * d2 >= distance * distance
 
 
 @numba.njit(cache=CACHE)
@@ -285,8 +292,15 @@ def _segment_distance(p1, q1, p2, q2):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=CACHE)
-def _primitive_distance(kind, size, rotation, translation, start, end):  # pragma: no cover
-    """:func:`planner.distances.primitive_distances` for one segment (world ends)."""
+def _primitive_distance(kind, size, rotation, translation, start, end,
+                        skip_at):  # pragma: no cover - compiled
+    """:func:`planner.distances.primitive_distances` for one segment (world ends).
+
+    First the bound of the two end tangents alone: for a convex sdf the tangents' slopes grow
+    along the segment, so on every piece the larger of its two end tangents lies above the
+    larger of the segment's two end tangents, and the pieces' bound is at least this one. If it
+    is at least ``skip_at`` it is returned (whatever is above ``skip_at`` counts the same).
+    """
     s0, s1, s2 = start[0] - translation[0], start[1] - translation[1], start[2] - translation[2]
     e0, e1, e2 = end[0] - translation[0], end[1] - translation[1], end[2] - translation[2]
     # into the primitive's frame: R^T (x - t)
@@ -296,42 +310,40 @@ def _primitive_distance(kind, size, rotation, translation, start, end):  # pragm
     dx = (rotation[0, 0] * e0 + rotation[1, 0] * e1 + rotation[2, 0] * e2) - ax
     dy = (rotation[0, 1] * e0 + rotation[1, 1] * e1 + rotation[2, 1] * e2) - ay
     dz = (rotation[0, 2] * e0 + rotation[1, 2] * e1 + rotation[2, 2] * e2) - az
+    first, g_first = _sdf(kind, size[0], size[1], size[2], ax, ay, az, dx, dy, dz)
+    last, g_last = _sdf(kind, size[0], size[1], size[2], ax + dx, ay + dy, az + dz,
+                        dx, dy, dz)
+    whole = min(_tangent_bound(first, last, g_first, g_last, 1.0), first, last)
+    if whole - 1e-12 * (1.0 + abs(whole)) >= skip_at:
+        return whole
     pieces = PRIMITIVE_PIECES
     width = 1.0 / pieces
-    f0, g0 = _sdf(kind, size[0], size[1], size[2], ax, ay, az, dx, dy, dz)
+    f0, g0 = first, g_first
     lowest = f0
     bound = np.inf
     for piece in range(1, pieces + 1):
-        u = piece / pieces
-        f1, g1 = _sdf(kind, size[0], size[1], size[2], ax + u * dx, ay + u * dy, az + u * dz,
-                      dx, dy, dz)
-        lowest = min(lowest, f1)
-        denom = g0 - g1
-        cross = min(max((f1 - f0 - g1 * width) / (denom if denom < 0 else -1.0), 0.0), width)
-        if g0 >= 0:
-            piece_bound = f0
-        elif g1 <= 0:
-            piece_bound = f1
+        if piece == pieces:
+            f1, g1 = last, g_last
         else:
-            piece_bound = max(f0 + g0 * cross, f1 + g1 * (cross - width))
-        bound = min(bound, piece_bound)
+            u = piece / pieces
+            f1, g1 = _sdf(kind, size[0], size[1], size[2], ax + u * dx, ay + u * dy,
+                          az + u * dz, dx, dy, dz)
+        lowest = min(lowest, f1)
+        bound = min(bound, _tangent_bound(f0, f1, g0, g1, width))
         f0, g0 = f1, g1
     return min(bound, lowest)
 
 
 @numba.njit(cache=CACHE)
-def _midpoint_bound(kind, size, rotation, translation, start, end):  # pragma: no cover
-    """A lower bound of :func:`_primitive_distance`: ``sdf(mid) - |d| (1/2 + 1/pieces)``."""
-    m0 = 0.5 * (start[0] + end[0]) - translation[0]
-    m1 = 0.5 * (start[1] + end[1]) - translation[1]
-    m2 = 0.5 * (start[2] + end[2]) - translation[2]
-    x = rotation[0, 0] * m0 + rotation[1, 0] * m1 + rotation[2, 0] * m2
-    y = rotation[0, 1] * m0 + rotation[1, 1] * m1 + rotation[2, 1] * m2
-    z = rotation[0, 2] * m0 + rotation[1, 2] * m1 + rotation[2, 2] * m2
-    length = np.sqrt((end[0] - start[0]) ** 2 + (end[1] - start[1]) ** 2
-                     + (end[2] - start[2]) ** 2)
-    value, _ = _sdf(kind, size[0], size[1], size[2], x, y, z, 0.0, 0.0, 0.0)
-    return value - length * (0.5 + 1.0 / PRIMITIVE_PIECES) - 1e-12 * (1.0 + length)
+def _tangent_bound(f0, f1, g0, g1, width):  # pragma: no cover - compiled
+    """Least value over a piece of the larger of its end tangents f0 + g0 v, f1 + g1 (v - w)."""
+    if g0 >= 0:
+        return f0
+    if g1 <= 0:
+        return f1
+    denom = g0 - g1
+    cross = min(max((f1 - f0 - g1 * width) / (denom if denom < 0 else -1.0), 0.0), width)
+    return max(f0 + g0 * cross, f1 + g1 * (cross - width))
 
 
 @numba.njit(cache=CACHE)

@@ -8,8 +8,8 @@ constraints; the end effector is measured from the base pose the rollout gives),
 search box and the joint limits. scipy's SLSQP does it with gradients by batched forward
 differences (one rollout batch of D + 1 rows per gradient of F and of the constraint).
 
-SLSQP runs on the swarm's ranking rollout (``PlanningProblem.ranking_problem``: 10 Magnus steps
-instead of 28, F within about 5e-5 of the accurate one) and stops at an absolute change of F of
+SLSQP runs on the swarm's ranking rollout (``PlanningProblem.ranking_problem``: 8 Magnus steps
+instead of 28, F within about 2e-4 of the accurate one) and stops at an absolute change of F of
 :data:`F_TOLERANCE`; :func:`planner.reach.settle_reach` then puts the end effector on the target
 to ``reach_tolerance`` on the accurate rollout (1-5 rollouts, Theta_d moves by the residual
 only) and the plan is scored there. docs/paper-notes.md, "Exact reach", has the measurements.

@@ -104,7 +104,9 @@ def test_short_search_writes_history_and_figures(tmp_path):
     # the polish starts from the swarms' best and, on this one-basin landscape, reaches the
     # optimum the full search finds (13.679) from 13.96 after 2 generations
     polish = doc["polish"]
-    assert polish["start_fitness"] == pytest.approx(history[-1].min(), rel=1e-12)
+    # (the history is the swarm's ranking F, the polish re-scores its best on the accurate one)
+    assert polish["start_fitness"] == pytest.approx(history[-1].min(), rel=1e-5)
+    assert polish["start_fitness"] != history[-1].min()
     first = doc["first_motion"]["fitness"]  # the optimizer's F: the first motion's
     assert first == pytest.approx(polish["fitness"], rel=1e-12)
     assert first < 13.68 < history[-1].min()
@@ -133,8 +135,9 @@ def test_no_polish_runs_the_swarm_alone(tmp_path):
         doc, _ = solve(tmp_path, "--generations", "2", "--workers", "1", *args, config=config)
         assert doc["polish"] is None
         assert doc["evaluations"] == 200 + 2 * 240
+        # the first motion's F on the accurate rollout; the history is the swarm's ranking F
         assert doc["first_motion"]["fitness"] == pytest.approx(np.min(doc["history"][-1]),
-                                                               rel=1e-12)
+                                                               rel=1e-5)
 
 
 def test_target_joints_config(tmp_path):
