@@ -163,6 +163,11 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
     pos = np.zeros((n_joints, 3))
     ends = np.empty((n_caps, 2, 3))
     mids = np.empty((n_caps, 3))
+    placed = np.zeros(n_caps, dtype=np.bool_)
+    local_mids = np.empty((n_caps, 3))
+    for c in range(n_caps):
+        for i in range(3):
+            local_mids[c, i] = 0.5 * (capsule_ends[c, 0, i] + capsule_ends[c, 1, i])
     scratch = np.empty((3, 3))
     for i in range(3):
         rot[0, i, i] = 1.0
@@ -170,23 +175,23 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
     for s in range(theta.shape[0]):
         _forward_kinematics(theta[s], parents, q_index, prismatic, aligned, fixed_rotation,
                             fixed_translation, axes, rot, pos, scratch)
-        for c in range(n_caps):
-            j = capsule_joint[c]
-            for e in range(2):
-                for i in range(3):
-                    ends[c, e, i] = (rot[j, i, 0] * capsule_ends[c, e, 0]
-                                     + rot[j, i, 1] * capsule_ends[c, e, 1]
-                                     + rot[j, i, 2] * capsule_ends[c, e, 2]) + pos[j, i]
+        for c in range(n_caps):  # midpoints now, segment ends when a check needs them
+            _place(rot[capsule_joint[c]], pos[capsule_joint[c]], local_mids[c], mids[c])
+            placed[c] = False
         row = out[s]
         row[:] = np.inf
-        for c in range(n_caps):
-            for i in range(3):
-                mids[c, i] = 0.5 * (ends[c, 0, i] + ends[c, 1, i])
         for m in range(capsule_pairs.shape[1]):
             k, a, b = capsule_pairs[0, m], capsule_pairs[1, m], capsule_pairs[2, m]
             if _apart(mids[a], mids[b], skip_at[k] + reach[a] + reach[b]):
                 gap = skip_at[k]  # the bounding spheres keep the threshold
             else:
+                for c in (a, b):
+                    if not placed[c]:
+                        _place(rot[capsule_joint[c]], pos[capsule_joint[c]],
+                               capsule_ends[c, 0], ends[c, 0])
+                        _place(rot[capsule_joint[c]], pos[capsule_joint[c]],
+                               capsule_ends[c, 1], ends[c, 1])
+                        placed[c] = True
                 gap = _segment_distance(ends[a, 0], ends[a, 1], ends[b, 0], ends[b, 1]) \
                     - (radii[a] + radii[b])
             if gap < row[k]:
@@ -197,6 +202,12 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
                       skip_at[k] + reach[c] + primitive_reach[g]):
                 gap = skip_at[k]  # the capsule's sphere keeps it from the primitive's
             else:
+                if not placed[c]:
+                    _place(rot[capsule_joint[c]], pos[capsule_joint[c]], capsule_ends[c, 0],
+                           ends[c, 0])
+                    _place(rot[capsule_joint[c]], pos[capsule_joint[c]], capsule_ends[c, 1],
+                           ends[c, 1])
+                    placed[c] = True
                 gap = _primitive_distance(primitive_kind[g], primitive_size[g],
                                           primitive_rotation[g], primitive_translation[g],
                                           ends[c, 0], ends[c, 1], skip_at[k] + radii[c]) \
@@ -251,6 +262,13 @@ def _forward_kinematics(q, parents, q_index, prismatic, aligned, fixed_rotation,
             rot[j, i, 0] = a0 * e00 + a1 * e10 + a2 * e20
             rot[j, i, 1] = a0 * e01 + a1 * e11 + a2 * e21
             rot[j, i, 2] = a0 * e02 + a1 * e12 + a2 * e22
+
+
+@numba.njit(cache=CACHE)
+def _place(rot, pos, local, out):  # pragma: no cover - compiled
+    """``out = rot @ local + pos`` for one point (3,)."""
+    for i in range(3):
+        out[i] = (rot[i, 0] * local[0] + rot[i, 1] * local[1] + rot[i, 2] * local[2]) + pos[i]
 
 
 @numba.njit(cache=CACHE)
