@@ -30,6 +30,8 @@ from .compiled import CACHE, kernel_array
 #: (:func:`planner.distances.primitive_distances`' default).
 PRIMITIVE_PIECES = 4
 _BOX, _CYLINDER = 0, 1
+#: Joint states whose forward kinematics run together (one trajectory's samples).
+_BLOCK = 32
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,116 +161,141 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
     """
     n_joints = parents.size
     n_caps = radii.size
-    rot = np.zeros((n_joints, 3, 3))
-    pos = np.zeros((n_joints, 3))
+    block = _BLOCK
+    rot = np.zeros((n_joints, 3, 3, block))  # states innermost: the block's loops vectorize
+    pos = np.zeros((n_joints, 3, block))
+    scratch = np.empty((3, 3, block))
+    sines, cosines = np.empty(block), np.empty(block)
+    mids = np.empty((n_caps, 3, block))
     ends = np.empty((n_caps, 2, 3))
-    mids = np.empty((n_caps, 3))
+    mid = np.empty((n_caps, 3))
     placed = np.zeros(n_caps, dtype=np.bool_)
     local_mids = np.empty((n_caps, 3))
     for c in range(n_caps):
         for i in range(3):
             local_mids[c, i] = 0.5 * (capsule_ends[c, 0, i] + capsule_ends[c, 1, i])
-    scratch = np.empty((3, 3))
     for i in range(3):
-        rot[0, i, i] = 1.0
-        rot[1, i, i] = 1.0
-    for s in range(theta.shape[0]):
-        _forward_kinematics(theta[s], parents, q_index, prismatic, aligned, fixed_rotation,
-                            fixed_translation, axes, rot, pos, scratch)
+        rot[0, i, i, :] = 1.0
+        rot[1, i, i, :] = 1.0
+    for first in range(0, theta.shape[0], block):
+        count = min(block, theta.shape[0] - first)
+        _forward_kinematics(theta, first, count, parents, q_index, prismatic, aligned,
+                            fixed_rotation, fixed_translation, axes, rot, pos, scratch, sines,
+                            cosines)
         for c in range(n_caps):  # midpoints now, segment ends when a check needs them
-            _place(rot[capsule_joint[c]], pos[capsule_joint[c]], local_mids[c], mids[c])
-            placed[c] = False
-        row = out[s]
-        row[:] = np.inf
-        for m in range(capsule_pairs.shape[1]):
-            k, a, b = capsule_pairs[0, m], capsule_pairs[1, m], capsule_pairs[2, m]
-            if _apart(mids[a], mids[b], skip_at[k] + reach[a] + reach[b]):
-                gap = skip_at[k]  # the bounding spheres keep the threshold
-            else:
-                for c in (a, b):
+            j = capsule_joint[c]
+            for i in range(3):
+                m0, m1, m2 = local_mids[c, 0], local_mids[c, 1], local_mids[c, 2]
+                for s in range(count):
+                    mids[c, i, s] = (rot[j, i, 0, s] * m0 + rot[j, i, 1, s] * m1
+                                     + rot[j, i, 2, s] * m2) + pos[j, i, s]
+        for s in range(count):
+            for c in range(n_caps):
+                for i in range(3):
+                    mid[c, i] = mids[c, i, s]
+                placed[c] = False
+            row = out[first + s]
+            row[:] = np.inf
+            for m in range(capsule_pairs.shape[1]):
+                k, a, b = capsule_pairs[0, m], capsule_pairs[1, m], capsule_pairs[2, m]
+                if _apart(mid[a], mid[b], skip_at[k] + reach[a] + reach[b]):
+                    gap = skip_at[k]  # the bounding spheres keep the threshold
+                else:
+                    for c in (a, b):
+                        if not placed[c]:
+                            _place(rot, pos, capsule_joint[c], s, capsule_ends[c], ends[c])
+                            placed[c] = True
+                    gap = _segment_distance(ends[a, 0], ends[a, 1], ends[b, 0], ends[b, 1]) \
+                        - (radii[a] + radii[b])
+                if gap < row[k]:
+                    row[k] = gap
+            for m in range(primitive_checks.shape[0]):
+                g, k, c = primitive_checks[m, 0], primitive_checks[m, 1], primitive_checks[m, 2]
+                if _apart(mid[c], primitive_translation[g],
+                          skip_at[k] + reach[c] + primitive_reach[g]):
+                    gap = skip_at[k]  # the capsule's sphere keeps it from the primitive's
+                else:
                     if not placed[c]:
-                        _place(rot[capsule_joint[c]], pos[capsule_joint[c]],
-                               capsule_ends[c, 0], ends[c, 0])
-                        _place(rot[capsule_joint[c]], pos[capsule_joint[c]],
-                               capsule_ends[c, 1], ends[c, 1])
+                        _place(rot, pos, capsule_joint[c], s, capsule_ends[c], ends[c])
                         placed[c] = True
-                gap = _segment_distance(ends[a, 0], ends[a, 1], ends[b, 0], ends[b, 1]) \
-                    - (radii[a] + radii[b])
-            if gap < row[k]:
-                row[k] = gap
-        for m in range(primitive_checks.shape[0]):
-            g, k, c = primitive_checks[m, 0], primitive_checks[m, 1], primitive_checks[m, 2]
-            if _apart(mids[c], primitive_translation[g],
-                      skip_at[k] + reach[c] + primitive_reach[g]):
-                gap = skip_at[k]  # the capsule's sphere keeps it from the primitive's
-            else:
-                if not placed[c]:
-                    _place(rot[capsule_joint[c]], pos[capsule_joint[c]], capsule_ends[c, 0],
-                           ends[c, 0])
-                    _place(rot[capsule_joint[c]], pos[capsule_joint[c]], capsule_ends[c, 1],
-                           ends[c, 1])
-                    placed[c] = True
-                gap = _primitive_distance(primitive_kind[g], primitive_size[g],
-                                          primitive_rotation[g], primitive_translation[g],
-                                          ends[c, 0], ends[c, 1], skip_at[k] + radii[c]) \
-                    - radii[c]
-            if gap < row[k]:
-                row[k] = gap
+                    gap = _primitive_distance(primitive_kind[g], primitive_size[g],
+                                              primitive_rotation[g], primitive_translation[g],
+                                              ends[c, 0], ends[c, 1], skip_at[k] + radii[c]) \
+                        - radii[c]
+                if gap < row[k]:
+                    row[k] = gap
 
 
 @numba.njit(cache=CACHE)
-def _forward_kinematics(q, parents, q_index, prismatic, aligned, fixed_rotation,
-                        fixed_translation, axes, rot, pos, r_fixed):  # pragma: no cover
-    """Joint placements at the identity base: ``oMi[j] = oMi[parent] M_j exp(axis q_j)``.
+def _forward_kinematics(theta, first, count, parents, q_index, prismatic, aligned,
+                        fixed_rotation, fixed_translation, axes, rot, pos, r_fixed, sines,
+                        cosines):  # pragma: no cover - compiled
+    """Joint placements of states ``first .. first + count`` at the identity base.
 
-    ``r_fixed`` (3, 3) is scratch space.
+    ``oMi[j] = oMi[parent] M_j exp(axis q_j)``, with the block's states along the last axis of
+    ``rot`` (J, 3, 3, block) and ``pos`` (J, 3, block); ``r_fixed``, ``sines``, ``cosines`` are
+    scratch space.
     """
     for j in range(2, parents.size):
         p = parents[j]
         for i in range(3):
-            pos[j, i] = pos[p, i] + (rot[p, i, 0] * fixed_translation[j, 0]
-                                     + rot[p, i, 1] * fixed_translation[j, 1]
-                                     + rot[p, i, 2] * fixed_translation[j, 2])
+            t0, t1, t2 = fixed_translation[j, 0], fixed_translation[j, 1], fixed_translation[j, 2]
+            for s in range(count):
+                pos[j, i, s] = pos[p, i, s] + (rot[p, i, 0, s] * t0 + rot[p, i, 1, s] * t1
+                                               + rot[p, i, 2, s] * t2)
             for k in range(3):
-                r_fixed[i, k] = (rot[p, i, 0] * fixed_rotation[j, 0, k]
-                                 + rot[p, i, 1] * fixed_rotation[j, 1, k]
-                                 + rot[p, i, 2] * fixed_rotation[j, 2, k])
-        angle = q[q_index[j]]
+                f0, f1, f2 = fixed_rotation[j, 0, k], fixed_rotation[j, 1, k], \
+                    fixed_rotation[j, 2, k]
+                for s in range(count):
+                    r_fixed[i, k, s] = (rot[p, i, 0, s] * f0 + rot[p, i, 1, s] * f1
+                                        + rot[p, i, 2, s] * f2)
+        column = q_index[j]
         x, y, z = axes[j, 0], axes[j, 1], axes[j, 2]
         if prismatic[j]:
             for i in range(3):
-                rot[j, i, :] = r_fixed[i, :]
-                pos[j, i] += (r_fixed[i, 0] * x + r_fixed[i, 1] * y + r_fixed[i, 2] * z) * angle
+                for s in range(count):
+                    for k in range(3):
+                        rot[j, i, k, s] = r_fixed[i, k, s]
+                    pos[j, i, s] += (r_fixed[i, 0, s] * x + r_fixed[i, 1, s] * y
+                                     + r_fixed[i, 2, s] * z) * theta[first + s, column]
             continue
         a = aligned[j]
         if a >= 0:  # the axis is +-e_a: exp(K angle) mixes two columns only
             u, v = (a + 1) % 3, (a + 2) % 3
-            sn, cs = np.sin(angle) * (x + y + z), np.cos(angle)  # x + y + z: the axis's sign
+            sign = x + y + z
+            for s in range(count):
+                sines[s] = np.sin(theta[first + s, column]) * sign
+                cosines[s] = np.cos(theta[first + s, column])
             for i in range(3):
-                fu, fv = r_fixed[i, u], r_fixed[i, v]
-                rot[j, i, a] = r_fixed[i, a]
-                rot[j, i, u] = cs * fu + sn * fv
-                rot[j, i, v] = cs * fv - sn * fu
+                for s in range(count):
+                    fu, fv = r_fixed[i, u, s], r_fixed[i, v, s]
+                    rot[j, i, a, s] = r_fixed[i, a, s]
+                    rot[j, i, u, s] = cosines[s] * fu + sines[s] * fv
+                    rot[j, i, v, s] = cosines[s] * fv - sines[s] * fu
             continue
-        sn, vc = np.sin(angle), 1.0 - np.cos(angle)
-        # Rodrigues: exp(K angle) = I + sin K + (1 - cos) K^2 for the unit axis's K
-        e00, e11, e22 = 1.0 - vc * (y * y + z * z), 1.0 - vc * (x * x + z * z), \
-            1.0 - vc * (x * x + y * y)
-        e01, e10 = vc * x * y - sn * z, vc * x * y + sn * z
-        e02, e20 = vc * x * z + sn * y, vc * x * z - sn * y
-        e12, e21 = vc * y * z - sn * x, vc * y * z + sn * x
-        for i in range(3):
-            a0, a1, a2 = r_fixed[i, 0], r_fixed[i, 1], r_fixed[i, 2]
-            rot[j, i, 0] = a0 * e00 + a1 * e10 + a2 * e20
-            rot[j, i, 1] = a0 * e01 + a1 * e11 + a2 * e21
-            rot[j, i, 2] = a0 * e02 + a1 * e12 + a2 * e22
+        for s in range(count):
+            angle = theta[first + s, column]
+            sn, vc = np.sin(angle), 1.0 - np.cos(angle)
+            # Rodrigues: exp(K angle) = I + sin K + (1 - cos) K^2 for the unit axis's K
+            e00, e11, e22 = 1.0 - vc * (y * y + z * z), 1.0 - vc * (x * x + z * z), \
+                1.0 - vc * (x * x + y * y)
+            e01, e10 = vc * x * y - sn * z, vc * x * y + sn * z
+            e02, e20 = vc * x * z + sn * y, vc * x * z - sn * y
+            e12, e21 = vc * y * z - sn * x, vc * y * z + sn * x
+            for i in range(3):
+                a0, a1, a2 = r_fixed[i, 0, s], r_fixed[i, 1, s], r_fixed[i, 2, s]
+                rot[j, i, 0, s] = a0 * e00 + a1 * e10 + a2 * e20
+                rot[j, i, 1, s] = a0 * e01 + a1 * e11 + a2 * e21
+                rot[j, i, 2, s] = a0 * e02 + a1 * e12 + a2 * e22
 
 
 @numba.njit(cache=CACHE)
-def _place(rot, pos, local, out):  # pragma: no cover - compiled
-    """``out = rot @ local + pos`` for one point (3,)."""
-    for i in range(3):
-        out[i] = (rot[i, 0] * local[0] + rot[i, 1] * local[1] + rot[i, 2] * local[2]) + pos[i]
+def _place(rot, pos, j, s, local, out):  # pragma: no cover - compiled
+    """Both ends of a capsule of joint j at state s of the block: ``rot @ local + pos``."""
+    for e in range(2):
+        for i in range(3):
+            out[e, i] = (rot[j, i, 0, s] * local[e, 0] + rot[j, i, 1, s] * local[e, 1]
+                         + rot[j, i, 2, s] * local[e, 2]) + pos[j, i, s]
 
 
 @numba.njit(cache=CACHE)
