@@ -14,6 +14,7 @@ capsule proxy (:mod:`planner.proxy`):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,8 +86,8 @@ class ClearanceTerm:
 
     def distances(self, trajectory, x, theta_final=None) -> np.ndarray:
         """Proxy distances (P, T, K) at the :attr:`samples` times of trajectories ``x``."""
-        t = np.linspace(0.0, trajectory.duration, self.samples)
-        theta, = trajectory.evaluate(x, t, derivatives=0, theta_final=theta_final)
+        theta, = trajectory.evaluate(x, _sample_times(trajectory.duration, self.samples),
+                                     derivatives=0, theta_final=theta_final)
         return self.proxy.distances(theta)
 
     def thresholds(self, theta_initial) -> np.ndarray:
@@ -104,8 +105,8 @@ class ClearanceTerm:
         """
         if thresholds is None:
             return clearance_penalty(self.distances(trajectory, x, theta_final), self.clearance)
-        t = np.linspace(0.0, trajectory.duration, self.samples)
-        theta, = trajectory.evaluate(x, t, derivatives=0, theta_final=theta_final)
+        theta, = trajectory.evaluate(x, _sample_times(trajectory.duration, self.samples),
+                                     derivatives=0, theta_final=theta_final)
         return self.proxy.shortfall(theta, thresholds).sum(axis=-1)
 
     def check_path(self, trajectory, x, samples: int = DENSE_SAMPLES,
@@ -119,6 +120,14 @@ class ClearanceTerm:
         return PathClearance(min_distance=float(check.min_distance[k]),
                              pair=tuple(check.pair_names[k]), t=float(t[k]),
                              clearance=self.clearance, samples=samples)
+
+
+@functools.lru_cache(maxsize=16)
+def _sample_times(duration: float, samples: int) -> np.ndarray:
+    """The uniform sample times of the proxy term, computed once per (t_f, samples)."""
+    t = np.linspace(0.0, duration, samples)
+    t.flags.writeable = False
+    return t
 
 
 def build_clearance_term(robot: FreeFlyingRobot, clearance: float = DEFAULT_CLEARANCE,

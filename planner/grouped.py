@@ -52,30 +52,22 @@ def side_by_side(model: pin.Model, copies: int) -> pin.Model:
     return grouped
 
 
-def _signature(model: pin.Model) -> bytes:
-    """What a grouped copy depends on and a caller might change in place: inertias, placements."""
-    parts = [np.array([model.nq, model.nv, model.njoints], dtype=float)]
-    parts += [model.inertias[j].toDynamicParameters() for j in range(model.njoints)]
-    parts += [model.jointPlacements[j].homogeneous.ravel() for j in range(model.njoints)]
-    return np.concatenate(parts).tobytes()
-
-
 class _GroupedModels(threading.local):
     """Per thread: models of :data:`GROUP_SIZE` copies of recently used robots, with their Data.
 
-    An entry is rebuilt when the robot's inertias or joint placements have changed since.
+    An entry is rebuilt when the robot's model has changed in place since (it keeps a copy of
+    the model it was built from and compares: ``pin.Model.__eq__``, about 1 us).
     """
 
     def __init__(self):
         self.entries = []
 
     def get(self, model: pin.Model):
-        signature = _signature(model)
         for entry in self.entries:
-            if entry[0] is model and entry[1] == signature:
+            if entry[0] is model and entry[1] == model:
                 return entry[2], entry[3]
         grouped = side_by_side(model, GROUP_SIZE)
-        entry = (model, signature, grouped, grouped.createData())
+        entry = (model, pin.Model(model), grouped, grouped.createData())
         self.entries = [entry] + [e for e in self.entries if e[0] is not model][
             :_GROUPED_MODELS_KEPT - 1]
         return entry[2], entry[3]

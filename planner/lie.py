@@ -1,4 +1,4 @@
-"""Vectorized SO(3)/SE(3) helpers (numpy, batched over leading axes).
+"""Vectorized SO(3)/SE(3) helpers (numpy, batched over leading axes; one compiled loop).
 
 Twists are 6-vectors ``[v, omega]`` (linear first, as in Pinocchio's ``Motion``). Poses are
 pairs ``(R, p)``: rotation (..., 3, 3) and translation (..., 3) of a frame in its parent. The
@@ -7,7 +7,10 @@ tests check every function against Pinocchio (``pin.exp6``, ``pin.Quaternion``).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
+
+from .compiled import CACHE
 
 
 def bracket_components(a, b):
@@ -81,27 +84,42 @@ def exp_se3(xi: np.ndarray):
 def rotation_to_quaternion_wxyz(rot: np.ndarray) -> np.ndarray:
     """Convert rotation matrices (..., 3, 3) to unit quaternions (..., 4), scalar first, w >= 0.
 
-    Shepperd's method: the largest of the four squared components is computed directly.
+    Shepperd's method: the largest of the four squared components is computed directly (one
+    compiled loop over the matrices: the swarm converts every plan's final attitude).
     """
     rot = np.asarray(rot, dtype=float)
-    m00, m11, m22 = rot[..., 0, 0], rot[..., 1, 1], rot[..., 2, 2]
-    diag = np.stack([m00 + m11 + m22, m00 - m11 - m22, -m00 + m11 - m22, -m00 - m11 + m22], -1)
-    pick = np.argmax(diag, axis=-1)
-    r = np.sqrt(np.maximum(1.0 + np.take_along_axis(diag, pick[..., None], -1)[..., 0], 0.0))
-    s = 0.5 / r
-    d21, d02, d10 = rot[..., 2, 1] - rot[..., 1, 2], rot[..., 0, 2] - rot[..., 2, 0], \
-        rot[..., 1, 0] - rot[..., 0, 1]
-    s21, s02, s10 = rot[..., 2, 1] + rot[..., 1, 2], rot[..., 0, 2] + rot[..., 2, 0], \
-        rot[..., 1, 0] + rot[..., 0, 1]
-    cands = np.stack([
-        np.stack([0.5 * r, d21 * s, d02 * s, d10 * s], -1),
-        np.stack([d21 * s, 0.5 * r, s10 * s, s02 * s], -1),
-        np.stack([d02 * s, s10 * s, 0.5 * r, s21 * s], -1),
-        np.stack([d10 * s, s02 * s, s21 * s, 0.5 * r], -1),
-    ], -2)
-    q = np.take_along_axis(cands, pick[..., None, None], -2)[..., 0, :]
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., :1] < 0, -q, q)
+    flat = np.ascontiguousarray(rot.reshape(-1, 3, 3))
+    out = np.empty((flat.shape[0], 4))
+    _shepperd(flat, out)
+    return out.reshape(rot.shape[:-2] + (4,))
+
+
+@numba.njit(cache=CACHE)
+def _shepperd(rot, out):  # pragma: no cover - compiled
+    for n in range(rot.shape[0]):
+        m = rot[n]
+        diag = (m[0, 0] + m[1, 1] + m[2, 2], m[0, 0] - m[1, 1] - m[2, 2],
+                -m[0, 0] + m[1, 1] - m[2, 2], -m[0, 0] - m[1, 1] + m[2, 2])
+        pick = 0
+        for k in range(1, 4):  # the first largest, as numpy's argmax
+            if diag[k] > diag[pick]:
+                pick = k
+        r = np.sqrt(max(1.0 + diag[pick], 0.0))
+        s = 0.5 / r
+        d21, d02, d10 = m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]
+        s21, s02, s10 = m[2, 1] + m[1, 2], m[0, 2] + m[2, 0], m[1, 0] + m[0, 1]
+        if pick == 0:
+            q = (0.5 * r, d21 * s, d02 * s, d10 * s)
+        elif pick == 1:
+            q = (d21 * s, 0.5 * r, s10 * s, s02 * s)
+        elif pick == 2:
+            q = (d02 * s, s10 * s, 0.5 * r, s21 * s)
+        else:
+            q = (d10 * s, s02 * s, s21 * s, 0.5 * r)
+        norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        sign = -1.0 if q[0] / norm < 0 else 1.0
+        for k in range(4):
+            out[n, k] = sign * (q[k] / norm)
 
 
 def quaternion_wxyz_to_rotation(q: np.ndarray) -> np.ndarray:

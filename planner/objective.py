@@ -213,11 +213,17 @@ def quaternion_error(desired_wxyz: np.ndarray, final_wxyz: np.ndarray) -> np.nda
     ``d_eta = eta_0 eta_f + q_0 . q_f`` and ``dq = eta_0 q_f - eta_f q_0 - q_0 x q_f``, i.e. the
     product ``conj(Q_0) * Q_f``: the final attitude seen from the desired one.
     """
-    eta0, q0 = desired_wxyz[..., 0], desired_wxyz[..., 1:]
-    etaf, qf = final_wxyz[..., 0], final_wxyz[..., 1:]
-    d_eta = eta0 * etaf + np.einsum("...i,...i->...", q0, qf)
-    dq = eta0[..., None] * qf - etaf[..., None] * q0 - np.cross(q0, qf)
-    return np.concatenate([d_eta[..., None], dq], axis=-1)
+    desired_wxyz, final_wxyz = np.broadcast_arrays(np.asarray(desired_wxyz, dtype=float),
+                                                   np.asarray(final_wxyz, dtype=float))
+    e0, a, b, c = np.moveaxis(desired_wxyz, -1, 0)
+    ef, x, y, z = np.moveaxis(final_wxyz, -1, 0)
+    out = np.empty(final_wxyz.shape)
+    out[..., 0] = e0 * ef + (a * x + b * y + c * z)
+    # eta_0 q_f - eta_f q_0 - q_0 x q_f, component by component
+    out[..., 1] = e0 * x - ef * a - (b * z - c * y)
+    out[..., 2] = e0 * y - ef * b - (c * x - a * z)
+    out[..., 3] = e0 * z - ef * c - (a * y - b * x)
+    return out
 
 
 def attitude_degrees(vector_norm) -> np.ndarray:

@@ -103,7 +103,7 @@ class FreeFlyingRobot:
     @property
     def total_mass(self) -> float:
         """Total mass of base and links [kg]."""
-        return float(sum(inertia.mass for inertia in self.model.inertias))
+        return float(pin.computeTotalMass(self.model))
 
     def configuration(self, base_position, base_quaternion_wxyz, joints) -> np.ndarray:
         """Assemble a Pinocchio configuration from a base pose and joint angles.

@@ -2,9 +2,12 @@
 
 import numpy as np
 import pytest
+from conftest import PAPER_URDF
 
+from planner.families.paper import PaperFamily
 from planner.grouped import trajectory_twists
 from planner.lie import exp_se3_components
+from planner.robot import load_robot
 from planner.rollout import Discretization, magnus_components, rollout
 
 
@@ -44,3 +47,19 @@ def test_fused_rollout_equals_the_numpy_statement(paper_problem, rng, disc):
     final = rollout(p.robot, p.trajectory, x, rot0, p.task.base_position, disc)
     np.testing.assert_array_equal(final.final_rotation, fast.final_rotation)
     assert np.abs(ref_rot[:, -1] - ref_rot[:, 0]).max() > 1e-3  # the base does turn
+
+
+def test_a_model_changed_in_place_is_regrouped(rng):
+    # the engine caches a model of several robot copies; changing the robot's own model in
+    # place (a heavier link 3) must change the rollout exactly as a freshly loaded one would
+    robot = load_robot(PAPER_URDF)
+    family = PaperFamily(theta_initial=np.zeros(6), theta_final=np.full(6, 0.5),
+                         lower=robot.lower, upper=robot.upper, duration=8.0)
+    x = rng.uniform(-2, 2, (3, 12))
+    before = rollout(robot, family, x).final_rotation
+    robot.model.inertias[4].mass *= 3.0
+    after = rollout(robot, family, x).final_rotation
+    heavier = load_robot(PAPER_URDF)
+    heavier.model.inertias[4].mass *= 3.0
+    np.testing.assert_array_equal(after, rollout(heavier, family, x).final_rotation)
+    assert np.abs(after - before).max() > 1e-4
