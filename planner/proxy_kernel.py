@@ -25,11 +25,8 @@ import numba
 import numpy as np
 
 from .compiled import CACHE, kernel_array
+from .distance_kernels import BOX, CYLINDER, apart, primitive_distance, segment_distance
 
-#: Pieces of each capsule's segment in the tangent bound against a primitive
-#: (:func:`planner.distances.primitive_distances`' default).
-PRIMITIVE_PIECES = 4
-_BOX, _CYLINDER = 0, 1
 #: Joint states whose forward kinematics run together (one trajectory's samples).
 _BLOCK = 32
 
@@ -94,11 +91,11 @@ def proxy_arrays(proxy, joint_axis) -> ProxyArrays:
     kinds, sizes, rotations, translations, checks, reaches = [], [], [], [], [], []
     for g, (shape, placement, pairs, caps) in enumerate(proxy.primitive_pairs):
         if isinstance(shape, coal.Box):
-            kinds.append(_BOX)
+            kinds.append(BOX)
             sizes.append(np.asarray(shape.halfSide, dtype=float))
             reaches.append(float(np.linalg.norm(sizes[-1])))
         else:
-            kinds.append(_CYLINDER)
+            kinds.append(CYLINDER)
             sizes.append(np.array([shape.radius, shape.halfLength, 0.0]))
             reaches.append(float(np.hypot(shape.radius, shape.halfLength)))
         rotations.append(placement.rotation)
@@ -125,11 +122,27 @@ def proxy_arrays(proxy, joint_axis) -> ProxyArrays:
         n_pairs=int(proxy.n_pairs))
 
 
+def _workspace(arrays: ProxyArrays) -> tuple:
+    """Scratch arrays of :func:`_distances` for one call.
+
+    The placements of a block of states, the capsules' midpoints (and their ends, placed when a
+    check needs them) and the midpoints in the joint frames.
+    """
+    joints, caps, block = arrays.n_joints, arrays.radii.size, _BLOCK
+    rot = np.zeros((joints, 3, 3, block))  # states innermost: the block's loops vectorize
+    rot[:2] = np.eye(3)[None, :, :, None]  # the universe and the satellite: identity
+    local_mids = np.ascontiguousarray(arrays.capsule_ends.mean(axis=1))
+    return (rot, np.zeros((joints, 3, block)), np.empty((3, 3, block)), np.empty(block),
+            np.empty(block), np.empty((caps, 3, block)), np.empty((caps, 2, 3)),
+            np.empty((caps, 3)), np.zeros(caps, dtype=np.bool_), local_mids)
+
+
 def proxy_distances(arrays: ProxyArrays, theta: np.ndarray) -> np.ndarray:
     """Proxy distance of every pair at joint states theta (B, n): shape (B, K) [m]."""
     theta = kernel_array(theta)
     out = np.empty((theta.shape[0], arrays.n_pairs))
-    _distances(theta, *arrays.arguments(), np.full(arrays.n_pairs, np.inf), out)
+    _distances(theta, *arrays.arguments(), np.full(arrays.n_pairs, np.inf), _workspace(arrays),
+               out)
     return out
 
 
@@ -143,7 +156,7 @@ def proxy_shortfall(arrays: ProxyArrays, theta: np.ndarray, thresholds: np.ndarr
     n_paths, n_times, n = theta.shape
     distances = np.empty((n_paths * n_times, arrays.n_pairs))
     _distances(theta.reshape(-1, n), *arrays.arguments(),
-               kernel_array(thresholds), distances)
+               kernel_array(thresholds), _workspace(arrays), distances)
     shortfall = np.maximum(thresholds - distances.reshape(n_paths, n_times, -1), 0.0)
     return shortfall.max(axis=1)
 
@@ -153,42 +166,21 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
                axes, reach, primitive_reach,
                capsule_joint, capsule_ends, radii, capsule_pairs, primitive_kind,
                primitive_size, primitive_rotation, primitive_translation, primitive_checks,
-               skip_at, out):  # pragma: no cover - compiled
-    """Fill ``out`` (B, K).
+               skip_at, work, out):  # pragma: no cover - compiled
+    """Fill ``out`` (B, K); ``work``: the scratch arrays of :func:`_workspace`.
 
     A check whose cheap lower bound (bounding spheres; the segment's end tangents) is at least
     ``skip_at[k]`` gets that bound instead of its distance (inf: every distance computed).
     """
-    n_joints = parents.size
+    rot, pos, scratch, sines, cosines, mids, ends, mid, placed, local_mids = work
+    block = sines.size
     n_caps = radii.size
-    block = _BLOCK
-    rot = np.zeros((n_joints, 3, 3, block))  # states innermost: the block's loops vectorize
-    pos = np.zeros((n_joints, 3, block))
-    scratch = np.empty((3, 3, block))
-    sines, cosines = np.empty(block), np.empty(block)
-    mids = np.empty((n_caps, 3, block))
-    ends = np.empty((n_caps, 2, 3))
-    mid = np.empty((n_caps, 3))
-    placed = np.zeros(n_caps, dtype=np.bool_)
-    local_mids = np.empty((n_caps, 3))
-    for c in range(n_caps):
-        for i in range(3):
-            local_mids[c, i] = 0.5 * (capsule_ends[c, 0, i] + capsule_ends[c, 1, i])
-    for i in range(3):
-        rot[0, i, i, :] = 1.0
-        rot[1, i, i, :] = 1.0
     for first in range(0, theta.shape[0], block):
         count = min(block, theta.shape[0] - first)
         _forward_kinematics(theta, first, count, parents, q_index, prismatic, aligned,
                             fixed_rotation, fixed_translation, axes, rot, pos, scratch, sines,
                             cosines)
-        for c in range(n_caps):  # midpoints now, segment ends when a check needs them
-            j = capsule_joint[c]
-            for i in range(3):
-                m0, m1, m2 = local_mids[c, 0], local_mids[c, 1], local_mids[c, 2]
-                for s in range(count):
-                    mids[c, i, s] = (rot[j, i, 0, s] * m0 + rot[j, i, 1, s] * m1
-                                     + rot[j, i, 2, s] * m2) + pos[j, i, s]
+        _midpoints(rot, pos, capsule_joint, local_mids, count, mids)
         for s in range(count):
             for c in range(n_caps):
                 for i in range(3):
@@ -198,32 +190,44 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
             row[:] = np.inf
             for m in range(capsule_pairs.shape[1]):
                 k, a, b = capsule_pairs[0, m], capsule_pairs[1, m], capsule_pairs[2, m]
-                if _apart(mid[a], mid[b], skip_at[k] + reach[a] + reach[b]):
+                if apart(mid[a], mid[b], skip_at[k] + reach[a] + reach[b]):
                     gap = skip_at[k]  # the bounding spheres keep the threshold
                 else:
                     for c in (a, b):
                         if not placed[c]:
                             _place(rot, pos, capsule_joint[c], s, capsule_ends[c], ends[c])
                             placed[c] = True
-                    gap = _segment_distance(ends[a, 0], ends[a, 1], ends[b, 0], ends[b, 1]) \
+                    gap = segment_distance(ends[a, 0], ends[a, 1], ends[b, 0], ends[b, 1]) \
                         - (radii[a] + radii[b])
                 if gap < row[k]:
                     row[k] = gap
             for m in range(primitive_checks.shape[0]):
                 g, k, c = primitive_checks[m, 0], primitive_checks[m, 1], primitive_checks[m, 2]
-                if _apart(mid[c], primitive_translation[g],
+                if apart(mid[c], primitive_translation[g],
                           skip_at[k] + reach[c] + primitive_reach[g]):
                     gap = skip_at[k]  # the capsule's sphere keeps it from the primitive's
                 else:
                     if not placed[c]:
                         _place(rot, pos, capsule_joint[c], s, capsule_ends[c], ends[c])
                         placed[c] = True
-                    gap = _primitive_distance(primitive_kind[g], primitive_size[g],
+                    gap = primitive_distance(primitive_kind[g], primitive_size[g],
                                               primitive_rotation[g], primitive_translation[g],
                                               ends[c, 0], ends[c, 1], skip_at[k] + radii[c]) \
                         - radii[c]
                 if gap < row[k]:
                     row[k] = gap
+
+
+@numba.njit(cache=CACHE)
+def _midpoints(rot, pos, capsule_joint, local_mids, count, mids):  # pragma: no cover
+    """The capsules' midpoints at the block's states (segment ends: when a check needs them)."""
+    for c in range(local_mids.shape[0]):
+        j = capsule_joint[c]
+        m0, m1, m2 = local_mids[c, 0], local_mids[c, 1], local_mids[c, 2]
+        for i in range(3):
+            for s in range(count):
+                mids[c, i, s] = (rot[j, i, 0, s] * m0 + rot[j, i, 1, s] * m1
+                                 + rot[j, i, 2, s] * m2) + pos[j, i, s]
 
 
 @numba.njit(cache=CACHE)
@@ -296,121 +300,3 @@ def _place(rot, pos, j, s, local, out):  # pragma: no cover - compiled
         for i in range(3):
             out[e, i] = (rot[j, i, 0, s] * local[e, 0] + rot[j, i, 1, s] * local[e, 1]
                          + rot[j, i, 2, s] * local[e, 2]) + pos[j, i, s]
-
-
-@numba.njit(cache=CACHE)
-def _apart(a, b, distance):  # pragma: no cover - compiled
-    """Whether points a, b (3,) are at least ``distance`` apart (false for a negative one)."""
-    if distance < 0:
-        return False
-    d0, d1, d2 = a[0] - b[0], a[1] - b[1], a[2] - b[2]
-    return d0 * d0 + d1 * d1 + d2 * d2 >= distance * distance
-
-
-@numba.njit(cache=CACHE)
-def _segment_distance(p1, q1, p2, q2):  # pragma: no cover - compiled
-    """:func:`planner.distances.segment_distances` for one pair (Ericson, 5.1.9); ends (3,)."""
-    a = e = b = c = f = 0.0
-    for i in range(3):
-        d1, d2, r = q1[i] - p1[i], q2[i] - p2[i], p1[i] - p2[i]
-        a += d1 * d1
-        e += d2 * d2
-        b += d1 * d2
-        c += d1 * r
-        f += d2 * r
-    a, e = max(a, 1e-300), max(e, 1e-300)
-    denom = a * e - b * b
-    s = 0.0
-    if denom > 1e-12 * a * e:
-        s = min(max((b * f - c * e) / denom, 0.0), 1.0)
-    t = (b * s + f) / e
-    if t < 0.0:
-        s = min(max(-c / a, 0.0), 1.0)
-    elif t > 1.0:
-        s = min(max((b - c) / a, 0.0), 1.0)
-    t = min(max(t, 0.0), 1.0)
-    gap2 = 0.0
-    for i in range(3):
-        g = (p1[i] + (q1[i] - p1[i]) * s) - (p2[i] + (q2[i] - p2[i]) * t)
-        gap2 += g * g
-    return np.sqrt(gap2)
-
-
-@numba.njit(cache=CACHE)
-def _primitive_distance(kind, size, rotation, translation, start, end,
-                        skip_at):  # pragma: no cover - compiled
-    """:func:`planner.distances.primitive_distances` for one segment (world ends).
-
-    First the bound of the two end tangents alone: for a convex sdf the tangents' slopes grow
-    along the segment, so on every piece the larger of its two end tangents lies above the
-    larger of the segment's two end tangents, and the pieces' bound is at least this one. If it
-    is at least ``skip_at`` it is returned (whatever is above ``skip_at`` counts the same).
-    """
-    s0, s1, s2 = start[0] - translation[0], start[1] - translation[1], start[2] - translation[2]
-    e0, e1, e2 = end[0] - translation[0], end[1] - translation[1], end[2] - translation[2]
-    # into the primitive's frame: R^T (x - t)
-    ax = rotation[0, 0] * s0 + rotation[1, 0] * s1 + rotation[2, 0] * s2
-    ay = rotation[0, 1] * s0 + rotation[1, 1] * s1 + rotation[2, 1] * s2
-    az = rotation[0, 2] * s0 + rotation[1, 2] * s1 + rotation[2, 2] * s2
-    dx = (rotation[0, 0] * e0 + rotation[1, 0] * e1 + rotation[2, 0] * e2) - ax
-    dy = (rotation[0, 1] * e0 + rotation[1, 1] * e1 + rotation[2, 1] * e2) - ay
-    dz = (rotation[0, 2] * e0 + rotation[1, 2] * e1 + rotation[2, 2] * e2) - az
-    first, g_first = _sdf(kind, size[0], size[1], size[2], ax, ay, az, dx, dy, dz)
-    last, g_last = _sdf(kind, size[0], size[1], size[2], ax + dx, ay + dy, az + dz,
-                        dx, dy, dz)
-    whole = min(_tangent_bound(first, last, g_first, g_last, 1.0), first, last)
-    if whole - 1e-12 * (1.0 + abs(whole)) >= skip_at:
-        return whole
-    pieces = PRIMITIVE_PIECES
-    width = 1.0 / pieces
-    f0, g0 = first, g_first
-    lowest = f0
-    bound = np.inf
-    for piece in range(1, pieces + 1):
-        if piece == pieces:
-            f1, g1 = last, g_last
-        else:
-            u = piece / pieces
-            f1, g1 = _sdf(kind, size[0], size[1], size[2], ax + u * dx, ay + u * dy,
-                          az + u * dz, dx, dy, dz)
-        lowest = min(lowest, f1)
-        bound = min(bound, _tangent_bound(f0, f1, g0, g1, width))
-        f0, g0 = f1, g1
-    return min(bound, lowest)
-
-
-@numba.njit(cache=CACHE)
-def _tangent_bound(f0, f1, g0, g1, width):  # pragma: no cover - compiled
-    """Least value over a piece of the larger of its end tangents f0 + g0 v, f1 + g1 (v - w)."""
-    if g0 >= 0:
-        return f0
-    if g1 <= 0:
-        return f1
-    denom = g0 - g1
-    cross = min(max((f1 - f0 - g1 * width) / (denom if denom < 0 else -1.0), 0.0), width)
-    return max(f0 + g0 * cross, f1 + g1 * (cross - width))
-
-
-@numba.njit(cache=CACHE)
-def _sdf(kind, s0, s1, s2, x, y, z, dx, dy, dz):  # pragma: no cover - compiled
-    """:func:`planner.distances.sdf` with its slope along d for one point (sizes s0-s2)."""
-    if kind == 0:  # box of half sides s0, s1, s2
-        qa, qb, qc = abs(x) - s0, abs(y) - s1, abs(z) - s2
-        ga, gb, gc = np.sign(x) * dx, np.sign(y) * dy, np.sign(z) * dz
-    else:  # cylinder of radius s0, half length s1
-        rho = np.sqrt(x * x + y * y)
-        qa, qb = rho - s0, abs(z) - s1
-        ga = (x * dx + y * dy) / rho if rho > 0 else 0.0
-        gb = np.sign(z) * dz
-        qc, gc = -np.inf, 0.0
-    pa, pb, pc = max(qa, 0.0), max(qb, 0.0), max(qc, 0.0)
-    outside = np.sqrt(pa * pa + pb * pb + pc * pc)
-    inner, inside_slope = qa, ga
-    if qb > inner:  # the slope of the largest q (first on ties)
-        inner, inside_slope = qb, gb
-    if qc > inner:
-        inner, inside_slope = qc, gc
-    value = outside + min(inner, 0.0)
-    if outside > 0:
-        return value, (pa * ga + pb * gb + pc * gc) / outside
-    return value, inside_slope
