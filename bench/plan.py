@@ -21,21 +21,15 @@ figure (at most 3).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import resource
 import statistics
-import subprocess
-import sys
 import time
-from collections import deque
 from itertools import repeat
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from planner.api import load_problem
 from planner.coupling import identity_base_configurations
 from planner.grouped import GROUP_SIZE, grouped_model
 from planner.lie import rotation_to_quaternion_wxyz
@@ -56,8 +50,6 @@ from .common import (
     timings,
 )
 
-#: The repository (the memory probe runs there, importing bench and planner).
-ROOT = Path(__file__).resolve().parent.parent
 #: Final-attitude accuracy the per-step loop must reach to be compared [rad].
 TARGET_ATTITUDE_ERROR = 1e-8
 
@@ -217,8 +209,6 @@ def main(argv=None) -> int:
         return 0
 
     print_engines(problem, rounds, args.seed, args.full)
-    print_floor(problem, rounds, args.seed)
-    print_memory(args.seed, generations=2 if args.quick else None)
     print_breakdown(problem, args.seed)
     return 0
 
@@ -309,88 +299,6 @@ def print_breakdown(problem, seed: int) -> None:
     print(table(["", "1 worker [s]", "2 workers [s]"], rows) + "\n")
 
 
-
-
-def single_state_floor(problem, states: int = 14400, rounds: int = 5) -> float:
-    """Best time [s] of one bare ``pin.computeCentroidalMap(model, data, q)`` call, one state each.
-
-    The issue's floor: plain calls on the robot's own model over prepared configurations, the
-    results discarded, no Python loop body (``map`` into a zero-length deque).
-    """
-    robot = problem.robot
-    rng = np.random.default_rng(0)
-    rows = list(identity_base_configurations(robot, rng.uniform(-1, 1, (states,
-                                                                        robot.n_joints))))
-    model, data, f = robot.model, robot.model.createData(), pin.computeCentroidalMap
-    return min(timings(lambda: deque(map(f, repeat(model), repeat(data), rows), maxlen=0),
-                       rounds)) / states
-
-
-def print_floor(problem, rounds: int, seed: int) -> None:
-    """The issue's figure: the 2-worker plan against the bare single-state Pinocchio floor."""
-    problems = {"paper case as shipped (clearance 20 mm)": problem,
-                "the paper's objective, eq. (6.2) (`[task] clearance = 0`)":
-                    load_problem(reach="paper", clearance=0.0)}
-    walls, floors, results = {name: [] for name in problems}, [], {}
-    for name, p in problems.items():  # build, load the kernels, fork once: not in the rounds
-        optimize(p, "mspso", seed=seed, workers=2, generations=1)
-    for _ in range(rounds):
-        floors.append(single_state_floor(problem, rounds=1))
-        for name, p in problems.items():
-            start = time.perf_counter()
-            results[name] = optimize(p, "mspso", seed=seed, workers=2).optimization
-            walls[name].append(time.perf_counter() - start)
-    floor = min(floors)
-    nodes = problem.discretization.nodes
-    rows = []
-    for name, w in walls.items():
-        evaluations = results[name].evaluations
-        bare = floor * evaluations * nodes / 2
-        b, m = best_and_median(w)
-        rows.append([name, f"{results[name].fun:.6f}", evaluations, b, m, bare, b / bare,
-                     m / bare])
-    print("## The paper-settings plan against the bare Pinocchio calls it needs\n")
-    print(f"Seed {seed}, multi-swarm PSO with the paper's settings and its polish, `reach = "
-          f"\"paper\"`, 2 workers, {rounds} interleaved rounds (pool start-up included). The "
-          f"floor: the plan's evaluations × {nodes} nodes (the accurate rollout's) of bare "
-          f"single-state `pin.computeCentroidalMap` calls, {floor * 1e6:.3f} µs each (best of "
-          "the rounds), split over 2 cores. The swarm ranks on the "
-          f"{problem.ranking_problem.discretization.steps}-step rollout "
-          f"({problem.ranking_problem.discretization.nodes} nodes); the polish and the result "
-          "use the accurate one.\n")
-    print(table(["plan", "F", "evaluations", "best wall [s]", "median wall [s]",
-                 "floor over 2 cores [s]", "best / floor", "median / floor"], rows) + "\n")
-
-
-_MEMORY_SCRIPT = """
-import json, resource, sys
-from bench.common import paper_problem
-from planner.plan import optimize
-problem = paper_problem()
-problem.objective(0.5 * (problem.box_lower + problem.box_upper)[None])
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-generations = None if sys.argv[1] == "None" else int(sys.argv[1])
-optimize(problem, "mspso", seed=int(sys.argv[2]), workers=2, generations=generations)
-print(json.dumps({"before": before,
-                  "main": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
-                  "worker": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss}))
-"""
-
-
-def print_memory(seed: int, generations=None) -> None:
-    """Peak resident memory of a paper-settings plan with 2 workers, in a fresh process."""
-    out = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT, str(generations), str(seed)],
-                         capture_output=True, text=True, check=True, cwd=ROOT)
-    peak = {k: v / 1024 for k, v in json.loads(out.stdout.splitlines()[-1]).items()}  # MiB
-    print("## Peak memory of the paper-settings plan\n")
-    print("A fresh process (`ru_maxrss`), 2 workers: the main process after the imports and "
-          "the problem (its clearance model and compiled kernels loaded), at the end of the "
-          "plan, and the largest worker (a fork: its resident pages include those it shares "
-          "with the main process).\n")
-    print(table(["process", "peak resident [MiB]"],
-                [["main, before the plan", peak["before"]], ["main, after the plan",
-                                                             peak["main"]],
-                 ["largest worker", peak["worker"]]]) + "\n")
 
 
 def _floor_per_node(problem) -> float:

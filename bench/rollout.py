@@ -130,8 +130,8 @@ def stage_table(problem, particles: int, rounds: int) -> str:
         f"  of which the bare calls ({GROUP_SIZE} states per call)":
             lambda: list(map(f, repeat(grouped), repeat(grouped_data), group_rows)),
         "twists, Magnus steps, poses (compiled, rollout_kernel.integrate)":
-            lambda: integrate(maps, rates, robot.total_mass, particles, padded, disc.steps,
-                              disc.order, h, pose, False),
+            lambda: integrate(maps, rates, padded, robot.total_mass, disc.steps, disc.order, h,
+                              pose, False),
         "  the same in vectorized numpy (its statement)":
             lambda: _numpy_integration(robot, th, thd, disc, h),
         "whole rollout": lambda: rollout(robot, traj, x, problem.initial_rotation,

@@ -15,7 +15,7 @@ from itertools import repeat
 import numpy as np
 import pinocchio as pin
 
-from .coupling import row_blocks, solve_symmetric3_rows
+from .coupling import solve_symmetric3_rows
 from .robot import FreeFlyingRobot
 
 #: Joint states per ``computeCentroidalMap`` call in :func:`trajectory_twists`.
@@ -96,19 +96,54 @@ def grouped_maps(robot: FreeFlyingRobot, theta, theta_dot):
     model = robot.model
     g = GROUP_SIZE
     padded = -(-n_states // g) * g
-    q = np.zeros((n_traj, padded, model.nq))
-    q[..., 6] = 1.0
-    q[:, :n_states, 7:] = theta
     rates = np.zeros((n_traj, padded, n))
     rates[:, :n_states] = theta_dot
     grouped, data = grouped_model(model)
-    groups = q.reshape(-1, g * model.nq)
     centroidal_map = pin.computeCentroidalMap
-    raw = [np.frombuffer(bytearray().join(map(centroidal_map, repeat(grouped), repeat(data),
-                                              rows)), dtype=float)
-           for rows in row_blocks(groups)]
+    per_block = max(1, _BLOCK_GROUPS // (padded // g))  # trajectories per block of calls
+    raw = []
+    for first in range(0, n_traj, per_block):
+        block = theta[first:first + per_block]
+        groups = block.shape[0] * padded // g
+        buffer, views = _GROUP_ROWS.get(model.nq, g, groups)
+        # the joint columns of each copy; the base columns stay the identity pose, and the
+        # padding states the robot at rest (theta = 0)
+        joints = buffer[:groups].reshape(block.shape[0], padded, model.nq)[:, :, 7:]
+        joints[:, :n_states] = block
+        joints[:, n_states:] = 0.0
+        raw.append(np.frombuffer(bytearray().join(map(centroidal_map, repeat(grouped),
+                                                      repeat(data), views[:groups])),
+                                 dtype=float))
     raw = (raw[0] if len(raw) == 1 else np.concatenate(raw)).reshape(-1, 6, g, model.nv)
     return raw, rates.reshape(-1, n), padded
+
+
+#: Groups of joint states per block of Pinocchio calls in :func:`grouped_maps`.
+_BLOCK_GROUPS = 1024
+
+
+class _GroupRows(threading.local):
+    """Per thread: buffers of grouped configurations and the lists of their row views.
+
+    The base columns are set to the identity pose once; callers write the joint columns.
+    A row view costs about a tenth of a ``computeCentroidalMap`` call to create.
+    """
+
+    def __init__(self):
+        self.by_shape = {}
+
+    def get(self, nq: int, copies: int, rows: int):
+        """A buffer of at least ``rows`` rows of ``copies`` configurations of ``nq``, its views."""
+        held = self.by_shape.get((nq, copies))
+        if held is None or held[0].shape[0] < rows:
+            size = max(rows, _BLOCK_GROUPS)
+            buffer = np.zeros((size, copies * nq))
+            buffer.reshape(size, copies, nq)[:, :, 6] = 1.0  # unit quaternion (w last)
+            held = self.by_shape[nq, copies] = (buffer, list(buffer))
+        return held
+
+
+_GROUP_ROWS = _GroupRows()
 
 
 def trajectory_twists(robot: FreeFlyingRobot, theta, theta_dot) -> np.ndarray:

@@ -34,6 +34,8 @@ from .robot import FreeFlyingRobot
 from .rollout_kernel import integrate
 from .trajectory import TrajectoryFamily
 
+#: Joint states whose centroidal maps are computed and integrated together (:func:`rollout`).
+CHUNK_STATES = 512
 _GAUSS_NODES = {
     4: np.array([0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0]),
     6: np.array([0.5 - np.sqrt(15.0) / 10.0, 0.5, 0.5 + np.sqrt(15.0) / 10.0]),
@@ -164,13 +166,17 @@ def rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
     duration = trajectory.duration
     theta, theta_dot = trajectory.evaluate_by_joint(x, disc.node_times(duration), derivatives=1,
                                                     theta_final=theta_final)
-    maps, rates, padded = grouped_maps(robot, theta.transpose(0, 2, 1),
-                                       theta_dot.transpose(0, 2, 1))
+    theta, theta_dot = theta.transpose(0, 2, 1), theta_dot.transpose(0, 2, 1)
     pose = np.empty((3, 4))
     pose[:, :3] = np.eye(3) if base_rotation is None else np.asarray(base_rotation, float)
     pose[:, 3] = np.zeros(3) if base_position is None else np.asarray(base_position, float)
-    poses = integrate(maps, rates, robot.total_mass, n_part, padded, disc.steps, disc.order,
-                      duration / disc.steps, pose, record)  # (P, K + 1 or 1, 3, 4)
+    # a few trajectories at a time: their maps (0.6 kB per joint state) stay in the cache
+    # between the Pinocchio calls that write them and the loop that reads them
+    chunk = max(1, CHUNK_STATES // disc.nodes)
+    poses = [integrate(*grouped_maps(robot, theta[i:i + chunk], theta_dot[i:i + chunk]),
+                       robot.total_mass, disc.steps, disc.order, duration / disc.steps, pose,
+                       record) for i in range(0, n_part, chunk)]
+    poses = poses[0] if len(poses) == 1 else np.concatenate(poses)  # (P, K + 1 or 1, 3, 4)
     return BaseMotion(times=disc.step_times(duration),
                       rotation=np.ascontiguousarray(poses[..., :3]),
                       position=np.ascontiguousarray(poses[..., 3]))

@@ -25,9 +25,9 @@ _SQRT3_12 = math.sqrt(3.0) / 12.0
 _SQRT15 = math.sqrt(15.0)
 
 
-def integrate(maps: np.ndarray, rates: np.ndarray, mass: float, n_traj: int, padded: int,
-              steps: int, order: int, h: float, pose: np.ndarray, record: bool) -> np.ndarray:
-    """Base poses of ``n_traj`` trajectories from their centroidal maps: (P, K + 1 or 1, 3, 4).
+def integrate(maps: np.ndarray, rates: np.ndarray, padded: int, mass: float, steps: int,
+              order: int, h: float, pose: np.ndarray, record: bool) -> np.ndarray:
+    """Base poses of P trajectories from their centroidal maps: (P, K + 1 or 1, 3, 4).
 
     Parameters
     ----------
@@ -37,6 +37,8 @@ def integrate(maps: np.ndarray, rates: np.ndarray, mass: float, n_traj: int, pad
         ``i // g``, the nodes of trajectory p starting at ``p * padded``.
     rates : ndarray (G g, n)
         Joint rates at the same states [rad/s].
+    padded : int
+        Joint states per trajectory in ``maps`` (its node count, padded to whole groups).
     mass : float
         Total mass [kg].
     steps, order, h
@@ -46,6 +48,7 @@ def integrate(maps: np.ndarray, rates: np.ndarray, mass: float, n_traj: int, pad
     record : bool
         Keep the pose at every step boundary (else the final one only).
     """
+    n_traj = rates.shape[0] // padded
     out = np.empty((n_traj, steps + 1 if record else 1, 3, 4))
     _integrate(kernel_array(maps), kernel_array(rates), float(mass), int(padded), int(steps),
                int(order), float(h), kernel_array(pose), bool(record), out)
