@@ -12,7 +12,9 @@ F), over several seeds:
 - scipy's ``differential_evolution``: ``popsize=15`` (180 per generation), 53 generations (9,720
   evaluations), ``tol=0`` so it uses the whole budget, no polishing (it would spend more).
 
-All evaluate F in batches through the same 2-worker :class:`planner.parallel.ParallelObjective`.
+All evaluate F in batches through the same 2-worker :class:`planner.parallel.ParallelObjective`,
+on the swarm's ranking rollout (``problem.objective``); the table reports F of each method's
+final point on the accurate rollout (``problem.fitness``).
 PySwarms draws from numpy's global generator, so it is seeded with ``np.random.seed`` (the
 only place here that does). Needs the ``bench`` extra (``pip install -e .[bench]``).
 """
@@ -133,9 +135,9 @@ def main(argv=None) -> int:
             for seed in seeds:
                 counted = _Counted(objective)
                 start = time.perf_counter()
-                x, f = run(counted, problem, seed)
+                x, _ = run(counted, problem, seed)  # each method ranks on the swarm's rollout
                 walls.append(time.perf_counter() - start)
-                fs.append(f)
+                fs.append(float(problem.fitness(np.asarray(x)[None])[0]))  # F, accurate
                 atts.append(attitude_deg(problem, x))
                 evals.append(counted.rows)
             rows.append([name, int(statistics.median(evals)), statistics.median(fs), min(fs),
