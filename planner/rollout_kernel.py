@@ -73,7 +73,7 @@ def _integrate(maps, rates, mass, padded, steps, order, h, pose0, record,
         for k in range(steps):
             for j in range(m):
                 node = p * padded + k * m + j
-                _twist(maps[node // g], node % g, rates[node], mass, work[0], xi[j])
+                _twist(maps, node // g, node % g, rates, node, mass, work, xi, j)
             if m == 2:
                 _magnus4(xi, h, work, omega)
             else:
@@ -87,29 +87,31 @@ def _integrate(maps, rates, mass, padded, steps, order, h, pose0, record,
 
 
 @numba.njit(cache=CACHE)
-def _twist(block, slot, rate, mass, h, out):  # pragma: no cover - compiled
+def _twist(maps, group, slot, rates, node, mass, work, xi, j):  # pragma: no cover - compiled
     """:func:`planner.grouped.twists_about_group_com` for one state of a grouped map.
 
-    ``h`` (6,) is scratch space for ``A_m theta_dot``.
+    Joint state ``node`` is slot ``slot`` of group ``group``; the twist goes to ``xi[j]``;
+    ``work[0]`` is scratch space for ``A_m theta_dot``.
     """
+    h = work[0]
     for i in range(6):
         acc = 0.0
-        for j in range(rate.size):
-            acc += block[i, slot, 6 + j] * rate[j]
+        for c in range(rates.shape[1]):
+            acc += maps[group, i, slot, 6 + c] * rates[node, c]
         h[i] = acc
     # the Schur complement S = I' - (M / m) L and the right-hand side h_ang - (M / m) h_lin
-    m00, m01, m02 = block[3, slot, 0] / mass, block[3, slot, 1] / mass, block[3, slot, 2] / mass
-    m10, m11, m12 = block[4, slot, 0] / mass, block[4, slot, 1] / mass, block[4, slot, 2] / mass
-    m20, m21, m22 = block[5, slot, 0] / mass, block[5, slot, 1] / mass, block[5, slot, 2] / mass
-    l00, l01, l02 = block[0, slot, 3], block[0, slot, 4], block[0, slot, 5]
-    l10, l11, l12 = block[1, slot, 3], block[1, slot, 4], block[1, slot, 5]
-    l20, l21, l22 = block[2, slot, 3], block[2, slot, 4], block[2, slot, 5]
-    a00 = block[3, slot, 3] - (m00 * l00 + m01 * l10 + m02 * l20)
-    a01 = block[3, slot, 4] - (m00 * l01 + m01 * l11 + m02 * l21)
-    a02 = block[3, slot, 5] - (m00 * l02 + m01 * l12 + m02 * l22)
-    a11 = block[4, slot, 4] - (m10 * l01 + m11 * l11 + m12 * l21)
-    a12 = block[4, slot, 5] - (m10 * l02 + m11 * l12 + m12 * l22)
-    a22 = block[5, slot, 5] - (m20 * l02 + m21 * l12 + m22 * l22)
+    m00, m01, m02 = maps[group, 3, slot, 0] / mass, maps[group, 3, slot, 1] / mass, maps[group, 3, slot, 2] / mass
+    m10, m11, m12 = maps[group, 4, slot, 0] / mass, maps[group, 4, slot, 1] / mass, maps[group, 4, slot, 2] / mass
+    m20, m21, m22 = maps[group, 5, slot, 0] / mass, maps[group, 5, slot, 1] / mass, maps[group, 5, slot, 2] / mass
+    l00, l01, l02 = maps[group, 0, slot, 3], maps[group, 0, slot, 4], maps[group, 0, slot, 5]
+    l10, l11, l12 = maps[group, 1, slot, 3], maps[group, 1, slot, 4], maps[group, 1, slot, 5]
+    l20, l21, l22 = maps[group, 2, slot, 3], maps[group, 2, slot, 4], maps[group, 2, slot, 5]
+    a00 = maps[group, 3, slot, 3] - (m00 * l00 + m01 * l10 + m02 * l20)
+    a01 = maps[group, 3, slot, 4] - (m00 * l01 + m01 * l11 + m02 * l21)
+    a02 = maps[group, 3, slot, 5] - (m00 * l02 + m01 * l12 + m02 * l22)
+    a11 = maps[group, 4, slot, 4] - (m10 * l01 + m11 * l11 + m12 * l21)
+    a12 = maps[group, 4, slot, 5] - (m10 * l02 + m11 * l12 + m12 * l22)
+    a22 = maps[group, 5, slot, 5] - (m20 * l02 + m21 * l12 + m22 * l22)
     b0 = -(h[3] - (m00 * h[0] + m01 * h[1] + m02 * h[2]))
     b1 = -(h[4] - (m10 * h[0] + m11 * h[1] + m12 * h[2]))
     b2 = -(h[5] - (m20 * h[0] + m21 * h[1] + m22 * h[2]))
@@ -123,10 +125,10 @@ def _twist(block, slot, rate, mass, h, out):  # pragma: no cover - compiled
     w0 = (c00 * b0 + c01 * b1 + c02 * b2) / det
     w1 = (c01 * b0 + c11 * b1 + c12 * b2) / det
     w2 = (c02 * b0 + c12 * b1 + c22 * b2) / det
-    out[3], out[4], out[5] = w0, w1, w2
-    out[0] = -(h[0] + (l00 * w0 + l01 * w1 + l02 * w2)) / mass
-    out[1] = -(h[1] + (l10 * w0 + l11 * w1 + l12 * w2)) / mass
-    out[2] = -(h[2] + (l20 * w0 + l21 * w1 + l22 * w2)) / mass
+    xi[j, 3], xi[j, 4], xi[j, 5] = w0, w1, w2
+    xi[j, 0] = -(h[0] + (l00 * w0 + l01 * w1 + l02 * w2)) / mass
+    xi[j, 1] = -(h[1] + (l10 * w0 + l11 * w1 + l12 * w2)) / mass
+    xi[j, 2] = -(h[2] + (l20 * w0 + l21 * w1 + l22 * w2)) / mass
 
 
 @numba.njit(cache=CACHE)
