@@ -21,11 +21,14 @@ BOX, CYLINDER = 0, 1
 
 
 @numba.njit(cache=CACHE)
-def apart(a, b, distance):  # pragma: no cover - compiled
-    """Whether points a, b (3,) are at least ``distance`` apart (false for a negative one)."""
+def apart(a, i, b, j, distance):  # pragma: no cover - compiled
+    """Whether rows ``a[i]`` and ``b[j]`` of (., 3) arrays are ``distance`` apart at least.
+
+    False for a negative ``distance``. Rows by index: a view per call would cost more than this.
+    """
     if distance < 0:
         return False
-    d0, d1, d2 = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    d0, d1, d2 = a[i, 0] - b[j, 0], a[i, 1] - b[j, 1], a[i, 2] - b[j, 2]
     return d0 * d0 + d1 * d1 + d2 * d2 >= distance * distance
 
 

@@ -190,7 +190,7 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
             row[:] = np.inf
             for m in range(capsule_pairs.shape[1]):
                 k, a, b = capsule_pairs[0, m], capsule_pairs[1, m], capsule_pairs[2, m]
-                if apart(mid[a], mid[b], skip_at[k] + reach[a] + reach[b]):
+                if apart(mid, a, mid, b, skip_at[k] + reach[a] + reach[b]):
                     gap = skip_at[k]  # the bounding spheres keep the threshold
                 else:
                     for c in (a, b):
@@ -203,7 +203,7 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
                     row[k] = gap
             for m in range(primitive_checks.shape[0]):
                 g, k, c = primitive_checks[m, 0], primitive_checks[m, 1], primitive_checks[m, 2]
-                if apart(mid[c], primitive_translation[g],
+                if apart(mid, c, primitive_translation, g,
                           skip_at[k] + reach[c] + primitive_reach[g]):
                     gap = skip_at[k]  # the capsule's sphere keeps it from the primitive's
                 else:
