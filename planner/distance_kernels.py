@@ -62,24 +62,30 @@ def segment_distance(p1, q1, p2, q2):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=CACHE)
-def primitive_distance(kind, size, rotation, translation, start, end,
+def primitive_distance(kinds, sizes, rotations, translations, g, ends, c,
                         skip_at):  # pragma: no cover - compiled
-    """:func:`planner.distances.primitive_distances` for one segment (world ends).
+    """:func:`planner.distances.primitive_distances` of segment ``ends[c]`` to primitive ``g``.
 
-    First the bound of the two end tangents alone: for a convex sdf the tangents' slopes grow
+    ``ends[c]`` (2, 3) is in the satellite frame; the primitive's kind, sizes, rotation and
+    translation are rows ``g`` of those arrays. First the bound of the two end tangents alone: for a convex sdf the tangents' slopes grow
     along the segment, so on every piece the larger of its two end tangents lies above the
     larger of the segment's two end tangents, and the pieces' bound is at least this one. If it
     is at least ``skip_at`` it is returned (whatever is above ``skip_at`` counts the same).
+    Arrays by index: a view per call costs more than the arithmetic.
     """
-    s0, s1, s2 = start[0] - translation[0], start[1] - translation[1], start[2] - translation[2]
-    e0, e1, e2 = end[0] - translation[0], end[1] - translation[1], end[2] - translation[2]
+    kind = kinds[g]
+    t0, t1, t2 = translations[g, 0], translations[g, 1], translations[g, 2]
+    s0, s1, s2 = ends[c, 0, 0] - t0, ends[c, 0, 1] - t1, ends[c, 0, 2] - t2
+    e0, e1, e2 = ends[c, 1, 0] - t0, ends[c, 1, 1] - t1, ends[c, 1, 2] - t2
+    r = rotations
     # into the primitive's frame: R^T (x - t)
-    ax = rotation[0, 0] * s0 + rotation[1, 0] * s1 + rotation[2, 0] * s2
-    ay = rotation[0, 1] * s0 + rotation[1, 1] * s1 + rotation[2, 1] * s2
-    az = rotation[0, 2] * s0 + rotation[1, 2] * s1 + rotation[2, 2] * s2
-    dx = (rotation[0, 0] * e0 + rotation[1, 0] * e1 + rotation[2, 0] * e2) - ax
-    dy = (rotation[0, 1] * e0 + rotation[1, 1] * e1 + rotation[2, 1] * e2) - ay
-    dz = (rotation[0, 2] * e0 + rotation[1, 2] * e1 + rotation[2, 2] * e2) - az
+    ax = r[g, 0, 0] * s0 + r[g, 1, 0] * s1 + r[g, 2, 0] * s2
+    ay = r[g, 0, 1] * s0 + r[g, 1, 1] * s1 + r[g, 2, 1] * s2
+    az = r[g, 0, 2] * s0 + r[g, 1, 2] * s1 + r[g, 2, 2] * s2
+    dx = (r[g, 0, 0] * e0 + r[g, 1, 0] * e1 + r[g, 2, 0] * e2) - ax
+    dy = (r[g, 0, 1] * e0 + r[g, 1, 1] * e1 + r[g, 2, 1] * e2) - ay
+    dz = (r[g, 0, 2] * e0 + r[g, 1, 2] * e1 + r[g, 2, 2] * e2) - az
+    size = (sizes[g, 0], sizes[g, 1], sizes[g, 2])
     first, g_first = sdf(kind, size[0], size[1], size[2], ax, ay, az, dx, dy, dz)
     last, g_last = sdf(kind, size[0], size[1], size[2], ax + dx, ay + dy, az + dz,
                         dx, dy, dz)

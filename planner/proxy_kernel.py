@@ -210,10 +210,9 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
                     if not placed[c]:
                         _place(rot, pos, capsule_joint[c], s, capsule_ends[c], ends[c])
                         placed[c] = True
-                    gap = primitive_distance(primitive_kind[g], primitive_size[g],
-                                              primitive_rotation[g], primitive_translation[g],
-                                              ends[c, 0], ends[c, 1], skip_at[k] + radii[c]) \
-                        - radii[c]
+                    gap = primitive_distance(primitive_kind, primitive_size,
+                                             primitive_rotation, primitive_translation, g,
+                                             ends, c, skip_at[k] + radii[c]) - radii[c]
                 if gap < row[k]:
                     row[k] = gap
 
