@@ -67,11 +67,11 @@ def primitive_distance(kinds, sizes, rotations, translations, g, ends, c,
     """:func:`planner.distances.primitive_distances` of segment ``ends[c]`` to primitive ``g``.
 
     ``ends[c]`` (2, 3) is in the satellite frame; the primitive's kind, sizes, rotation and
-    translation are rows ``g`` of those arrays. First the bound of the two end tangents alone: for a convex sdf the tangents' slopes grow
-    along the segment, so on every piece the larger of its two end tangents lies above the
-    larger of the segment's two end tangents, and the pieces' bound is at least this one. If it
-    is at least ``skip_at`` it is returned (whatever is above ``skip_at`` counts the same).
-    Arrays by index: a view per call costs more than the arithmetic.
+    translation are rows ``g`` of those arrays (by index: a view per call costs more than the
+    arithmetic). First the bound of the two end tangents alone: for a convex sdf the tangents'
+    slopes grow along the segment, so on every piece the larger of its two end tangents lies
+    above the larger of the segment's two end tangents, and the pieces' bound is at least this
+    one. If it is at least ``skip_at`` it is returned (whatever is above it counts the same).
     """
     kind = kinds[g]
     t0, t1, t2 = translations[g, 0], translations[g, 1], translations[g, 2]
