@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from planner.optimizers import MultiSwarmPSOParams, minimize_mspso
+from planner.optimizers import MultiSwarmPSOParams, minimize
 from planner.parallel import ParallelObjective
 
 from .common import machine, paper_problem, table
@@ -40,8 +40,11 @@ BUDGET = _PAPER.n_child_swarms * _PAPER.child_size + _PAPER.generations * \
 
 def run_mspso(objective, problem, seed, polish_evaluations=0):
     params = MultiSwarmPSOParams(polish_evaluations=polish_evaluations)
-    result = minimize_mspso(objective, problem.box_lower, problem.box_upper,
-                            np.random.default_rng(seed), params)
+    # as planner.plan.optimize: the polish minimizes F on the accurate rollout (its rows are
+    # evaluated in this process, beside the counted swarm's)
+    result = minimize("mspso", objective, problem.box_lower, problem.box_upper,
+                      np.random.default_rng(seed), params,
+                      polish_objective=problem.fitness if polish_evaluations else None)
     return result.x, result.fun
 
 

@@ -30,7 +30,7 @@ import pinocchio as pin
 from planner import lie
 from planner import rollout as rollout_module
 from planner.coupling import identity_base_configurations
-from planner.grouped import GROUP_SIZE, grouped_maps, grouped_model, trajectory_twists
+from planner.grouped import GROUP_SIZE, grouped_maps, grouped_model, grouped_twists
 from planner.lie import rotation_to_quaternion_wxyz
 from planner.reference import rollout_stepwise
 from planner.rollout import Discretization, rollout
@@ -133,7 +133,7 @@ def stage_table(problem, particles: int, rounds: int) -> str:
             lambda: integrate(maps, rates, padded, robot.total_mass, disc.steps, disc.order, h,
                               pose, False),
         "  the same in vectorized numpy (its statement)":
-            lambda: _numpy_integration(robot, th, thd, disc, h),
+            lambda: _numpy_integration(maps, rates, padded, robot.total_mass, disc, h, pose),
         "whole rollout": lambda: rollout(robot, traj, x, problem.initial_rotation,
                                          task.base_position, disc),
         "rate/acceleration terms (peak_excess)": lambda: problem.limit_violations(x),
@@ -147,13 +147,23 @@ def stage_table(problem, particles: int, rounds: int) -> str:
     return table(["stage", "best [µs/node]", "% of F"], out)
 
 
-def _numpy_integration(robot, th, thd, disc, h) -> None:
-    """Twists, Magnus steps and their exponentials as the numpy passes of the statement."""
-    xi = trajectory_twists(robot, th, thd).reshape(6, th.shape[0], disc.steps,
-                                                   disc.nodes_per_step)
+def _numpy_integration(maps, rates, padded, mass, disc, h, pose) -> np.ndarray:
+    """What the compiled loop does, as the numpy passes of its statement; the final poses.
+
+    The twists of all states, the Magnus steps, their exponentials, then the steps composed.
+    """
+    xi = grouped_twists(maps, rates, mass).reshape(6, -1, padded)[:, :, :disc.nodes]
+    xi = xi.reshape(6, xi.shape[1], disc.steps, disc.nodes_per_step)
     nodes = [np.ascontiguousarray(xi[..., j].transpose(0, 2, 1))
              for j in range(disc.nodes_per_step)]
-    lie.exp_se3_components(rollout_module.magnus_components(nodes, h, disc.order))
+    d_rot, d_pos = lie.exp_se3_components(rollout_module.magnus_components(nodes, h,
+                                                                           disc.order))
+    rot = np.broadcast_to(pose[:, :3, None], (3, 3, xi.shape[1])).copy()
+    pos = np.broadcast_to(pose[:, 3:], (3, xi.shape[1])).copy()
+    for k in range(disc.steps):
+        pos = pos + np.einsum("ijp,jp->ip", rot, d_pos[:, k])
+        rot = np.einsum("ijp,jkp->ikp", rot, d_rot[:, :, k])
+    return rot, pos
 
 
 def profile_text(problem, particles: int, calls: int = 10, top: int = 14) -> str:

@@ -213,7 +213,8 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
         ranked += [_rank(problem, name, y, tolerance_deg, rollout, path) for y in candidates]
         rows += path.rows
     _, _, name, y, miss, fitness = min(ranked, key=lambda r: (r[0], r[1]))
-    return Refinement(y[:m].copy(), y[m:].copy(), fitness, miss, rollout.rows + rows, name)
+    return Refinement(y[:m].copy(), y[m:].copy(), fitness, miss, rollout.rows + rows, name,
+                      float(ranked[0][5]))
 
 
 def _rank(problem, name, y, tolerance_deg, rollout: _Point, path: _Point) -> tuple:

@@ -162,13 +162,18 @@ def trajectory_twists(robot: FreeFlyingRobot, theta, theta_dot) -> np.ndarray:
     """
     n_traj, n_states, n = np.shape(theta)
     raw, rates, padded = grouped_maps(robot, theta, theta_dot)
-    g = GROUP_SIZE
+    xi = grouped_twists(raw, rates, robot.total_mass)
+    return xi.reshape(6, n_traj, padded)[:, :, :n_states]
+
+
+def grouped_twists(raw: np.ndarray, rates: np.ndarray, mass: float) -> np.ndarray:
+    """The base twists (6, N) of every state of :func:`grouped_maps`' ``(maps, rates)``."""
+    g, n = raw.shape[2], rates.shape[1]
     # A_m theta_dot, (6, groups, g) -> (6, N); operands of a fixed layout (see twists_from_maps).
     h = np.einsum("gikj,gkj->igk", raw[..., 6:], rates.reshape(-1, g, n)).reshape(6, -1)
     entry_rows, entry_cols = _GROUPED_ENTRIES
     entries = raw[:, entry_rows, :, entry_cols].reshape(len(entry_rows), -1)  # (27, N)
-    xi = _twists_about_group_com(h, entries, robot.total_mass)
-    return xi.reshape(6, n_traj, padded)[:, :, :n_states]
+    return _twists_about_group_com(h, entries, mass)
 
 
 #: Entries (row, column) of the base block gathered by :func:`trajectory_twists`:

@@ -25,7 +25,6 @@ numpy over the joint placements and axes.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import coal
@@ -218,10 +217,19 @@ class CapsuleProxy:
             out[:, caps] = world.transpose(1, 2, 0).reshape(3, caps.size, 2, batch)
         return out
 
-    @functools.cached_property
+    @property
     def arrays(self) -> ProxyArrays:
-        """The proxy flattened for the compiled loop of :mod:`planner.proxy_kernel`."""
-        return proxy_arrays(self, _joint_axis)
+        """The proxy flattened for the compiled loop of :mod:`planner.proxy_kernel`.
+
+        Kept with a copy of the model it was made from, and made again when the model has
+        changed in place since (``pin.Model ==``, about 1 us), as :meth:`numpy_distances`
+        reads the model's joints at every call.
+        """
+        held = self.__dict__.get("_arrays")
+        if held is None or held[0] != self.model:
+            held = self.__dict__["_arrays"] = (pin.Model(self.model),
+                                               proxy_arrays(self, _joint_axis))
+        return held[1]
 
     def distances(self, theta) -> np.ndarray:
         """Proxy distance of every pair at joint states theta (..., n): shape (..., K) [m].

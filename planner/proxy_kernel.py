@@ -154,6 +154,8 @@ def proxy_shortfall(arrays: ProxyArrays, theta: np.ndarray, thresholds: np.ndarr
     """
     theta = kernel_array(theta)
     n_paths, n_times, n = theta.shape
+    if n_paths * n_times == 0:
+        return np.zeros((n_paths, arrays.n_pairs))
     distances = np.empty((n_paths * n_times, arrays.n_pairs))
     _distances(theta.reshape(-1, n), *arrays.arguments(),
                kernel_array(thresholds), _workspace(arrays), distances)
@@ -187,6 +189,12 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
                     mid[c, i] = mids[c, i, s]
                 placed[c] = False
             row = out[first + s]
+            finite = True
+            for column in range(theta.shape[1]):
+                finite = finite and np.isfinite(theta[first + s, column])
+            if not finite:
+                row[:] = np.nan  # as the numpy statement says: no distance
+                continue
             row[:] = np.inf
             for m in range(capsule_pairs.shape[1]):
                 k, a, b = capsule_pairs[0, m], capsule_pairs[1, m], capsule_pairs[2, m]

@@ -61,6 +61,8 @@ class Refinement:
     start : str
         Which start gave the plan (``"swarm"`` or ``"paper"``), or ``"none"`` if no start
         improved on the given plan.
+    start_fitness : float or None
+        F of the given plan on the accurate rollout (result.json ``refine.start_fitness``).
     """
 
     shape: np.ndarray
@@ -69,6 +71,7 @@ class Refinement:
     miss: float
     evaluations: int
     start: str
+    start_fitness: float | None = None
 
 
 class _Cached:
@@ -185,7 +188,7 @@ def refine(problem, shape, theta_final, fitness: float, values=None) -> Refineme
         if np.isfinite(f) and miss <= problem.reach_tolerance and f < best.fitness:
             best = Refinement(shape_found, theta, f, miss, 0, name)
     return Refinement(best.shape, best.theta_final, best.fitness, best.miss,
-                      cached.evaluations + settling, best.start)
+                      cached.evaluations + settling, best.start, float(fitness))
 
 
 def _settled(problem, y, lower, upper):

@@ -44,7 +44,9 @@ def _search(plan: Plan) -> dict:
         },
         "interrupted": bool(plan.interrupted),
         "refine": None if plan.refinement is None else {
-            "start_fitness": float(opt.fun), "fitness": plan.refinement.fitness,
+            "start_fitness": float(opt.fun if plan.refinement.start_fitness is None
+                                   else plan.refinement.start_fitness),
+            "fitness": plan.refinement.fitness,
             "evaluations": plan.refinement.evaluations, "start": plan.refinement.start},
     }
 

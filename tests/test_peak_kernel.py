@@ -8,10 +8,12 @@ from planner.families.paper import PEAK_SUBINTERVALS, PaperFamily, peak_bounds
 
 @pytest.fixture(params=[8.0, 2.5])
 def family(request):
-    """The paper arm's family at 8 s and, to break the limits often, at 2.5 s."""
-    lower, upper = np.full(6, -np.pi), np.full(6, np.pi)
-    return PaperFamily(theta_initial=np.zeros(6), theta_final=np.array([0.3, -0.8, 1.1, 0.2,
-                                                                        -0.4, 0.9]),
+    """A family at 8 s and, to break the limits often, at 2.5 s; asymmetric limits and a start
+    off their centre, so that s_0 and D2 are not 0."""
+    lower = np.array([-np.pi, -2.0, -1.5, -3.0, -2.5, -1.0])
+    upper = np.array([np.pi, 2.5, 2.0, 1.0, 2.5, 3.0])
+    return PaperFamily(theta_initial=np.array([0.5, -1.2, 0.4, -2.0, 1.0, 0.0]),
+                       theta_final=np.array([0.3, -0.8, 1.1, 0.2, -0.4, 0.9]),
                        lower=lower, upper=upper, duration=request.param)
 
 
@@ -53,3 +55,19 @@ def test_per_row_final_joints(family, rng):
                       PEAK_SUBINTERVALS, family.s_initial)
     for fast, r in zip(family.peak_derivative_bounds(x, theta_final=theta), ref):
         np.testing.assert_allclose(fast, r, rtol=1e-13)
+    limits = np.quantile(ref[0], 0.8, axis=0), np.quantile(ref[1], 0.8, axis=0)
+    excess = family.peak_excess(x, *limits, theta_final=theta)
+    for f, r, limit in zip(excess, ref, limits):
+        np.testing.assert_allclose(f, np.maximum(r - limit, 0).sum(-1), rtol=1e-12, atol=1e-14)
+
+
+def test_bounds_hold_the_dense_peaks(family, rng):
+    # the numpy statement is itself checked against dense grids in test_limits.py; here the
+    # kernel directly: its bounds are >= the peaks on 4001 samples
+    x = rng.uniform(-5, 5, (20, 12))
+    t = np.linspace(0.0, family.duration, 4001)
+    _, rate, acc = family.evaluate(x, t, derivatives=2)
+    bound_rate, bound_acc = family.peak_derivative_bounds(x)
+    assert np.all(bound_rate >= np.abs(rate).max(axis=1))
+    assert np.all(bound_acc >= np.abs(acc).max(axis=1))
+    assert np.all(bound_rate <= 1.1 * np.abs(rate).max(axis=1) + 1e-9)  # and stay tight

@@ -234,6 +234,18 @@ def test_a_polish_objective_is_what_the_polish_minimizes(name):
     np.testing.assert_array_equal(accurate.batches[0], swarm.x[None])  # re-scored first
     assert result.polish.start_fun == quadratic(swarm.x[None])[0] != swarm.fun
     assert result.fun == quadratic(result.x[None])[0] <= result.polish.start_fun
-    assert result.polish.evaluations == len(accurate.rows) <= 400
+    assert result.polish.evaluations == len(accurate.rows) <= 400 + 1  # + the re-scoring
     assert result.evaluations == swarm.evaluations + result.polish.evaluations
     assert result.fun < quadratic(swarm.x[None])[0] - 1.0  # and it did polish
+
+
+def test_keyboard_interrupt_while_rescoring_keeps_the_swarm_result():
+    def interrupted(X):
+        raise KeyboardInterrupt
+
+    swarm = run("pso", quadratic, small("pso", polish_evaluations=0))
+    result = minimize("pso", quadratic, LOWER, UPPER, np.random.default_rng(4),
+                      small("pso", polish_evaluations=400), polish_objective=interrupted)
+    assert result.status == "interrupted" and result.polish is None
+    np.testing.assert_array_equal(result.x, swarm.x)
+    assert result.fun == swarm.fun and result.evaluations == swarm.evaluations

@@ -1,5 +1,7 @@
 """The compiled proxy (planner.proxy_kernel) against its numpy statement (planner.proxy)."""
 
+import re
+
 import numpy as np
 import pytest
 from conftest import PAPER_URDF
@@ -10,11 +12,25 @@ from planner.proxy import build_proxy
 from planner.robot import load_robot
 
 
-@pytest.fixture(scope="module", params=["paper", "ur5", "panda"])
+def odd_joints_urdf(folder):
+    """The paper arm with an unaligned axis (joint 2), a negative one (3), a prismatic (4)."""
+    text = PAPER_URDF.read_text()
+    axes = iter(['<axis xyz="0 0 1"/>', '<axis xyz="0.6 0 0.8"/>', '<axis xyz="0 -1 0"/>'])
+    text = re.sub(r'<axis xyz="0 0 1"/>', lambda m: next(axes, m.group(0)), text)
+    text = text.replace('<joint name="joint4" type="revolute">',
+                        '<joint name="joint4" type="prismatic">')
+    path = folder / "odd_joints.urdf"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module", params=["paper", "ur5", "panda", "odd joints"])
 def proxy(request, tmp_path_factory):
-    """The paper arm (satellite cylinder), the mounted UR5 and Panda (boxes on the satellite)."""
-    urdf = PAPER_URDF if request.param == "paper" else mount_arm(
-        request.param, tmp_path_factory.mktemp(request.param))
+    """The paper arm (satellite cylinder), the mounted UR5 and Panda (boxes on the satellite),
+    and the paper arm with unaligned, negative and prismatic joints (every kinematics branch)."""
+    folder = tmp_path_factory.mktemp(request.param.replace(" ", "_"))
+    urdf = {"paper": lambda: PAPER_URDF, "odd joints": lambda: odd_joints_urdf(folder)}.get(
+        request.param, lambda: mount_arm(request.param, folder))()
     return build_proxy(build_collision_model(load_robot(urdf)))
 
 
@@ -49,3 +65,16 @@ def test_shortfall_skips_only_pairs_that_keep_the_threshold(proxy, threshold):
     np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
     if threshold >= 0.3:
         assert (ref > 0).any()
+
+
+def test_empty_batches_and_non_finite_states(proxy):
+    n = proxy.model.nq - 7
+    assert proxy.distances(np.zeros((0, n))).shape == (0, proxy.n_pairs)
+    assert proxy.shortfall(np.zeros((0, 32, n)), np.zeros(proxy.n_pairs)).shape == \
+        (0, proxy.n_pairs)
+    np.testing.assert_array_equal(proxy.shortfall(np.zeros((2, 0, n)), np.zeros(proxy.n_pairs)),
+                                  0.0)
+    theta = states(proxy, 3, 4)
+    theta[1, 0], theta[2, -1] = np.nan, np.inf
+    d = proxy.distances(theta)
+    assert np.all(np.isfinite(d[0])) and np.all(np.isnan(d[1:]))  # never "clear"

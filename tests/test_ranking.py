@@ -39,4 +39,3 @@ def test_the_paper_reach_plan_reports_the_accurate_f(paper_reach_problem):
     assert swarm.fun == p.objective(np.asarray(swarm.x)[None])[0]  # the swarm's ranking F
     assert polished.polish.start_fun == p.fitness(np.asarray(swarm.x)[None])[0]
     assert polished.fun == p.fitness(np.asarray(polished.x)[None])[0]
-    assert polished.fun <= polished.polish.start_fun

@@ -36,7 +36,7 @@ def numpy_rollout(robot, family, x, rotation, position, disc):
                                   Discretization(9, 4)])
 def test_fused_rollout_equals_the_numpy_statement(paper_problem, rng, disc):
     p = paper_problem
-    x = rng.uniform(-5, 5, (13, p.shape_dimension))  # 13: not a multiple of any group size
+    x = rng.uniform(-5, 5, (13, p.shape_dimension))  # 7 steps: 21 nodes padded to 24
     rot0 = p.initial_rotation
     fast = rollout(p.robot, p.trajectory, x, rot0, p.task.base_position, disc, record=True)
     ref_rot, ref_pos = numpy_rollout(p.robot, p.trajectory, x, rot0, p.task.base_position,

@@ -47,8 +47,8 @@ class PolishResult:
     start_fun : float
         Objective value at the start point (the swarm's best).
     evaluations : int
-        Objective evaluations (rows) spent, a multiple of ``D + 1`` (plus the one that rescores
-        the start, see :func:`polish_result`) and at most the budget.
+        Objective evaluations (rows) spent, a multiple of ``D + 1`` and at most the budget (plus
+        the one that rescores the start, see :func:`polish_result`).
     iterations : int
         Completed L-BFGS-B iterations.
     status : str
@@ -218,8 +218,9 @@ def polish_result(
     max_evaluations : int
         The polish budget (rows), ``>= 0``.
     rescore : bool
-        ``objective`` is not the swarm's: the best point is evaluated on it first (one row of
-        the budget), and ``fun`` is its value there even if the polish finds nothing better.
+        ``objective`` is not the swarm's: the best point is evaluated on it first (one row more
+        than the budget), and ``fun`` is its value there even if the polish finds nothing
+        better (so it may exceed ``history[-1].min()``, the swarm's values).
 
     Returns
     -------
@@ -229,8 +230,14 @@ def polish_result(
         return result
     start_fun, spent = result.fun, 0
     if rescore:
-        start_fun, spent = float(evaluate(objective, np.asarray(result.x)[None])[0]), 1
-    done = polish(objective, result.x, start_fun, lower, upper, max_evaluations - spent)
+        try:
+            start_fun, spent = float(evaluate(objective, np.asarray(result.x)[None])[0]), 1
+        except KeyboardInterrupt:  # the swarm had ended: keep its result, unpolished
+            return dataclasses.replace(
+                result, status="interrupted",
+                message=f"KeyboardInterrupt before the polish (the swarms had ended: "
+                        f"{result.message})")
+    done = polish(objective, result.x, start_fun, lower, upper, max_evaluations)
     done = dataclasses.replace(done, evaluations=done.evaluations + spent)
     changes = {"x": done.x, "fun": done.fun, "evaluations": result.evaluations + done.evaluations,
                "polish": done}

@@ -107,7 +107,8 @@ def minimize(optimizer, objective: Objective, lower, upper, rng: np.random.Gener
         its objective calls (progress).
     polish_objective : callable, optional
         What the polish minimizes, if not ``objective``: e.g. an accurate version of a cheaper
-        objective the swarm ranks by. The swarm's best is evaluated on it once first.
+        objective the swarm ranks by. The swarm's best is evaluated on it once first (a row
+        beside the polish budget), and ``fun`` is then that objective's value.
 
     Returns
     -------

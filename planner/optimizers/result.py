@@ -78,7 +78,8 @@ class OptimizeResult:
         The local refinement of the swarms' best point that ended the run
         (:mod:`planner.optimizers.polish`); ``None`` if there was none (budget 0, or the run
         was interrupted before it). `x`, `fun` and `evaluations` include it; `history` does
-        not, so ``fun <= history[-1].min()``.
+        not, so ``fun <= history[-1].min()`` (unless the polish minimized another objective,
+        ``polish_objective`` of :func:`planner.optimizers.minimize`: then ``fun`` is its value).
     """
 
     x: np.ndarray
