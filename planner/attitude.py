@@ -8,10 +8,11 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
 1. minimize ``||dq(y)||^2`` (dq the vector part of the error quaternion of eq. (3.15), so
    ``||dq|| = sin(phi / 2)`` for a final attitude change phi) subject to the end effector on
    the target (3 equalities: exact reach), ``|theta_dot|, |theta_ddot| <= limits`` (per joint,
-   the peak over the constraint grid, with a relative margin :data:`LIMIT_MARGIN`), every
-   checked pair of bodies at least its clearance threshold apart at each of the clearance
-   term's samples (proxy distances; a pair the start plan already brings closer must come no
-   closer than it does there) and y in the family's box and the joint limits. Measured on the
+   the family's provable peak bound, with a relative margin :data:`LIMIT_MARGIN`), every
+   checked pair of bodies at least its clearance threshold apart at each of
+   :data:`CONSTRAINT_SAMPLES` times (proxy distances; a pair the start plan already brings
+   closer must come no closer than it does there) and y in the family's box and the joint
+   limits. Measured on the
    paper case with the B-spline family (K = 4): about 30 iterations to 1e-10 deg, where F with
    the attitude as one weighted term stalls at tenths of a degree (issue 13);
 2. from a phase-1 plan within eps / 2, minimize the rest of F (F less its attitude and reach
@@ -19,13 +20,16 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
    to ``||dq|| <= sin(eps / 4)`` and the same constraints.
 
 The rollout quantities (F, dq, ee) and their Jacobians come from one batched central-difference
-call per point (:mod:`planner.gradients`); the limit and clearance constraints need the joint
-path only (no rollout). A few minimum-norm Gauss-Newton steps on Theta_d then put the end
-effector within the reach tolerance (1e-9 m). Of all results the feasible one with the least
-rest of F is kept, else the one with the least attitude change.
+call per point (:mod:`planner.gradients`; one-sided at the box's bounds, where Theta_d may
+sit); the limit and clearance constraints need the joint path only (no rollout). A few
+minimum-norm Gauss-Newton steps on Theta_d then put the end effector within the reach tolerance
+(1e-9 m). Of all results the feasible one with the least rest of F is kept, else the one with
+the least attitude change.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import scipy.optimize
@@ -35,7 +39,7 @@ from .gradients import central_differences
 from .objective import attitude_degrees
 from .refine import Refinement
 
-#: Relative slack on the limits the constraints keep (rounding, a grid that sees the peak).
+#: Relative slack on the limits the constraints keep (rounding).
 LIMIT_MARGIN = 1e-3
 #: Unit of the end-effector equality constraints [m] (1 cm: residuals of order 1).
 EE_SCALE = 1e-2
@@ -45,8 +49,8 @@ ATTITUDE_UNIT = 1e-3
 #: SLSQP iterations of phase 2 at most (the base position is mostly fixed by momentum and the
 #: target: measured on the paper case, 300 iterations lower F by < 1 %).
 REST_ITERATIONS = 50
-#: Samples of the rate/acceleration/clearance constraints along the path (smooth constraints for
-#: SLSQP; the saved plan's limits are then checked densely, planner.limits.check_limits).
+#: Samples of the clearance constraints along the path (smooth constraints for SLSQP; the saved
+#: plan is then checked densely by coal, planner.outcome).
 CONSTRAINT_SAMPLES = 101
 #: SLSQP iterations of the attitude phase (least ||dq||^2; about 28 are needed on the paper case).
 MAX_ITERATIONS = 300
@@ -55,8 +59,8 @@ MAX_ITERATIONS = 300
 class _Point:
     """A function's value and central-difference Jacobian at the last point asked, each once."""
 
-    def __init__(self, function):
-        self.function, self.rows = function, 0
+    def __init__(self, function, bounds=None):
+        self.function, self.rows, self.bounds = function, 0, bounds
         self.values, self.jacobians = {}, {}
 
     def value(self, y: np.ndarray) -> np.ndarray:
@@ -68,10 +72,11 @@ class _Point:
         return self.values[key]
 
     def jacobian(self, y: np.ndarray) -> np.ndarray:
-        """Its Jacobian at y, one batch of 2D + 1 rows."""
+        """Its Jacobian at y, one batch of 2D + 1 rows (none outside ``bounds``)."""
         key = y.tobytes()
         if key not in self.jacobians:
-            jac = central_differences(self.function, y)
+            box = (None, None) if self.bounds is None else (self.bounds.lb, self.bounds.ub)
+            jac = central_differences(self.function, y, lower=box[0], upper=box[1])
             self.jacobians = {key: jac.matrix}
             self.values = {key: jac.value}
             self.rows += jac.rows
@@ -81,23 +86,29 @@ class _Point:
 def _path_constraints(problem, start=None):
     """``g(Y) (P, c) >= 0``: the rate/acceleration limits and the clearance of rows Y.
 
+    The limits are kept by the family's provable peak bounds
+    (:meth:`~planner.trajectory.TrajectoryFamily.peak_derivative_bounds`, as in
+    :mod:`planner.refine`): they hold at every t, so F's rate and acceleration terms (the
+    excess of the same bounds) are zero on a feasible plan. The clearance is sampled at
+    :data:`CONSTRAINT_SAMPLES` times, not the swarm term's 32: measured on the paper case,
+    with 32 samples SLSQP swung link6 7.5 mm into the satellite between two of them (coal).
     A pair whose proxy distance along the ``start`` row (y) is already below its threshold
     must only come no closer than that (the capsule proxy over-covers the bodies: on the UR5
     the IK solution itself has proxy capsules 14 mm deep, the exact geometry 13 mm apart).
     """
     m = problem.shape_dimension
     family, task = problem.trajectory, problem.task
-    t = np.linspace(0.0, task.duration, CONSTRAINT_SAMPLES)
     slack = 1.0 - LIMIT_MARGIN
     term, thresholds = problem.clearance_term, problem.clearance_thresholds
+    if term is not None:
+        term = dataclasses.replace(term, samples=CONSTRAINT_SAMPLES)
     if term is not None and start is not None:
         along = term.distances(family, start[None, :m], start[None, m:])[0].min(axis=0)
         thresholds = np.minimum(thresholds, along)
 
     def g(rows):
-        _, rate, acc = family.evaluate(rows[:, :m], t, 2, theta_final=rows[:, m:])
-        out = [slack - np.abs(rate).max(axis=1) / task.rate_limit,
-               slack - np.abs(acc).max(axis=1) / task.acceleration_limit]
+        rate, acc = family.peak_derivative_bounds(rows[:, :m], rows[:, m:])
+        out = [slack - rate / task.rate_limit, slack - acc / task.acceleration_limit]
         if term is not None:
             d = term.distances(family, rows[:, :m], rows[:, m:])
             out.append(((d[:, 1:] - thresholds) / max(term.clearance, 1e-3)).reshape(len(d), -1))
@@ -192,7 +203,7 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
     box = problem.trajectory.shape_box(problem.search_bound)
     lo_j, hi_j = problem.final_joint_bounds
     bounds = scipy.optimize.Bounds(np.concatenate([box[0], lo_j]), np.concatenate([box[1], hi_j]))
-    rollout = _Point(_rollout_function(problem))
+    rollout = _Point(_rollout_function(problem), bounds)
     given = np.concatenate([shape, theta_final])
     starts = {"swarm": given}
     paper = None if problem.ik is None else np.concatenate([problem.trajectory.neutral_shape(),
@@ -202,10 +213,10 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
     scale = np.sin(np.radians(tolerance_deg) / 4.0)  # half the tolerance: a margin
     rows = 0
     ranked = [_rank(problem, "none", given, tolerance_deg, rollout,
-                    _Point(_path_constraints(problem, given)))]
+                    _Point(_path_constraints(problem, given), bounds))]
     for name, y0 in starts.items():
         y0 = np.clip(y0, bounds.lb, bounds.ub)
-        path = _Point(_path_constraints(problem, y0))
+        path = _Point(_path_constraints(problem, y0), bounds)
         y = _least_attitude(y0, bounds, rollout, path)
         candidates = [y]
         if np.linalg.norm(rollout.value(y)[1:4]) <= scale and path.value(y).min() >= 0.0:

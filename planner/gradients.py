@@ -47,18 +47,34 @@ def _steps(y: np.ndarray, relative: float) -> np.ndarray:
     return relative * np.maximum(np.abs(y), 1.0)
 
 
-def central_differences(function, y, relative_step: float = CENTRAL_STEP) -> Jacobian:
+def central_differences(function, y, relative_step: float = CENTRAL_STEP, lower=None,
+                        upper=None) -> Jacobian:
     """Value and Jacobian of ``function`` ((P, D) -> (P, k)) at y, in one batch of 2D + 1 rows.
 
     Error O(h^2) in the step h = ``relative_step`` max(|y_i|, 1), plus rounding O(eps / h).
+    With ``lower`` / ``upper`` (D,) no row leaves the box: a variable within h of a bound is
+    differenced one-sided, inwards, to the same order (``(-3 f(y) + 4 f(y + a) - f(y + 2a))
+    / 2a``, a = -h at the upper bound, +h at the lower), in the same 2D + 1 rows. The local
+    stages need it: the paper family's Theta_d is ``D2 + D1 sin s`` and has no value past a
+    joint limit (NaN), and SLSQP drives Theta_d onto its limit (paper case: the last joint at
+    +pi), where a central step would leave the box.
     """
     y = np.asarray(y, dtype=float).reshape(-1)
     h = _steps(y, relative_step)
-    shifts = np.diag(h)
-    rows = np.vstack([y[None], y + shifts, y - shifts])
+    up = np.zeros(y.size, bool) if upper is None else y + h > np.asarray(upper, float)
+    down = np.zeros(y.size, bool) if lower is None else y - h < np.asarray(lower, float)
+    down &= ~up
+    side = up | down
+    first = np.where(up, -h, h)
+    second = np.where(up, -2.0 * h, np.where(down, 2.0 * h, -h))
+    rows = np.vstack([y[None], y + np.diag(first), y + np.diag(second)])
     values = np.asarray(function(rows), dtype=float).reshape(rows.shape[0], -1)
     d = y.size
-    slope = (values[1:d + 1] - values[d + 1:]) / (2.0 * h[:, None])
+    f0, fa, fb = values[0], values[1:d + 1], values[d + 1:]
+    slope = (fa - fb) / (2.0 * h[:, None])
+    if side.any():
+        one_sided = (4.0 * fa[side] - 3.0 * f0[None] - fb[side]) / (2.0 * first[side, None])
+        slope[side] = one_sided
     return Jacobian(value=values[0], matrix=slope.T, rows=rows.shape[0])
 
 

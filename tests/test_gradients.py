@@ -42,6 +42,28 @@ def test_differences_match_an_analytic_jacobian():
     assert calls == [7, 4] and central.rows == 7 and forward.rows == 4  # one batch each
 
 
+def test_differences_stay_in_the_box_at_its_bounds():
+    """A function undefined outside the box (as Theta_d past a joint limit), at a point on its
+    upper bound and one on its lower bound: one-sided steps inwards, the same accuracy."""
+    lower, upper = np.array([-1.0, -2.0, -3.0]), np.array([0.7, 2.0, 3.0])
+    y = np.array([0.7, -2.0 + 1e-9, 2.1])
+
+    def inside_only(rows):
+        out = analytic(rows)
+        out[np.any((rows < lower) | (rows > upper), axis=1)] = np.nan
+        return out
+
+    assert not np.all(np.isfinite(central_differences(inside_only, y).matrix))
+    bounded = central_differences(inside_only, y, lower=lower, upper=upper)
+    assert bounded.rows == 7
+    np.testing.assert_allclose(bounded.matrix, analytic_jacobian(y), rtol=1e-8, atol=1e-9)
+    # away from the bounds the stencil is the central one
+    inner = np.array([0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(central_differences(analytic, inner).matrix,
+                                  central_differences(analytic, inner, lower=lower,
+                                                      upper=upper).matrix)
+
+
 @pytest.fixture(scope="module")
 def bspline_problem(paper_robot, paper_task):
     return build_problem(paper_robot, paper_task, trajectory="bspline",
