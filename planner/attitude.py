@@ -9,10 +9,10 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
    ``||dq|| = sin(phi / 2)`` for a final attitude change phi) subject to the end effector on
    the target (3 equalities: exact reach), ``|theta_dot|, |theta_ddot| <= limits`` (per joint,
    the family's provable peak bound, with a relative margin :data:`LIMIT_MARGIN`), every
-   checked pair of bodies at least its clearance threshold apart at each of
-   :data:`CONSTRAINT_SAMPLES` times (proxy distances; a pair the start plan already brings
-   closer must come no closer than it does there) and y in the family's box and the joint
-   limits. Measured on the
+   checked pair of bodies at least its clearance threshold apart at each time of the
+   clearance term's grid refined :data:`CLEARANCE_REFINEMENT` times (proxy distances; a pair
+   the start plan already brings closer must come no closer than it does there) and y in the
+   family's box and the joint limits. Measured on the
    paper case with the B-spline family (K = 4): about 30 iterations to 1e-10 deg, where F with
    the attitude as one weighted term stalls at tenths of a degree (issue 13);
 2. from a phase-1 plan within eps / 2, minimize the rest of F (F less its attitude and reach
@@ -49,9 +49,10 @@ ATTITUDE_UNIT = 1e-3
 #: SLSQP iterations of phase 2 at most (the base position is mostly fixed by momentum and the
 #: target: measured on the paper case, 300 iterations lower F by < 1 %).
 REST_ITERATIONS = 50
-#: Samples of the clearance constraints along the path (smooth constraints for SLSQP; the saved
+#: Clearance constraint samples per interval of the swarm's clearance term (its 32 times are
+#: among them, so F's clearance term is zero on a plan that keeps the constraints; the saved
 #: plan is then checked densely by coal, planner.outcome).
-CONSTRAINT_SAMPLES = 101
+CLEARANCE_REFINEMENT = 4
 #: SLSQP iterations of the attitude phase (least ||dq||^2; about 28 are needed on the paper case).
 MAX_ITERATIONS = 300
 
@@ -89,9 +90,10 @@ def _path_constraints(problem, start=None):
     The limits are kept by the family's provable peak bounds
     (:meth:`~planner.trajectory.TrajectoryFamily.peak_derivative_bounds`, as in
     :mod:`planner.refine`): they hold at every t, so F's rate and acceleration terms (the
-    excess of the same bounds) are zero on a feasible plan. The clearance is sampled at
-    :data:`CONSTRAINT_SAMPLES` times, not the swarm term's 32: measured on the paper case,
-    with 32 samples SLSQP swung link6 7.5 mm into the satellite between two of them (coal).
+    excess of the same bounds) are zero on a feasible plan. The clearance is sampled on the
+    clearance term's grid with each interval split in :data:`CLEARANCE_REFINEMENT` (125
+    times for the term's 32): measured on the paper case, on the 32 samples alone SLSQP swung
+    link6 7.5 mm into the satellite between two of them (coal).
     A pair whose proxy distance along the ``start`` row (y) is already below its threshold
     must only come no closer than that (the capsule proxy over-covers the bodies: on the UR5
     the IK solution itself has proxy capsules 14 mm deep, the exact geometry 13 mm apart).
@@ -101,7 +103,8 @@ def _path_constraints(problem, start=None):
     slack = 1.0 - LIMIT_MARGIN
     term, thresholds = problem.clearance_term, problem.clearance_thresholds
     if term is not None:
-        term = dataclasses.replace(term, samples=CONSTRAINT_SAMPLES)
+        term = dataclasses.replace(
+            term, samples=(term.samples - 1) * CLEARANCE_REFINEMENT + 1)
     if term is not None and start is not None:
         along = term.distances(family, start[None, :m], start[None, m:])[0].min(axis=0)
         thresholds = np.minimum(thresholds, along)

@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from planner.api import load_problem
 from planner.assemble import build_problem
 from planner.attitude import attitude_first
 from planner.config import load_settings
@@ -87,3 +88,25 @@ def test_the_cli_writes_a_plan_that_keeps_the_attitude(tmp_path, paper_robot):
     assert np.linalg.norm(doc["ee_error"]) <= 1e-6
     assert doc["collision_free"] is True and doc["warnings"] == []
     assert doc["terms"]["rate"] == doc["terms"]["acceleration"] == 0.0
+
+
+def test_the_paper_family_stage_keeps_reach_limits_and_clearance_on_its_bounds():
+    """The paper family from the paper's start: SLSQP drives the last joint's Theta_d onto its
+    limit (+pi), where a central difference has no value past it; the result must still be
+    on target, within the provable limits and clear at the clearance term's own samples (F's
+    rate, acceleration and clearance terms zero) and collision-free on coal's dense check."""
+    problem = dataclasses.replace(load_problem(), attitude_tolerance_deg=1.0)
+    lower, upper = problem.final_joint_bounds
+    start = problem.trajectory.neutral_shape()
+    found = attitude_first(problem, start, problem.ik.joints, 1.0)
+    assert found.start == "swarm"  # the given plan is the paper's start: one start
+    assert np.any(np.isclose(found.theta_final, upper, atol=1e-9, rtol=0.0)
+                  | np.isclose(found.theta_final, lower, atol=1e-9, rtol=0.0))
+    ev = problem.evaluate_path(found.shape[None], found.theta_final[None])
+    assert ev.reach_miss[0] <= problem.reach_tolerance
+    assert ev.terms["rate"][0] == ev.terms["acceleration"][0] == ev.terms["clearance"][0] == 0.0
+    start_ev = problem.evaluate_path(start[None], problem.ik.joints[None])
+    assert attitude_degrees(ev.terms["attitude"][0]) < attitude_degrees(
+        start_ev.terms["attitude"][0])
+    over, clearance = dense_check(problem, found.shape, found.theta_final)
+    assert over <= 1.0 and clearance.collision_free
