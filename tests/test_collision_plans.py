@@ -5,13 +5,15 @@ times (planner.export.resample, not the saved samples) and coal distances throug
 
 One plan per case, shared by the tests of that case (module-scoped): the paper's case, the paper's
 case at t_f = 4 s (where the acceleration limit is active), ``--robot ur5`` and ``--robot panda``
-with their default configs, the default 40 generations and the refine (measured: about 11-40 s
+with their default configs, and the paper's case with the B-spline family
+(configs/paper_bspline.toml); the default 40 generations and the refine (measured: about 11-40 s
 per plan on the 2-core machine, depending on its load; docs/collision.md).
 """
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,8 +27,10 @@ from planner.solve import main
 SAMPLES = 2001
 #: Relative tolerance of the limit checks (planner.limits.LIMIT_TOLERANCE).
 TOLERANCE = 1e-9
+#: configs/paper_bspline.toml: the paper's case with the B-spline family.
+PAPER_BSPLINE = Path(__file__).resolve().parents[1] / "configs" / "paper_bspline.toml"
 CASES = {"paper": [], "paper-4s": ["duration = 4.0"], "ur5": ["--robot", "ur5"],
-         "panda": ["--robot", "panda"]}
+         "panda": ["--robot", "panda"], "paper-bspline": ["--config", str(PAPER_BSPLINE)]}
 
 
 @pytest.fixture(scope="module", params=list(CASES))
@@ -96,6 +100,27 @@ def test_peak_rates_and_accelerations_are_within_the_per_joint_limits(plan):
     if case == "panda":  # its own URDF rates, not the paper's one limit
         np.testing.assert_allclose(rate_limit, robot.velocity_limit)
         assert len(set(rate_limit.tolist())) == 2
+
+
+def test_the_paper_bspline_plan_restores_the_base(plan):
+    """Issue 11's paper-case figures, exact reach, paper weights, limits and clearance, from the
+    saved trajectory's last sample recomputed with Pinocchio: the end effector on the target,
+    the base attitude within 1 deg and its position within 25 mm of where they started."""
+    case, doc, robot, _, _ = plan
+    if case != "paper-bspline":
+        pytest.skip("the paper family keeps about 1.2 deg (docs/paper-notes.md)")
+    assert doc["reach"] == "exact" and doc["trajectory_family"]["kind"] == "bspline"
+    traj = doc["trajectory"]
+    q = robot.configuration(traj["base_position"][-1], traj["base_quaternion_wxyz"][-1],
+                            traj["joints"][-1])
+    assert np.linalg.norm(robot.ee_position(q) - np.asarray(doc["ee_target"])) <= 1e-6
+    w0 = np.asarray(doc["base_initial"]["quaternion_wxyz"])
+    w1 = np.asarray(traj["base_quaternion_wxyz"][-1])
+    turned = np.degrees(2.0 * np.arccos(min(1.0, abs(float(w0 @ w1)))))
+    assert turned <= 1.0
+    moved = np.subtract(traj["base_position"][-1], doc["base_initial"]["position"])
+    assert np.linalg.norm(moved) <= 0.025
+    assert doc["terms"]["rate"] == doc["terms"]["acceleration"] == doc["terms"]["clearance"] == 0
 
 
 #: Beside the satellite, 0.15 m below its top face and 0.17 m outside its side: the paper arm
