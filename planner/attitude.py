@@ -182,6 +182,28 @@ def _least_rest(y0, bounds, scale: float, rollout: _Point, path: _Point):
                      bounds, _constraints(rollout, path, scale), 1e-10, REST_ITERATIONS)
 
 
+def _bounds(problem) -> scipy.optimize.Bounds:
+    """The box of y = [shape, Theta_d]: the family's search box and the joint limits."""
+    box = problem.trajectory.shape_box(problem.search_bound)
+    lo_j, hi_j = problem.final_joint_bounds
+    return scipy.optimize.Bounds(np.concatenate([box[0], lo_j]), np.concatenate([box[1], hi_j]))
+
+
+def least_attitude(problem, shape, theta_final) -> np.ndarray:
+    """Phase 1 alone from one start: the path variables ``y = [shape, Theta_d]`` it ends at.
+
+    The least ``||dq||`` subject to the end effector on target, the limits and the clearance
+    (every pair at least its full threshold apart, the start's own distances not counted), put
+    on target by the Gauss-Newton steps; no F. For studies of the local optima (e.g.
+    ``python -m bench.branches``); the stage itself is :func:`attitude_first`.
+    """
+    bounds = _bounds(problem)
+    rollout = _Point(_rollout_function(problem), bounds)
+    y0 = np.clip(np.concatenate([shape, theta_final]), bounds.lb, bounds.ub)
+    y = _least_attitude(y0, bounds, rollout, _Point(_path_constraints(problem), bounds))
+    return _on_target(problem, y, rollout)
+
+
 def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinement:
     """The plan with final attitude change <= ``tolerance_deg`` nearest the given one.
 
@@ -203,9 +225,7 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
         attitude among those on target, within the limits and clear; else the least attitude.
     """
     m = problem.shape_dimension
-    box = problem.trajectory.shape_box(problem.search_bound)
-    lo_j, hi_j = problem.final_joint_bounds
-    bounds = scipy.optimize.Bounds(np.concatenate([box[0], lo_j]), np.concatenate([box[1], hi_j]))
+    bounds = _bounds(problem)
     rollout = _Point(_rollout_function(problem), bounds)
     given = np.concatenate([shape, theta_final])
     starts = {"swarm": given}
