@@ -104,7 +104,7 @@ def main(argv=None) -> int:
         row, ok = _row(problem, key, classes[key])
         rows.append(row)
         meets += ok
-    rows.sort(key=lambda r: float(r[3]) if r[3] else np.inf)
+    rows.sort(key=lambda r: float(r[3]) if r[3] and np.isfinite(float(r[3])) else np.inf)
     print(machine())
     print(table(["class (q1 s2 q3 q4)", "members", "start F", "attitude [deg]",
                  "base position [mm]", "F", "admissible", "wall [s]"], rows))
