@@ -12,9 +12,9 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
    checked pair of bodies at least its clearance threshold apart at each time of the
    clearance term's grid refined :data:`CLEARANCE_REFINEMENT` times (proxy distances; a pair
    the start plan already brings closer must come no closer than it does there) and y in the
-   family's box and the joint limits. Measured on the
-   paper case with the B-spline family (K = 4): about 30 iterations to 1e-10 deg, where F with
-   the attitude as one weighted term stalls at tenths of a degree (issue 13);
+   family's box and the joint limits. Measured on the paper case with the B-spline family
+   (K = 4): about 30 iterations to 1e-10 deg, where F with the attitude as one weighted term
+   stalls at tenths of a degree (issue 13);
 2. from a phase-1 plan within eps / 2, minimize the rest of F (F less its attitude and reach
    terms: the base position error, the limit and clearance penalties being zero there) subject
    to ``||dq|| <= sin(eps / 4)`` and the same constraints.
