@@ -219,11 +219,9 @@ class CapsuleProxy:
 
     @property
     def arrays(self) -> ProxyArrays:
-        """The proxy flattened for the compiled loop of :mod:`planner.proxy_kernel`.
+        """The proxy flattened for :mod:`planner.proxy_kernel` (redone if the model changes).
 
-        Kept with a copy of the model it was made from, and made again when the model has
-        changed in place since (``pin.Model ==``, about 1 us), as :meth:`numpy_distances`
-        reads the model's joints at every call.
+        :meth:`numpy_distances` reads the model at each call; this compares a copy of it.
         """
         held = self.__dict__.get("_arrays")
         if held is None or held[0] != self.model:
