@@ -1,10 +1,13 @@
 """Evaluate an objective over worker processes.
 
-:class:`ParallelObjective` starts ``workers`` processes once (with the ``fork`` start method they
-inherit the objective and nothing is pickled; with ``spawn`` it is sent once), then splits
-every batch of coefficient vectors into one contiguous chunk per worker. Every row is evaluated the
-same way whatever chunk it lands in, so results do not depend on the number of workers; all
-randomness stays in the optimizer, in the main process.
+:class:`ParallelObjective` with ``workers`` = k evaluates every batch in k processes: it starts
+k - 1 worker processes once (with the ``fork`` start method they inherit the objective and
+nothing is pickled; with ``spawn`` it is sent once), splits each batch into k contiguous chunks,
+sends k - 1 of them and evaluates the first itself while they work. (An idle worker's core wakes
+0.5-1 ms after its chunk is sent, on this virtual machine: the calling process, busy with its own
+chunk meanwhile, hides that.) Every row is evaluated the same way whatever chunk it lands in,
+so results do not depend on the number of workers; all randomness stays in the optimizer, in
+the main process.
 
 Each worker is a loop over one duplex pipe: receive a chunk, send back its values. A call costs
 two pipe messages per worker (about 0.1 ms) instead of a ``multiprocessing.Pool`` round trip
@@ -163,7 +166,8 @@ class ParallelObjective:
     objective : callable
         Picklable ``f(X) -> (n,)``, e.g. a :class:`planner.problem.PlanningProblem`.
     workers : int
-        Number of processes; 1 evaluates in the calling process (no workers).
+        Number of processes evaluating F, the calling one included (it starts ``workers - 1``);
+        1 evaluates in the calling process alone.
     """
 
     def __init__(self, objective, workers: int):
@@ -186,7 +190,7 @@ class ParallelObjective:
             forked = ctx.get_start_method() == "fork"
             with _signals_ignored():
                 try:
-                    for _ in range(self.workers):
+                    for _ in range(self.workers - 1):
                         here, there = ctx.Pipe(duplex=True)
                         # a forked child holds copies of every main-process end made so far
                         inherited = (*self._conns, here) if forked else ()
@@ -244,11 +248,12 @@ class ParallelObjective:
         if not self._procs or x.shape[0] < 2:
             return (self.objective if method is None else getattr(self.objective, method))(x)
         self._drain()
-        chunks = np.array_split(x, min(self.workers, x.shape[0]))
+        own, *chunks = np.array_split(x, min(self.workers, x.shape[0]))
         for i, chunk in enumerate(chunks):
             self._conns[i].send(chunk if method is None else (method, chunk))
             self._pending[i] += 1
-        results = [self._receive(i) for i in range(len(chunks))]
+        results = [(self.objective if method is None else getattr(self.objective, method))(own)]
+        results += [self._receive(i) for i in range(len(chunks))]
         return np.concatenate(results)
 
     def _receive(self, i: int) -> np.ndarray:

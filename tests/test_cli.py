@@ -607,8 +607,8 @@ def _alive(pid: int) -> bool:
 @pytest.mark.parametrize("whole_group", [False, True], ids=["main-process", "process-group"])
 def test_ctrl_c_saves_best_plan_and_stops_workers(whole_group, tmp_path):
     out = tmp_path / "out"
-    proc = _solve("--workers", "2", "--generations", "1000", "--out", str(out), "--quiet",
-                  start_new_session=True)
+    proc = _solve("--workers", "3", "--generations", "1000", "--out", str(out), "--quiet",
+                  start_new_session=True)  # this process and two workers
     try:
         deadline = time.monotonic() + SLACK
         workers: set[int] = set()

@@ -48,7 +48,10 @@ def _alive(pid: int) -> bool:
 
 
 def _searching(proc, workers: int = 2) -> set[int]:
-    """Wait until the worker pool runs and the search has done some generations."""
+    """Wait until the worker pool runs and the search has done some generations.
+
+    ``workers`` worker processes: ``--workers 3`` is this process and two more.
+    """
     deadline = time.monotonic() + SLACK
     found: set[int] = set()
     while len(found) < workers and time.monotonic() < deadline and proc.poll() is None:
@@ -79,7 +82,7 @@ def _saved_plan(out):
 
 def test_double_sigint_20_ms_apart_keeps_the_plan(tmp_path):
     out = tmp_path / "out"
-    proc = _solve("--workers", "2", "--generations", "1000", "--out", str(out), "--quiet")
+    proc = _solve("--workers", "3", "--generations", "1000", "--out", str(out), "--quiet")
     workers = _searching(proc)
     proc.send_signal(signal.SIGINT)
     time.sleep(0.02)
@@ -96,7 +99,7 @@ def test_double_sigint_20_ms_apart_keeps_the_plan(tmp_path):
 
 def test_sigterm_saves_the_best_plan_and_exits_143(tmp_path):
     out = tmp_path / "out"
-    proc = _solve("--workers", "2", "--generations", "1000", "--out", str(out), "--quiet")
+    proc = _solve("--workers", "3", "--generations", "1000", "--out", str(out), "--quiet")
     workers = _searching(proc)
     proc.send_signal(signal.SIGTERM)
     _, stderr = _finish(proc)
@@ -133,7 +136,7 @@ def test_a_signal_during_the_imports_exits_quietly(signum, library, tmp_path):
 
 def test_sigkill_of_the_main_process_leaves_no_worker_alive(tmp_path):
     out = tmp_path / "out"
-    proc = _solve("--workers", "2", "--generations", "100000", "--out", str(out), "--quiet")
+    proc = _solve("--workers", "3", "--generations", "100000", "--out", str(out), "--quiet")
     workers = _searching(proc)
     proc.kill()  # the main process only, not its process group
     proc.wait()
