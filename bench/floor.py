@@ -56,38 +56,40 @@ def single_state_floor(problem, states: int = 14400, rounds: int = 5) -> float:
 
 
 def print_floor(problem, rounds: int, seed: int) -> None:
-    """The issue's figure: the 2-worker plan against the bare single-state Pinocchio floor."""
+    """The issue's figure: the plan, on 1 and 2 workers, against the bare single-state floor."""
     problems = {"paper case as shipped (clearance 20 mm)": problem,
                 "the paper's objective, eq. (6.2) (`[task] clearance = 0`)":
                     load_problem(reach="paper", clearance=0.0)}
-    walls, floors, results = {name: [] for name in problems}, [], {}
+    runs = [(name, workers) for name in problems for workers in (1, 2)]
+    walls, floors, results = {run: [] for run in runs}, [], {}
     for name, p in problems.items():  # build, load the kernels, fork once: not in the rounds
         optimize(p, "mspso", seed=seed, workers=2, generations=1)
     for _ in range(rounds):
         floors.append(single_state_floor(problem, rounds=3))
-        for name, p in problems.items():
+        for name, workers in runs:
             start = time.perf_counter()
-            results[name] = optimize(p, "mspso", seed=seed, workers=2).optimization
-            walls[name].append(time.perf_counter() - start)
+            results[name] = optimize(problems[name], "mspso", seed=seed,
+                                     workers=workers).optimization
+            walls[name, workers].append(time.perf_counter() - start)
     floor = min(floors)
     nodes = problem.discretization.nodes
     rows = []
-    for name, w in walls.items():
+    for name, workers in runs:
         evaluations = results[name].evaluations
         bare = floor * evaluations * nodes / 2
-        b, m = best_and_median(w)
-        rows.append([name, f"{results[name].fun:.6f}", evaluations, b, m, bare, b / bare,
-                     m / bare])
+        b, m = best_and_median(walls[name, workers])
+        rows.append([name, workers, f"{results[name].fun:.6f}", evaluations, b, m, bare,
+                     b / bare, m / bare])
     print("## The paper-settings plan against the bare Pinocchio calls it needs\n")
     print(f"Seed {seed}, multi-swarm PSO with the paper's settings and its polish, `reach = "
-          f"\"paper\"`, 2 workers, {rounds} interleaved rounds (pool start-up included). The "
-          f"floor: the plan's evaluations × {nodes} nodes (the accurate rollout's) of bare "
-          f"single-state `pin.computeCentroidalMap` calls, {floor * 1e6:.3f} µs each (best of "
-          "the rounds), split over 2 cores. The swarm ranks on the "
+          f"\"paper\"`, {rounds} interleaved rounds (pool start-up included). The floor: the "
+          f"plan's evaluations × {nodes} nodes (the accurate rollout's) of bare single-state "
+          f"`pin.computeCentroidalMap` calls, {floor * 1e6:.3f} µs each (best of the rounds), "
+          "split over 2 cores. The swarm ranks on the "
           f"{problem.ranking_problem.discretization.steps}-step rollout "
           f"({problem.ranking_problem.discretization.nodes} nodes); the polish and the result "
           "use the accurate one.\n")
-    print(table(["plan", "F", "evaluations", "best wall [s]", "median wall [s]",
+    print(table(["plan", "workers", "F", "evaluations", "best wall [s]", "median wall [s]",
                  "floor over 2 cores [s]", "best / floor", "median / floor"], rows) + "\n")
 
 
