@@ -24,12 +24,14 @@ set: the optimizer searches the IK branches and the self-motion by moving ``z``.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
+from .kinematics_kernel import kinematics, kinematics_arrays
 from .robot import FreeFlyingRobot
 
 #: Default end-effector tolerance of the exact reach [m].
@@ -63,20 +65,42 @@ class ArmKinematics:
 
 def arm_kinematics(robot: FreeFlyingRobot, theta, with_base: bool = True,
                    with_com: bool = True) -> ArmKinematics:
-    """:class:`ArmKinematics` at joint states ``theta`` (P, n): Pinocchio, one state at a time.
+    """:class:`ArmKinematics` at joint states ``theta`` (P, n).
 
-    ``with_com=False`` leaves ``com`` and ``com_jacobian`` zero, ``with_base=False``
-    ``base_angular`` None (the kinematic IK needs neither).
+    End effector and CoM from the compiled loop of :mod:`planner.kinematics_kernel` (Pinocchio
+    one state at a time for a model it does not cover); the base's angular map from Pinocchio's
+    centroidal map. ``with_com=False`` leaves ``com`` and ``com_jacobian`` zero,
+    ``with_base=False`` ``base_angular`` None (the kinematic IK needs neither).
     """
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    arrays = _KINEMATICS.get(robot)
+    if arrays is None:
+        return _pinocchio_kinematics(robot, theta, with_base, with_com)
+    ee, ee_jac, com, com_jac = kinematics(arrays, theta, with_com)
+    return ArmKinematics(ee=ee, com=com, ee_jacobian=ee_jac, com_jacobian=com_jac,
+                         base_angular=_base_angular(robot, theta) if with_base else None)
+
+
+def _base_angular(robot: FreeFlyingRobot, theta: np.ndarray) -> np.ndarray:
+    """The angular rows of ``-A_b^-1 A_m`` (eq. (2.15)) at each state (P, 3, n)."""
+    model, data = robot.model, robot.model.createData()
+    q = np.zeros(model.nq)
+    q[6] = 1.0
+    omega = np.empty((theta.shape[0], 3, theta.shape[1]))
+    for i, row in enumerate(theta):
+        q[7:] = row
+        ag = pin.computeCentroidalMap(model, data, q)
+        omega[i] = -np.linalg.solve(ag[:, :6], ag[:, 6:])[3:]
+    return omega
+
+
+def _pinocchio_kinematics(robot, theta, with_base: bool, with_com: bool) -> ArmKinematics:
+    """:func:`arm_kinematics` with Pinocchio, one state at a time (any joint model)."""
     model = robot.model
     data = model.createData()
     n_rows, n = theta.shape
-    ee, com = np.empty((n_rows, 3)), np.empty((n_rows, 3))
+    ee, com = np.empty((n_rows, 3)), np.zeros((n_rows, 3))
     ee_jac, com_jac = np.empty((n_rows, 3, n)), np.zeros((n_rows, 3, n))
-    if not with_com:
-        com[:] = 0.0
-    omega = np.empty((n_rows, 3, n)) if with_base else None
     q = np.zeros(model.nq)
     q[6] = 1.0
     frame = robot.ee_frame_id
@@ -89,11 +113,28 @@ def arm_kinematics(robot: FreeFlyingRobot, theta, with_base: bool = True,
         pin.updateFramePlacement(model, data, frame)
         ee[i] = data.oMf[frame].translation
         ee_jac[i] = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
-        if with_base:
-            ag = pin.computeCentroidalMap(model, data, q)
-            omega[i] = -np.linalg.solve(ag[:, :6], ag[:, 6:])[3:]
     return ArmKinematics(ee=ee, com=com, ee_jacobian=ee_jac, com_jacobian=com_jac,
-                         base_angular=omega)
+                         base_angular=_base_angular(robot, theta) if with_base else None)
+
+
+class _KinematicsCache(threading.local):
+    """Per thread: the kernel's arrays of recently used robots (redone if a model changes)."""
+
+    def __init__(self):
+        self.entries = []
+
+    def get(self, robot: FreeFlyingRobot):
+        model = robot.model
+        for entry in self.entries:
+            if entry[0] is model and entry[1] == model and entry[2] == robot.ee_frame_id:
+                return entry[3]
+        entry = (model, pin.Model(model), robot.ee_frame_id,
+                 kinematics_arrays(model, robot.ee_frame_id))
+        self.entries = [entry] + [e for e in self.entries if e[0] is not model][:2]
+        return entry[3]
+
+
+_KINEMATICS = _KinematicsCache()
 
 
 @dataclass(frozen=True, eq=False)

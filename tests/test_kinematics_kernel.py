@@ -1,0 +1,51 @@
+"""The compiled end-effector and CoM kinematics against Pinocchio, on every arm."""
+
+import numpy as np
+import pytest
+from conftest import PAPER_URDF
+from test_proxy_kernel import odd_joints_urdf
+
+from planner.kinematics_kernel import kinematics_arrays
+from planner.mount import mount_arm
+from planner.reach import _pinocchio_kinematics, arm_kinematics
+from planner.robot import load_robot
+
+
+@pytest.fixture(scope="module", params=["paper", "ur5", "panda", "odd joints"])
+def robot(request, tmp_path_factory):
+    folder = tmp_path_factory.mktemp(request.param.replace(" ", "_"))
+    urdf = {"paper": lambda: PAPER_URDF, "odd joints": lambda: odd_joints_urdf(folder)}.get(
+        request.param, lambda: mount_arm(request.param, folder))()
+    return load_robot(urdf)
+
+
+def test_the_kernel_covers_every_shipped_arm(robot):
+    assert kinematics_arrays(robot.model, robot.ee_frame_id) is not None
+
+
+@pytest.mark.parametrize("with_com", [True, False])
+def test_compiled_kinematics_equal_pinocchio(robot, with_com):
+    lower, upper = np.maximum(robot.lower, -3), np.minimum(robot.upper, 3)
+    theta = np.random.default_rng(3).uniform(lower, upper, (200, robot.n_joints))
+    fast = arm_kinematics(robot, theta, with_base=True, with_com=with_com)
+    ref = _pinocchio_kinematics(robot, theta, True, with_com)
+    for name in ("ee", "ee_jacobian", "com", "com_jacobian", "base_angular"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0, atol=1e-12,
+                                   err_msg=name)
+    assert np.abs(ref.ee_jacobian).max() > 0.1 and (not with_com or np.abs(ref.com).max() > 0)
+
+
+def test_a_model_changed_in_place_is_followed(robot):
+    theta = np.zeros((1, robot.n_joints))
+    before = arm_kinematics(robot, theta, with_base=False).com
+    inertia = robot.model.inertias[robot.model.njoints - 1]
+    inertia.mass = inertia.mass * 4.0
+    robot.model.inertias[robot.model.njoints - 1] = inertia
+    try:
+        after = arm_kinematics(robot, theta, with_base=False).com
+        np.testing.assert_allclose(after, _pinocchio_kinematics(robot, theta, False, True).com,
+                                   atol=1e-12)
+        assert np.abs(after - before).max() > 1e-6
+    finally:
+        inertia.mass = inertia.mass / 4.0
+        robot.model.inertias[robot.model.njoints - 1] = inertia
