@@ -102,13 +102,13 @@ def test_peak_rates_and_accelerations_are_within_the_per_joint_limits(plan):
         assert len(set(rate_limit.tolist())) == 2
 
 
+@pytest.mark.parametrize("plan", ["paper-bspline"], indirect=True)
 def test_the_paper_bspline_plan_restores_the_base(plan):
     """Issue 11's paper-case figures, exact reach, paper weights, limits and clearance, from the
     saved trajectory's last sample recomputed with Pinocchio: the end effector on the target,
-    the base attitude within 1 deg and its position within 25 mm of where they started."""
+    the base attitude within 1 deg and its position within 25 mm of where they started (the
+    paper's own family keeps about 1.2 deg: docs/paper-notes.md)."""
     case, doc, robot, _, _ = plan
-    if case != "paper-bspline":
-        pytest.skip("the paper family keeps about 1.2 deg (docs/paper-notes.md)")
     assert doc["reach"] == "exact" and doc["trajectory_family"]["kind"] == "bspline"
     traj = doc["trajectory"]
     q = robot.configuration(traj["base_position"][-1], traj["base_quaternion_wxyz"][-1],
