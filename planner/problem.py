@@ -31,7 +31,8 @@ from .trajectory import TrajectoryFamily
 DEFAULT_SEARCH_BOUND = 5.0
 #: Magnus steps of the coarse rollout on which exact reach converges first (planner.reach).
 REACH_COARSE_STEPS = 6
-#: Magnus steps of the rollouts the swarm ranks exact-reach plans by (PlanningProblem).
+#: Magnus steps of the rollouts the swarm ranks plans by (PlanningProblem.ranking_steps):
+#: docs/paper-notes.md, "Ranking vs the final plan".
 RANKING_STEPS = 8
 #: End-effector tolerance of the plans the swarm ranks [m] (the final plan: reach_tolerance).
 RANKING_REACH_TOLERANCE = 1e-6
