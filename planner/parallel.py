@@ -5,7 +5,10 @@ k - 1 worker processes once (with the ``fork`` start method they inherit the obj
 nothing is pickled; with ``spawn`` it is sent once), splits each batch into k contiguous chunks,
 sends k - 1 of them and evaluates the first itself while they work. (An idle worker's core wakes
 0.5-1 ms after its chunk is sent, on this virtual machine: the calling process, busy with its own
-chunk meanwhile, hides that.) Every row is evaluated the same way whatever chunk it lands in,
+chunk meanwhile, hides that.) A batch too small to give every process :data:`MIN_CHUNK_ROWS`
+rows is split into fewer chunks, and one under twice that is evaluated here alone (the refine's
+19-row gradients: the exact-reach plan on 2 workers took 2.9 s split, 2.4 s so). Every row is
+evaluated the same way whatever chunk it lands in,
 so results do not depend on the number of workers; all randomness stays in the optimizer, in
 the main process.
 
@@ -46,6 +49,9 @@ WORKERS_PER_CORE = 4
 FDS_PER_WORKER = 3
 #: Descriptors kept free for everything else (the output files, Python, Pinocchio).
 RESERVED_FDS = 64
+#: Rows each process gets at least: a smaller batch is evaluated here alone (a chunk's round
+#: trip, 0.2-1 ms, costs more than evaluating so few rows beside the others).
+MIN_CHUNK_ROWS = 16
 #: Seconds between two parent checks of an idle worker.
 PARENT_POLL_S = 1.0
 _PR_SET_PDEATHSIG = 1
@@ -245,10 +251,11 @@ class ParallelObjective:
 
     def _evaluate(self, x, method: str | None = None) -> np.ndarray:
         x = np.atleast_2d(np.asarray(x, dtype=float))
-        if not self._procs or x.shape[0] < 2:
+        parts = min(self.workers, x.shape[0] // MIN_CHUNK_ROWS)
+        if not self._procs or parts < 2:
             return (self.objective if method is None else getattr(self.objective, method))(x)
         self._drain()
-        own, *chunks = np.array_split(x, min(self.workers, x.shape[0]))
+        own, *chunks = np.array_split(x, parts)
         for i, chunk in enumerate(chunks):
             self._conns[i].send(chunk if method is None else (method, chunk))
             self._pending[i] += 1

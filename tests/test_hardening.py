@@ -309,6 +309,25 @@ def _row_sums(x):
     return np.asarray(x).sum(axis=1)
 
 
+def _pids(x):
+    return np.full(len(x), float(os.getpid()))
+
+
+def test_the_calling_process_evaluates_a_chunk_and_small_batches_alone():
+    from planner.parallel import MIN_CHUNK_ROWS
+
+    with ParallelObjective(_pids, 3) as pool:
+        workers = {p.pid for p in pool._procs}
+        assert len(workers) == 2
+        many = pool(np.zeros((3 * MIN_CHUNK_ROWS, 2)))
+        assert set(many[:MIN_CHUNK_ROWS]) == {os.getpid()}  # the first chunk: here
+        assert set(many[MIN_CHUNK_ROWS:].astype(int)) == workers
+        two = pool(np.zeros((2 * MIN_CHUNK_ROWS, 2)))  # two chunks: here and one worker
+        assert len(set(two)) == 2 and os.getpid() in set(two)
+        few = pool(np.zeros((2 * MIN_CHUNK_ROWS - 1, 2)))  # too few to split
+        assert set(few) == {os.getpid()}
+
+
 def test_sigint_while_saving_keeps_the_whole_output(tmp_path, capfd, monkeypatch):
     import signal
 

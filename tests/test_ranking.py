@@ -19,7 +19,7 @@ def test_paper_reach_ranks_on_the_coarser_rollout(paper_reach_problem, rng):
 
 def test_workers_evaluate_either_method_as_the_main_process(paper_reach_problem, rng):
     p = paper_reach_problem
-    x = rng.uniform(-1, 1, (7, p.dimension))
+    x = rng.uniform(-1, 1, (40, p.dimension))  # enough rows for both processes
     with ParallelObjective(p, 2) as pool:
         np.testing.assert_array_equal(pool(x), p.objective(x))
         np.testing.assert_array_equal(pool.method("fitness")(x), p.fitness(x))
