@@ -296,8 +296,11 @@ def _socket_inodes(pid: int) -> set[str]:
 
 @pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="needs Linux /proc")
 def test_workers_hold_no_end_of_the_main_process(tmp_path):
+    from planner.parallel import MIN_CHUNK_ROWS
+
     with ParallelObjective(_row_sums, 3) as objective:
-        assert np.allclose(objective(np.ones((6, 2))), 2.0)
+        # rows for every worker: their replies prove they have started (and closed those ends)
+        assert np.allclose(objective(np.ones((3 * MIN_CHUNK_ROWS, 2))), 2.0)
         ours = {f"socket:[{os.fstat(c.fileno()).st_ino}]" for c in objective._conns}
         for proc in objective._procs:
             held = _socket_inodes(proc.pid)
