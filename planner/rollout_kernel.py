@@ -20,6 +20,10 @@ import numba
 import numpy as np
 
 from .compiled import CACHE, kernel_array
+from .coupling import solve_symmetric3_rows
+
+#: The numpy engine's adjugate solve, compiled for scalars (one formula for both).
+_solve_symmetric3 = numba.njit(cache=CACHE)(solve_symmetric3_rows)
 
 _SQRT3_12 = math.sqrt(3.0) / 12.0
 _SQRT15 = math.sqrt(15.0)
@@ -121,16 +125,7 @@ def _twist(maps, group, slot, rates, node, mass, work, xi, j):  # pragma: no cov
     b0 = -(h[3] - (m00 * h[0] + m01 * h[1] + m02 * h[2]))
     b1 = -(h[4] - (m10 * h[0] + m11 * h[1] + m12 * h[2]))
     b2 = -(h[5] - (m20 * h[0] + m21 * h[1] + m22 * h[2]))
-    c00 = a11 * a22 - a12 * a12
-    c01 = a02 * a12 - a01 * a22
-    c02 = a01 * a12 - a02 * a11
-    c11 = a00 * a22 - a02 * a02
-    c12 = a01 * a02 - a00 * a12
-    c22 = a00 * a11 - a01 * a01
-    det = a00 * c00 + a01 * c01 + a02 * c02
-    w0 = (c00 * b0 + c01 * b1 + c02 * b2) / det
-    w1 = (c01 * b0 + c11 * b1 + c12 * b2) / det
-    w2 = (c02 * b0 + c12 * b1 + c22 * b2) / det
+    w0, w1, w2 = _solve_symmetric3(a00, a01, a02, a11, a12, a22, b0, b1, b2)
     xi[j, 3], xi[j, 4], xi[j, 5] = w0, w1, w2
     xi[j, 0] = -(h[0] + (l00 * w0 + l01 * w1 + l02 * w2)) / mass
     xi[j, 1] = -(h[1] + (l10 * w0 + l11 * w1 + l12 * w2)) / mass
