@@ -108,6 +108,12 @@ class _Cached:
         return self.slopes[key]
 
 
+#: How far inside its limit the refine keeps each peak bound (relative): an active bound ended
+#: 1e-8 over its limit after SLSQP and the reach's settling (the paper case at 4 s), which the
+#: saved plan's check (planner.limits.LIMIT_TOLERANCE, 1e-9) does not prove within.
+LIMIT_MARGIN = 1e-6
+
+
 class _Limits:
     """The joint limits as inequality constraints: limit less the provable peak bound, >= 0.
 
@@ -122,9 +128,12 @@ class _Limits:
     def __init__(self, problem):
         self.problem = problem
         task = problem.task
-        self.limits = np.concatenate([np.broadcast_to(task.rate_limit, problem.robot.n_joints),
-                                      np.broadcast_to(task.acceleration_limit,
-                                                      problem.robot.n_joints)])
+        limits = np.concatenate([np.broadcast_to(task.rate_limit, problem.robot.n_joints),
+                                 np.broadcast_to(task.acceleration_limit,
+                                                 problem.robot.n_joints)])
+        # SLSQP ends on an active constraint to its own tolerance, and settle_reach then moves
+        # Theta_d by the residual miss: keep the bounds a relative LIMIT_MARGIN inside
+        self.limits = limits * (1.0 - LIMIT_MARGIN)
 
     def _margins(self, y: np.ndarray) -> np.ndarray:
         m = self.problem.shape_dimension
