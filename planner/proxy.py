@@ -34,24 +34,20 @@ import scipy.spatial
 
 from .collision import SATELLITE_JOINT, CollisionModel, CollisionModelError
 from .distances import primitive_distances, segment_distances
+from .kinematics_kernel import joint_axis
 from .proxy_kernel import ProxyArrays, proxy_arrays, proxy_distances, proxy_shortfall
 
-_AXES = {"X": 0, "Y": 1, "Z": 2}
 #: Sides of the polygon circumscribing a cylinder's circle.
 _POLYGON_SIDES = 24
 
 
 def _joint_axis(joint) -> tuple:
     """``(kind, unit axis)`` of a 1-DoF joint model: kind 'R' (revolute) or 'P'."""
-    short = joint.shortname()
-    for kind, prefix in (("R", "JointModelR"), ("P", "JointModelP")):
-        if short.startswith(prefix) and short[len(prefix):] in _AXES:
-            axis = np.zeros(3)
-            axis[_AXES[short[len(prefix):]]] = 1.0
-            return kind, axis
-    if short in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
-        return short[10], np.asarray(joint.extract().axis, dtype=float)
-    raise CollisionModelError(f"joint type {short} is not supported by the collision proxy")
+    found = joint_axis(joint)
+    if found is None:
+        raise CollisionModelError(f"joint type {joint.shortname()} is not supported by the "
+                                  "collision proxy")
+    return found
 
 
 def joint_placements(model: pin.Model, theta: np.ndarray):

@@ -26,9 +26,7 @@ import numpy as np
 
 from .compiled import CACHE, kernel_array
 from .distance_kernels import BOX, CYLINDER, apart, primitive_distance, segment_distance
-
-#: Joint states whose forward kinematics run together (one trajectory's samples).
-_BLOCK = 32
+from .kinematics_kernel import BLOCK, aligned_axes, block_placements
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,8 +84,7 @@ def proxy_arrays(proxy, joint_axis) -> ProxyArrays:
         kind, axes[j] = joint_axis(model.joints[j])
         prismatic[j] = kind == "P"
         q_index[j] = model.joints[j].idx_q - 7
-    aligned = np.array([int(np.argmax(np.abs(a))) if np.count_nonzero(a) == 1 else -1
-                        for a in axes], dtype=np.int64)
+    aligned = aligned_axes(axes)
     kinds, sizes, rotations, translations, checks, reaches = [], [], [], [], [], []
     for g, (shape, placement, pairs, caps) in enumerate(proxy.primitive_pairs):
         if isinstance(shape, coal.Box):
@@ -128,7 +125,7 @@ def _workspace(arrays: ProxyArrays) -> tuple:
     The placements of a block of states, the capsules' midpoints (and their ends, placed when a
     check needs them) and the midpoints in the joint frames.
     """
-    joints, caps, block = arrays.n_joints, arrays.radii.size, _BLOCK
+    joints, caps, block = arrays.n_joints, arrays.radii.size, BLOCK
     rot = np.zeros((joints, 3, 3, block))  # states innermost: the block's loops vectorize
     rot[:2] = np.eye(3)[None, :, :, None]  # the universe and the satellite: identity
     local_mids = np.ascontiguousarray(arrays.capsule_ends.mean(axis=1))
@@ -179,7 +176,7 @@ def _distances(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixe
     n_caps = radii.size
     for first in range(0, theta.shape[0], block):
         count = min(block, theta.shape[0] - first)
-        _forward_kinematics(theta, first, count, parents, q_index, prismatic, aligned,
+        block_placements(theta, first, count, parents, q_index, prismatic, aligned,
                             fixed_rotation, fixed_translation, axes, rot, pos, scratch, sines,
                             cosines)
         _midpoints(rot, pos, capsule_joint, local_mids, count, mids)
@@ -235,69 +232,6 @@ def _midpoints(rot, pos, capsule_joint, local_mids, count, mids):  # pragma: no 
             for s in range(count):
                 mids[c, i, s] = (rot[j, i, 0, s] * m0 + rot[j, i, 1, s] * m1
                                  + rot[j, i, 2, s] * m2) + pos[j, i, s]
-
-
-@numba.njit(cache=CACHE)
-def _forward_kinematics(theta, first, count, parents, q_index, prismatic, aligned,
-                        fixed_rotation, fixed_translation, axes, rot, pos, r_fixed, sines,
-                        cosines):  # pragma: no cover - compiled
-    """Joint placements of states ``first .. first + count`` at the identity base.
-
-    ``oMi[j] = oMi[parent] M_j exp(axis q_j)``, with the block's states along the last axis of
-    ``rot`` (J, 3, 3, block) and ``pos`` (J, 3, block); ``r_fixed``, ``sines``, ``cosines`` are
-    scratch space.
-    """
-    for j in range(2, parents.size):
-        p = parents[j]
-        for i in range(3):
-            t0, t1, t2 = fixed_translation[j, 0], fixed_translation[j, 1], fixed_translation[j, 2]
-            for s in range(count):
-                pos[j, i, s] = pos[p, i, s] + (rot[p, i, 0, s] * t0 + rot[p, i, 1, s] * t1
-                                               + rot[p, i, 2, s] * t2)
-            for k in range(3):
-                f0, f1, f2 = fixed_rotation[j, 0, k], fixed_rotation[j, 1, k], \
-                    fixed_rotation[j, 2, k]
-                for s in range(count):
-                    r_fixed[i, k, s] = (rot[p, i, 0, s] * f0 + rot[p, i, 1, s] * f1
-                                        + rot[p, i, 2, s] * f2)
-        column = q_index[j]
-        x, y, z = axes[j, 0], axes[j, 1], axes[j, 2]
-        if prismatic[j]:
-            for i in range(3):
-                for s in range(count):
-                    for k in range(3):
-                        rot[j, i, k, s] = r_fixed[i, k, s]
-                    pos[j, i, s] += (r_fixed[i, 0, s] * x + r_fixed[i, 1, s] * y
-                                     + r_fixed[i, 2, s] * z) * theta[first + s, column]
-            continue
-        a = aligned[j]
-        if a >= 0:  # the axis is +-e_a: exp(K angle) mixes two columns only
-            u, v = (a + 1) % 3, (a + 2) % 3
-            sign = x + y + z
-            for s in range(count):
-                sines[s] = np.sin(theta[first + s, column]) * sign
-                cosines[s] = np.cos(theta[first + s, column])
-            for i in range(3):
-                for s in range(count):
-                    fu, fv = r_fixed[i, u, s], r_fixed[i, v, s]
-                    rot[j, i, a, s] = r_fixed[i, a, s]
-                    rot[j, i, u, s] = cosines[s] * fu + sines[s] * fv
-                    rot[j, i, v, s] = cosines[s] * fv - sines[s] * fu
-            continue
-        for s in range(count):
-            angle = theta[first + s, column]
-            sn, vc = np.sin(angle), 1.0 - np.cos(angle)
-            # Rodrigues: exp(K angle) = I + sin K + (1 - cos) K^2 for the unit axis's K
-            e00, e11, e22 = 1.0 - vc * (y * y + z * z), 1.0 - vc * (x * x + z * z), \
-                1.0 - vc * (x * x + y * y)
-            e01, e10 = vc * x * y - sn * z, vc * x * y + sn * z
-            e02, e20 = vc * x * z + sn * y, vc * x * z - sn * y
-            e12, e21 = vc * y * z - sn * x, vc * y * z + sn * x
-            for i in range(3):
-                a0, a1, a2 = r_fixed[i, 0, s], r_fixed[i, 1, s], r_fixed[i, 2, s]
-                rot[j, i, 0, s] = a0 * e00 + a1 * e10 + a2 * e20
-                rot[j, i, 1, s] = a0 * e01 + a1 * e11 + a2 * e21
-                rot[j, i, 2, s] = a0 * e02 + a1 * e12 + a2 * e22
 
 
 @numba.njit(cache=CACHE)
