@@ -122,6 +122,21 @@ def _shepperd(rot, out):  # pragma: no cover - compiled
             out[n, k] = sign * (q[k] / norm)
 
 
+def rotation_vector(rot: np.ndarray) -> np.ndarray:
+    """The rotation vectors (..., 3) of rotation matrices (..., 3, 3): the log map of SO(3).
+
+    From the unit quaternion ``(w, v)`` with ``w >= 0`` (:func:`rotation_to_quaternion_wxyz`):
+    ``phi = 2 atan2(|v|, w) v / |v|`` (angle in [0, pi]), ``2 v`` to first order as ``|v| -> 0``.
+    """
+    quat = rotation_to_quaternion_wxyz(rot)
+    vec = quat[..., 1:]
+    half_sin = np.linalg.norm(vec, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(half_sin > 1e-8, 2.0 * np.arctan2(half_sin, quat[..., 0])
+                         / half_sin, 2.0 / quat[..., 0])
+    return vec * scale[..., None]
+
+
 def quaternion_wxyz_to_rotation(q: np.ndarray) -> np.ndarray:
     """Convert unit quaternions (..., 4), scalar first, to rotation matrices (..., 3, 3)."""
     w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)

@@ -29,9 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.spatial.transform import Rotation
 
+from .coupling import centroidal_maps, identity_base_configurations, solve_symmetric3_rows
 from .kinematics_kernel import kinematics, kinematics_arrays
+from .lie import rotation_vector
 from .robot import FreeFlyingRobot
 
 #: Default end-effector tolerance of the exact reach [m].
@@ -82,16 +83,20 @@ def arm_kinematics(robot: FreeFlyingRobot, theta, with_base: bool = True,
 
 
 def _base_angular(robot: FreeFlyingRobot, theta: np.ndarray) -> np.ndarray:
-    """The angular rows of ``-A_b^-1 A_m`` (eq. (2.15)) at each state (P, 3, n)."""
-    model, data = robot.model, robot.model.createData()
-    q = np.zeros(model.nq)
-    q[6] = 1.0
-    omega = np.empty((theta.shape[0], 3, theta.shape[1]))
-    for i, row in enumerate(theta):
-        q[7:] = row
-        ag = pin.computeCentroidalMap(model, data, q)
-        omega[i] = -np.linalg.solve(ag[:, :6], ag[:, 6:])[3:]
-    return omega
+    """The angular rows of ``-A_b^-1 A_m`` (eq. (2.15)) at each state (P, 3, n).
+
+    At the identity base pose ``A_b = [[m I, -m [c]x], [0, I_G]]``
+    (:func:`planner.coupling.twists_from_maps`), so these rows are ``-I_G^-1 A_m[3:]``: one
+    Pinocchio call per state, then one batched 3x3 solve.
+    """
+    ag = centroidal_maps(robot, identity_base_configurations(robot, theta))
+    inertia = ag[:, 3:6, 3:6]
+    entries = [inertia[:, i, j, None] for i, j in _UPPER_TRIANGLE]
+    angular = ag[:, 3:6, 6:]
+    return -np.stack(solve_symmetric3_rows(*entries, *angular.transpose(1, 0, 2)), axis=1)
+
+
+_UPPER_TRIANGLE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 
 def _pinocchio_kinematics(robot, theta, with_base: bool, with_com: bool) -> ArmKinematics:
@@ -160,10 +165,16 @@ class Reach:
     rollouts: np.ndarray
 
 
-def _damped_step(jac: np.ndarray, residual: np.ndarray, damping: float) -> np.ndarray:
-    """Minimum-norm damped steps ``-J^T (J J^T + d^2 I)^-1 r``: (P, 3, n) -> (P, n)."""
-    gram = jac @ jac.transpose(0, 2, 1) + damping ** 2 * np.eye(3)
-    return -np.einsum("pij,pi->pj", jac, np.linalg.solve(gram, residual[..., None])[..., 0])
+def _damped_step(jac: np.ndarray, residual: np.ndarray, damping) -> np.ndarray:
+    """Minimum-norm damped steps ``-J^T (J J^T + d^2 I)^-1 r``: (P, 3, n) -> (P, n).
+
+    ``damping`` scalar or (P,); the symmetric 3x3 systems are solved entry by entry.
+    """
+    gram = jac @ jac.transpose(0, 2, 1)
+    d2 = np.asarray(damping, dtype=float) ** 2
+    entries = [gram[:, i, j] + (d2 if i == j else 0.0) for i, j in _UPPER_TRIANGLE]
+    weights = np.stack(solve_symmetric3_rows(*entries, *residual.T), axis=1)
+    return -np.einsum("pij,pi->pj", jac, weights)
 
 
 def _limit_step(step: np.ndarray, largest: float = 0.5) -> np.ndarray:
@@ -191,10 +202,7 @@ def fixed_base_ik(robot: FreeFlyingRobot, target, rotation, position, seeds, low
         active = np.flatnonzero((norm > tol) & (damping < 1e6))
         if active.size == 0:
             break
-        gram = (jac[active] @ jac[active].transpose(0, 2, 1)
-                + (damping[active] ** 2)[:, None, None] * np.eye(3))
-        step = -np.einsum("pij,pi->pj", jac[active],
-                          np.linalg.solve(gram, residual[active][..., None])[..., 0])
+        step = _damped_step(jac[active], residual[active], damping[active])
         trial = np.clip(theta[active] + _limit_step(step), lower, upper)
         new = arm_kinematics(robot, trial, with_base=False, with_com=False)
         new_res = position + new.ee @ rotation.T - target
@@ -249,7 +257,7 @@ class _Iterate:
         step = new_theta - self.theta[rows]
         new_rot, new_pos = final_pose(rows, new_theta)
         # Broyden's rank-one update of B from the rotation this step really caused.
-        turned = Rotation.from_matrix(new_rot @ rot.transpose(0, 2, 1)).as_rotvec()
+        turned = rotation_vector(new_rot @ rot.transpose(0, 2, 1))
         predicted = np.einsum("pij,pj->pi", self.sensitivity[rows], step)
         norm2 = np.maximum(np.einsum("pj,pj->p", step, step), 1e-300)
         self.sensitivity[rows] += (((turned - predicted) / norm2[:, None])[:, :, None]

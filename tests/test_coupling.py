@@ -140,3 +140,19 @@ def test_grouped_twists_equal_one_state_per_call(robot, rng):
     grouped = trajectory_twists(robot, theta, theta_dot)          # (6, P, K)
     single = base_twists(robot, theta, theta_dot)                 # (P, K, 6)
     np.testing.assert_allclose(np.moveaxis(grouped, 0, -1), single, atol=1e-12, rtol=1e-10)
+
+
+def test_rotation_vector_is_the_log_of_the_exponential(rng):
+    # angles from 1e-12 rad (the small-angle branch) to just below pi, about random axes: the
+    # log map must invert scipy's exponential; a lost factor 2 or a wrong branch is off by O(1)
+    from scipy.spatial.transform import Rotation
+
+    from planner.lie import rotation_vector
+
+    axes = rng.normal(size=(600, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([10.0 ** rng.uniform(-12, -6, 200), rng.uniform(1e-6, 3.1, 400)])
+    vectors = axes * angles[:, None]
+    found = rotation_vector(Rotation.from_rotvec(vectors).as_matrix())
+    np.testing.assert_allclose(found, vectors, rtol=1e-9, atol=1e-15)
+    assert rotation_vector(np.eye(3)).tolist() == [0.0, 0.0, 0.0]

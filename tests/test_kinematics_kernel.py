@@ -49,3 +49,16 @@ def test_a_model_changed_in_place_is_followed(robot):
     finally:
         inertia.mass = inertia.mass / 4.0
         robot.model.inertias[robot.model.njoints - 1] = inertia
+
+
+def test_base_angular_rows_are_those_of_the_full_base_jacobian(robot):
+    # the reach's 3x3 solve against I_G alone must equal the angular rows of -A_b^-1 A_m solved
+    # in full (eq. (2.15)); it would not if A_b's angular rows had a linear block
+    from planner.coupling import base_jacobian
+
+    lower, upper = np.maximum(robot.lower, -3), np.minimum(robot.upper, 3)
+    theta = np.random.default_rng(5).uniform(lower, upper, (40, robot.n_joints))
+    fast = arm_kinematics(robot, theta).base_angular
+    ref = np.array([base_jacobian(robot, row)[3:] for row in theta])
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
+    assert np.abs(ref).max() > 1e-3

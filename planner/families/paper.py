@@ -25,7 +25,7 @@ import numpy as np
 from ..exceptions import TaskError
 from ..ranges import MAX_NORMALIZED_COEFFICIENT
 from ..trajectory import TrajectoryFamily, register_family
-from . import peak_kernel
+from . import paper_kernel, peak_kernel
 from .bernstein import max_abs_cos_sin, piecewise_coefficients
 
 _K = np.arange(8)
@@ -127,8 +127,18 @@ class PaperFamily(TrajectoryFamily):
         ``s = s_0 + S p_S(tau) + b_6 p_6(tau) + b_7 p_7(tau)`` with the three fixed polynomials
         of :func:`free_coefficient_basis`, tabulated once per call at the T times: every entry
         of the result is a few elementwise operations, computed the same way whatever the
-        batch (so a row's result does not depend on the rows beside it).
+        batch (so a row's result does not depend on the rows beside it), in one compiled
+        loop (:mod:`planner.families.paper_kernel`; :meth:`numpy_evaluate_by_joint` is the
+        same in numpy).
         """
+        x = self.checked(x)
+        tables = _basis_tables(np.asarray(t, dtype=float).reshape(-1), self.duration,
+                               derivatives)
+        return paper_kernel.evaluate(tables, self.span(theta_final), x[:, 0::2], x[:, 1::2],
+                                     self.amplitude, self.offset, self.s_initial, derivatives)
+
+    def numpy_evaluate_by_joint(self, x, t, derivatives: int = 2, theta_final=None):
+        """:meth:`evaluate_by_joint` in numpy: the statement the compiled kernel reproduces."""
         x = self.checked(x)
         tables = _basis_tables(np.asarray(t, dtype=float).reshape(-1), self.duration,
                                derivatives)
