@@ -35,7 +35,10 @@ REACH_COARSE_STEPS = 6
 #: docs/paper-notes.md, "Ranking vs the final plan".
 RANKING_STEPS = 8
 #: End-effector tolerance of the plans the swarm ranks [m] (the final plan: reach_tolerance).
-RANKING_REACH_TOLERANCE = 1e-6
+#: At 1e-5 the ranking F stays as close to the accurate F as at 1e-6 (median 3.5e-5 vs 2.4e-5,
+#: 90 % 1.3e-4 vs 1.2e-4: the 8-step rollout's own error dominates), with 13 % fewer rollout
+#: nodes per plan (docs/paper-notes.md, "Exact reach": the ranking tolerance).
+RANKING_REACH_TOLERANCE = 1e-5
 
 
 @dataclass(frozen=True, eq=False)
