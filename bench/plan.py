@@ -15,17 +15,24 @@ Exact reach against the paper's reach (``--reach`` for this part alone): the def
 (``reach = "paper"``: the swarm, its polish, then the (6.8)-(6.9) correction), each timed from
 :func:`planner.plan.optimize` to its :attr:`~planner.plan.Plan.outcome` (what ``planner.solve``
 does before it writes), 2 workers, rounds interleaved; the ratio of the medians is the issue's
-figure (at most 3).
+figure (at most 3). ``--baseline CHECKOUT`` times, in the same rounds, the paper-settings plan of
+another checkout of the project, e.g. the code of the day the issue was written
+(``git worktree add ../issue-day 7a22404``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
 import resource
 import statistics
+import subprocess
+import sys
 import time
 from itertools import repeat
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -117,13 +124,21 @@ def plan_rows(problem, workers_list, rounds: int, optimizer: str = "mspso", seed
     return walls, results
 
 
-def reach_rows(rounds: int, workers: int = 2, seed: int = 0, generations=None):
-    """Wall times [s] of the paper-reach and exact-reach plans, rounds interleaved, and F."""
+def reach_rows(rounds: int, workers: int = 2, seed: int = 0, generations=None, baseline=None):
+    """Wall times [s] of the paper-reach and exact-reach plans, rounds interleaved, and F.
+
+    With ``baseline`` (another checkout) each round also times that checkout's paper-settings
+    plan (``"baseline"`` in the walls; seed 0, 2 workers).
+    """
     problems = {reach: paper_problem(reach=reach) for reach in ("paper", "exact")}
     walls, fitness = {reach: [] for reach in problems}, {}
     cpus = {reach: [] for reach in problems}
     refine = []
+    if baseline is not None:
+        walls["baseline"] = []
     for _ in range(rounds):
+        if baseline is not None:
+            walls["baseline"].append(baseline_wall(baseline, generations))
         for reach, problem in problems.items():
             cpu = _cpu_time()
             start = time.perf_counter()
@@ -139,6 +154,43 @@ def reach_rows(rounds: int, workers: int = 2, seed: int = 0, generations=None):
     return walls, cpus, fitness, refine
 
 
+#: Run in another checkout of this project (``--baseline``): one timed paper-settings plan
+#: there, as its ``planner.solve`` computes it before writing, after a warm-up (fork, caches).
+#: Older checkouts had no ``reach`` key (the paper's reach was the only one) and computed the
+#: correction in ``planner.report.result_document``.
+BASELINE_SCRIPT = """
+import json, sys, time
+from planner.api import load_problem
+from planner.exceptions import TaskError
+from planner.plan import optimize
+generations = json.loads(sys.argv[1])
+try:
+    problem = load_problem(reach="paper")
+except TaskError:
+    problem = load_problem()
+def finish(plan):
+    if hasattr(plan, "outcome"):
+        return plan.outcome
+    from planner.report import result_document
+    return result_document(plan)
+finish(optimize(problem, "mspso", seed=0, workers=2, generations=1))
+start = time.perf_counter()
+finish(optimize(problem, "mspso", seed=0, workers=2, generations=generations))
+print(json.dumps({"wall": time.perf_counter() - start}))
+"""
+
+
+def baseline_wall(checkout: Path, generations=None) -> float:
+    """Wall time [s] of the paper-settings plan of the planner in ``checkout`` (a subprocess)."""
+    env = dict(os.environ, PYTHONPATH=str(checkout))
+    done = subprocess.run([sys.executable, "-c", BASELINE_SCRIPT, json.dumps(generations)],
+                          cwd=checkout, env=env, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        tail = (done.stderr.strip().splitlines() or ["no output"])[-1]
+        raise SystemExit(f"error: the baseline plan in {checkout} failed: {tail}")
+    return json.loads(done.stdout.strip().splitlines()[-1])["wall"]
+
+
 def _cpu_time() -> float:
     """CPU seconds of this process and of its finished (joined) children, the workers."""
     own, children = (resource.getrusage(who) for who in (resource.RUSAGE_SELF,
@@ -146,9 +198,11 @@ def _cpu_time() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def print_reach(rounds: int, seed: int, generations=None) -> float:
+def print_reach(rounds: int, seed: int, generations=None, baseline=None) -> float:
     """Print the exact-vs-paper reach table; returns the ratio of the median walls."""
-    walls, cpus, fitness, refine = reach_rows(rounds, seed=seed, generations=generations)
+    walls, cpus, fitness, refine = reach_rows(rounds, seed=seed, generations=generations,
+                                              baseline=baseline)
+    base = walls.pop("baseline", None)
     med = statistics.median
     ratio = med(walls["exact"]) / med(walls["paper"])
     print("## Exact reach vs the paper's reach (multi-swarm PSO, paper settings, 2 workers)\n")
@@ -161,6 +215,10 @@ def print_reach(rounds: int, seed: int, generations=None) -> float:
     print(f"Wall time of the exact-reach plan / the paper-reach plan (medians, this run): "
           f"{ratio:.2f} (the issue asks at most 3); of the CPU time (main process and workers, "
           f"less sensitive to other load): {med(cpus['exact']) / med(cpus['paper']):.2f}\n")
+    if base is not None:
+        print(f"The paper-settings plan of {baseline} (seed 0, 2 workers, same rounds): best "
+              f"{min(base):.3f} s, median {med(base):.3f} s; the exact-reach plan / it "
+              f"(medians): {med(walls['exact']) / med(base):.2f}\n")
     return ratio
 
 
@@ -198,13 +256,20 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="2 rounds")
     parser.add_argument("--reach", action="store_true",
                         help="only the exact-vs-paper reach table")
+    parser.add_argument("--baseline", type=Path, metavar="CHECKOUT",
+                        help="also time the paper-settings plan of another checkout of this "
+                             "project in the same rounds (e.g. a git worktree of an older "
+                             "commit)")
     parser.add_argument("--full", action="store_true",
                         help="really run the plan with the per-step loop (tens of minutes)")
     args = parser.parse_args(argv)
     rounds = 2 if args.quick else args.rounds
     problem = paper_problem()
     print(f"Machine: {machine()}\n")
-    print_reach(rounds, args.seed, generations=2 if args.quick else None)
+    if args.baseline is not None and not (args.baseline / "planner").is_dir():
+        parser.error(f"--baseline {args.baseline}: no planner/ folder there")
+    print_reach(rounds, args.seed, generations=2 if args.quick else None,
+                baseline=args.baseline)
     if args.reach:
         return 0
 

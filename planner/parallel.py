@@ -57,7 +57,7 @@ PARENT_POLL_S = 1.0
 _PR_SET_PDEATHSIG = 1
 
 
-def _die_with_parent(parent: int) -> None:
+def die_with_parent(parent: int) -> None:
     """Ask the kernel to SIGKILL this process when its parent dies (Linux); check it is alive."""
     if sys.platform.startswith("linux"):
         try:
@@ -79,7 +79,7 @@ def _worker(conn, objective, parent: int, inherited=()) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     for other in inherited:
         other.close()
-    _die_with_parent(parent)
+    die_with_parent(parent)
     while True:
         try:
             while not conn.poll(PARENT_POLL_S):

@@ -7,6 +7,7 @@ managed here.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import time
@@ -14,12 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .background import BackgroundCall
 from .exceptions import TaskError
 from .mintime import at_minimum_time
 from .optimizers import OPTIMIZERS, OptimizeResult, minimize
 from .parallel import ParallelObjective, max_workers
 from .problem import PlanningProblem
-from .refine import Refinement
+from .refine import Refinement, paper_start
 from .refine import refine as refine_plan
 
 
@@ -124,29 +126,38 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     result = None
     if workers > 1:  # build (clearance model) and load (compiled kernels) once, then fork
         problem.objective(0.5 * (problem.box_lower + problem.box_upper)[None])
-    pool = ParallelObjective(problem, workers)
-    try:
-        with pool as objective:
-            # the swarm ranks on the cheaper rollout, the polish minimizes the accurate F
-            accurate = (None if problem.ranking_problem is problem
-                        else objective.method("fitness"))
-            result = minimize(spec, objective, problem.box_lower, problem.box_upper, rng, params,
-                              callback=callback, x0=problem.start_point(),
-                              polish_callback=polish_callback, polish_objective=accurate)
-    except KeyboardInterrupt:
-        if result is None:
-            raise
-        pool.close(terminate=True)  # Ctrl-C while the workers stopped: the search had ended
-    problem, x, theta, refinement = _local_stages(problem, np.asarray(result.x, dtype=float),
-                                                  result, refine, workers, stage_callback)
+    # the refine's start from the paper's plan needs nothing from the swarm: with cores to
+    # share, it runs in the background meanwhile (planner.background)
+    background = (BackgroundCall(functools.partial(paper_start, problem))
+                  if workers > 1 and refine and problem.exact_reach and problem.ik is not None
+                  else None)
+    with background or contextlib.nullcontext():
+        pool = ParallelObjective(problem, workers)
+        try:
+            with pool as objective:
+                # the swarm ranks on the cheaper rollout, the polish minimizes the accurate F
+                accurate = (None if problem.ranking_problem is problem
+                            else objective.method("fitness"))
+                result = minimize(spec, objective, problem.box_lower, problem.box_upper, rng,
+                                  params, callback=callback, x0=problem.start_point(),
+                                  polish_callback=polish_callback, polish_objective=accurate)
+        except KeyboardInterrupt:
+            if result is None:
+                raise
+            pool.close(terminate=True)  # Ctrl-C while the workers stopped: the search had ended
+        problem, x, theta, refinement = _local_stages(
+            problem, np.asarray(result.x, dtype=float), result, refine, workers,
+            stage_callback, background)
     return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
                 wall_time_s=time.perf_counter() - start, theta_final=theta,
                 refinement=refinement)
 
 
-def _local_stages(problem, x, result, refine: bool, workers: int, stage_callback):
+def _local_stages(problem, x, result, refine: bool, workers: int, stage_callback,
+                  background=None):
     """After the search: the refine (exact reach), the attitude stage, the retiming.
 
+    ``background``: the :class:`BackgroundCall` computing the refine's paper start, if any.
     Returns the (possibly retimed) problem, the decision vector, Theta_d (None: the decision
     vector's own) and the local stage's record.
     """
@@ -157,7 +168,8 @@ def _local_stages(problem, x, result, refine: bool, workers: int, stage_callback
         ev = problem.evaluate(x[None])
         with ParallelObjective(problem.ranking_problem.path_values, workers) as values:
             refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
-                                     float(ev.fitness[0]), values)
+                                     float(ev.fitness[0]), values,
+                                     paper=None if background is None else background.result())
         theta = refinement.theta_final
         x = np.concatenate([refinement.shape, theta])
     if problem.exact_reach and problem.attitude_tolerance_deg is not None \

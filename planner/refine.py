@@ -150,7 +150,8 @@ class _Limits:
         return ((self._margins(y + np.diag(h)) - self.margins(y)) / h[:, None]).T
 
 
-def refine(problem, shape, theta_final, fitness: float, values=None) -> Refinement:
+def refine(problem, shape, theta_final, fitness: float, values=None,
+           paper: Refinement | None = None) -> Refinement:
     """Constrained local search from the given plan and from the paper's start.
 
     Parameters
@@ -164,40 +165,62 @@ def refine(problem, shape, theta_final, fitness: float, values=None) -> Refineme
     values : callable, optional
         ``problem.ranking_problem.path_values`` evaluated elsewhere (e.g. a
         :class:`planner.parallel.ParallelObjective` of it); the problem's own by default.
+    paper : Refinement, optional
+        :func:`paper_start` of this problem computed elsewhere (it needs nothing from the
+        swarm: :func:`planner.plan.optimize` runs it in the background while the swarm
+        searches); computed here if None. The result is the same either way.
     """
+    swarm = _start(problem, "swarm", np.concatenate([shape, theta_final]),
+                   SWARM_START_ITERATIONS, values)
+    if paper is None:
+        paper = paper_start(problem, values)
+    best = Refinement(np.asarray(shape, float), np.asarray(theta_final, float), float(fitness),
+                      0.0, 0, "none")
+    for found in (swarm, paper):
+        if found is not None and found.fitness < best.fitness:
+            best = found
+    evaluations = sum(found.evaluations for found in (swarm, paper) if found is not None)
+    return Refinement(best.shape, best.theta_final, best.fitness, best.miss, evaluations,
+                      best.start, float(fitness))
+
+
+def paper_start(problem, values=None) -> Refinement | None:
+    """SLSQP from the paper's own start (b = 0, the paper's Theta_d); None without one.
+
+    Its :attr:`Refinement.fitness` is inf if the plan it ends on misses the target or is not
+    finite; ``evaluations`` counts its rollouts.
+    """
+    if problem.ik is None:
+        return None
+    y0 = np.concatenate([problem.trajectory.neutral_shape(), problem.ik.joints])
+    return _start(problem, "paper", y0, PAPER_START_ITERATIONS, values)
+
+
+def _start(problem, name: str, y0, iterations: int, values=None) -> Refinement:
+    """SLSQP from ``y0`` for at most ``iterations``, settled on the accurate rollout, scored."""
     lo_j, hi_j = problem.final_joint_bounds
     box = problem.trajectory.shape_box(problem.search_bound)  # the family's search box
     bounds = scipy.optimize.Bounds(np.concatenate([box[0], lo_j]), np.concatenate([box[1], hi_j]))
     limits = _Limits(problem)
     single = problem.ranking_problem.path_values
     cached = _Cached(single if values is None else values, single)
-    best = Refinement(np.asarray(shape, float), np.asarray(theta_final, float), float(fitness),
-                      0.0, 0, "none")
-    starts = {"swarm": (np.concatenate([shape, theta_final]), SWARM_START_ITERATIONS)}
-    if problem.ik is not None:
-        starts["paper"] = (np.concatenate([problem.trajectory.neutral_shape(), problem.ik.joints]),
-                           PAPER_START_ITERATIONS)
-    settling = 0
-    for name, (y0, iterations) in starts.items():
-        y0 = np.clip(y0, bounds.lb, bounds.ub)
-        # one BLAS thread: SLSQP's path (and so the plan) must not depend on the machine's
-        # thread settings (a Dask worker runs with one, a shell with all cores)
-        with np.errstate(all="ignore"), threadpool_limits(limits=1, user_api="blas"):
-            found = scipy.optimize.minimize(
-                lambda y: cached.value(y)[0], y0, jac=lambda y: cached.slope(y)[0],
-                method="SLSQP", bounds=bounds,
-                constraints=[{"type": "eq", "fun": lambda y: cached.value(y)[1],
-                              "jac": lambda y: cached.slope(y)[1]},
-                             {"type": "ineq", "fun": limits.margins, "jac": limits.slope}],
-                options={"maxiter": iterations, "ftol": F_TOLERANCE})
-        shape_found, theta, rollouts = _settled(problem, found.x, lo_j, hi_j)
-        settling += rollouts
-        ev = problem.evaluate_path(shape_found[None], theta[None])
-        f, miss = float(ev.fitness[0]), float(ev.reach_miss[0])
-        if np.isfinite(f) and miss <= problem.reach_tolerance and f < best.fitness:
-            best = Refinement(shape_found, theta, f, miss, 0, name)
-    return Refinement(best.shape, best.theta_final, best.fitness, best.miss,
-                      cached.evaluations + settling, best.start, float(fitness))
+    y0 = np.clip(np.asarray(y0, dtype=float), bounds.lb, bounds.ub)
+    # one BLAS thread: SLSQP's path (and so the plan) must not depend on the machine's thread
+    # settings (a Dask worker runs with one, a shell with all cores)
+    with np.errstate(all="ignore"), threadpool_limits(limits=1, user_api="blas"):
+        found = scipy.optimize.minimize(
+            lambda y: cached.value(y)[0], y0, jac=lambda y: cached.slope(y)[0],
+            method="SLSQP", bounds=bounds,
+            constraints=[{"type": "eq", "fun": lambda y: cached.value(y)[1],
+                          "jac": lambda y: cached.slope(y)[1]},
+                         {"type": "ineq", "fun": limits.margins, "jac": limits.slope}],
+            options={"maxiter": iterations, "ftol": F_TOLERANCE})
+    shape_found, theta, rollouts = _settled(problem, found.x, lo_j, hi_j)
+    ev = problem.evaluate_path(shape_found[None], theta[None])
+    f, miss = float(ev.fitness[0]), float(ev.reach_miss[0])
+    if not (np.isfinite(f) and miss <= problem.reach_tolerance):
+        f = np.inf
+    return Refinement(shape_found, theta, f, miss, cached.evaluations + rollouts, name)
 
 
 def _settled(problem, y, lower, upper):

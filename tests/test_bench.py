@@ -35,3 +35,22 @@ def test_bench_runs_quick(name, tmp_path):
                          capture_output=True, text=True, timeout=900, env=env)
     assert run.returncode == 0, f"bench.{name} --quick failed:\n{run.stderr[-3000:]}"
     assert run.stdout.strip(), f"bench.{name} --quick printed nothing"
+
+
+def test_plan_times_a_baseline_checkout_in_the_same_rounds(tmp_path):
+    # this very checkout as the baseline: its paper-settings plan runs in a subprocess from
+    # there (the old-API fallbacks aside, the path an older worktree takes) and is reported
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    run = subprocess.run([sys.executable, "-m", "bench.plan", "--reach", "--quick",
+                          "--baseline", str(ROOT)], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=900, env=env)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert f"The paper-settings plan of {ROOT}" in run.stdout
+
+
+def test_plan_refuses_a_baseline_that_is_no_checkout(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    run = subprocess.run([sys.executable, "-m", "bench.plan", "--reach", "--quick",
+                          "--baseline", str(tmp_path)], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=300, env=env)
+    assert run.returncode == 2 and "no planner/ folder there" in run.stderr

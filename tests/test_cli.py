@@ -611,11 +611,11 @@ def test_ctrl_c_saves_best_plan_and_stops_workers(whole_group, tmp_path):
                   start_new_session=True)  # this process and two workers
     try:
         deadline = time.monotonic() + SLACK
-        workers: set[int] = set()
-        while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        workers: set[int] = set()  # and the refine's paper start, in the background meanwhile
+        while len(workers) < 3 and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.05)
             workers = _children(proc.pid)
-        assert len(workers) == 2, "the worker pool did not start"
+        assert len(workers) == 3, "the worker pool did not start"
         time.sleep(1.0)  # let the search run a few generations
         assert proc.poll() is None, "the search ended before it could be interrupted"
         sent = time.monotonic()

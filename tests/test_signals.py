@@ -47,17 +47,18 @@ def _alive(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
-def _searching(proc, workers: int = 2) -> set[int]:
+def _searching(proc, children: int = 3) -> set[int]:
     """Wait until the worker pool runs and the search has done some generations.
 
-    ``workers`` worker processes: ``--workers 3`` is this process and two more.
+    ``children`` processes: ``--workers 3`` is this process and two workers, and with exact
+    reach a third child computes the refine's paper start meanwhile (planner.background).
     """
     deadline = time.monotonic() + SLACK
     found: set[int] = set()
-    while len(found) < workers and time.monotonic() < deadline and proc.poll() is None:
+    while len(found) < children and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.05)
         found = _children(proc.pid)
-    assert len(found) == workers, "the worker pool did not start"
+    assert len(found) == children, "the worker pool did not start"
     time.sleep(1.0)
     assert proc.poll() is None, "the search ended before it could be interrupted"
     return found
