@@ -143,9 +143,15 @@ def swarm_rows(problem, seed: int, count: int, generations=None) -> np.ndarray:
 
 def print_objective(problem, rounds: int, seed: int, generations=None,
                     particles: int = 100) -> None:
-    """F per node on the accurate rollout, and as the swarm ranks it, against both floors."""
+    """F per node on the accurate rollout, and as the swarm ranks it, against both floors.
+
+    For the paper case as shipped and for the paper's objective (``clearance = 0``), each
+    timed on the last plans its own swarm evaluates.
+    """
     rng = np.random.default_rng(0)
-    x = swarm_rows(problem, seed, particles, generations)
+    problems = {"as shipped": problem,
+                "the paper's objective": load_problem(reach="paper", clearance=0.0)}
+    rows_of = {name: swarm_rows(p, seed, particles, generations) for name, p in problems.items()}
     nodes, ranking = problem.discretization.nodes, problem.ranking_problem.discretization.nodes
     robot = problem.robot
     q = identity_base_configurations(robot, rng.uniform(-1, 1, (particles * nodes,
@@ -153,28 +159,36 @@ def print_objective(problem, rounds: int, seed: int, generations=None,
     grouped, data = grouped_model(robot.model)
     rows = list(q.reshape(-1, GROUP_SIZE * robot.model.nq))
     f = pin.computeCentroidalMap
-    runs = {"fitness": [], "objective": [], "grouped": [], "single": []}
+    runs = {"grouped": [], "single": []}
+    for name in problems:
+        runs[name, "fitness"], runs[name, "objective"] = [], []
     for _ in range(rounds):
-        runs["fitness"] += timings(lambda: problem.fitness(x), 1)
-        runs["objective"] += timings(lambda: problem.objective(x), 1)
+        for name, p in problems.items():
+            x = rows_of[name]
+            runs[name, "fitness"] += timings(lambda: p.fitness(x), 1)
+            runs[name, "objective"] += timings(lambda: p.objective(x), 1)
         runs["grouped"] += timings(lambda: deque(map(f, repeat(grouped), repeat(data), rows),
                                                  maxlen=0), 1)
         runs["single"].append(single_state_floor(problem, rounds=3))
     grouped_floor = min(runs["grouped"]) / (particles * nodes)
     single = min(runs["single"])
-    fit, obj = min(runs["fitness"]) / (particles * nodes), min(runs["objective"])
+    body = []
+    for name in problems:
+        fit = min(runs[name, "fitness"]) / (particles * nodes)
+        obj = min(runs[name, "objective"])
+        body += [
+            [f"{name}: F on the accurate rollout ({nodes} nodes, `problem.fitness`)", fit * 1e6,
+             fit / grouped_floor, fit / single],
+            [f"{name}: F as the swarm ranks it ({ranking} nodes, `problem.objective`), per "
+             "accurate node", obj / (particles * nodes) * 1e6,
+             obj / (particles * nodes) / grouped_floor, obj / (particles * nodes) / single],
+            [f"  the same per node of its own ({ranking})", obj / (particles * ranking) * 1e6,
+             obj / (particles * ranking) / grouped_floor, obj / (particles * ranking) / single]]
     print("## F per node against the Pinocchio floors\n")
-    print(f"The last {particles} plans the paper-settings swarm evaluates (seed {seed}; a call "
+    print(f"The last {particles} plans each paper-settings swarm evaluates (seed {seed}; a call "
           f"of that size is what each of 2 workers gets), best of {rounds} interleaved rounds; "
           "the single-state floor is the best of all its measurements.\n")
-    print(table(["", "µs per node", "× grouped floor", "× single-state floor"], [
-        [f"F on the accurate rollout ({nodes} nodes, `problem.fitness`)", fit * 1e6,
-         fit / grouped_floor, fit / single],
-        [f"F as the swarm ranks it ({ranking} nodes, `problem.objective`), per accurate node",
-         obj / (particles * nodes) * 1e6, obj / (particles * nodes) / grouped_floor,
-         obj / (particles * nodes) / single],
-        [f"  the same per node of its own ({ranking})", obj / (particles * ranking) * 1e6,
-         obj / (particles * ranking) / grouped_floor, obj / (particles * ranking) / single],
+    print(table(["", "µs per node", "× grouped floor", "× single-state floor"], body + [
         [f"bare calls on {GROUP_SIZE} robot copies (the grouped floor)", grouped_floor * 1e6, 1,
          grouped_floor / single],
         ["bare single-state calls (the single-state floor)", single * 1e6,

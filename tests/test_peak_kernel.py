@@ -71,3 +71,18 @@ def test_bounds_hold_the_dense_peaks(family, rng):
     assert np.all(bound_rate >= np.abs(rate).max(axis=1))
     assert np.all(bound_acc >= np.abs(acc).max(axis=1))
     assert np.all(bound_rate <= 1.1 * np.abs(rate).max(axis=1) + 1e-9)  # and stay tight
+
+
+def test_the_precheck_pieces_nest_the_fine_ones_and_never_hide_an_excess(family, rng):
+    # each fine piece must lie in one coarse piece (else the coarse hull bounds nothing); and
+    # with limits just above the tight bounds of some joints (the coarse crude bound is then
+    # over them), the excess must still be the fine one's
+    from planner.families.paper import PRECHECK_SUBINTERVALS
+
+    assert PEAK_SUBINTERVALS % PRECHECK_SUBINTERVALS == 0
+    x = rng.uniform(-5, 5, (300, 12)) * rng.uniform(0, 1, (300, 1))
+    rate, acc = numpy_bounds(family, x)
+    rate_limit, acc_limit = rate.max(axis=0) * 1.0001, np.quantile(acc, 0.5, axis=0)
+    ref = (np.maximum(rate - rate_limit, 0).sum(-1), np.maximum(acc - acc_limit, 0).sum(-1))
+    for f, r in zip(family.peak_excess(x, rate_limit, acc_limit), ref):
+        np.testing.assert_allclose(f, r, rtol=1e-12, atol=1e-14)

@@ -33,6 +33,9 @@ _K = np.arange(8)
 #: 32 pieces put the bound within 0.1-3 % of the true peak at about the cost of evaluating the
 #: family at 101 samples (docs/collision.md): the resolution of F's rate/acceleration terms.
 PEAK_SUBINTERVALS = 32
+#: Pieces of the cheap first check of :meth:`PaperFamily.peak_excess` (each of the 32 pieces lies
+#: in one of them, so a joint within its limits on these is within on those).
+PRECHECK_SUBINTERVALS = 4
 
 
 def free_coefficient_basis() -> np.ndarray:
@@ -203,7 +206,8 @@ class PaperFamily(TrajectoryFamily):
         span = np.broadcast_to(self.span(theta_final), (x.shape[0], self.n_joints))
         return peak_kernel.peak_excess(_bernstein_tables(PEAK_SUBINTERVALS), span, x[:, 0::2],
                                        x[:, 1::2], self.amplitude, self.s_initial,
-                                       self.duration, rate_limit, acceleration_limit)
+                                       self.duration, rate_limit, acceleration_limit,
+                                       _bernstein_tables(PRECHECK_SUBINTERVALS)[1:])
 
     def coefficients(self, x) -> np.ndarray:
         """The paper's ``a = [a_16, a_17, a_26, ...]`` (t in s) of shape ``x``, eq. (3.11)."""

@@ -31,28 +31,35 @@ def peak_bounds(tables, span, b6, b7, amplitude, s_initial, duration: float):
     ``b6``, ``b7`` (P, n); ``amplitude``, ``s_initial`` (n,).
     """
     never = np.full(np.shape(amplitude), -np.inf)  # no joint is skipped
-    return _run(tables, span, b6, b7, amplitude, s_initial, duration, never, never)
+    none = np.zeros((3, 0, 1))  # nor pre-checked
+    return _run(tables, (none, none), span, b6, b7, amplitude, s_initial, duration, never,
+                never)
 
 
 def peak_excess(tables, span, b6, b7, amplitude, s_initial, duration: float, rate_limit,
-                acceleration_limit):
+                acceleration_limit, coarse_tables):
     """``L_rate``, ``L_acc`` (P,): summed ``max(bound - limit, 0)`` over the joints.
 
-    Equal to the excess of :func:`peak_bounds`; limits scalar or (n,).
+    Equal to the excess of :func:`peak_bounds`; limits scalar or (n,). ``coarse_tables``: the
+    tables of ``p'`` and ``p''`` on fewer pieces, each a union of the fine ones. A joint whose
+    crude bound on them (``|cos|, |sin| <= 1``) is within its limits is within on the fine
+    pieces too (a sub-piece's Bernstein coefficients are convex combinations of its parent's),
+    so its excess is 0 at the cost of a few pieces.
     """
     n = np.shape(amplitude)[0]
     rate_limit = np.broadcast_to(np.asarray(rate_limit, dtype=float), (n,)).copy()
     acc_limit = np.broadcast_to(np.asarray(acceleration_limit, dtype=float), (n,)).copy()
-    rate, acc = _run(tables, span, b6, b7, amplitude, s_initial, duration, rate_limit,
-                     acc_limit)
+    rate, acc = _run(tables, coarse_tables, span, b6, b7, amplitude, s_initial, duration,
+                     rate_limit, acc_limit)
     return (np.maximum(rate - rate_limit, 0.0).sum(axis=-1),
             np.maximum(acc - acc_limit, 0.0).sum(axis=-1))
 
 
-def _run(tables, span, b6, b7, amplitude, s_initial, duration, rate_limit, acc_limit):
+def _run(tables, coarse_tables, span, b6, b7, amplitude, s_initial, duration, rate_limit,
+         acc_limit):
     shape = np.shape(b6)
     rate, acc = np.empty(shape), np.empty(shape)
-    arrays = [*tables, np.broadcast_to(span, shape), b6, b7, amplitude,
+    arrays = [*tables, *coarse_tables, np.broadcast_to(span, shape), b6, b7, amplitude,
               np.broadcast_to(s_initial, shape[-1:])]
     _bounds(*map(kernel_array, arrays), float(duration), kernel_array(rate_limit),
             kernel_array(acc_limit), rate, acc)
@@ -60,11 +67,12 @@ def _run(tables, span, b6, b7, amplitude, s_initial, duration, rate_limit, acc_l
 
 
 @numba.njit(cache=CACHE)
-def _bounds(phase, first, second, span, b6, b7, amplitude, s_initial, duration, rate_limit,
-            acc_limit, rate, acc):  # pragma: no cover - compiled
+def _bounds(phase, first, second, coarse_first, coarse_second, span, b6, b7, amplitude,
+            s_initial, duration, rate_limit, acc_limit, rate, acc):  # pragma: no cover
     """Fill ``rate``, ``acc`` (P, n).
 
-    A joint within its limits even with ``|cos|, |sin| <= 1`` keeps that cruder bound.
+    A joint within its limits even with ``|cos|, |sin| <= 1`` keeps that cruder bound, on the
+    coarse pieces if it holds there already.
     """
     pieces = phase.shape[1]
     s_dot = np.empty(pieces)
@@ -73,6 +81,18 @@ def _bounds(phase, first, second, span, b6, b7, amplitude, s_initial, duration, 
     for p in range(span.shape[0]):
         for i in range(span.shape[1]):
             c0, c1, c2 = span[p, i], b6[p, i], b7[p, i]
+            amp = amplitude[i]
+            crude_rate = 0.0
+            crude_acc = 0.0
+            for k in range(coarse_first.shape[1]):
+                rate_k = _hull_abs_max(coarse_first, k, c0, c1, c2) / duration
+                acc_k = _hull_abs_max(coarse_second, k, c0, c1, c2) / duration ** 2
+                crude_rate = max(crude_rate, rate_k)
+                crude_acc = max(crude_acc, acc_k + rate_k * rate_k)
+            rate[p, i] = amp * crude_rate * inflate
+            acc[p, i] = amp * crude_acc * inflate
+            if rate[p, i] <= rate_limit[i] and acc[p, i] <= acc_limit[i]:
+                continue  # within on the coarse pieces, so on the fine ones
             crude_rate = 0.0
             crude_acc = 0.0
             for k in range(pieces):
@@ -80,7 +100,6 @@ def _bounds(phase, first, second, span, b6, b7, amplitude, s_initial, duration, 
                 s_ddot[k] = _hull_abs_max(second, k, c0, c1, c2) / duration ** 2
                 crude_rate = max(crude_rate, s_dot[k])
                 crude_acc = max(crude_acc, s_ddot[k] + s_dot[k] * s_dot[k])
-            amp = amplitude[i]
             rate[p, i] = amp * crude_rate * inflate
             acc[p, i] = amp * crude_acc * inflate
             if rate[p, i] <= rate_limit[i] and acc[p, i] <= acc_limit[i]:
