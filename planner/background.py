@@ -47,8 +47,8 @@ class BackgroundCall:
     """``function()`` computed in a forked child while the caller goes on; a context manager.
 
     ``result()`` waits for it (or computes it here if the child could not answer); leaving the
-    block without it (an exception, Ctrl-C) stops the child. Without ``fork`` (not POSIX) the
-    call is simply made by ``result()``.
+    block without it (an exception, Ctrl-C) stops the child. Without ``fork`` (not POSIX), or
+    when no process can be started, the call is simply made by ``result()``.
     """
 
     def __init__(self, function):
@@ -59,11 +59,16 @@ class BackgroundCall:
         if os.name == "posix":
             ctx = multiprocessing.get_context("fork")
             here, there = ctx.Pipe(duplex=False)
-            with signals_ignored(signal.SIGINT, signal.SIGTERM):  # the child inherits this
-                proc = ctx.Process(target=_child, args=(there, self.function, os.getpid()),
-                                   daemon=True)
-                proc.start()
-            there.close()  # the child holds the only write end: its death is an EOF here
+            proc = ctx.Process(target=_child, args=(there, self.function, os.getpid()),
+                               daemon=True)
+            try:
+                with signals_ignored(signal.SIGINT, signal.SIGTERM):  # the child inherits it
+                    proc.start()
+            except OSError:  # no process to be had (limits): result() computes it here
+                here.close()
+                return self
+            finally:
+                there.close()  # the child holds the only write end: its death is an EOF here
             self._proc, self._conn = proc, here
         return self
 

@@ -1,7 +1,8 @@
 """What the compiled kernels share: how they are compiled and the arrays they take.
 
 The kernels (:mod:`planner.proxy_kernel`, :mod:`planner.rollout_kernel`,
-:mod:`planner.families.peak_kernel`) are ``numba.njit`` functions cached on disk
+:mod:`planner.kinematics_kernel`, :mod:`planner.families.peak_kernel`,
+:mod:`planner.families.paper_kernel`) are ``numba.njit`` functions cached on disk
 (:data:`CACHE`): compiled once per install (about 13 s for all of them), then loaded in about
 0.1 s per process. numba compiles one version per argument type, and a read-only or
 non-contiguous array is another type; :func:`kernel_array` gives every call the same one.

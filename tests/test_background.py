@@ -75,3 +75,15 @@ def test_the_refine_is_the_same_with_its_paper_start_in_the_background():
     np.testing.assert_array_equal(here.shape, there.shape)
     np.testing.assert_array_equal(here.theta_final, there.theta_final)
     assert here.fitness == there.fitness and np.isfinite(here.fitness)
+
+
+def test_no_process_to_be_had_means_the_call_is_made_here(monkeypatch):
+    import multiprocessing.context
+
+    def refuse(self):
+        raise OSError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(multiprocessing.context.ForkProcess, "start", refuse)
+    with BackgroundCall(_pid_and_niceness) as call:
+        pid, _ = call.result()
+    assert pid == os.getpid()
