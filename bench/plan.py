@@ -14,10 +14,10 @@ Exact reach against the paper's reach (``--reach`` for this part alone): the def
 (``reach = "exact"``: the swarm, then the refine stage) and the paper-settings plan
 (``reach = "paper"``: the swarm, its polish, then the (6.8)-(6.9) correction), each timed from
 :func:`planner.plan.optimize` to its :attr:`~planner.plan.Plan.outcome` (what ``planner.solve``
-does before it writes), 2 workers, rounds interleaved; the ratio of the medians is the issue's
-figure (at most 3). ``--baseline CHECKOUT`` times, in the same rounds, the paper-settings plan of
-another checkout of the project, e.g. the code of the day the issue was written
-(``git worktree add ../issue-day 7a22404``).
+does before it writes), 2 workers, rounds interleaved; the ratio of their medians. The issue's
+figure (at most 3) is against the paper-settings plan of the day it was written:
+``--baseline CHECKOUT`` times, in the same rounds, the paper-settings plan of another checkout of
+the project (``git worktree add ../issue-day 7a22404``, the last commit before exact reach).
 """
 
 from __future__ import annotations
@@ -128,7 +128,7 @@ def reach_rows(rounds: int, workers: int = 2, seed: int = 0, generations=None, b
     """Wall times [s] of the paper-reach and exact-reach plans, rounds interleaved, and F.
 
     With ``baseline`` (another checkout) each round also times that checkout's paper-settings
-    plan (``"baseline"`` in the walls; seed 0, 2 workers).
+    plan (``"baseline"`` in the walls; the same seed, 2 workers).
     """
     problems = {reach: paper_problem(reach=reach) for reach in ("paper", "exact")}
     walls, fitness = {reach: [] for reach in problems}, {}
@@ -138,7 +138,7 @@ def reach_rows(rounds: int, workers: int = 2, seed: int = 0, generations=None, b
         walls["baseline"] = []
     for _ in range(rounds):
         if baseline is not None:
-            walls["baseline"].append(baseline_wall(baseline, generations))
+            walls["baseline"].append(baseline_wall(baseline, generations, seed))
         for reach, problem in problems.items():
             cpu = _cpu_time()
             start = time.perf_counter()
@@ -163,7 +163,7 @@ import json, sys, time
 from planner.api import load_problem
 from planner.exceptions import TaskError
 from planner.plan import optimize
-generations = json.loads(sys.argv[1])
+generations, seed = json.loads(sys.argv[1]), int(sys.argv[2])
 try:
     problem = load_problem(reach="paper")
 except TaskError:
@@ -173,17 +173,18 @@ def finish(plan):
         return plan.outcome
     from planner.report import result_document
     return result_document(plan)
-finish(optimize(problem, "mspso", seed=0, workers=2, generations=1))
+finish(optimize(problem, "mspso", seed=seed, workers=2, generations=1))
 start = time.perf_counter()
-finish(optimize(problem, "mspso", seed=0, workers=2, generations=generations))
+finish(optimize(problem, "mspso", seed=seed, workers=2, generations=generations))
 print(json.dumps({"wall": time.perf_counter() - start}))
 """
 
 
-def baseline_wall(checkout: Path, generations=None) -> float:
+def baseline_wall(checkout: Path, generations=None, seed: int = 0) -> float:
     """Wall time [s] of the paper-settings plan of the planner in ``checkout`` (a subprocess)."""
     env = dict(os.environ, PYTHONPATH=str(checkout))
-    done = subprocess.run([sys.executable, "-c", BASELINE_SCRIPT, json.dumps(generations)],
+    done = subprocess.run([sys.executable, "-c", BASELINE_SCRIPT, json.dumps(generations),
+                           str(seed)],
                           cwd=checkout, env=env, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         tail = (done.stderr.strip().splitlines() or ["no output"])[-1]
@@ -213,12 +214,12 @@ def print_reach(rounds: int, seed: int, generations=None, baseline=None) -> floa
                  for reach, w in walls.items()]) + "\n")
     print(f"Of the exact-reach plan, the refine stage: median {med(refine):.2f} s.\n")
     print(f"Wall time of the exact-reach plan / the paper-reach plan (medians, this run): "
-          f"{ratio:.2f} (the issue asks at most 3); of the CPU time (main process and workers, "
+          f"{ratio:.2f}; of the CPU time (main process and workers, "
           f"less sensitive to other load): {med(cpus['exact']) / med(cpus['paper']):.2f}\n")
     if base is not None:
-        print(f"The paper-settings plan of {baseline} (seed 0, 2 workers, same rounds): best "
-              f"{min(base):.3f} s, median {med(base):.3f} s; the exact-reach plan / it "
-              f"(medians): {med(walls['exact']) / med(base):.2f}\n")
+        print(f"The paper-settings plan of {baseline} (seed {seed}, 2 workers, same rounds): "
+              f"best {min(base):.3f} s, median {med(base):.3f} s; the exact-reach plan / it "
+              f"(medians): {med(walls['exact']) / med(base):.2f} (issue 11 asks at most 3)\n")
     return ratio
 
 

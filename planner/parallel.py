@@ -131,7 +131,7 @@ def signals_ignored(*signums):
             signal.signal(sig, handler)
 
 
-def _kill(procs) -> None:
+def kill_processes(procs) -> None:
     """SIGKILL and reap the processes of ``procs`` still alive."""
     for proc in procs:
         if proc.is_alive():
@@ -212,7 +212,7 @@ class ParallelObjective:
                     raise
             # Workers ignore SIGTERM, so multiprocessing's exit handler (terminate, then join)
             # would wait forever for workers of a pool never closed: kill them first.
-            weakref.finalize(self, _kill, list(self._procs))
+            weakref.finalize(self, kill_processes, list(self._procs))
         return self
 
     def __exit__(self, exc_type, exc, tb):

@@ -104,7 +104,9 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     generations : int, optional
         Generation budget; the paper's by default (40 for mspso, 100 for sapso).
     workers : int
-        Processes evaluating F; the result is the same for any count.
+        Processes evaluating F; the result is the same for any count. With more than one and
+        exact reach, one more process computes the refine's start from the paper's plan
+        during the search (:mod:`planner.background`).
     callback : callable, optional
         Receives a :class:`planner.optimizers.GenerationInfo` every generation.
     polish_evaluations : int, optional
@@ -145,9 +147,15 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
             if result is None:
                 raise
             pool.close(terminate=True)  # Ctrl-C while the workers stopped: the search had ended
-        problem, x, theta, refinement = _local_stages(
-            problem, np.asarray(result.x, dtype=float), result, refine, workers,
-            stage_callback, background)
+        x, theta, refinement = np.asarray(result.x, dtype=float), None, None
+        try:
+            problem, x, theta, refinement = _local_stages(problem, x, result, refine, workers,
+                                                          stage_callback, background)
+        except KeyboardInterrupt:  # a signal in the local stages: the search's plan is kept
+            result = dataclasses.replace(
+                result, status="interrupted",
+                message="interrupted after the search, in its local stages: the plan is the "
+                        "search's best")
     return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
                 wall_time_s=time.perf_counter() - start, theta_final=theta,
                 refinement=refinement)
@@ -169,7 +177,7 @@ def _local_stages(problem, x, result, refine: bool, workers: int, stage_callback
         with ParallelObjective(problem.ranking_problem.path_values, workers) as values:
             refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
                                      float(ev.fitness[0]), values,
-                                     paper=None if background is None else background.result())
+                                     paper=None if background is None else background.result)
         theta = refinement.theta_final
         x = np.concatenate([refinement.shape, theta])
     if problem.exact_reach and problem.attitude_tolerance_deg is not None \

@@ -168,13 +168,18 @@ class Reach:
 def _damped_step(jac: np.ndarray, residual: np.ndarray, damping) -> np.ndarray:
     """Minimum-norm damped steps ``-J^T (J J^T + d^2 I)^-1 r``: (P, 3, n) -> (P, n).
 
-    ``damping`` scalar or (P,); the symmetric 3x3 systems are solved entry by entry.
+    ``damping`` scalar or (P,); the symmetric 3x3 systems are solved entry by entry (the
+    adjugate). A row whose system is singular gets a zero step.
     """
     gram = jac @ jac.transpose(0, 2, 1)
     d2 = np.asarray(damping, dtype=float) ** 2
     entries = [gram[:, i, j] + (d2 if i == j else 0.0) for i, j in _UPPER_TRIANGLE]
-    weights = np.stack(solve_symmetric3_rows(*entries, *residual.T), axis=1)
-    return -np.einsum("pij,pi->pj", jac, weights)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weights = np.stack(solve_symmetric3_rows(*entries, *residual.T), axis=1)
+    step = -np.einsum("pij,pi->pj", jac, weights)
+    # a singular system (a singular J with no damping to speak of) gives no step: the row keeps
+    # its iterate, and the reach iteration stops it as stalled
+    return np.where(np.isfinite(step).all(axis=1, keepdims=True), step, 0.0)
 
 
 def _limit_step(step: np.ndarray, largest: float = 0.5) -> np.ndarray:

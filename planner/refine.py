@@ -150,8 +150,7 @@ class _Limits:
         return ((self._margins(y + np.diag(h)) - self.margins(y)) / h[:, None]).T
 
 
-def refine(problem, shape, theta_final, fitness: float, values=None,
-           paper: Refinement | None = None) -> Refinement:
+def refine(problem, shape, theta_final, fitness: float, values=None, paper=None) -> Refinement:
     """Constrained local search from the given plan and from the paper's start.
 
     Parameters
@@ -165,15 +164,15 @@ def refine(problem, shape, theta_final, fitness: float, values=None,
     values : callable, optional
         ``problem.ranking_problem.path_values`` evaluated elsewhere (e.g. a
         :class:`planner.parallel.ParallelObjective` of it); the problem's own by default.
-    paper : Refinement, optional
-        :func:`paper_start` of this problem computed elsewhere (it needs nothing from the
-        swarm: :func:`planner.plan.optimize` runs it in the background while the swarm
-        searches); computed here if None. The result is the same either way.
+    paper : callable, optional
+        ``paper()`` returns :func:`paper_start` of this problem computed elsewhere (it needs
+        nothing from the swarm: :func:`planner.plan.optimize` runs it in the background while
+        the swarm searches); asked after the swarm's start has run. Computed here if None. The
+        result is the same either way.
     """
     swarm = _start(problem, "swarm", np.concatenate([shape, theta_final]),
                    SWARM_START_ITERATIONS, values)
-    if paper is None:
-        paper = paper_start(problem, values)
+    paper = paper_start(problem, values) if paper is None else paper()
     best = Refinement(np.asarray(shape, float), np.asarray(theta_final, float), float(fitness),
                       0.0, 0, "none")
     for found in (swarm, paper):

@@ -18,6 +18,7 @@ def _pid_and_niceness():
 
 def test_the_value_comes_from_a_child_at_low_priority():
     with BackgroundCall(_pid_and_niceness) as call:
+        assert call._conn.poll(10)  # answered on its own, before being asked
         pid, niceness = call.result()
     assert pid != os.getpid()
     assert niceness == min(os.nice(0) + NICENESS, 19)
@@ -70,7 +71,7 @@ def test_the_refine_is_the_same_with_its_paper_start_in_the_background():
     shape, theta = problem.trajectory.neutral_shape(), problem.ik.joints
     here = refine(problem, shape, theta, np.inf)
     with BackgroundCall(lambda: paper_start(problem)) as call:
-        there = refine(problem, shape, theta, np.inf, paper=call.result())
+        there = refine(problem, shape, theta, np.inf, paper=call.result)
     assert here.start == there.start and here.evaluations == there.evaluations
     np.testing.assert_array_equal(here.shape, there.shape)
     np.testing.assert_array_equal(here.theta_final, there.theta_final)
@@ -87,3 +88,65 @@ def test_no_process_to_be_had_means_the_call_is_made_here(monkeypatch):
     with BackgroundCall(_pid_and_niceness) as call:
         pid, _ = call.result()
     assert pid == os.getpid()
+
+
+class _Unpicklable(Exception):
+    def __init__(self, message, distance):  # pickles, but does not unpickle
+        super().__init__(message)
+        self.distance = distance
+
+
+def _raises_unpicklable():
+    raise _Unpicklable("3 mm short", 0.003)
+
+
+def test_an_answer_that_does_not_unpickle_is_made_here():
+    # the child sends its exception; recv() cannot rebuild it (TypeError): the call is made
+    # here, so the caller still gets the call's own exception
+    with BackgroundCall(_raises_unpicklable) as call:
+        with pytest.raises(_Unpicklable, match="3 mm short"):
+            call.result()
+
+
+def test_a_failure_in_the_child_alone_is_not_the_result():
+    # e.g. a MemoryError in the forked copy: the call made here decides
+    parent = os.getpid()
+
+    def fails_in_the_child():
+        if os.getpid() != parent:
+            raise MemoryError
+        return "here"
+
+    with BackgroundCall(fails_in_the_child) as call:
+        assert call.result() == "here"
+
+
+def _slow_niceness():
+    time.sleep(0.5)
+    return os.getpid(), os.nice(0)
+
+
+def test_an_unfinished_child_gets_the_callers_priority_back_or_the_call_is_made_here():
+    # asked before it could finish: at nice 19 the child could be starved by other programs
+    # for as long as they run; it must either run at this process's priority or not matter
+    with BackgroundCall(_slow_niceness) as call:
+        pid, niceness = call.result()
+    assert pid == os.getpid() or niceness == os.nice(0)
+
+
+def test_a_signal_in_the_local_stages_keeps_the_search_plan():
+    # what a Ctrl-C or SIGTERM during the refine does (the signal handler raises there): the
+    # plan is the search's best, marked interrupted, so the command line saves it (130/143)
+    from planner.api import load_problem
+    from planner.plan import optimize
+
+    def stage(name):
+        if name == "refine":
+            raise KeyboardInterrupt
+
+    problem = load_problem()
+    plan = optimize(problem, "pso", seed=0, generations=2, workers=2, stage_callback=stage)
+    assert plan.interrupted and plan.optimization.status == "interrupted"
+    assert plan.refinement is None and plan.theta_final is None
+    np.testing.assert_array_equal(plan.x, plan.optimization.x)
+    assert np.isfinite(plan.outcome.fitness) and plan.outcome.reached

@@ -40,7 +40,8 @@ def peak_excess(tables, span, b6, b7, amplitude, s_initial, duration: float, rat
                 acceleration_limit, coarse_tables):
     """``L_rate``, ``L_acc`` (P,): summed ``max(bound - limit, 0)`` over the joints.
 
-    Equal to the excess of :func:`peak_bounds`; limits scalar or (n,). ``coarse_tables``: the
+    Equal to the excess of :func:`peak_bounds` up to rounding (a joint within its limits by
+    less than an ulp of the bound may come out 0); limits scalar or (n,). ``coarse_tables``: the
     tables of ``p'`` and ``p''`` on fewer pieces, each a union of the fine ones. A joint whose
     crude bound on them (``|cos|, |sin| <= 1``) is within its limits is within on the fine
     pieces too (a sub-piece's Bernstein coefficients are convex combinations of its parent's),
