@@ -21,18 +21,16 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import signal
 import weakref
 
-from .parallel import die_with_parent, kill_processes, signals_ignored
+from .parallel import die_with_parent, kill_processes, release_in_child, signals_held
 
 #: Nice increment of the background process (19: the lowest priority).
 NICENESS = 19
 
 
 def _child(conn, function, parent: int) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    release_in_child()
     die_with_parent(parent)
     try:
         reply = (True, function())
@@ -75,8 +73,8 @@ class BackgroundCall:
             return self
         ctx = multiprocessing.get_context("fork")
         # signals wait until the child is started and recorded here, so that leaving the block
-        # always finds it; the child inherits their being ignored until its own handlers
-        with signals_ignored(signal.SIGINT, signal.SIGTERM):
+        # always finds it (and the child ignores them before it can receive one)
+        with signals_held():
             try:
                 here, there = ctx.Pipe(duplex=False)
             except OSError:  # no descriptors left: result() makes the call here

@@ -75,8 +75,7 @@ def _worker(conn, objective, parent: int, inherited=()) -> None:
     ``inherited`` are the main process's pipe ends this (forked) worker received a copy of; they
     are closed first, so that ``conn`` sees EOF when the main process's end closes.
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    release_in_child()
     for other in inherited:
         other.close()
     die_with_parent(parent)
@@ -109,9 +108,37 @@ def _worker(conn, objective, parent: int, inherited=()) -> None:
                 return
 
 
-def _signals_ignored():
-    """Ignore SIGINT and SIGTERM in this block (main thread only; elsewhere they are not ours)."""
-    return signals_ignored(signal.SIGINT, signal.SIGTERM)
+#: The signals the main process handles and its children ignore.
+HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def signals_held():
+    """Hold SIGINT and SIGTERM back in this block (main thread): delivered at its end, not lost.
+
+    For starting forked children: they begin with both blocked (the mask is inherited) and call
+    :func:`release_in_child` once they ignore them, so a signal arriving meanwhile reaches
+    neither the child nor the void, and this process's handler gets it when the block ends.
+    Without ``pthread_sigmask``, or off the main thread, the signals are ignored instead.
+    """
+    if threading.current_thread() is not threading.main_thread() or \
+            not hasattr(signal, "pthread_sigmask"):
+        with signals_ignored(*HANDLED_SIGNALS):
+            yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def release_in_child() -> None:
+    """In a child started under :func:`signals_held`: ignore SIGINT and SIGTERM, then unblock."""
+    for sig in HANDLED_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, HANDLED_SIGNALS)
 
 
 @contextlib.contextmanager
@@ -191,10 +218,11 @@ class ParallelObjective:
     def __enter__(self):
         if self.workers > 1:
             ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-            # Started with SIGINT and SIGTERM ignored, so that a signal arriving while a worker
-            # starts cannot reach it before its own handlers are set.
+            # Started with SIGINT and SIGTERM held back, so that a signal arriving while a worker
+            # starts cannot reach it before its own handlers are set (nor be lost: this
+            # process's handler gets it once they are all started and recorded).
             forked = ctx.get_start_method() == "fork"
-            with _signals_ignored():
+            with signals_held():
                 try:
                     for _ in range(self.workers - 1):
                         here, there = ctx.Pipe(duplex=True)
@@ -210,9 +238,10 @@ class ParallelObjective:
                 except BaseException:
                     self.close(terminate=True)
                     raise
-            # Workers ignore SIGTERM, so multiprocessing's exit handler (terminate, then join)
-            # would wait forever for workers of a pool never closed: kill them first.
-            weakref.finalize(self, kill_processes, list(self._procs))
+                # Workers ignore SIGTERM, so multiprocessing's exit handler (terminate, then
+                # join) would wait forever for workers of a pool never closed: kill them first.
+                # (Registered before a held signal can interrupt this method.)
+                weakref.finalize(self, kill_processes, list(self._procs))
         return self
 
     def __exit__(self, exc_type, exc, tb):

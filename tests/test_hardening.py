@@ -412,3 +412,33 @@ def test_ctrl_c_while_the_workers_stop_keeps_the_finished_search(monkeypatch):
     assert calls == [False, True]
     assert not plan.interrupted and plan.optimization.generations == 2
     assert np.isfinite(plan.optimization.fun)
+
+
+def test_a_signal_while_workers_start_is_delivered_after_not_lost(monkeypatch):
+    # SIGTERM arriving while the pool forks its workers: held back (the workers must not get
+    # it before they ignore it), then delivered here, so the command line still stops (143);
+    # it used to be discarded (SIG_IGN), and the run went on to exit 0
+    import multiprocessing.context
+    import signal
+
+    from planner.parallel import ParallelObjective
+
+    received = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: received.append(signum))
+    start = multiprocessing.context.ForkProcess.start
+
+    def start_during_a_signal(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert received == []  # held back while the worker starts
+        start(self)
+
+    monkeypatch.setattr(multiprocessing.context.ForkProcess, "start", start_during_a_signal)
+    try:
+        with ParallelObjective(_row_sums, 2) as pool:
+            assert received == [signal.SIGTERM]  # delivered once the workers were started
+            worker = pool._procs[0]
+            assert worker.is_alive()
+            os.kill(worker.pid, signal.SIGTERM)  # which the workers ignore
+            np.testing.assert_array_equal(pool(np.ones((40, 3))), np.full(40, 3.0))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
