@@ -24,26 +24,51 @@ def test_the_value_comes_from_a_child_at_low_priority():
     assert niceness == min(os.nice(0) + NICENESS, 19)
 
 
+
+
 def _fails():
     raise ValueError("bad row 3")
 
 
-def test_an_exception_in_the_child_is_raised_by_result():
-    with BackgroundCall(_fails) as call:
-        with pytest.raises(ValueError, match="bad row 3"):
+class _Unpicklable(Exception):
+    def __init__(self, message, distance):  # pickles, but does not unpickle
+        super().__init__(message)
+        self.distance = distance
+
+
+def _raises_unpicklable():
+    raise _Unpicklable("3 mm short", 0.003)
+
+
+@pytest.mark.parametrize("function, error, message", [
+    (_fails, ValueError, "bad row 3"),
+    # recv() cannot rebuild this one (TypeError): the call is made here, so the caller still
+    # gets the call's own exception
+    (_raises_unpicklable, _Unpicklable, "3 mm short")], ids=["raised", "does-not-unpickle"])
+def test_an_exception_of_the_call_is_raised_by_result(function, error, message):
+    with BackgroundCall(function) as call:
+        with pytest.raises(error, match=message):
             call.result()
 
 
-def test_a_child_that_dies_without_answering_is_replaced_by_the_call_here():
+@pytest.mark.parametrize("in_the_child", [lambda: os._exit(1), lambda: _raise(MemoryError)],
+                         ids=["dies", "fails-alone"])
+def test_what_goes_wrong_in_the_child_alone_is_not_the_result(in_the_child):
+    # a child that dies without answering, or fails where this process would not (e.g. a
+    # MemoryError in the forked copy): the call made here decides
     parent = os.getpid()
 
-    def dies_in_the_child():
+    def call():
         if os.getpid() != parent:
-            os._exit(1)
+            in_the_child()
         return "computed here"
 
-    with BackgroundCall(dies_in_the_child) as call:
-        assert call.result() == "computed here"
+    with BackgroundCall(call) as background:
+        assert background.result() == "computed here"
+
+
+def _raise(error):
+    raise error
 
 
 def _slow():
@@ -88,37 +113,6 @@ def test_no_process_to_be_had_means_the_call_is_made_here(monkeypatch):
     with BackgroundCall(_pid_and_niceness) as call:
         pid, _ = call.result()
     assert pid == os.getpid()
-
-
-class _Unpicklable(Exception):
-    def __init__(self, message, distance):  # pickles, but does not unpickle
-        super().__init__(message)
-        self.distance = distance
-
-
-def _raises_unpicklable():
-    raise _Unpicklable("3 mm short", 0.003)
-
-
-def test_an_answer_that_does_not_unpickle_is_made_here():
-    # the child sends its exception; recv() cannot rebuild it (TypeError): the call is made
-    # here, so the caller still gets the call's own exception
-    with BackgroundCall(_raises_unpicklable) as call:
-        with pytest.raises(_Unpicklable, match="3 mm short"):
-            call.result()
-
-
-def test_a_failure_in_the_child_alone_is_not_the_result():
-    # e.g. a MemoryError in the forked copy: the call made here decides
-    parent = os.getpid()
-
-    def fails_in_the_child():
-        if os.getpid() != parent:
-            raise MemoryError
-        return "here"
-
-    with BackgroundCall(fails_in_the_child) as call:
-        assert call.result() == "here"
 
 
 def _slow_niceness():

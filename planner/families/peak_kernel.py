@@ -78,33 +78,26 @@ def _bounds(phase, first, second, coarse_first, coarse_second, span, b6, b7, amp
     pieces = phase.shape[1]
     s_dot = np.empty(pieces)
     s_ddot = np.empty(pieces)
+    coarse_dot = np.empty(coarse_first.shape[1])
+    coarse_ddot = np.empty(coarse_first.shape[1])
     inflate = INFLATE
     for p in range(span.shape[0]):
         for i in range(span.shape[1]):
             c0, c1, c2 = span[p, i], b6[p, i], b7[p, i]
             amp = amplitude[i]
-            crude_rate = 0.0
-            crude_acc = 0.0
-            for k in range(coarse_first.shape[1]):
-                rate_k = _hull_abs_max(coarse_first, k, c0, c1, c2) / duration
-                acc_k = _hull_abs_max(coarse_second, k, c0, c1, c2) / duration ** 2
-                crude_rate = max(crude_rate, rate_k)
-                crude_acc = max(crude_acc, acc_k + rate_k * rate_k)
+            # the bound with |cos|, |sin| <= 1, first on the coarse pieces (within the limits
+            # there: within on the fine ones), then on the fine ones
+            coarse_rate, coarse_acc = _crude(coarse_first, coarse_second, c0, c1, c2, duration,
+                                             coarse_dot, coarse_ddot)
+            rate[p, i] = amp * coarse_rate * inflate
+            acc[p, i] = amp * coarse_acc * inflate
+            if rate[p, i] <= rate_limit[i] and acc[p, i] <= acc_limit[i]:
+                continue
+            crude_rate, crude_acc = _crude(first, second, c0, c1, c2, duration, s_dot, s_ddot)
             rate[p, i] = amp * crude_rate * inflate
             acc[p, i] = amp * crude_acc * inflate
             if rate[p, i] <= rate_limit[i] and acc[p, i] <= acc_limit[i]:
-                continue  # within on the coarse pieces, so on the fine ones
-            crude_rate = 0.0
-            crude_acc = 0.0
-            for k in range(pieces):
-                s_dot[k] = _hull_abs_max(first, k, c0, c1, c2) / duration
-                s_ddot[k] = _hull_abs_max(second, k, c0, c1, c2) / duration ** 2
-                crude_rate = max(crude_rate, s_dot[k])
-                crude_acc = max(crude_acc, s_ddot[k] + s_dot[k] * s_dot[k])
-            rate[p, i] = amp * crude_rate * inflate
-            acc[p, i] = amp * crude_acc * inflate
-            if rate[p, i] <= rate_limit[i] and acc[p, i] <= acc_limit[i]:
-                continue  # within the limits even with |cos|, |sin| <= 1
+                continue
             best_rate = 0.0
             best_acc = 0.0
             for k in range(pieces):
@@ -120,6 +113,23 @@ def _bounds(phase, first, second, coarse_first, coarse_second, span, b6, b7, amp
                 best_acc = max(best_acc, cos_peak * s_ddot[k] + sin_peak * s_dot[k] * s_dot[k])
             rate[p, i] = amp * best_rate * inflate
             acc[p, i] = amp * best_acc * inflate
+
+
+@numba.njit(cache=CACHE)
+def _crude(first, second, c0, c1, c2, duration, s_dot, s_ddot):  # pragma: no cover - compiled
+    """The crude peaks ``(max |s_dot|, max(|s_ddot| + s_dot^2))`` over the pieces of the tables.
+
+    The bound with ``|cos|, |sin| <= 1``; each piece's ``|s_dot|`` and ``|s_ddot|`` bounds are
+    left in ``s_dot`` and ``s_ddot``.
+    """
+    crude_rate = 0.0
+    crude_acc = 0.0
+    for k in range(first.shape[1]):
+        s_dot[k] = _hull_abs_max(first, k, c0, c1, c2) / duration
+        s_ddot[k] = _hull_abs_max(second, k, c0, c1, c2) / duration ** 2
+        crude_rate = max(crude_rate, s_dot[k])
+        crude_acc = max(crude_acc, s_ddot[k] + s_dot[k] * s_dot[k])
+    return crude_rate, crude_acc
 
 
 @numba.njit(cache=CACHE)
