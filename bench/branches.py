@@ -3,11 +3,11 @@
 Issue 11 asks, on the paper case (``configs/paper.toml``: exact reach, paper weights and
 limits, 20 mm clearance), for a plan ending within 1 deg of base attitude and 25 mm of base
 position. This benchmark searches the paper family for one beyond the default pipeline's local
-stage. Kinematic IK with the base held (:func:`planner.reach.fixed_base_ik`) runs from uniform
+stage. Kinematic IK with the base held (:func:`planner.dynamics.reach.fixed_base_ik`) runs from uniform
 seeds in the joint box; the solutions are sorted into branch classes by the quadrants of
 joints 1, 3 and 4 and the sign of joint 2. From each class the neutral path (shape 0) to the
 member with the least F (its Theta_d put on the target by the plan's own reach iteration)
-starts the attitude stage's least-attitude phase (:func:`planner.attitude.least_attitude`:
+starts the attitude stage's least-attitude phase (:func:`planner.solve.attitude.least_attitude`:
 reach, limits and clearance as constraints, no F).
 
 Per class, the start's F and the phase's end are printed: attitude, base position, F, whether
@@ -26,9 +26,9 @@ from collections import defaultdict
 import numpy as np
 
 from planner.api import load_problem
-from planner.attitude import least_attitude
-from planner.objective import attitude_degrees
-from planner.reach import arm_kinematics, fixed_base_ik
+from planner.dynamics.reach import arm_kinematics, fixed_base_ik
+from planner.problem.objective import attitude_degrees
+from planner.solve.attitude import least_attitude
 
 from .common import machine, table
 

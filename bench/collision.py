@@ -1,9 +1,9 @@
 """Cost and resolution of the clearance term: ``python -m bench.collision``.
 
 Cost (one run, interleaved round by round, best and median of the rounds) per evaluation of a
-generation of the paper's case: the batched rollout (:func:`planner.rollout.rollout`, the shipped
-discretization) against the capsule proxy (:mod:`planner.proxy`) at T time samples per
-trajectory, and against the exact coal check (:mod:`planner.collision`) at the same samples.
+generation of the paper's case: the batched rollout (:func:`planner.dynamics.rollout.rollout`, the shipped
+discretization) against the capsule proxy (:mod:`planner.collision.proxy`) at T time samples per
+trajectory, and against the exact coal check (:mod:`planner.collision.geometry`) at the same samples.
 
 Plan: the planner's default plan of the paper's case (swarm and refine) with and without the
 term, interleaved in one run.
@@ -22,9 +22,9 @@ import time
 import numpy as np
 
 from planner.api import load_problem, solve_problem
-from planner.collision import DEFAULT_CLEARANCE, build_collision_model, clearance_penalty
-from planner.proxy import build_proxy
-from planner.rollout import rollout
+from planner.collision.geometry import DEFAULT_CLEARANCE, build_collision_model, clearance_penalty
+from planner.collision.proxy import build_proxy
+from planner.dynamics.rollout import rollout
 
 from .common import best_and_median, box_samples, fmt, machine, paper_problem, table, timings
 
@@ -48,7 +48,7 @@ def cost_table(problem, collision, proxy, particles: int, samples: int, rounds: 
     theta = problem.trajectory.evaluate(x, t, derivatives=0)[0]
     flat = theta.reshape(-1, theta.shape[-1])
     engines = {
-        "rollout (planner.rollout.rollout)": lambda: rollout(
+        "rollout (planner.dynamics.rollout.rollout)": lambda: rollout(
             problem.robot, problem.trajectory, x, problem.initial_rotation,
             problem.task.base_position, problem.discretization),
         f"clearance term, capsule proxy, T = {samples}": lambda: clearance_penalty(
@@ -59,7 +59,7 @@ def cost_table(problem, collision, proxy, particles: int, samples: int, rounds: 
     for _ in range(rounds):
         for name, fn in engines.items():
             times[name] += timings(fn, 1)
-    base = best_and_median(times["rollout (planner.rollout.rollout)"])[0]
+    base = best_and_median(times["rollout (planner.dynamics.rollout.rollout)"])[0]
     rows = []
     for name, values in times.items():
         best, median = best_and_median(values)

@@ -19,7 +19,7 @@ import scipy
 
 from planner import reference
 from planner.api import load_problem
-from planner.rollout import Discretization
+from planner.dynamics.rollout import Discretization
 
 
 def paper_problem(discretization: Discretization | None = None, reach: str = "paper"):
@@ -77,7 +77,7 @@ def machine() -> str:
 
 
 def reference_final_pose(problem, x):
-    """Final base pose of ``problem``'s path ``x`` by DOP853 (:mod:`planner.reference`)."""
+    """Final base pose of ``problem``'s path ``x`` by DOP853 (:mod:`planner.dynamics.reference`)."""
     return reference.reference_final_pose(problem.robot, problem.trajectory, x,
                                           problem.initial_rotation, problem.task.base_position)
 

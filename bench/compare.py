@@ -5,12 +5,12 @@ eqs. (6.8)-(6.9) correction; ``exact``: Theta_d planned with the path, the defau
 ``mspso`` (5 x 40 children, 40 elite, 40 generations), ``sapso`` (40 particles, 100
 generations), ``pso`` (40 particles, 245 generations) and pycma's CMA-ES (the multi-swarm's
 budget; needs the ``bench`` extra), over several seeds, through the planner's own path
-(:func:`planner.plan.optimize`, then :attr:`planner.plan.Plan.outcome`: the numbers
+(:func:`planner.solve.plan.optimize`, then :attr:`planner.solve.plan.Plan.outcome`: the numbers
 ``result.json`` reports, at the end of everything the user executes): F, the final and peak base
 attitude, the base position error, the end-effector miss and the wall time. Exact reach is
 multimodal (IK branches): the tables of end configurations group the Theta_d of every run, where
 the search ended and where the refine stage left it, into branches (joint-space clusters 0.3 rad
-apart) with their F; "refine kept" counts which start of :mod:`planner.refine` gave each plan
+apart) with their F; "refine kept" counts which start of :mod:`planner.solve.refine` gave each plan
 (``none``: the search's own plan). The paper's claim: multi-swarm F = 4.83 vs Simu-APSO 20.82.
 """
 
@@ -22,12 +22,12 @@ import time
 
 import numpy as np
 
-from planner.ik import solve_ik_min_base_offset
-from planner.momentum import base_offset
+from planner.model.ik import solve_ik_min_base_offset
+from planner.model.momentum import base_offset
 from planner.optimizers import OPTIMIZERS
-from planner.parallel import ParallelObjective
-from planner.plan import Plan, optimize
-from planner.refine import refine
+from planner.solve.parallel import ParallelObjective
+from planner.solve.plan import Plan, optimize
+from planner.solve.refine import refine
 
 from .common import machine, paper_problem, table
 
@@ -40,7 +40,7 @@ CMA_BUDGET = 9800
 def plan_cma(problem, seed: int, workers: int, generations: int | None):
     """Pycma's CMA-ES on the same objective, then (exact reach) the same refine stage.
 
-    Returns the :class:`~planner.plan.Plan` and the point the search ended on.
+    Returns the :class:`~planner.solve.plan.Plan` and the point the search ended on.
     """
     import cma
 

@@ -9,7 +9,7 @@ Issue 16's figures, in one run:
   single-state ``pin.computeCentroidalMap`` calls, split over 2 cores (rounds interleaved, the
   floor measured in each round);
 - F on the accurate rollout per node against the grouped Pinocchio floor (the engine's own
-  calls, :data:`planner.grouped.GROUP_SIZE` states each), and F as the swarm ranks it, on the
+  calls, :data:`planner.dynamics.grouped.GROUP_SIZE` states each), and F as the swarm ranks it, on the
   plans the swarm evaluates;
 - the peak memory of the plan, in a fresh process.
 """
@@ -29,10 +29,10 @@ import numpy as np
 import pinocchio as pin
 
 from planner.api import load_problem
-from planner.coupling import identity_base_configurations
-from planner.grouped import GROUP_SIZE, grouped_model
+from planner.dynamics.grouped import GROUP_SIZE, grouped_model
+from planner.model.coupling import identity_base_configurations
 from planner.optimizers import OPTIMIZERS
-from planner.plan import optimize
+from planner.solve.plan import optimize
 
 from .common import best_and_median, machine, paper_problem, table, timings
 
@@ -97,7 +97,7 @@ _MEMORY_SCRIPT = """
 import json, resource, sys
 from bench.common import paper_problem
 from planner.optimizers import OPTIMIZERS
-from planner.plan import optimize
+from planner.solve.plan import optimize
 problem = paper_problem()
 problem.objective(0.5 * (problem.box_lower + problem.box_upper)[None])
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

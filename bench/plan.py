@@ -1,10 +1,10 @@
 """The paper-settings plan end to end: ``python -m bench.plan``.
 
 Multi-swarm PSO with the paper's settings (5 child swarms of 40, an elite swarm of 40,
-40 generations: 9,800 evaluations) on the paper's case, through :func:`planner.plan.optimize`,
+40 generations: 9,800 evaluations) on the paper's case, through :func:`planner.solve.plan.optimize`,
 with 1 and 2 worker processes: wall time, evaluations per second, and where the time goes.
 
-For comparison, the per-step-loop engine (:func:`planner.reference.rollout_stepwise`, one
+For comparison, the per-step-loop engine (:func:`planner.dynamics.reference.rollout_stepwise`, one
 trajectory at a time, one ``computeCentroidalMap`` + one 6x6 solve + one ``pin.integrate`` per
 step): its step count is the one that reaches the batched engine's accuracy target (final attitude
 within 1e-8 rad of DOP853) on a sample; its per-rollout cost at that count is measured and
@@ -13,7 +13,7 @@ extrapolated to the plan's evaluation count. ``--full`` really runs the plan wit
 Exact reach against the paper's reach (``--reach`` for this part alone): the default plan
 (``reach = "exact"``: the swarm, then the refine stage) and the paper-settings plan
 (``reach = "paper"``: the swarm, its polish, then the (6.8)-(6.9) correction), each timed from
-:func:`planner.plan.optimize` to its :attr:`~planner.plan.Plan.outcome` (what ``planner.solve``
+:func:`planner.solve.plan.optimize` to its :attr:`~planner.solve.plan.Plan.outcome` (what ``planner.cli.solve``
 does before it writes), 2 workers, rounds interleaved; the ratio of their medians. The issue's
 figure (at most 3) is against the paper-settings plan of the day it was written:
 ``--baseline CHECKOUT`` times, in the same rounds, the paper-settings plan of another checkout of
@@ -37,14 +37,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from planner.coupling import identity_base_configurations
-from planner.grouped import GROUP_SIZE, grouped_model
-from planner.lie import rotation_to_quaternion_wxyz
-from planner.objective import combine, quaternion_error
+from planner.core.lie import rotation_to_quaternion_wxyz
+from planner.dynamics.grouped import GROUP_SIZE, grouped_model
+from planner.dynamics.reference import rollout_stepwise
+from planner.model.coupling import identity_base_configurations
 from planner.optimizers import OPTIMIZERS
-from planner.parallel import ParallelObjective
-from planner.plan import optimize
-from planner.reference import rollout_stepwise
+from planner.problem.objective import combine, quaternion_error
+from planner.solve.parallel import ParallelObjective
+from planner.solve.plan import optimize
 
 from .common import (
     attitude_error,
@@ -155,14 +155,14 @@ def reach_rows(rounds: int, workers: int = 2, seed: int = 0, generations=None, b
 
 
 #: Run in another checkout of this project (``--baseline``): one timed paper-settings plan
-#: there, as its ``planner.solve`` computes it before writing, after a warm-up (fork, caches).
+#: there, as its ``planner.cli.solve`` computes it before writing, after a warm-up (fork, caches).
 #: Older checkouts had no ``reach`` key (the paper's reach was the only one) and computed the
-#: correction in ``planner.report.result_document``.
+#: correction in ``planner.results.document.result_document``.
 BASELINE_SCRIPT = """
 import json, sys, time
 from planner.api import load_problem
-from planner.exceptions import TaskError
-from planner.plan import optimize
+from planner.core.errors import TaskError
+from planner.solve.plan import optimize
 generations, seed = json.loads(sys.argv[1]), int(sys.argv[2])
 try:
     problem = load_problem(reach="paper")
@@ -171,7 +171,7 @@ except TaskError:
 def finish(plan):
     if hasattr(plan, "outcome"):
         return plan.outcome
-    from planner.report import result_document
+    from planner.results.document import result_document
     return result_document(plan)
 finish(optimize(problem, "mspso", seed=seed, workers=2, generations=1))
 start = time.perf_counter()
@@ -287,7 +287,7 @@ def print_engines(problem, rounds: int, seed: int, full_run: bool):
     same = results[1].fun == results[2].fun and np.array_equal(results[1].x, results[2].x)
     print("## The paper-settings plan (multi-swarm PSO, 40 generations)\n")
     print(f"Seed {seed}; Magnus-{disc.order}, {disc.steps} steps ({disc.nodes} nodes); "
-          f"best and median of {rounds} runs of `planner.plan.optimize` (pool start-up "
+          f"best and median of {rounds} runs of `planner.solve.plan.optimize` (pool start-up "
           f"included). Same F and x with 1 and 2 workers: {'yes' if same else 'NO'} "
           f"(F = {results[1].fun:.6g}).\n")
     rows = []
@@ -370,7 +370,7 @@ def print_breakdown(problem, seed: int) -> None:
 def _floor_per_node(problem) -> float:
     """Best per-state time of the bare ``computeCentroidalMap`` calls the engine makes [s].
 
-    :data:`planner.grouped.GROUP_SIZE` joint states per call, on the model of as many copies.
+    :data:`planner.dynamics.grouped.GROUP_SIZE` joint states per call, on the model of as many copies.
     """
     robot = problem.robot
     rng = np.random.default_rng(0)

@@ -12,7 +12,7 @@ F), over several seeds:
 - scipy's ``differential_evolution``: ``popsize=15`` (180 per generation), 53 generations (9,720
   evaluations), ``tol=0`` so it uses the whole budget, no polishing (it would spend more).
 
-All evaluate F in batches through the same 2-worker :class:`planner.parallel.ParallelObjective`,
+All evaluate F in batches through the same 2-worker :class:`planner.solve.parallel.ParallelObjective`,
 on the swarm's ranking rollout (``problem.objective``); the table reports F of each method's
 final point on the accurate rollout (``problem.fitness``).
 PySwarms draws from numpy's global generator, so it is seeded with ``np.random.seed`` (the
@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 from planner.optimizers import MultiSwarmPSOParams, minimize
-from planner.parallel import ParallelObjective
+from planner.solve.parallel import ParallelObjective
 
 from .common import machine, paper_problem, table
 
@@ -40,7 +40,7 @@ BUDGET = _PAPER.n_child_swarms * _PAPER.child_size + _PAPER.generations * \
 
 def run_mspso(objective, problem, seed, polish_evaluations=0):
     params = MultiSwarmPSOParams(polish_evaluations=polish_evaluations)
-    # as planner.plan.optimize: the polish minimizes F on the accurate rollout (its rows are
+    # as planner.solve.plan.optimize: the polish minimizes F on the accurate rollout (its rows are
     # evaluated in this process, beside the counted swarm's)
     result = minimize("mspso", objective, problem.box_lower, problem.box_upper,
                       np.random.default_rng(seed), params,

@@ -2,9 +2,9 @@
 
 Cost (one run, engines interleaved round by round, best and median of the rounds):
 
-- the per-step loop :func:`planner.reference.rollout_stepwise` (one ``computeCentroidalMap``, one
+- the per-step loop :func:`planner.dynamics.reference.rollout_stepwise` (one ``computeCentroidalMap``, one
   6x6 solve and one ``pin.integrate`` per step, for one trajectory at a time);
-- the batched engine :func:`planner.rollout.rollout` on a generation of particles, F on that
+- the batched engine :func:`planner.dynamics.rollout.rollout` on a generation of particles, F on that
   accurate rollout (``problem.fitness``: rollout plus every term of F, the clearance included)
   and F as the swarm ranks it (``problem.objective``, on the coarser ranking rollout);
 - the bare ``pin.computeCentroidalMap`` calls on prepared configurations: the floor for any engine
@@ -29,12 +29,12 @@ import pinocchio as pin
 
 from planner import lie
 from planner import rollout as rollout_module
-from planner.coupling import identity_base_configurations
-from planner.grouped import GROUP_SIZE, grouped_maps, grouped_model, grouped_twists
-from planner.lie import rotation_to_quaternion_wxyz
-from planner.reference import rollout_stepwise
-from planner.rollout import Discretization, rollout
-from planner.rollout_kernel import integrate
+from planner.core.lie import rotation_to_quaternion_wxyz
+from planner.dynamics.grouped import GROUP_SIZE, grouped_maps, grouped_model, grouped_twists
+from planner.dynamics.reference import rollout_stepwise
+from planner.dynamics.rollout import Discretization, rollout
+from planner.dynamics.rollout_kernel import integrate
+from planner.model.coupling import identity_base_configurations
 
 from .common import (
     attitude_error,

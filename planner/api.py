@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .assemble import problem_from_settings
-from .config import load_settings
+from planner.config.assemble import problem_from_settings
+from planner.config.files import load_settings
 
 
 def load_problem(config=None, robot=None, **task):
@@ -49,14 +49,14 @@ def solve_problem(problem, optimizer=None, seed=None, workers=None, generations=
     callback : callable, optional
         Receives a :class:`planner.optimizers.GenerationInfo` every generation.
     refine : bool, optional
-        Run the refine stage of exact reach (:mod:`planner.refine`); the config's by default.
+        Run the refine stage of exact reach (:mod:`planner.solve.refine`); the config's by default.
 
     Returns
     -------
     Plan
     """
-    from .parallel import default_workers
-    from .plan import optimize
+    from planner.solve.parallel import default_workers
+    from planner.solve.plan import optimize
 
     cfg = problem.solver
     return optimize(problem, cfg.name if optimizer is None else optimizer,
@@ -71,7 +71,7 @@ def write_plan(plan, out_dir, document: dict | None = None, write_figures=None) 
     """Write ``OUT_DIR/result.json`` (and a composed robot's URDF, the figures) all or nothing.
 
     The files are built in a staging folder beside ``OUT_DIR`` and moved into place together
-    (:func:`planner.io.staged_output`): a failure leaves the old output as it was.
+    (:func:`planner.core.io.staged_output`): a failure leaves the old output as it was.
 
     Parameters
     ----------
@@ -79,7 +79,7 @@ def write_plan(plan, out_dir, document: dict | None = None, write_figures=None) 
     out_dir : path
         Output folder, created if needed.
     document : dict, optional
-        The result document if already built (:func:`planner.report.result_document`).
+        The result document if already built (:func:`planner.results.document.result_document`).
     write_figures : callable, optional
         ``write_figures([document], folder)``, e.g. :func:`viz.plots.write_figures`.
 
@@ -88,9 +88,14 @@ def write_plan(plan, out_dir, document: dict | None = None, write_figures=None) 
     Path
         ``OUT_DIR/result.json``.
     """
-    from .io import atomic_write_json, atomic_write_text, check_output_dir, staged_output
-    from .report import result_document
-    from .schema import ordered
+    from planner.core.io import (
+        atomic_write_json,
+        atomic_write_text,
+        check_output_dir,
+        staged_output,
+    )
+    from planner.results.document import result_document
+    from planner.results.schema import ordered
 
     doc = result_document(plan) if document is None else document
     out = Path(out_dir)

@@ -6,9 +6,9 @@ import numpy as np
 import plugins  # noqa: F401 (registers the toy trajectory family and optimizer)
 import pytest
 
-from planner.assemble import build_problem
-from planner.robot import load_robot
-from planner.task import Task
+from planner.config.assemble import build_problem
+from planner.model.robot import load_robot
+from planner.problem.task import Task
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_URDF = ROOT / "robots" / "paper_6dof.urdf"

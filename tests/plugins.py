@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.families.bernstein import piecewise_coefficients
-from planner.objective import TERMS, Term, register_term
 from planner.optimizers import register_optimizer
 from planner.optimizers.checks import evaluate
 from planner.optimizers.result import Snapshot
-from planner.trajectory import TrajectoryFamily, register_family
+from planner.paths.bernstein import piecewise_coefficients
+from planner.paths.family import TrajectoryFamily, register_family
+from planner.problem.objective import TERMS, Term, register_term
 
 # tau^3 (1 - tau)^3 * 64: a bump with zero rate and acceleration at both ends, 1 at tau = 1/2.
 _BUMP = np.array([0, 0, 0, 64, -192, 192, -64], dtype=float)

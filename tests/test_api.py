@@ -7,8 +7,8 @@ import json
 import numpy as np
 
 import planner
-from planner.plan import evaluate_coefficients
-from planner.solve import main
+from planner.cli.solve import main
+from planner.solve.plan import evaluate_coefficients
 
 #: The paper's own optimum (6.5), in its units (t in s).
 PAPER_A = [-0.1754e-5, 0.2040e-5, 0.0322e-5, 0.1530e-5, 0.2502e-5, 0.1389e-5,

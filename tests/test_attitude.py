@@ -1,4 +1,4 @@
-"""Tests of planner.attitude: the final attitude as a constraint, with reach, limits, clearance."""
+"""Tests of planner.solve.attitude: the final attitude as a constraint, with reach, limits, clearance."""
 
 import dataclasses
 import json
@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 from planner.api import load_problem
-from planner.assemble import build_problem
-from planner.attitude import attitude_first
-from planner.config import load_settings
-from planner.exceptions import ConfigError, TaskError
-from planner.objective import attitude_degrees
-from planner.plan import evaluate_coefficients
-from planner.report import plan_warnings
-from planner.solve import main
+from planner.cli.solve import main
+from planner.config.assemble import build_problem
+from planner.config.files import load_settings
+from planner.core.errors import ConfigError, TaskError
+from planner.problem.objective import attitude_degrees
+from planner.results.document import plan_warnings
+from planner.solve.attitude import attitude_first
+from planner.solve.plan import evaluate_coefficients
 
 TOLERANCE = 0.001
 

@@ -1,4 +1,4 @@
-"""planner.background: a call computed in a low-priority child, never changing its result."""
+"""planner.solve.background: a call computed in a low-priority child, never changing its result."""
 
 import os
 import signal
@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from planner.background import NICENESS, BackgroundCall
+from planner.solve.background import NICENESS, BackgroundCall
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="needs fork")
 
@@ -90,7 +90,7 @@ def test_the_refine_is_the_same_with_its_paper_start_in_the_background():
     # equal the one computed in this process, field by field (a dropped evaluation count or
     # another start chosen would show)
     from planner.api import load_problem
-    from planner.refine import paper_start, refine
+    from planner.solve.refine import paper_start, refine
 
     problem = load_problem()
     shape, theta = problem.trajectory.neutral_shape(), problem.ik.joints
@@ -132,7 +132,7 @@ def test_a_signal_in_the_local_stages_keeps_the_search_plan():
     # what a Ctrl-C or SIGTERM during the refine does (the signal handler raises there): the
     # plan is the search's best, marked interrupted, so the command line saves it (130/143)
     from planner.api import load_problem
-    from planner.plan import optimize
+    from planner.solve.plan import optimize
 
     def stage(name):
         if name == "refine":

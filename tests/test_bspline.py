@@ -1,4 +1,4 @@
-"""Tests of planner.families.bspline: rest to rest, within limits, bounds >= true peaks, config."""
+"""Tests of planner.paths.bspline: rest to rest, within limits, bounds >= true peaks, config."""
 
 import json
 
@@ -7,12 +7,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.config import load_settings
-from planner.exceptions import ConfigError, TaskError
-from planner.families.bspline import BSplineFamily
-from planner.problem import PlanningProblem
-from planner.solve import main
-from planner.trajectory import build_family
+from planner.cli.solve import main
+from planner.config.files import load_settings
+from planner.core.errors import ConfigError, TaskError
+from planner.paths.bspline import BSplineFamily
+from planner.paths.family import build_family
+from planner.problem.problem import PlanningProblem
 
 LOWER, UPPER = -np.pi * np.ones(3), np.pi * np.ones(3)
 THETA_0 = np.array([0.1, -0.4, 1.0])
@@ -128,7 +128,7 @@ def write_config(tmp_path, text):
 
 
 def test_config_selects_the_family(tmp_path, paper_robot):
-    from planner.assemble import problem_from_settings
+    from planner.config.assemble import problem_from_settings
 
     path = write_config(tmp_path, '[trajectory]\nkind = "bspline"\ncontrol_points = 5\n')
     problem = problem_from_settings(load_settings(path), robot=paper_robot)

@@ -2,7 +2,7 @@
 
 Every bad input, whatever the entry point (command line, config, URDF), must end with exit code
 2, exactly one line on stderr that starts with ``error:`` and names the problem, no traceback,
-and nothing written to the output folder. Most cases call :func:`planner.solve.main` in-process
+and nothing written to the output folder. Most cases call :func:`planner.cli.solve.main` in-process
 (``capfd`` also sees what C++ code writes to file descriptor 2); a few run the real command.
 """
 
@@ -22,23 +22,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import planner.io
-from planner.assemble import build_problem
-from planner.config import load_settings
-from planner.exceptions import (
+import planner.core.io
+from planner.cli.solve import main
+from planner.config.assemble import build_problem
+from planner.config.files import load_settings
+from planner.core.errors import (
     ConfigError,
     OutputError,
     PlannerError,
     RobotDescriptionError,
     TaskError,
 )
-from planner.io import atomic_write_json, json_text
-from planner.plan import evaluate_coefficients, optimize
-from planner.report import TIMING_FIELDS
-from planner.robot import load_robot
-from planner.rollout import Discretization
-from planner.solve import main
-from planner.task import Task
+from planner.core.io import atomic_write_json, json_text
+from planner.dynamics.rollout import Discretization
+from planner.model.robot import load_robot
+from planner.problem.task import Task
+from planner.results.document import TIMING_FIELDS
+from planner.solve.plan import evaluate_coefficients, optimize
 
 PAPER = load_settings()
 PAPER_URDF = Path(PAPER.robot)
@@ -115,7 +115,7 @@ URDF_CASES = {
     # Well-formed XML that urdfdom rejects: its own C++ message must not leak onto stderr.
     "missing-child-link": (lambda t: re.sub(r'<child link="[^"]+"/>', '<child link="nolink"/>',
                                             t, count=1), ["nolink"]),
-    # Physically meaningless robots (planner.validation), caught before urdfdom reads them.
+    # Physically meaningless robots (planner.model.validation), caught before urdfdom reads them.
     "negative-link-mass": (lambda t: _link1(t, '<mass value="4.239"/>', '<mass value="-4"/>'),
                            ["link1", "mass"]),
     "zero-link-mass": (lambda t: _link1(t, '<mass value="4.239"/>', '<mass value="0"/>'),
@@ -253,7 +253,7 @@ CONFIG_CASES = {
     "negative-generations": ("[optimizer]\ngenerations = -1\n", ["generations", ">= 0"]),
     "negative-seed": ("[optimizer]\nseed = -1\n", ["seed", ">= 0"]),
     "zero-steps": ("[rollout]\nsteps = 0\n", ["steps", "between 1 and"]),
-    # numbers that pass a type check but cannot be computed with (planner.ranges)
+    # numbers that pass a type check but cannot be computed with (planner.core.ranges)
     "integer-over-4300-digits": ("[optimizer]\nseed = " + "9" * 5000 + "\n", ["4300"]),
     "integer-too-large-for-a-float": ("[task]\nduration = " + "9" * 400 + "\n",
                                       ["[task] duration", "too large", "400 digits"]),
@@ -473,10 +473,10 @@ class InterruptAtCall(NanForSomeRows):
 
 @pytest.mark.parametrize("at", [1, 6], ids=["during-initialisation", "during-search"])
 def test_interrupt_in_process(at, tmp_path, capfd, monkeypatch):
-    import planner.solve
+    import planner.cli.solve
 
-    real_build = planner.solve.problem_from_settings
-    monkeypatch.setattr(planner.solve, "problem_from_settings",
+    real_build = planner.cli.solve.problem_from_settings
+    monkeypatch.setattr(planner.cli.solve, "problem_from_settings",
                         lambda *a, **k: InterruptAtCall(real_build(*a, **k), at))
     out = tmp_path / "out"
     code = main(["--generations", "50", "--workers", "1", "--out", str(out), "--quiet"])
@@ -526,7 +526,7 @@ def test_atomic_write_never_leaves_half_a_file(error, tmp_path, monkeypatch):
     target = tmp_path / "result.json"
     atomic_write_json(target, {"run": 1})
     real_fdopen = os.fdopen
-    monkeypatch.setattr(planner.io.os, "fdopen",
+    monkeypatch.setattr(planner.core.io.os, "fdopen",
                         lambda fd, mode: _HalfWriter(real_fdopen(fd, mode), error))
     expected = OutputError if isinstance(error, OSError) else KeyboardInterrupt
     with pytest.raises(expected):
@@ -547,7 +547,7 @@ def test_failed_result_write_leaves_no_result(tmp_path, capfd, monkeypatch):
             raise OSError(errno.EIO, "Input/output error")
         return real_replace(src, dst)
 
-    monkeypatch.setattr(planner.io.os, "replace", failing_replace)
+    monkeypatch.setattr(planner.core.io.os, "replace", failing_replace)
     code = main(["--generations", "1", "--workers", "1", "--optimizer", "pso",
                  "--out", str(out), "--quiet"])
     err = capfd.readouterr().err
@@ -566,7 +566,7 @@ def test_json_text_is_standard_json():
 # --- real processes ---------------------------------------------------------------------------
 
 def _solve(*args, **kwargs):
-    return subprocess.Popen([sys.executable, "-m", "planner.solve", *args],
+    return subprocess.Popen([sys.executable, "-m", "planner.cli.solve", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
 
 

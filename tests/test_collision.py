@@ -8,7 +8,8 @@ import pinocchio as pin
 import pytest
 from conftest import PAPER_URDF
 
-from planner.collision import (
+from planner.collision.distances import primitive_distances
+from planner.collision.geometry import (
     DISABLED_PAIRS,
     SATELLITE_JOINT,
     CollisionModelError,
@@ -16,10 +17,9 @@ from planner.collision import (
     clearance_penalty,
     link_name,
 )
-from planner.distances import primitive_distances
-from planner.mount import mount_arm
-from planner.proxy import build_proxy, joint_placements
-from planner.robot import load_robot
+from planner.collision.proxy import build_proxy, joint_placements
+from planner.model.mount import mount_arm
+from planner.model.robot import load_robot
 
 #: Default initial joint angles of configs/ur5.toml and configs/panda.toml.
 INITIAL = {"paper": np.zeros(6),
@@ -238,8 +238,8 @@ def test_replay_draws_the_collision_geometry_and_names_the_closest_pair(tmp_path
 def test_clearance_term_bounds_the_exact_shortfall_and_rechecks_densely(paper_collision):
     import json
 
-    from planner.clearance import ClearanceTerm
-    from planner.families.paper import PaperFamily
+    from planner.collision.clearance import ClearanceTerm
+    from planner.paths.paper import PaperFamily
 
     robot = paper_collision.robot
     term = ClearanceTerm(paper_collision, build_proxy(paper_collision), clearance=0.02,

@@ -1,7 +1,7 @@
 """The default plans, at their full budget, are collision-free and within the limits along the
 whole saved motion, checked here independently: the trajectory family re-evaluated at 2001
-times (planner.export.resample, not the saved samples) and coal distances through Pinocchio
-(planner.collision), not the swarm's proxy nor the planner's own check.
+times (planner.export.formats.resample, not the saved samples) and coal distances through Pinocchio
+(planner.collision.geometry), not the swarm's proxy nor the planner's own check.
 
 One plan per case, shared by the tests of that case (module-scoped): the paper's case, the paper's
 case at t_f = 4 s (where the acceleration limit is active), ``--robot ur5`` and ``--robot panda``
@@ -18,14 +18,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.collision import build_collision_model
-from planner.export import resample
-from planner.robot import load_robot
-from planner.solve import main
+from planner.cli.solve import main
+from planner.collision.geometry import build_collision_model
+from planner.export.formats import resample
+from planner.model.robot import load_robot
 
 #: Dense samples over each plan's motion.
 SAMPLES = 2001
-#: Relative tolerance of the limit checks (planner.limits.LIMIT_TOLERANCE).
+#: Relative tolerance of the limit checks (planner.problem.limits.LIMIT_TOLERANCE).
 TOLERANCE = 1e-9
 #: configs/paper_bspline.toml: the paper's case with the B-spline family.
 PAPER_BSPLINE = Path(__file__).resolve().parents[1] / "configs" / "paper_bspline.toml"

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from planner import solve
-from planner.config import companion_config, load_settings
-from planner.exceptions import ConfigError
+from planner.config.files import companion_config, load_settings
+from planner.core.errors import ConfigError
 
 
 @pytest.fixture(scope="module")

@@ -4,10 +4,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.coupling import base_jacobian, base_twists, generalized_jacobian
-from planner.lie import quaternion_wxyz_to_rotation
-from planner.mount import mount_arm
-from planner.robot import load_robot
+from planner.core.lie import quaternion_wxyz_to_rotation
+from planner.model.coupling import base_jacobian, base_twists, generalized_jacobian
+from planner.model.mount import mount_arm
+from planner.model.robot import load_robot
 
 
 def skew(w):
@@ -112,8 +112,8 @@ def test_generalized_jacobian_equals_eq_2_17(robot, rng):
 
 def test_generalized_jacobian_predicts_end_effector_velocity(paper_robot, paper_problem, rng):
     """Finite difference of the end effector along a rollout equals J* theta_dot."""
-    from planner.lie import rotation_to_quaternion_wxyz
-    from planner.rollout import Discretization, rollout
+    from planner.core.lie import rotation_to_quaternion_wxyz
+    from planner.dynamics.rollout import Discretization, rollout
     x = rng.uniform(-2, 2, 12)
     traj = paper_problem.trajectory
     steps = 4000
@@ -134,7 +134,7 @@ def test_generalized_jacobian_predicts_end_effector_velocity(paper_robot, paper_
 def test_grouped_twists_equal_one_state_per_call(robot, rng):
     """The rollout's grouped evaluation (8 states per Pinocchio call, Schur solve about the
     group's CoM) equals the plain one-state-per-call solve, padding included."""
-    from planner.grouped import trajectory_twists
+    from planner.dynamics.grouped import trajectory_twists
     theta = rng.uniform(robot.lower, robot.upper, (3, 13, robot.n_joints))
     theta_dot = rng.normal(size=theta.shape)
     grouped = trajectory_twists(robot, theta, theta_dot)          # (6, P, K)
@@ -147,7 +147,7 @@ def test_rotation_vector_is_the_log_of_the_exponential(rng):
     # log map must invert scipy's exponential; a lost factor 2 or a wrong branch is off by O(1)
     from scipy.spatial.transform import Rotation
 
-    from planner.lie import rotation_vector
+    from planner.core.lie import rotation_vector
 
     axes = rng.normal(size=(600, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)

@@ -1,4 +1,4 @@
-"""Tests of planner.export: resampled points are the trajectory family at the sample times."""
+"""Tests of planner.export.formats: resampled points are the trajectory family at the sample times."""
 
 import csv
 import json
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from planner import export, solve
-from planner.families.paper import PaperFamily
+from planner.paths.paper import PaperFamily
 
 TOL = 1e-12
 
@@ -196,9 +196,9 @@ def two_segments(doc):
 
 
 def test_segments_are_resampled_one_after_the_other(result):
-    from planner.lie import quaternion_wxyz_to_rotation
-    from planner.robot import load_robot
-    from planner.rollout import Discretization, rollout
+    from planner.core.lie import quaternion_wxyz_to_rotation
+    from planner.dynamics.rollout import Discretization, rollout
+    from planner.model.robot import load_robot
 
     doc = two_segments(json.loads((result / "result.json").read_text()))
     samples = export.resample(doc, 25.0)

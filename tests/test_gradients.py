@@ -1,10 +1,10 @@
-"""Tests of planner.gradients: batched differences agree with an independent 5-point stencil."""
+"""Tests of planner.core.numdiff: batched differences agree with an independent 5-point stencil."""
 
 import numpy as np
 import pytest
 
-from planner.assemble import build_problem
-from planner.gradients import (
+from planner.config.assemble import build_problem
+from planner.core.numdiff import (
     OUTPUTS,
     central_differences,
     fitness_gradient,

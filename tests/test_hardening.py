@@ -20,15 +20,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_cli import PAPER, _snapshot, assert_bad_input, write
 
-import planner.parallel
+import planner.solve.parallel
 import viz.plots
-from planner.assemble import build_problem
-from planner.exceptions import OutputError
-from planner.io import MAX_INPUT_BYTES, read_bytes, staged_output
-from planner.parallel import ParallelObjective, max_workers
-from planner.robot import load_robot
-from planner.rollout import Discretization
-from planner.solve import main
+from planner.cli.solve import main
+from planner.config.assemble import build_problem
+from planner.core.errors import OutputError
+from planner.core.io import MAX_INPUT_BYTES, read_bytes, staged_output
+from planner.dynamics.rollout import Discretization
+from planner.model.robot import load_robot
+from planner.solve.parallel import ParallelObjective, max_workers
 
 FAST = ["--generations", "1", "--optimizer", "pso", "--workers", "1", "--no-polish"]
 
@@ -152,7 +152,7 @@ def test_a_move_failure_leaves_a_new_out_absent(tmp_path, monkeypatch):
     def full_disk(*args):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(planner.io.os, "rename", full_disk)
+    monkeypatch.setattr(planner.core.io.os, "rename", full_disk)
     with pytest.raises(OutputError, match="No space left"):
         with staged_output(out) as stage:
             (stage / "result.json").write_text("{}")
@@ -273,11 +273,11 @@ def test_random_valid_inputs_give_finite_f_or_a_non_zero_exit(
 def test_worker_cap_follows_cores_and_the_open_file_limit(monkeypatch):
     import resource
 
-    monkeypatch.setattr(planner.parallel, "default_workers", lambda: 64)
+    monkeypatch.setattr(planner.solve.parallel, "default_workers", lambda: 64)
     monkeypatch.setattr(resource, "getrlimit", lambda which: (512, 4096))
-    assert max_workers() == (512 - planner.parallel.RESERVED_FDS) // 3 < 64 * 4
+    assert max_workers() == (512 - planner.solve.parallel.RESERVED_FDS) // 3 < 64 * 4
     monkeypatch.setattr(resource, "getrlimit", lambda which: (10 ** 6, 10 ** 6))
-    assert max_workers() == 64 * planner.parallel.WORKERS_PER_CORE
+    assert max_workers() == 64 * planner.solve.parallel.WORKERS_PER_CORE
     with pytest.raises(ValueError, match="at most"):
         ParallelObjective(np.sum, max_workers() + 1)
 
@@ -296,7 +296,7 @@ def _socket_inodes(pid: int) -> set[str]:
 
 @pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="needs Linux /proc")
 def test_workers_hold_no_end_of_the_main_process(tmp_path):
-    from planner.parallel import MIN_CHUNK_ROWS
+    from planner.solve.parallel import MIN_CHUNK_ROWS
 
     with ParallelObjective(_row_sums, 3) as objective:
         # rows for every worker: their replies prove they have started (and closed those ends)
@@ -317,7 +317,7 @@ def _pids(x):
 
 
 def test_the_calling_process_evaluates_a_chunk_and_small_batches_alone():
-    from planner.parallel import MIN_CHUNK_ROWS
+    from planner.solve.parallel import MIN_CHUNK_ROWS
 
     with ParallelObjective(_pids, 3) as pool:
         workers = {p.pid for p in pool._procs}
@@ -358,7 +358,7 @@ def test_a_pool_never_closed_does_not_hang_the_interpreter_exit(tmp_path):
     import sys
 
     script = ("import numpy as np\n"
-              "from planner.parallel import ParallelObjective\n"
+              "from planner.solve.parallel import ParallelObjective\n"
               "pool = ParallelObjective(np.sum, 2).__enter__()\n"
               "print(sorted(p.pid for p in pool._procs), flush=True)\n")
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
@@ -373,16 +373,16 @@ def test_a_pool_never_closed_does_not_hang_the_interpreter_exit(tmp_path):
 
 def test_a_non_finite_plan_never_exits_0(tmp_path, capfd, monkeypatch):
     # Every known way to a non-finite F is refused at the input; this guards the ones unknown.
-    import planner.solve
+    import planner.cli.solve
 
-    real = planner.solve.result_document
+    real = planner.cli.solve.result_document
 
     def diverged(plan):
         doc = real(plan)
         doc["fitness"] = float("nan")
         return doc
 
-    monkeypatch.setattr(planner.solve, "result_document", diverged)
+    monkeypatch.setattr(planner.cli.solve, "result_document", diverged)
     out = tmp_path / "out"
     out.mkdir()
     write(out / "result.json", "old\n")
@@ -393,7 +393,7 @@ def test_a_non_finite_plan_never_exits_0(tmp_path, capfd, monkeypatch):
 
 
 def test_ctrl_c_while_the_workers_stop_keeps_the_finished_search(monkeypatch):
-    from planner.plan import optimize
+    from planner.solve.plan import optimize
 
     robot = load_robot(PAPER.robot, PAPER.ee_frame)
     problem = build_problem(robot, PAPER.task, discretization=Discretization(steps=4))
@@ -421,7 +421,7 @@ def test_a_signal_while_workers_start_is_delivered_after_not_lost(monkeypatch):
     import multiprocessing.context
     import signal
 
-    from planner.parallel import ParallelObjective
+    from planner.solve.parallel import ParallelObjective
 
     received = []
     previous = signal.signal(signal.SIGTERM, lambda signum, frame: received.append(signum))

@@ -5,10 +5,10 @@ import pytest
 from conftest import PAPER_URDF
 from test_proxy_kernel import odd_joints_urdf
 
-from planner.kinematics_kernel import kinematics_arrays
-from planner.mount import mount_arm
-from planner.reach import _pinocchio_kinematics, arm_kinematics
-from planner.robot import load_robot
+from planner.dynamics.reach import _pinocchio_kinematics, arm_kinematics
+from planner.model.kinematics_kernel import kinematics_arrays
+from planner.model.mount import mount_arm
+from planner.model.robot import load_robot
 
 
 @pytest.fixture(scope="module", params=["paper", "ur5", "panda", "odd joints"])
@@ -54,7 +54,7 @@ def test_a_model_changed_in_place_is_followed(robot):
 def test_base_angular_rows_are_those_of_the_full_base_jacobian(robot):
     # the reach's 3x3 solve against I_G alone must equal the angular rows of -A_b^-1 A_m solved
     # in full (eq. (2.15)); it would not if A_b's angular rows had a linear block
-    from planner.coupling import base_jacobian
+    from planner.model.coupling import base_jacobian
 
     lower, upper = np.maximum(robot.lower, -3), np.minimum(robot.upper, 3)
     theta = np.random.default_rng(5).uniform(lower, upper, (40, robot.n_joints))

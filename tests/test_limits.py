@@ -11,12 +11,12 @@ from conftest import PAPER_BASE_POSITION, PAPER_TARGET, PAPER_URDF
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.config import validate
-from planner.exceptions import ConfigError, TaskError
-from planner.families.paper import PaperFamily, peak_bounds
-from planner.mount import mount_arm
-from planner.robot import load_robot
-from planner.task import Task
+from planner.config.files import validate
+from planner.core.errors import ConfigError, TaskError
+from planner.model.mount import mount_arm
+from planner.model.robot import load_robot
+from planner.paths.paper import PaperFamily, peak_bounds
+from planner.problem.task import Task
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,7 @@ def test_per_joint_lists_must_fit_the_robot(panda, kwargs, match):
 
 @pytest.mark.parametrize("value", ["urdf", [0.5, 1.0, 1.0, 1.0, 1.0, 2.0]])
 def test_the_cli_plans_with_per_joint_limits_and_writes_them(tmp_path, value):
-    from planner.solve import main
+    from planner.cli.solve import main
 
     config = tmp_path / "c.toml"
     config.write_text(f"[task]\nrate_limit = {json.dumps(value)}\n")
@@ -183,7 +183,7 @@ def test_peak_bounds_take_a_span_per_row(paper_robot):
 
 
 def test_per_joint_limits_reach_the_objective(paper_robot):
-    from planner.assemble import build_problem
+    from planner.config.assemble import build_problem
 
     loose = [100.0] * 6
     tight = loose[:2] + [1e-3] + loose[3:]
@@ -208,9 +208,9 @@ def test_per_joint_limits_reach_the_objective(paper_robot):
 def test_a_plan_the_101_sample_grid_passes_is_caught_between_samples(paper_robot):
     """The issue's case at t_f = 4 s: an acceleration peak between the samples of a 101-point
     grid exceeds the limit; L_acc (the bound's excess) and the saved plan's check both see it."""
-    from planner.assemble import build_problem
-    from planner.limits import check_limits
-    from planner.outcome import Segment
+    from planner.config.assemble import build_problem
+    from planner.problem.limits import check_limits
+    from planner.results.outcome import Segment
 
     problem = build_problem(paper_robot, task(reach="paper", duration=4.0))
     traj = problem.trajectory
@@ -240,8 +240,8 @@ def test_a_plan_the_101_sample_grid_passes_is_caught_between_samples(paper_robot
 def test_the_saved_plan_check_finds_the_true_peaks(case):
     """check_limits' refined peaks equal the peaks found by a bounded maximizer, and lie below
     the provable bounds it reports."""
-    from planner.limits import check_limits
-    from planner.outcome import Segment
+    from planner.problem.limits import check_limits
+    from planner.results.outcome import Segment
 
     traj, x = case
     check = check_limits([Segment(traj, x, traj.theta_final, 0.0, "plan")],
@@ -256,7 +256,7 @@ def test_the_saved_plan_check_finds_the_true_peaks(case):
 
 
 def test_the_cli_flags_a_plan_over_its_limits(tmp_path, capsys):
-    from planner.solve import main
+    from planner.cli.solve import main
 
     config = tmp_path / "c.toml"
     config.write_text("[task]\nacceleration_limit = 0.02\n")

@@ -1,15 +1,15 @@
-"""Tests of planner.mintime: at t_min the plan touches a limit; 2% faster it breaks one."""
+"""Tests of planner.solve.mintime: at t_min the plan touches a limit; 2% faster it breaks one."""
 
 import json
 
 import numpy as np
 import pytest
 
-from planner.assemble import build_problem
-from planner.config import load_settings
-from planner.exceptions import ConfigError
-from planner.mintime import at_minimum_time, minimum_duration, retimed
-from planner.solve import main
+from planner.cli.solve import main
+from planner.config.assemble import build_problem
+from planner.config.files import load_settings
+from planner.core.errors import ConfigError
+from planner.solve.mintime import at_minimum_time, minimum_duration, retimed
 
 
 def peak_ratio(problem, shape, theta):

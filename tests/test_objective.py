@@ -4,8 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.objective import Weights, quaternion_error
-from planner.rollout import rollout
+from planner.dynamics.rollout import rollout
+from planner.problem.objective import Weights, quaternion_error
 
 
 def test_weights_are_the_papers():

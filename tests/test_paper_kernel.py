@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planner.families.paper import PaperFamily
+from planner.paths.paper import PaperFamily
 
 
 @pytest.fixture

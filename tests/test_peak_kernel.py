@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planner.families.paper import PEAK_SUBINTERVALS, PaperFamily, peak_bounds
+from planner.paths.paper import PEAK_SUBINTERVALS, PaperFamily, peak_bounds
 
 
 @pytest.fixture(params=[8.0, 2.5])
@@ -77,7 +77,7 @@ def test_the_precheck_pieces_nest_the_fine_ones_and_never_hide_an_excess(family,
     # each fine piece must lie in one coarse piece (else the coarse hull bounds nothing); and
     # with limits just above the tight bounds of some joints (the coarse crude bound is then
     # over them), the excess must still be the fine one's
-    from planner.families.paper import PRECHECK_SUBINTERVALS
+    from planner.paths.paper import PRECHECK_SUBINTERVALS
 
     assert PEAK_SUBINTERVALS % PRECHECK_SUBINTERVALS == 0
     x = rng.uniform(-5, 5, (300, 12)) * rng.uniform(0, 1, (300, 1))

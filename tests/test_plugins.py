@@ -12,9 +12,9 @@ import plugins
 import pytest
 
 import planner
-from planner.exceptions import PlannerError
-from planner.export import resample
-from planner.objective import TERMS
+from planner.core.errors import PlannerError
+from planner.export.formats import resample
+from planner.problem.objective import TERMS
 
 
 def config(tmp_path, text):

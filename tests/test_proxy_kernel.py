@@ -1,4 +1,4 @@
-"""The compiled proxy (planner.proxy_kernel) against its numpy statement (planner.proxy)."""
+"""The compiled proxy (planner.collision.proxy_kernel) against its numpy statement (planner.collision.proxy)."""
 
 import re
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from conftest import PAPER_URDF
 
-from planner.collision import build_collision_model
-from planner.mount import mount_arm
-from planner.proxy import build_proxy
-from planner.robot import load_robot
+from planner.collision.geometry import build_collision_model
+from planner.collision.proxy import build_proxy
+from planner.model.mount import mount_arm
+from planner.model.robot import load_robot
 
 
 def odd_joints_urdf(folder):

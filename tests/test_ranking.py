@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from planner.parallel import ParallelObjective
-from planner.plan import optimize
-from planner.problem import RANKING_STEPS
+from planner.problem.problem import RANKING_STEPS
+from planner.solve.parallel import ParallelObjective
+from planner.solve.plan import optimize
 
 
 def test_paper_reach_ranks_on_the_coarser_rollout(paper_reach_problem, rng):

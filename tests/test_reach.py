@@ -13,11 +13,11 @@ import pinocchio as pin
 import pytest
 
 import planner
-import planner.reach
+import planner.dynamics.reach
+from planner.cli.solve import main
+from planner.dynamics.rollout import rollout
 from planner.optimizers import OPTIMIZERS
 from planner.optimizers.functions import sphere
-from planner.rollout import rollout
-from planner.solve import main
 
 EDGE_TARGET = [0.0, -0.3333, 1.8534]
 
@@ -77,10 +77,10 @@ def test_settle_reach_stays_where_it_starts(paper_problem):
     exact = problem.resolve(x).joints
     start = exact + rng.normal(0.0, 1e-4, exact.shape)
     lower, upper = problem.final_joint_bounds
-    settled = planner.reach.settle_reach(
+    settled = planner.dynamics.reach.settle_reach(
         problem.robot, lambda rows, theta: problem.final_pose(x[rows, :m], theta),
         problem.task.target_position, start, lower, upper, tol=problem.reach_tolerance)
-    assert np.all(settled.rollouts <= planner.reach.MAX_ROLLOUTS)
+    assert np.all(settled.rollouts <= planner.dynamics.reach.MAX_ROLLOUTS)
     assert np.all(np.abs(settled.joints - start).max(axis=1) < 2e-3)
     assert np.all(np.abs(settled.joints - exact).max(axis=1) < 2e-3)
     motion = rollout(problem.robot, problem.trajectory, x[:, :m], problem.initial_rotation,
@@ -90,7 +90,7 @@ def test_settle_reach_stays_where_it_starts(paper_problem):
         ee = _ee_from_pose(problem.robot, motion.final_rotation[i], motion.final_position[i],
                            settled.joints[i])
         assert np.linalg.norm(ee - problem.task.target_position) <= 1e-8
-        kinematic = planner.reach.fixed_base_ik(
+        kinematic = planner.dynamics.reach.fixed_base_ik(
             problem.robot, problem.task.target_position, problem.initial_rotation,
             problem.task.base_position, start[i:i + 1], lower, upper)[0]
         assert np.abs(kinematic - start[i]).max() > 1e-2  # what a kinematic start would do

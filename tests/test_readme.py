@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 
 from planner import solve
-from planner.schema import FIGURE_FIELDS, REPLAY_FIELDS, RESULT_FIELDS
+from planner.results.schema import FIGURE_FIELDS, REPLAY_FIELDS, RESULT_FIELDS
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -142,7 +142,7 @@ def test_readme_lists_every_written_field_and_no_other(written):
 
 def test_readme_table_is_the_schema_and_the_writer_follows_it(written):
     names = list(readme_fields())
-    assert names == list(RESULT_FIELDS), "README table and planner.schema differ (or order)"
+    assert names == list(RESULT_FIELDS), "README table and planner.results.schema differ (or order)"
     assert list(written) == [f for f in RESULT_FIELDS if f in written]
     tops = {field.split(".")[0] for field in REPLAY_FIELDS + FIGURE_FIELDS}
     assert tops <= set(RESULT_FIELDS)

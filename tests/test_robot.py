@@ -7,9 +7,9 @@ import pinocchio as pin
 import pytest
 from conftest import PAPER_BASE_POSITION
 
-from planner.exceptions import RobotDescriptionError
-from planner.mount import compose_urdf, mount_arm
-from planner.robot import load_robot
+from planner.core.errors import RobotDescriptionError
+from planner.model.mount import compose_urdf, mount_arm
+from planner.model.robot import load_robot
 
 L = dict(l0=4.0, l1=0.2, l2=0.3, l3=1.0, l4=1.0, l5=0.3, l6=0.2)
 # Table I: mass, Ixx = Iyy, Izz (l1's printed Ixx 0.168 is read as 0.0168, see robots/README.md)
@@ -134,7 +134,7 @@ def test_mounted_arms_load(tmp_path, name, joints):
     assert robot.total_mass == pytest.approx(sum(masses))
     assert 500.0 < robot.model.inertias[1].mass < 510.0
     # every mesh the composed URDF refers to resolves through the package folders
-    from planner.robot import package_dirs
+    from planner.model.robot import package_dirs
     models = pin.buildModelsFromUrdf(str(path), package_dirs=package_dirs(),
                                      root_joint=pin.JointModelFreeFlyer())
     visual = models[2]

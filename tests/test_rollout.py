@@ -4,20 +4,20 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.assemble import build_problem
-from planner.coupling import base_twists
-from planner.families.paper import PaperFamily
-from planner.lie import (
+from planner.config.assemble import build_problem
+from planner.core.lie import (
     exp_se3,
     quaternion_wxyz_to_rotation,
     rotation_to_quaternion_wxyz,
     twist_bracket,
 )
-from planner.mount import mount_arm
-from planner.reference import reference_final_pose, rollout_stepwise
-from planner.robot import load_robot
-from planner.rollout import Discretization, rollout
-from planner.task import Task
+from planner.dynamics.reference import reference_final_pose, rollout_stepwise
+from planner.dynamics.rollout import Discretization, rollout
+from planner.model.coupling import base_twists
+from planner.model.mount import mount_arm
+from planner.model.robot import load_robot
+from planner.paths.paper import PaperFamily
+from planner.problem.task import Task
 
 
 def attitude_error(rot_a, rot_b):

@@ -1,14 +1,14 @@
-"""The fused rollout (planner.rollout_kernel) against its numpy statement, step by step."""
+"""The fused rollout (planner.dynamics.rollout_kernel) against its numpy statement, step by step."""
 
 import numpy as np
 import pytest
 from conftest import PAPER_URDF
 
-from planner.families.paper import PaperFamily
-from planner.grouped import trajectory_twists
-from planner.lie import exp_se3_components
-from planner.robot import load_robot
-from planner.rollout import Discretization, magnus_components, rollout
+from planner.core.lie import exp_se3_components
+from planner.dynamics.grouped import trajectory_twists
+from planner.dynamics.rollout import Discretization, magnus_components, rollout
+from planner.model.robot import load_robot
+from planner.paths.paper import PaperFamily
 
 
 def numpy_rollout(robot, family, x, rotation, position, disc):

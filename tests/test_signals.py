@@ -22,7 +22,7 @@ SLACK = 60
 
 
 def _solve(*args):
-    return subprocess.Popen([sys.executable, "-m", "planner.solve", *args],
+    return subprocess.Popen([sys.executable, "-m", "planner.cli.solve", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
 
@@ -51,7 +51,7 @@ def _searching(proc, children: int = 3) -> set[int]:
     """Wait until the worker pool runs and the search has done some generations.
 
     ``children`` processes: ``--workers 3`` is this process and two workers, and with exact
-    reach a third child computes the refine's paper start meanwhile (planner.background).
+    reach a third child computes the refine's paper start meanwhile (planner.solve.background).
     """
     deadline = time.monotonic() + SLACK
     found: set[int] = set()

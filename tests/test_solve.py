@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from planner.objective import quaternion_error
-from planner.solve import main
+from planner.cli.solve import main
+from planner.problem.objective import quaternion_error
 
 #: The paper's optimum (6.5), a in its units (t in seconds).
 PAPER_A = [-0.1754e-5, 0.2040e-5, 0.0322e-5, 0.1530e-5, 0.2502e-5, 0.1389e-5, -0.0579e-5,

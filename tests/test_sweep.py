@@ -1,4 +1,4 @@
-"""planner.sweep: grids, rows that rerun alone, resume after Ctrl-C, a worker killed mid-sweep."""
+"""planner.cli.sweep: grids, rows that rerun alone, resume after Ctrl-C, a worker killed mid-sweep."""
 
 from __future__ import annotations
 
@@ -15,11 +15,11 @@ import numpy as np
 import psutil
 import pytest
 
-from planner.grid import parse_grid, point_seed
-from planner.outcome import REACHED_TOLERANCE
-from planner.solve import main as solve_main
-from planner.sweep import main as sweep_main
-from planner.sweep_rows import read_rows, row_from_document
+from planner.cli.solve import main as solve_main
+from planner.cli.sweep import main as sweep_main
+from planner.results.outcome import REACHED_TOLERANCE
+from planner.sweep.grid import parse_grid, point_seed
+from planner.sweep.rows import read_rows, row_from_document
 
 BOX = "box:0.4,0.8,0.9,1.3,0.1714,0.1714:3"
 TINY = "[optimizer]\npolish_evaluations = 0\nrefine = false\n"  # the swarm alone: fast
@@ -42,7 +42,7 @@ def swept(tiny_config, tmp_path_factory):
 
 
 def _command(config, out, generations=6):
-    return [sys.executable, "-m", "planner.sweep", "--config", str(config), "--grid", BOX,
+    return [sys.executable, "-m", "planner.cli.sweep", "--config", str(config), "--grid", BOX,
             "--out", str(out), "--workers", "2", "--generations", str(generations)]
 
 
@@ -338,9 +338,9 @@ def test_map_of_a_folder_without_a_sweep_is_one_error_line(tmp_path, capsys):
 
 
 def test_unreachable_point_is_a_row_beside_planned_ones(tiny_config, tmp_path):
-    from planner.config import load_settings
-    from planner.sweep import plan_point
-    from planner.sweep_rows import SweepStore
+    from planner.cli.sweep import plan_point
+    from planner.config.files import load_settings
+    from planner.sweep.rows import SweepStore
 
     settings = load_settings(tiny_config)
     far = plan_point(settings, 1, (5.0, 5.0, 5.0), 3, 0)

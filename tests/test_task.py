@@ -7,11 +7,11 @@ import pinocchio as pin
 import pytest
 from conftest import PAPER_BASE_POSITION, PAPER_TARGET
 
-from planner.assemble import build_problem
-from planner.exceptions import TaskError, UnreachableTargetError
-from planner.ik import solve_ik
-from planner.momentum import base_offset
-from planner.task import Task
+from planner.config.assemble import build_problem
+from planner.core.errors import TaskError, UnreachableTargetError
+from planner.model.ik import solve_ik
+from planner.model.momentum import base_offset
+from planner.problem.task import Task
 
 
 def test_ik_reaches_the_paper_target(paper_robot, paper_problem):

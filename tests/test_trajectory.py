@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from planner.exceptions import TaskError
-from planner.families.paper import (
+from planner.core.errors import TaskError
+from planner.paths.paper import (
     PaperFamily,
     free_coefficient_basis,
     from_paper_coefficients,

@@ -15,8 +15,8 @@ import pinocchio as pin
 import pytest
 from PIL import Image
 
-from planner.mount import mount_arm
-from planner.robot import example_robot_data_dir, package_dirs
+from planner.model.mount import mount_arm
+from planner.model.robot import example_robot_data_dir, package_dirs
 from viz import figures, plots, replay
 from viz.static_html import unpack_commands
 
@@ -34,7 +34,7 @@ def make_result(tmp_path, urdf) -> Path:
     The joints move smoothly (a cosine blend) well inside their limits, the base drifts by
     millimetres and turns by a small angle, and the end effector and centre of mass are computed
     with Pinocchio from those poses, so the replay and the figures see a consistent plan. Has every
-    pinned field of ``planner.solve``'s result; replace it with a real solve when one is cheap.
+    pinned field of ``planner.cli.solve``'s result; replace it with a real solve when one is cheap.
     """
     tmp_path = Path(tmp_path)
     model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
@@ -388,7 +388,7 @@ def test_time_scale_and_no_loop(paper_result, tmp_path):
 
 @pytest.mark.parametrize("mounted", [False, True], ids=["ur5", "ur5-on-satellite"])
 def test_ur5_page_embeds_its_dae_meshes(mounted, ur5_result, tmp_path):
-    if mounted:  # the URDF planner.solve --robot ur5 writes: package:// meshes on the base
+    if mounted:  # the URDF planner.cli.solve --robot ur5 writes: package:// meshes on the base
         urdf = mount_arm("ur5", tmp_path)
         ur5_result = make_result(tmp_path, urdf)
     else:
@@ -505,7 +505,7 @@ def test_base_attitude_is_in_degrees_from_the_initial_attitude(paper_result):
 
 
 def test_rotation_from_first_matches_pinocchio(rng):
-    from planner.lie import rotation_from_first_deg
+    from planner.core.lie import rotation_from_first_deg
     quats = rng.normal(size=(20, 4))
     quats /= np.linalg.norm(quats, axis=1, keepdims=True)
     angle, vector = rotation_from_first_deg(quats)

@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 
 import viz.figures
-from planner.exceptions import OutputError
-from planner.solve import main as solve
+from planner.cli.solve import main as solve
+from planner.core.errors import OutputError
 from viz import figures, replay
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -163,7 +163,7 @@ def test_a_moved_output_folder_replays_with_the_urdf_beside_it(result_path, tmp_
 
 
 def test_staged_output_error_names_the_target(tmp_path):
-    from planner.io import staged_output
+    from planner.core.io import staged_output
 
     with pytest.raises(OutputError) as info:
         with staged_output(tmp_path / "out") as stage:

@@ -15,9 +15,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from planner.exceptions import OutputError, PlannerError
-from planner.io import check_output_dir, staged_output
-from planner.schema import FIGURE_FIELDS
+from planner.core.errors import OutputError, PlannerError
+from planner.core.io import check_output_dir, staged_output
+from planner.results.schema import FIGURE_FIELDS
 
 from .plots import write_figures
 from .result import load_result
@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     parser = _Parser(prog="python -m viz.figures", description=__doc__.splitlines()[0])
     parser.add_argument("results", type=Path, nargs="+", metavar="RESULT.json",
-                        help="result files written by planner.solve")
+                        help="result files written by planner.cli.solve")
     parser.add_argument("--out", type=Path, required=True, metavar="DIR",
                         help="folder for the PNG files (created if missing)")
     return parser

@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from planner.exceptions import PlannerError
+from planner.core.errors import PlannerError
 
 from .sweep_map import write_map
 

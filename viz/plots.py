@@ -22,9 +22,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
-from planner.exceptions import OutputError
-from planner.io import atomic_write_bytes
-from planner.lie import rotation_from_first_deg
+from planner.core.errors import OutputError
+from planner.core.io import atomic_write_bytes
+from planner.core.lie import rotation_from_first_deg
 
 from . import labels
 
@@ -41,7 +41,7 @@ def write_figures(results: list, out_dir) -> list[Path]:
     Parameters
     ----------
     results : list of dict
-        Results as written to ``result.json`` by ``planner.solve``.
+        Results as written to ``result.json`` by ``planner.cli.solve``.
     out_dir : str or Path
         Folder for the PNG files; created if missing.
 

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.exceptions import PlannerError
-from planner.io import read_bytes
-from planner.ranges import LIMIT_RANGE
-from planner.schema import REPLAY_FIELDS
+from planner.core.errors import PlannerError
+from planner.core.io import read_bytes
+from planner.core.ranges import LIMIT_RANGE
+from planner.results.schema import REPLAY_FIELDS
 
 #: Longest integer literal accepted in a result file (digits): every one converts to a float.
 MAX_INTEGER_DIGITS = 300

@@ -21,8 +21,8 @@ import pinocchio as pin
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
-from planner.exceptions import RobotDescriptionError
-from planner.robot import build_failure_reason, console_output, package_dirs
+from planner.core.errors import RobotDescriptionError
+from planner.model.robot import build_failure_reason, console_output, package_dirs
 
 from .result import ResultFileError, trajectory_array
 
@@ -88,7 +88,7 @@ class RobotVisuals:
     ----------
     urdf_path : str or Path
         URDF of the robot; ``package://`` mesh URIs are resolved with
-        :func:`planner.robot.package_dirs`.
+        :func:`planner.model.robot.package_dirs`.
     joint_names : sequence of str
         Joint order of the result's ``joints`` columns. Joints of the URDF not listed stay at 0
         (clipped to their limits).

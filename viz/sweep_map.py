@@ -9,7 +9,7 @@ are blank, the least disturbed target is a white star.
 sweep); ``python -m viz.map OUT`` redraws it, e.g. of a sweep still running. The figure lives
 in ``viz`` with the plan's figures (:mod:`viz.plots`); the sweep, which does not import
 ``viz``, finds :func:`save_map` as the entry point ``sweep`` of the group ``ffplanner.figures``
-(:mod:`planner.hooks`). Matplotlib is used through its object API with the Agg
+(:mod:`planner.cli.hooks`). Matplotlib is used through its object API with the Agg
 canvas (no pyplot, no global backend); the file is written beside, then renamed.
 """
 
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.exceptions import OutputError, PlannerError
-from planner.io import atomic_write_bytes
-from planner.sweep_rows import SweepStore
+from planner.core.errors import OutputError, PlannerError
+from planner.core.io import atomic_write_bytes
+from planner.sweep.rows import SweepStore
 
 #: Most panels drawn; more heights are subsampled evenly.
 MAX_SLICES = 12
@@ -105,7 +105,7 @@ def draw_map(manifest: dict, rows):
     manifest : dict
         The sweep's manifest (``OUT/manifest.json``), for the title.
     rows : pandas.DataFrame
-        Its rows (:meth:`planner.sweep_rows.SweepStore.read`), at least one.
+        Its rows (:meth:`planner.sweep.rows.SweepStore.read`), at least one.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import Normalize

@@ -18,8 +18,8 @@ import numpy as np
 import pinocchio as pin
 from pinocchio.visualize import MeshcatVisualizer
 
-from planner.exceptions import OutputError
-from planner.io import atomic_write_bytes
+from planner.core.errors import OutputError
+from planner.core.io import atomic_write_bytes
 
 from .live import live_visualizer, wait_for_ctrl_c
 from .scene import ROOT, RobotVisuals, _bounds, _set_look, _sphere, _translation

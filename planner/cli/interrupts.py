@@ -1,0 +1,64 @@
+"""SIGINT and SIGTERM in the command line: stop the search once, never lose the plan.
+
+The first signal stops the search (the optimizers turn the ``KeyboardInterrupt`` it raises into
+an "interrupted" result with the best plan so far); once the plan is being saved, and after the
+first signal, signals are only recorded, so a second Ctrl-C 20 ms after the first cannot lose a
+plan. The command line exits with ``128 + signum`` (130 for SIGINT, 143 for SIGTERM).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+
+#: Signals received while the libraries load (``python -m planner.solve`` only, through
+#: :func:`hold_startup_signals`). They are recorded, not raised: a KeyboardInterrupt inside
+#: numpy's import turns into an ImportError traceback. The command acts on them once the imports
+#: are done.
+STARTUP_SIGNALS: list[int] = []
+
+
+def hold_startup_signals() -> None:
+    """Record SIGINT and SIGTERM in :data:`STARTUP_SIGNALS` until a command installs its own."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda signum, frame: STARTUP_SIGNALS.append(signum))
+
+
+class Interrupts:
+    """SIGINT and SIGTERM handler: the first signal stops the search, later ones are recorded.
+
+    While ``armed`` the first signal raises ``KeyboardInterrupt`` (which the optimizers turn into
+    an "interrupted" result with the best plan so far); once the plan is being saved, or after
+    the first signal, signals are only recorded, so a second Ctrl-C cannot lose the plan.
+    """
+
+    def __init__(self):
+        self.signum = None
+        self.armed = True
+
+    def __call__(self, signum, frame):
+        """The signal handler."""
+        first = self.signum is None
+        if first:
+            self.signum = signum
+        if first and self.armed:
+            raise KeyboardInterrupt
+
+    @property
+    def name(self) -> str:
+        """Name of the first signal received (``"SIGINT"``), or ``""``."""
+        return "" if self.signum is None else signal.Signals(self.signum).name
+
+    @contextlib.contextmanager
+    def installed(self):
+        """Handle SIGINT and SIGTERM in this block (main thread only)."""
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        previous = {sig: signal.signal(sig, self) for sig in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield self
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)

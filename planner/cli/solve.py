@@ -1,0 +1,329 @@
+"""Command line: ``python -m planner.solve`` plans the paper's case (or a configured one).
+
+Exit codes: 0 success, 2 bad input (one line on stderr, nothing written), 3 plan written but
+flagged (one ``warning:`` line per flag), 130 / 143 interrupted by SIGINT / SIGTERM (the best plan
+so far is written with ``interrupted: true``; a second signal while it is saved is recorded, not
+obeyed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from planner.api import problem_from_settings, write_plan
+from planner.cli.hooks import figure_writer
+from planner.cli.interrupts import STARTUP_SIGNALS, Interrupts
+from planner.cli.progress import Progress
+from planner.config.files import (
+    STANDARD_ROBOTS,
+    companion_config,
+    companion_config_text,
+    load_settings,
+)
+from planner.core.errors import OutputError, PlannerError
+from planner.core.io import atomic_write_text, check_output_dir
+from planner.core.ranges import resolution_warning
+from planner.export.formats import DEFAULT_RATE, EXPORT_NAMES, sample_times, write_exports
+from planner.optimizers import OPTIMIZERS
+from planner.results.document import result_document
+from planner.results.summary import summary
+from planner.solve.parallel import default_workers, max_workers
+from planner.solve.plan import evaluate_coefficients, optimize
+
+EXIT_BAD_INPUT = 2
+EXIT_FLAGGED = 3
+EXIT_INTERRUPTED = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        raise PlannerError(f"{message} (see --help)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the argument parser of ``python -m planner.solve``."""
+    p = _Parser(prog="python -m planner.solve", description=__doc__.splitlines()[0])
+    p.add_argument("--config", metavar="FILE", help="TOML config layered over configs/paper.toml")
+    p.add_argument("--robot", metavar="URDF|ur5|panda", help="robot URDF or standard arm")
+    p.add_argument("--coefficients", nargs="+", metavar="A",
+                   help="evaluate these 2n coefficients a_16 a_17 a_26 ... (t in s) "
+                   "instead of optimizing")
+    p.add_argument("--target", nargs=3, metavar=("X", "Y", "Z"),
+                   help="target position [m] (inertial), instead of the config's target")
+    p.add_argument("--optimizer", help=f"one of {', '.join(OPTIMIZERS)} (default: mspso)")
+    p.add_argument("--seed", help="random seed (default: 0)")
+    p.add_argument("--generations", help="generation budget (default: the paper's)")
+    p.add_argument("--workers", help="worker processes (default: all cores)")
+    p.add_argument("--no-polish", action="store_true",
+                   help="skip the final L-BFGS-B polish of the best point (the swarm alone)")
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out/)")
+    p.add_argument("--plots", action="store_true", help="also write OUT/figures/*.png")
+    p.add_argument("--export", nargs="?", const=str(DEFAULT_RATE), metavar="HZ",
+                   help=f"also write OUT/{EXPORT_NAMES['csv']} and OUT/{EXPORT_NAMES['jtraj']} "
+                   f"sampled at HZ (default {DEFAULT_RATE:g}); see python -m planner.export")
+    p.add_argument("--quiet", action="store_true", help="no progress or summary")
+    return p
+
+
+def int_arg(name, value, minimum):
+    """``--name value`` as an integer >= ``minimum``; a :class:`PlannerError` otherwise."""
+    try:
+        number = int(value)
+    except (TypeError, ValueError):
+        raise PlannerError(f"--{name} must be an integer, got '{value}'") from None
+    if number < minimum:
+        raise PlannerError(f"--{name} must be >= {minimum}, got {number}")
+    return number
+
+
+def _float_arg(name, value):
+    if not _is_float(value) or not np.isfinite(float(value)):
+        raise PlannerError(f"--{name} must be finite numbers, got '{value}'")
+    return float(value)
+
+
+def _split_coefficients(argv):
+    """Take the values after ``--coefficients`` out of argv (argparse mistakes -1e-5 for a flag).
+
+    Values run until the next token that starts with ``--``.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--coefficients" not in argv:
+        return argv, None
+    i = argv.index("--coefficients")
+    j = i + 1
+    while j < len(argv) and not argv[j].startswith("--"):
+        j += 1
+    values = argv[i + 1:j]
+    if not values:
+        raise PlannerError("--coefficients needs 2n numbers a_16 a_17 a_26 ... (t in s)")
+    return argv[:i] + argv[j:], values
+
+
+def _output_names(settings, plots: bool, export: bool = False) -> list[str]:
+    """Files of the output folder a run replaces (checked before the search)."""
+    names = ["result.json"]
+    if settings.robot in STANDARD_ROBOTS:
+        names += [f"{settings.robot}_on_satellite.urdf", f"{settings.robot}_on_satellite.toml"]
+    names += list(EXPORT_NAMES.values()) if export else []
+    return names + (["figures/"] if plots else [])
+
+
+def _split_target(argv):
+    """Take the 3 values after ``--target`` out of argv (argparse mistakes -5e-17 for a flag)."""
+    if "--target" not in argv:
+        return argv, None
+    i = argv.index("--target")
+    values = argv[i + 1:i + 4]
+    if len(values) < 3 or any(v.startswith("--") for v in values):
+        raise PlannerError("--target needs 3 numbers X Y Z [m] (see --help)")
+    return argv[:i] + argv[i + 4:], values
+
+
+def run(argv=None, interrupts: Interrupts | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    interrupts = Interrupts() if interrupts is None else interrupts
+    argv, coefficient_args = _split_coefficients(argv)
+    argv, target_args = _split_target(argv)
+    args = build_parser().parse_args(argv)
+    args.coefficients, args.target = coefficient_args, target_args
+    out = Path(args.out)
+    check_output_dir(args.out)
+    settings = load_settings(args.config, args.robot)
+    check_output_dir(out, _output_names(settings, args.plots, args.export is not None))
+    optimizer, seed, generations, polish, workers = _search_options(args, settings)
+    coefficients = _coefficients(args.coefficients)
+    write_figures = _figure_writer() if args.plots else None
+    export_rate = _export_rate(args.export)
+    progress = Progress(enabled=not args.quiet)
+    target = {} if args.target is None else {
+        "target_position": [_float_arg("target", v) for v in args.target]}
+    problem = problem_from_settings(settings, **target)
+    if coefficients is not None:
+        plan = evaluate_coefficients(problem, coefficients)
+    else:
+        plan = _search(problem, (optimizer, seed, generations, polish, workers), args,
+                       progress, interrupts)
+    interrupts.armed = False  # from here on a signal is recorded: the plan is being saved
+    progress.begin("correction" if problem.task.reach == "paper" else "result")
+    try:
+        doc = result_document(plan)  # the executed plan: the correction, if any, and samples
+    finally:
+        progress.close()
+    flagged = resolution_warning(problem, plan.x, plan.theta_final)
+    if flagged is not None:
+        doc["warnings"].append(flagged)
+    doc["workers"] = workers
+    doc["ee_frame"] = settings.ee_frame
+    if not np.isfinite(doc["fitness"]):
+        raise PlannerError("the plan's F is not finite (the rollout diverged): check the robot's "
+                           "masses and the task; nothing written")
+    try:
+        write_plan(plan, out, doc, _stage_writer(write_figures, problem, settings, export_rate))
+    except (ValueError, OverflowError, RuntimeError) as exc:  # matplotlib's own errors
+        raise OutputError(f"cannot draw the figures: {_one_line(exc)}") from None
+    return _report(doc, out, args.quiet, interrupts)
+
+
+def _search_options(args, settings):
+    """Optimizer, seed, generations, polish budget and workers: the options over the config."""
+    opt = settings.optimizer
+    optimizer = args.optimizer or opt.name
+    if optimizer not in OPTIMIZERS:
+        given = "--optimizer" if args.optimizer else "[optimizer] name"
+        raise PlannerError(f"unknown optimizer '{optimizer}' ({given}); choose one of "
+                           f"{', '.join(OPTIMIZERS)}")
+    seed = int_arg("seed", args.seed, 0) if args.seed is not None else opt.seed
+    generations = (int_arg("generations", args.generations, 0) if args.generations is not None
+                   else opt.generations)
+    polish = 0 if args.no_polish else opt.polish_evaluations
+    workers = (int_arg("workers", args.workers, 1) if args.workers is not None
+               else min(default_workers(), max_workers()))
+    if workers > max_workers():
+        raise PlannerError(f"--workers {workers} is more than this machine can run: at most "
+                           f"{max_workers()} (4 per core, within the open-file limit)")
+    return optimizer, seed, generations, polish, workers
+
+
+def _search(problem, options, args, progress: Progress, interrupts: Interrupts):
+    """Run the search with a progress bar; a signal stops it (the best plan is kept)."""
+    optimizer, seed, generations, polish, workers = options
+    params = OPTIMIZERS[optimizer].params()
+    total = params.generations if generations is None else generations
+    progress.stage("search", total, "gen")
+
+    def on_generation(info):
+        progress.generation(info)
+        # a signal whose KeyboardInterrupt was absorbed elsewhere still stops the run
+        return interrupts.signum is not None
+    try:
+        plan = optimize(problem, optimizer, seed, generations, workers, on_generation,
+                        polish_evaluations=polish,
+                        refine=problem.solver.refine and not args.no_polish,
+                        polish_callback=progress.polish, stage_callback=progress.begin)
+    finally:
+        progress.close()
+    if plan.interrupted and plan.optimization.evaluations == 0:
+        raise KeyboardInterrupt  # stopped before any plan was evaluated
+    return plan
+
+
+def _report(doc: dict, out: Path, quiet: bool, interrupts: Interrupts) -> int:
+    """Print the warnings, the summary and what was saved; return the exit code."""
+    for warning in doc["warnings"]:
+        print(f"warning: {warning}", file=sys.stderr)
+    if not quiet:
+        print(summary(doc))
+        print(f"wrote {out / 'result.json'}")
+    if interrupts.signum is not None:
+        what = ("the best plan so far" if doc["interrupted"]
+                else "the plan was complete and was saved whole")
+        print(f"interrupted ({interrupts.name}): {what} in {out / 'result.json'}",
+              file=sys.stderr)
+        return 128 + interrupts.signum
+    if doc["interrupted"]:
+        return EXIT_INTERRUPTED
+    return EXIT_FLAGGED if doc["warnings"] else 0
+
+
+def _coefficients(values):
+    """The ``--coefficients`` values as floats (None if not given)."""
+    if values is None:
+        return None
+    try:
+        return np.array([float(c) for c in values])
+    except ValueError:
+        bad = next(c for c in values if not _is_float(c))
+        raise PlannerError(f"--coefficients must be numbers, got '{bad}'") from None
+
+
+def _stage_writer(write_figures, problem, settings, export_rate):
+    """``write_plan``'s hook into the staged output, so that every file is all or nothing.
+
+    The figures if asked, then the companion config of a composed URDF and the ``--export``
+    files, written into the staging folder beside the figures' folder.
+    """
+    composed = problem.robot.urdf_text is not None
+    if write_figures is None and not composed and export_rate is None:
+        return None
+
+    def write(docs, figures):
+        if write_figures is not None:
+            write_figures(docs, figures)
+        stage, doc = Path(figures).parent, docs[0]
+        if composed:
+            urdf = Path(doc["robot"]).name
+            atomic_write_text(stage / companion_config(urdf).name,
+                              companion_config_text(settings.robot, urdf))
+        if export_rate is not None:
+            write_exports(doc, stage, export_rate, robot=problem.robot)
+    return write
+
+
+def _export_rate(value):
+    """The ``--export`` rate [Hz], checked before the search (None without ``--export``)."""
+    if value is None:
+        return None
+    try:
+        rate = float(value)
+    except ValueError:
+        raise PlannerError(f"--export must be a rate in Hz, got '{value}'") from None
+    sample_times(1.0, rate)  # raises on a rate <= 0 or not finite
+    return rate
+
+
+def _figure_writer():
+    """The plan's figure writer (:func:`planner.cli.hooks.figure_writer`), loaded up front.
+
+    Loaded before the search, so that a missing one fails early (exit 2, nothing written).
+    """
+    try:
+        return figure_writer("plan")
+    except PlannerError as exc:
+        raise PlannerError(f"--plots is not available ({exc}); run without --plots") from None
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def main(argv=None) -> int:
+    """Entry point: bad input becomes one line on stderr and exit code 2.
+
+    SIGINT and SIGTERM are handled by :class:`Interrupts` during the whole run; numpy's
+    floating-point warnings are silenced (non-finite values are checked where they matter: a
+    non-finite plan is an error, not a result).
+    """
+    interrupts = Interrupts()
+    try:
+        with interrupts.installed(), warnings.catch_warnings(), \
+                np.errstate(all="ignore"):
+            if STARTUP_SIGNALS:  # Ctrl-C or SIGTERM while the libraries loaded
+                interrupts.signum = STARTUP_SIGNALS[0]
+                raise KeyboardInterrupt
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return run(argv, interrupts)
+    except PlannerError as exc:
+        print(f"error: {_one_line(exc) or type(exc).__name__}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted before a plan existed; result.json not written", file=sys.stderr)
+        return 128 + (interrupts.signum or signal.SIGINT)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,236 @@
+"""Collision geometry of the robot and the exact clearance check (coal through Pinocchio).
+
+Every body is on the robot (the satellite is the root link), so the distance between two bodies
+depends on the joint angles only: the check puts the base at the identity pose. The geometry is
+the URDF's ``<collision>`` elements, loaded by ``pin.buildGeomFromUrdf``; meshes are replaced by
+their convex hulls (coal's ``buildConvexHull``), so coal's GJK/EPA gives a *signed* distance
+(negative: penetration depth) and the check errs on the safe side (a hull contains its mesh).
+
+Which pairs are checked (:func:`collision_pairs`). A *body* is a Pinocchio joint with the links
+fixed to it (the satellite body is the free-flyer joint: the satellite and whatever is fixed on
+it, e.g. an arm's base link). Pairs of geometry objects are checked unless
+
+- both are on the same body (rigidly fixed to each other), or
+- their bodies are adjacent, i.e. one joint connects them (the SRDF "Adjacent" rule): links
+  that touch at their common joint by construction, such as the first arm link on its mount;
+- they are in :data:`DISABLED_PAIRS` (an SRDF-style list with a reason for each entry).
+
+So every arm link is checked against the satellite except the first one, mounted on it, and every
+pair of arm links is checked except neighbours. ``docs/collision.md`` has the lists per robot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from planner.core.errors import PlannerError, RobotDescriptionError
+from planner.model.robot import FreeFlyingRobot, package_dirs
+
+#: Default clearance ``[task] clearance``: pairs closer than this are penalized [m].
+DEFAULT_CLEARANCE = 0.02
+#: Link pairs never checked, with the reason (URDF link names, either order).
+DISABLED_PAIRS: dict = {
+    ("wrist_1_link", "wrist_3_link"): "UR5, Never: the two wrist links sit 13-14 mm apart "
+    "(as hulls) in every one of 20000 random states and never touch; kept, the pair would "
+    "count as a clearance shortfall along every path",
+}
+#: Index of Pinocchio's free-flyer joint: the satellite body.
+SATELLITE_JOINT = 1
+
+
+class CollisionModelError(PlannerError):
+    """The collision geometry of a robot cannot be built or used."""
+
+
+@dataclass(frozen=True)
+class ClearanceCheck:
+    """The exact clearance of N joint states.
+
+    Attributes
+    ----------
+    min_distance : ndarray (N,)
+        Smallest signed distance over the checked pairs [m]; negative: penetration depth.
+    pair_index : ndarray (N,) of int
+        Index in :attr:`CollisionModel.pairs` of the closest pair.
+    pair_names : tuple of (str, str)
+        URDF link names of the closest pair, per state.
+    distances : ndarray (N, K)
+        Signed distance of every pair [m].
+    """
+
+    min_distance: np.ndarray
+    pair_index: np.ndarray
+    pair_names: tuple
+    distances: np.ndarray
+
+    @property
+    def worst(self) -> int:
+        """Index of the state with the smallest distance."""
+        return int(np.argmin(self.min_distance))
+
+
+def link_name(geometry: pin.GeometryObject) -> str:
+    """The URDF link of a geometry object (``buildGeomFromUrdf`` names them ``<link>_<k>``)."""
+    return geometry.name.rsplit("_", 1)[0]
+
+
+def load_geometry(robot: FreeFlyingRobot, urdf_path=None) -> pin.GeometryModel:
+    """The URDF's collision geometry for ``robot``, meshes replaced by their convex hulls."""
+    path = str(urdf_path if urdf_path is not None else robot.urdf_path)
+    try:
+        if urdf_path is None and robot.urdf_text is not None:  # composed: its file is gone
+            geometry = pin.buildGeomFromUrdfString(robot.model, robot.urdf_text,
+                                                   pin.GeometryType.COLLISION,
+                                                   package_dirs=package_dirs())
+        else:
+            geometry = pin.buildGeomFromUrdf(robot.model, path, pin.GeometryType.COLLISION,
+                                             package_dirs=package_dirs())
+    except (RuntimeError, ValueError) as exc:
+        raise RobotDescriptionError(f"cannot load the collision geometry of {path}: "
+                                    f"{str(exc).strip().splitlines()[0]}") from None
+    if geometry.ngeoms == 0:
+        raise CollisionModelError(f"URDF {path} has no <collision> element: add collision "
+                                  "geometry to check clearance")
+    for obj in geometry.geometryObjects:
+        shape = obj.geometry
+        if hasattr(shape, "buildConvexHull"):
+            scale = np.asarray(obj.meshScale, dtype=float)
+            if not np.allclose(scale, 1.0):
+                raise CollisionModelError(f"geometry {obj.name}: scaled meshes are not "
+                                          "supported (meshScale {scale.tolist()})")
+            shape.buildConvexHull(True, "Qt")
+            obj.geometry = shape.convex
+    return geometry
+
+
+def _adjacent(model: pin.Model, a: int, b: int) -> bool:
+    return a == b or model.parents[a] == b or model.parents[b] == a
+
+
+def collision_pairs(model: pin.Model, geometry: pin.GeometryModel,
+                    disabled: dict = DISABLED_PAIRS) -> tuple:
+    """Pairs ``(i, j)``, ``i < j``, of geometry objects to check (rule: module docstring)."""
+    off = {frozenset(names) for names in disabled}
+    objects = geometry.geometryObjects
+    pairs = []
+    for i in range(len(objects)):
+        for j in range(i + 1, len(objects)):
+            a, b = objects[i], objects[j]
+            if _adjacent(model, a.parentJoint, b.parentJoint):
+                continue
+            if frozenset((link_name(a), link_name(b))) in off:
+                continue
+            pairs.append((i, j))
+    return tuple(pairs)
+
+
+@dataclass(frozen=True, eq=False)
+class CollisionModel:
+    """Collision geometry and checked pairs of a robot; distances at joint states.
+
+    Build it with :func:`build_collision_model`.
+
+    Attributes
+    ----------
+    robot : FreeFlyingRobot
+    geometry : pinocchio.GeometryModel
+        The collision objects (meshes as convex hulls), placed relative to their joints.
+    pairs : tuple of (int, int)
+        Indices of the checked pairs in ``geometry.geometryObjects``.
+    """
+
+    robot: FreeFlyingRobot
+    geometry: pin.GeometryModel
+    pairs: tuple
+
+    @property
+    def pair_names(self) -> tuple:
+        """URDF link names of each checked pair."""
+        objects = self.geometry.geometryObjects
+        return tuple((link_name(objects[i]), link_name(objects[j])) for i, j in self.pairs)
+
+    def distances(self, theta, base_position=None, base_quaternion_wxyz=None) -> np.ndarray:
+        """Signed distance of every pair at joint states ``theta`` (N, n): (N, K) [m].
+
+        The base is at the identity pose unless a pose is given (the distances do not depend
+        on it: every body is on the robot).
+        """
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        if theta.shape[-1] != self.robot.n_joints:
+            raise CollisionModelError(f"joint states need {self.robot.n_joints} angles, got "
+                                      f"{theta.shape[-1]}")
+        model, geometry = self.robot.model, self.geometry
+        data, geometry_data = model.createData(), pin.GeometryData(geometry)
+        out = np.empty((theta.shape[0], len(self.pairs)))
+        for row, joints in enumerate(theta):
+            q = self._configuration(joints, base_position, base_quaternion_wxyz)
+            pin.computeDistances(model, data, geometry, geometry_data, q)
+            out[row] = [result.min_distance for result in geometry_data.distanceResults]
+        return out
+
+    def placements(self, joints, base_position=None, base_quaternion_wxyz=None) -> list:
+        """``oMg`` (pin.SE3) of every collision object at one state (base identity by default)."""
+        q = self._configuration(joints, base_position, base_quaternion_wxyz)
+        data, geometry_data = self.robot.model.createData(), pin.GeometryData(self.geometry)
+        pin.updateGeometryPlacements(self.robot.model, data, self.geometry, geometry_data, q)
+        return [geometry_data.oMg[i].copy() for i in range(self.geometry.ngeoms)]
+
+    def closest_pair(self, joints, base_position=None, base_quaternion_wxyz=None):
+        """The closest pair at one state: ``(distance [m], (link, link), points (2, 3))``.
+
+        The points are the nearest (or, when penetrating, the deepest) points of the two
+        objects, in the frame of the given base pose.
+        """
+        q = self._configuration(joints, base_position, base_quaternion_wxyz)
+        data, geometry_data = self.robot.model.createData(), pin.GeometryData(self.geometry)
+        pin.computeDistances(self.robot.model, data, self.geometry, geometry_data, q)
+        results = geometry_data.distanceResults
+        k = int(np.argmin([r.min_distance for r in results]))
+        points = np.array([results[k].getNearestPoint1(), results[k].getNearestPoint2()])
+        return float(results[k].min_distance), self.pair_names[k], points
+
+    def _configuration(self, joints, base_position, base_quaternion_wxyz) -> np.ndarray:
+        position = np.zeros(3) if base_position is None else base_position
+        attitude = [1.0, 0, 0, 0] if base_quaternion_wxyz is None else base_quaternion_wxyz
+        return self.robot.configuration(position, attitude, joints)
+
+    def check(self, theta) -> ClearanceCheck:
+        """The exact clearance of joint states ``theta`` (N, n), with the closest pair."""
+        distances = self.distances(theta)
+        index = np.argmin(distances, axis=1)
+        names = self.pair_names
+        return ClearanceCheck(min_distance=distances[np.arange(len(index)), index],
+                              pair_index=index, pair_names=tuple(names[k] for k in index),
+                              distances=distances)
+
+
+def build_collision_model(robot: FreeFlyingRobot, urdf_path=None,
+                          disabled: dict = DISABLED_PAIRS) -> CollisionModel:
+    """Load the collision geometry of ``robot`` (its URDF by default) and choose the pairs."""
+    geometry = load_geometry(robot, urdf_path)
+    pairs = collision_pairs(robot.model, geometry, disabled)
+    if not pairs:
+        raise CollisionModelError(f"{robot.urdf_path}: no pair of collision objects to check")
+    geometry.removeAllCollisionPairs()
+    for i, j in pairs:
+        geometry.addCollisionPair(pin.CollisionPair(i, j))
+    return CollisionModel(robot=robot, geometry=geometry, pairs=pairs)
+
+
+def clearance_penalty(distances, clearance: float = DEFAULT_CLEARANCE) -> np.ndarray:
+    """Sum over pairs of the peak shortfall below ``clearance`` along each path [m].
+
+    ``sum_k max_t max(clearance - d_k(t), 0)`` for distances of shape (..., T, K): zero when
+    every pair is at least ``clearance`` apart at every time, growing linearly with the
+    penetration (like the rate term of eq. (4.1)). Returns shape (...,).
+    """
+    distances = np.asarray(distances, dtype=float)
+    if distances.ndim < 2:
+        raise CollisionModelError(f"distances need shape (..., T, K), got {distances.shape}")
+    if not (np.isfinite(clearance) and clearance >= 0):
+        raise CollisionModelError(f"clearance must be a finite number >= 0 m, got {clearance}")
+    shortfall = np.maximum(clearance - distances, 0.0)
+    return shortfall.max(axis=-2).sum(axis=-1)

@@ -1,0 +1,122 @@
+"""Settings -> problem, in one place: robot, task, trajectory family, objective and solver.
+
+:func:`build_problem` assembles a :class:`~planner.problem.problem.PlanningProblem` from typed parts
+(checking the task against the robot and solving the IK for the paper's Theta_d);
+:func:`problem_from_settings` reads every section of a config (:class:`planner.config.files.Settings`)
+into those parts. The CLI, the sweep and :func:`planner.load_problem` all go through here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+from planner.config.files import STANDARD_ROBOTS
+from planner.config.settings import Settings, SolverSettings
+from planner.core.errors import TaskError
+from planner.dynamics.rollout import Discretization
+from planner.model.ik import solve_ik, solve_ik_min_base_offset
+from planner.model.mount import compose_urdf
+from planner.model.robot import FreeFlyingRobot, load_robot
+from planner.paths.family import build_family
+from planner.problem.objective import Weights
+from planner.problem.problem import DEFAULT_SEARCH_BOUND, PlanningProblem
+from planner.problem.task import Task
+
+
+def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights(),
+                  discretization: Discretization = Discretization(),
+                  search_bound: float = DEFAULT_SEARCH_BOUND,
+                  trajectory: str = "paper", trajectory_options=None) -> PlanningProblem:
+    """Check the task against the robot, solve the IK for Theta_d and assemble the problem.
+
+    Parameters
+    ----------
+    trajectory : str
+        Registered trajectory family (:data:`planner.paths.family.FAMILIES`).
+    trajectory_options : mapping, optional
+        That family's options (``[trajectory]`` keys besides ``kind``).
+
+    Raises
+    ------
+    TaskError
+        If joint data do not fit the robot; :class:`UnreachableTargetError` if the target
+        position cannot be reached.
+    """
+    task.check_robot(robot)
+    task = task.with_robot_limits(robot)  # per-joint arrays from here on
+    if task.target_joints is not None:
+        ik, theta_final = None, task.target_joints
+    else:
+        ik = solve_ik(robot, task.target_position, task.base_position,
+                      task.base_quaternion_wxyz, task.joint_initial)
+        if task.target_ik == "min_base_offset":
+            ik = solve_ik_min_base_offset(robot, task, ik)
+        theta_final = ik.joints
+    family = build_family(trajectory, task.joint_initial, theta_final, robot.lower, robot.upper,
+                          task.duration, trajectory_options)
+    return PlanningProblem(robot=robot, task=task, ik=ik, trajectory=family,
+                           weights=weights, discretization=discretization,
+                           search_bound=search_bound)
+
+
+def solver_settings(settings: Settings) -> SolverSettings:
+    """The :class:`SolverSettings` of a config (its ``[optimizer]`` section)."""
+    return settings.optimizer
+
+
+def robot_from_settings(settings: Settings) -> FreeFlyingRobot:
+    """Load the configured robot; a standard arm is composed onto the satellite first.
+
+    A composed robot keeps its URDF text (``robot.urdf_text``) so that :meth:`Plan.write` can
+    save it beside the result.
+    """
+    if settings.robot not in STANDARD_ROBOTS:
+        return load_robot(settings.robot, settings.ee_frame)
+    text = compose_urdf(settings.robot)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{settings.robot}_on_satellite.urdf"
+        path.write_text(text)
+        robot = load_robot(path, settings.ee_frame)
+    return replace(robot, urdf_text=text)
+
+
+def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = None, **task):
+    """Build the :class:`~planner.problem.problem.PlanningProblem` a config describes.
+
+    Parameters
+    ----------
+    settings : Settings
+        From :func:`planner.config.files.load_settings`.
+    robot : FreeFlyingRobot, optional
+        The already loaded robot of these settings (loading it again is skipped).
+    **task
+        ``[task]`` keys that replace the config's (e.g. ``target_position=[x, y, z]``);
+        giving ``target_position`` drops a configured ``target_joints`` and vice versa.
+    """
+    robot = robot_from_settings(settings) if robot is None else robot
+    task_value = _task_with(settings.task, task)
+    problem = build_problem(robot, task_value, settings.weights, settings.rollout,
+                            settings.search_bound, trajectory=settings.trajectory.kind,
+                            trajectory_options=settings.trajectory.as_dict())
+    return replace(problem, solver=solver_settings(settings),
+                   config_files=tuple(str(Path(s).resolve()) for s in settings.sources),
+                   attitude_tolerance_deg=settings.attitude_tolerance_deg,
+                   minimum_time=settings.minimum_time)
+
+
+def _task_with(task: Task, changes: dict) -> Task:
+    """``task`` with some ``[task]`` keys replaced; a target replaces the other kind of target."""
+    if not changes:
+        return task
+    changes = dict(changes)
+    if "target_position" in changes:
+        changes.setdefault("target_joints", None)
+    if "target_joints" in changes:
+        changes.setdefault("target_position", None)
+    try:
+        return dataclasses.replace(task, **changes)
+    except TypeError as exc:
+        raise TaskError(f"unknown [task] key: {exc}") from None

@@ -1,0 +1,267 @@
+"""Planner settings from TOML files layered over the paper's case study (``configs/paper.toml``).
+
+A user config only needs the keys it changes. Giving ``target_joints`` replaces the default
+``target_position`` (and vice versa). Unknown sections or keys, wrong types and non-finite
+numbers are errors that name the key.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import re
+import sys
+from pathlib import Path
+
+from planner.config.settings import Settings, SolverSettings, TrajectorySettings
+from planner.config.values import boolean as _boolean
+from planner.config.values import integer as _integer
+from planner.config.values import limit as _limit
+from planner.config.values import nonnegative as _nonnegative
+from planner.config.values import number as _number
+from planner.config.values import ranged as _ranged
+from planner.config.values import string as _string
+from planner.config.values import vector as _vector
+from planner.core.data import data_dir
+from planner.core.errors import ConfigError
+from planner.core.io import read_bytes
+from planner.core.ranges import DURATION_RANGE, MAX_STEPS, SEARCH_BOUND_RANGE, WEIGHT_RANGE
+from planner.dynamics.rollout import Discretization
+from planner.model.arms import STANDARD_ARMS
+from planner.problem.objective import Weights
+from planner.problem.task import DEFAULT_DURATION, Task
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+#: Folder of the shipped configs (see :mod:`planner.core.data`).
+CONFIG_DIR = data_dir("configs")
+#: The paper's case study: defaults for every key.
+PAPER_CONFIG = CONFIG_DIR / "paper.toml"
+#: Names accepted for ``[robot] urdf`` / ``--robot`` besides URDF paths (:mod:`planner.model.arms`).
+STANDARD_ROBOTS = tuple(STANDARD_ARMS)
+
+
+SCHEMA = {
+    "robot": {"urdf": _string, "ee_frame": _string},
+    "task": {
+        "base_position": _vector(3), "base_quaternion_wxyz": _vector(4),
+        "joint_initial": _vector(), "target_position": _vector(3), "target_joints": _vector(),
+        "duration": lambda k, v: v if v == MINIMUM_DURATION else _ranged(DURATION_RANGE,
+                                                                         " s")(k, v),
+        "rate_limit": _limit(urdf=True),
+        "acceleration_limit": _limit(urdf=False), "clearance": _nonnegative,
+        "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
+        "target_ik": _string, "reach": _string,
+    },
+    "objective": {},  # one scale per registered term of F, see _objective_keys
+    "trajectory": {},  # kind and the options of the registered families, see _trajectory_keys
+    "search": {"bound": _ranged(SEARCH_BOUND_RANGE, " rad")},
+    "rollout": {"steps": lambda k, v: _integer(k, v, 1, MAX_STEPS),
+                "order": lambda k, v: _integer(k, v)},
+    "optimizer": {"name": _string, "seed": lambda k, v: _integer(k, v, 0),
+                  "generations": lambda k, v: _integer(k, v, 0),
+                  "polish_evaluations": lambda k, v: _integer(k, v, 0),
+                  "refine": _boolean},
+}
+
+
+#: ``[task] duration`` meaning "the least t_f within the limits" (planner.solve.mintime).
+MINIMUM_DURATION = "min"
+
+
+def _objective_keys() -> dict:
+    """``[objective]`` keys: the scale of every registered term (planner.problem.objective.TERMS).
+
+    Beside them ``attitude_tolerance_deg``: the final attitude as a constraint instead
+    (planner.solve.attitude), in (0, 180] degrees.
+    """
+    from planner.problem.objective import TERMS
+
+    keys = {term.config_key: _ranged(WEIGHT_RANGE) for term in TERMS.values()}
+    keys["attitude_tolerance_deg"] = _ranged((0.0, 180.0), " deg")
+    return keys
+
+
+def _option_check(default):
+    """The check of a family option, by the type of its default."""
+    if isinstance(default, bool):
+        return _boolean
+    if isinstance(default, int):
+        return lambda k, v: _integer(k, v, 1)
+    if isinstance(default, float):
+        return _number
+    return _string
+
+
+def _trajectory_keys() -> dict:
+    """``[trajectory]`` keys: ``kind`` and every option of a registered family."""
+    from planner.paths.family import FAMILIES, family_options
+
+    family_options("paper")  # registers the shipped families
+    keys = {"kind": _string}
+    for kind in FAMILIES:
+        for name, default in family_options(kind).items():
+            keys.setdefault(name, _option_check(default))
+    return keys
+
+
+def _section(name: str) -> dict:
+    if name == "objective":
+        return _objective_keys()
+    return _trajectory_keys() if name == "trajectory" else SCHEMA[name]
+
+
+def _check_trajectory(section: dict, source) -> None:
+    """The kind is registered and every option given is one of its own."""
+    from planner.core.errors import TaskError
+    from planner.paths.family import family_options
+
+    kind = section.get("kind", "paper")
+    try:
+        valid = family_options(kind)
+    except TaskError as exc:
+        raise ConfigError(f"{source}: [trajectory] kind: {exc}") from None
+    for key in section:
+        if key != "kind" and key not in valid:
+            raise ConfigError(f"{source}: [trajectory] {key} is not an option of kind "
+                              f"{kind!r} (its options: {', '.join(valid) or 'none'})")
+
+
+def read_toml(path) -> dict:
+    """Parse a TOML file; errors name the file and the problem."""
+    data = read_bytes(path, "config file", ConfigError)
+    try:
+        return tomllib.loads(data.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"config {path} is not valid TOML: {exc}") from None
+    except ValueError as exc:  # e.g. an integer over Python's 4300-digit conversion limit
+        raise ConfigError(f"config {path} has a value Python cannot read: {exc}") from None
+
+
+def _did_you_mean(name, valid) -> str:
+    close = difflib.get_close_matches(name, list(valid), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def validate(raw: dict, source) -> dict:
+    """Check sections, keys and value types of a parsed config; return the checked values."""
+    out = {}
+    for section, values in raw.items():
+        if section not in SCHEMA:
+            home = [name for name in SCHEMA if section in _section(name)]
+            if home and not isinstance(values, dict):
+                raise ConfigError(f"{source}: key '{section}' must be in its section: put it "
+                                  f"under [{home[0]}]")
+            raise ConfigError(f"{source}: unknown section [{section}]"
+                              f"{_did_you_mean(section, SCHEMA)}; valid sections: "
+                              f"{', '.join(SCHEMA)}")
+        if not isinstance(values, dict):
+            raise ConfigError(f"{source}: '{section}' must be a [{section}] table")
+        checked = {}
+        keys = _section(section)
+        for key, value in values.items():
+            if key not in keys:
+                raise ConfigError(f"{source}: unknown key '{key}' in [{section}]"
+                                  f"{_did_you_mean(key, keys)}; valid keys: "
+                                  f"{', '.join(keys)}")
+            checked[key] = keys[key](f"{source}: [{section}] {key}", value)
+        if section == "task" and {"target_position", "target_joints"} <= checked.keys():
+            raise ConfigError(f"{source}: give only one of target_position and target_joints")
+        out[section] = checked
+    return out
+
+
+def _resolve_robot(value: str, source: Path) -> str:
+    if value in STANDARD_ROBOTS:
+        return value
+    return str((source.parent / value).resolve())
+
+
+def companion_config(urdf) -> Path:
+    """The config that goes with a URDF: the ``.toml`` file of the same name beside it."""
+    return Path(urdf).with_suffix(".toml")
+
+
+def companion_config_text(name: str, urdf_name: str) -> str:
+    """The companion config of a composed URDF: ``configs/<name>.toml`` pointing at it.
+
+    ``[robot] urdf`` names the composed file relative to the config, so the pair can move
+    together; the shipped file's leading comment is replaced by one saying where it came from.
+    """
+    text = (CONFIG_DIR / f"{name}.toml").read_text().lstrip()
+    while text.startswith("#"):
+        text = text.split("\n", 1)[1].lstrip() if "\n" in text else ""
+    text = re.sub(r'(?m)^urdf\s*=.*$', f"urdf = {json.dumps(urdf_name)}", text, count=1)
+    return (f"# Written by `python -m planner.solve --robot {name}`: the config of {urdf_name}.\n"
+            f"# `--robot {urdf_name}` uses it when no --config is given.\n\n" + text)
+
+
+def load_settings(config=None, robot=None) -> Settings:
+    """Layer ``config`` (a TOML path) over the paper's case study.
+
+    Parameters
+    ----------
+    config : path, optional
+        User config; when omitted and ``robot`` is a standard arm, ``configs/<robot>.toml``;
+        when omitted and ``robot`` is a URDF path, its :func:`companion_config` if it exists
+        (``planner.cli.solve`` writes one beside every composed URDF).
+    robot : str, optional
+        A URDF path or standard arm name that replaces the config's ``[robot] urdf``.
+    """
+    layers = [PAPER_CONFIG]
+    if config is not None:
+        layers.append(Path(config))
+    elif robot in STANDARD_ROBOTS and (CONFIG_DIR / f"{robot}.toml").is_file():
+        layers.append(CONFIG_DIR / f"{robot}.toml")
+    elif robot is not None and robot not in STANDARD_ROBOTS and companion_config(robot).is_file():
+        layers.append(companion_config(robot))
+    merged: dict = {section: {} for section in SCHEMA}
+    robot_value = None
+    for path in layers:
+        values = validate(read_toml(path), path)
+        task = values.get("task", {})
+        if "target_joints" in task:
+            merged["task"].pop("target_position", None)
+        if "target_position" in task:
+            merged["task"].pop("target_joints", None)
+        for section, entries in values.items():
+            merged[section].update(entries)
+        if "urdf" in values.get("robot", {}):
+            robot_value = _resolve_robot(values["robot"]["urdf"], path)
+    if robot is not None:
+        robot_value = robot if robot in STANDARD_ROBOTS else str(Path(robot).resolve())
+    _check_trajectory(merged["trajectory"], layers[-1])
+    return Settings(robot=robot_value, ee_frame=merged["robot"].get("ee_frame", "end_effector"),
+                    task=_task(merged["task"]), weights=Weights.from_config(merged["objective"]),
+                    attitude_tolerance_deg=merged["objective"].get("attitude_tolerance_deg"),
+                    minimum_time=merged["task"].get("duration") == MINIMUM_DURATION,
+                    search_bound=merged["search"]["bound"],
+                    rollout=_discretization(merged["rollout"]),
+                    optimizer=SolverSettings(**merged["optimizer"]),
+                    sources=tuple(map(str, layers)),
+                    trajectory=_trajectory(merged["trajectory"]))
+
+
+def _task(values: dict) -> Task:
+    if values.get("duration") == MINIMUM_DURATION:  # searched at the nominal duration
+        values = {**values, "duration": DEFAULT_DURATION}
+    try:
+        return Task(**values)
+    except TypeError as exc:
+        raise ConfigError(f"incomplete [task]: {exc}") from None
+
+
+def _discretization(values: dict) -> Discretization:
+    try:
+        return Discretization(**values)
+    except ValueError as exc:
+        raise ConfigError(f"[rollout]: {exc}") from None
+
+
+def _trajectory(values: dict) -> TrajectorySettings:
+    options = dict(values)
+    kind = options.pop("kind", "paper")
+    return TrajectorySettings(kind=kind, options=tuple(sorted(options.items())))

@@ -1,0 +1,120 @@
+"""The typed settings of a planning run: what a config says, as frozen dataclasses.
+
+:func:`planner.config.files.load_settings` reads the TOML layers into a :class:`Settings`;
+:func:`planner.config.assemble.problem_from_settings` turns it into a problem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.dynamics.rollout import Discretization
+from planner.problem.objective import Weights
+from planner.problem.task import Task
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """The ``[optimizer]`` section: what :func:`solve_problem` runs when not told otherwise.
+
+    Attributes
+    ----------
+    name : str
+        Registered optimizer name (``mspso``, ``sapso``, ``pso``, ...).
+    seed : int
+        Seed of the optimizer's ``np.random.Generator``.
+    generations : int or None
+        Generation budget; None for the optimizer's own (the paper's).
+    polish_evaluations : int or None
+        Budget of the final polish; None for the optimizer's default, 0 for none.
+    refine : bool
+        Finish an exact-reach plan with the constrained local stage (planner.solve.refine).
+    """
+
+    name: str = "mspso"
+    seed: int = 0
+    generations: int | None = None
+    polish_evaluations: int | None = None
+    refine: bool = True
+
+
+@dataclass(frozen=True)
+class TrajectorySettings:
+    """The ``[trajectory]`` section: the joint-path family and its options.
+
+    Attributes
+    ----------
+    kind : str
+        Registered family (:data:`planner.paths.family.FAMILIES`).
+    options : tuple of (str, value)
+        The family's options as given (``[trajectory]`` keys besides ``kind``).
+    """
+
+    kind: str = "paper"
+    options: tuple = ()
+
+    def as_dict(self) -> dict:
+        """The options as a dict."""
+        return dict(self.options)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything a planning run needs, as read from the config files, typed.
+
+    Attributes
+    ----------
+    robot : str
+        URDF path (absolute) or a standard arm name.
+    ee_frame : str
+        End-effector frame.
+    task : Task
+        The ``[task]`` section (:class:`planner.problem.task.Task`).
+    weights : Weights
+        The ``[objective]`` scales (:class:`planner.problem.objective.Weights`).
+    search_bound : float
+        Half-width of the search box [rad].
+    rollout : Discretization
+        Steps and order of the Magnus integrator (:class:`planner.dynamics.rollout.Discretization`).
+    optimizer : SolverSettings
+        The ``[optimizer]`` section.
+    sources : tuple of str
+        The files read, in layering order.
+    trajectory : TrajectorySettings
+        The ``[trajectory]`` section.
+    attitude_tolerance_deg : float or None
+        ``[objective] attitude_tolerance_deg``: the final attitude as a constraint
+        (planner.solve.attitude) [deg].
+    minimum_time : bool
+        ``[task] duration = "min"``: ``task`` has the nominal duration the search runs at; the
+        plan is then retimed to the least t_f within the limits (planner.solve.mintime).
+    """
+
+    robot: str
+    ee_frame: str
+    task: Task
+    weights: Weights
+    search_bound: float
+    rollout: Discretization
+    optimizer: SolverSettings
+    sources: tuple
+    trajectory: TrajectorySettings = TrajectorySettings()
+    attitude_tolerance_deg: float | None = None
+    minimum_time: bool = False
+
+    def record(self) -> dict:
+        """The settings as JSON values (lists, numbers, strings), ``sources`` left out."""
+        def plain(value):
+            if isinstance(value, np.ndarray):
+                return value.tolist()
+            return float(value) if isinstance(value, np.floating) else value
+        task = {f.name: plain(getattr(self.task, f.name))
+                for f in dataclasses.fields(self.task)}
+        return {"robot": self.robot, "ee_frame": self.ee_frame, "task": task,
+                "weights": self.weights.as_dict(), "search_bound": self.search_bound,
+                "rollout": dataclasses.asdict(self.rollout),
+                "optimizer": dataclasses.asdict(self.optimizer),
+                "trajectory": {"kind": self.trajectory.kind, **self.trajectory.as_dict()}}

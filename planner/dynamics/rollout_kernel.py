@@ -1,0 +1,214 @@
+"""The rollout after Pinocchio, fused: base twists, Magnus steps and poses in one compiled loop.
+
+:func:`planner.dynamics.rollout.rollout` states the integration in vectorized numpy: gather the base
+blocks of the centroidal maps, solve every node's twist
+(:func:`planner.dynamics.grouped.twists_about_group_com`), form every step's Magnus exponent
+(:func:`planner.dynamics.rollout.magnus_components`), its exponential
+(:func:`planner.core.lie.exp_se3_components`) and compose the steps. Each is a pass over arrays of
+all nodes with its own temporaries; at the swarm's batch sizes those passes cost more than the
+Pinocchio calls they follow. :func:`integrate` does the same arithmetic, in the same order,
+node by node in one ``numba.njit`` loop straight from the bytes Pinocchio returned;
+``tests/test_rollout_kernel.py`` checks it against the numpy statement to rounding and
+``python -m bench.rollout`` measures both.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from planner.core.compiled import CACHE, kernel_array
+from planner.model.coupling import solve_symmetric3_rows
+
+#: The numpy engine's adjugate solve, compiled for scalars (one formula for both).
+_solve_symmetric3 = numba.njit(cache=CACHE)(solve_symmetric3_rows)
+
+_SQRT3_12 = math.sqrt(3.0) / 12.0
+_SQRT15 = math.sqrt(15.0)
+
+
+def integrate(maps: np.ndarray, rates: np.ndarray, padded: int, mass: float, steps: int,
+              order: int, h: float, pose: np.ndarray, record: bool) -> np.ndarray:
+    """Base poses of P trajectories from their centroidal maps: (P, K + 1 or 1, 3, 4).
+
+    Parameters
+    ----------
+    maps : ndarray (G, 6, g, nv)
+        The grouped ``computeCentroidalMap`` results (:func:`planner.dynamics.grouped.grouped_maps`):
+        joint state ``i`` of the flattened (trajectory, node) list is slot ``i % g`` of group
+        ``i // g``, the nodes of trajectory p starting at ``p * padded``.
+    rates : ndarray (G g, n)
+        Joint rates at the same states [rad/s].
+    padded : int
+        Joint states per trajectory in ``maps`` (its node count, padded to whole groups).
+    mass : float
+        Total mass [kg].
+    steps, order, h
+        Magnus steps, order (4: two nodes per step, 6: three) and step length [s].
+    pose : ndarray (3, 4)
+        Initial base pose ``[R | p]``.
+    record : bool
+        Keep the pose at every step boundary (else the final one only).
+    """
+    n_traj = rates.shape[0] // padded
+    out = np.empty((n_traj, steps + 1 if record else 1, 3, 4))
+    _integrate(kernel_array(maps), kernel_array(rates), float(mass), int(padded), int(steps),
+               int(order), float(h), kernel_array(pose), bool(record), out)
+    return out
+
+
+@numba.njit(cache=CACHE)
+def _integrate(maps, rates, mass, padded, steps, order, h, pose0, record,
+               out):  # pragma: no cover - compiled
+    g = maps.shape[2]
+    m = 2 if order == 4 else 3
+    xi = np.empty((m, 6))
+    work = np.empty((7, 6))
+    omega = np.empty(6)
+    rot = np.empty((3, 3))
+    pos = np.empty(3)
+    pose = np.empty((3, 4))
+    for p in range(out.shape[0]):
+        pose[:] = pose0
+        if record:
+            out[p, 0] = pose
+        for k in range(steps):
+            for j in range(m):
+                node = p * padded + k * m + j
+                _twist(maps, node // g, node % g, rates, node, mass, work, xi, j)
+            if m == 2:
+                _magnus4(xi, h, work, omega)
+            else:
+                _magnus6(xi, h, work, omega)
+            _exp_se3(omega, rot, pos)
+            _compose(pose, rot, pos)
+            if record:
+                out[p, k + 1] = pose
+        if not record:
+            out[p, 0] = pose
+
+
+@numba.njit(cache=CACHE)
+def _twist(maps, group, slot, rates, node, mass, work, xi, j):  # pragma: no cover - compiled
+    """:func:`planner.dynamics.grouped.twists_about_group_com` for one state of a grouped map.
+
+    Joint state ``node`` is slot ``slot`` of group ``group``; the twist goes to ``xi[j]``;
+    ``work[0]`` is scratch space for ``A_m theta_dot``.
+    """
+    h = work[0]
+    for i in range(6):
+        acc = 0.0
+        for c in range(rates.shape[1]):
+            acc += maps[group, i, slot, 6 + c] * rates[node, c]
+        h[i] = acc
+    # the Schur complement S = I' - (M / m) L and the right-hand side h_ang - (M / m) h_lin
+    m00 = maps[group, 3, slot, 0] / mass
+    m01 = maps[group, 3, slot, 1] / mass
+    m02 = maps[group, 3, slot, 2] / mass
+    m10 = maps[group, 4, slot, 0] / mass
+    m11 = maps[group, 4, slot, 1] / mass
+    m12 = maps[group, 4, slot, 2] / mass
+    m20 = maps[group, 5, slot, 0] / mass
+    m21 = maps[group, 5, slot, 1] / mass
+    m22 = maps[group, 5, slot, 2] / mass
+    l00, l01, l02 = maps[group, 0, slot, 3], maps[group, 0, slot, 4], maps[group, 0, slot, 5]
+    l10, l11, l12 = maps[group, 1, slot, 3], maps[group, 1, slot, 4], maps[group, 1, slot, 5]
+    l20, l21, l22 = maps[group, 2, slot, 3], maps[group, 2, slot, 4], maps[group, 2, slot, 5]
+    a00 = maps[group, 3, slot, 3] - (m00 * l00 + m01 * l10 + m02 * l20)
+    a01 = maps[group, 3, slot, 4] - (m00 * l01 + m01 * l11 + m02 * l21)
+    a02 = maps[group, 3, slot, 5] - (m00 * l02 + m01 * l12 + m02 * l22)
+    a11 = maps[group, 4, slot, 4] - (m10 * l01 + m11 * l11 + m12 * l21)
+    a12 = maps[group, 4, slot, 5] - (m10 * l02 + m11 * l12 + m12 * l22)
+    a22 = maps[group, 5, slot, 5] - (m20 * l02 + m21 * l12 + m22 * l22)
+    b0 = -(h[3] - (m00 * h[0] + m01 * h[1] + m02 * h[2]))
+    b1 = -(h[4] - (m10 * h[0] + m11 * h[1] + m12 * h[2]))
+    b2 = -(h[5] - (m20 * h[0] + m21 * h[1] + m22 * h[2]))
+    w0, w1, w2 = _solve_symmetric3(a00, a01, a02, a11, a12, a22, b0, b1, b2)
+    xi[j, 3], xi[j, 4], xi[j, 5] = w0, w1, w2
+    xi[j, 0] = -(h[0] + (l00 * w0 + l01 * w1 + l02 * w2)) / mass
+    xi[j, 1] = -(h[1] + (l10 * w0 + l11 * w1 + l12 * w2)) / mass
+    xi[j, 2] = -(h[2] + (l20 * w0 + l21 * w1 + l22 * w2)) / mass
+
+
+@numba.njit(cache=CACHE)
+def _bracket(a, b, out):  # pragma: no cover - compiled
+    """:func:`planner.core.lie.bracket_components` of two twists (6,)."""
+    out[0] = (a[4] * b[2] - a[5] * b[1]) - (b[4] * a[2] - b[5] * a[1])
+    out[1] = (a[5] * b[0] - a[3] * b[2]) - (b[5] * a[0] - b[3] * a[2])
+    out[2] = (a[3] * b[1] - a[4] * b[0]) - (b[3] * a[1] - b[4] * a[0])
+    out[3] = a[4] * b[5] - a[5] * b[4]
+    out[4] = a[5] * b[3] - a[3] * b[5]
+    out[5] = a[3] * b[4] - a[4] * b[3]
+
+
+@numba.njit(cache=CACHE)
+def _magnus4(xi, h, work, out):  # pragma: no cover - compiled
+    """Order-4 Magnus exponent of one step (:func:`planner.dynamics.rollout.magnus_components`)."""
+    c = work[0]
+    _bracket(xi[0], xi[1], c)
+    for i in range(6):
+        out[i] = (0.5 * h) * (xi[0, i] + xi[1, i]) + (_SQRT3_12 * h * h) * c[i]
+
+
+@numba.njit(cache=CACHE)
+def _magnus6(xi, h, work, out):  # pragma: no cover - compiled
+    """Order-6 Magnus exponent of one step (Blanes, Casas & Ros, 2000), as in the numpy one.
+
+    ``work`` (7, 6) is scratch space.
+    """
+    b1, b2, b3, c1, c2, tmp, tmp2 = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    for i in range(6):  # the formula for Y' = A Y applied to -A, negated
+        a1, a2, a3 = -xi[0, i], -xi[1, i], -xi[2, i]
+        b1[i] = h * a2
+        b2[i] = (_SQRT15 * h / 3.0) * (a3 - a1)
+        b3[i] = (10.0 * h / 3.0) * (a3 - 2.0 * a2 + a1)
+    _bracket(b1, b2, c1)
+    for i in range(6):
+        tmp[i] = 2.0 * b3[i] + c1[i]
+    _bracket(b1, tmp, c2)
+    for i in range(6):
+        c2[i] = -(1.0 / 60.0) * c2[i]
+        tmp[i] = -20.0 * b1[i] - b3[i] + c1[i]
+        tmp2[i] = b2[i] + c2[i]
+    _bracket(tmp, tmp2, c1)
+    for i in range(6):
+        out[i] = -(b1[i] + b3[i] / 12.0 + (1.0 / 240.0) * c1[i])
+
+
+@numba.njit(cache=CACHE)
+def _exp_se3(xi, rot, pos):  # pragma: no cover - compiled
+    """:func:`planner.core.lie.exp_se3_components` of one twist (Rodrigues, Taylor below 1e-4)."""
+    v0, v1, v2, w0, w1, w2 = xi[0], xi[1], xi[2], xi[3], xi[4], xi[5]
+    th2 = w0 * w0 + w1 * w1 + w2 * w2
+    th = np.sqrt(th2)
+    if th < 1e-4:
+        a = 1.0 - th2 / 6.0 + th2 ** 2 / 120.0
+        b = 0.5 - th2 / 24.0 + th2 ** 2 / 720.0
+        c = 1.0 / 6.0 - th2 / 120.0 + th2 ** 2 / 5040.0
+    else:
+        sin, cos = np.sin(th), np.cos(th)
+        a, b, c = sin / th, (1.0 - cos) / th ** 2, (th - sin) / th ** 3
+    bw0, bw1, bw2 = b * w0, b * w1, b * w2
+    aw0, aw1, aw2 = a * w0, a * w1, a * w2
+    diag = 1.0 - b * th2
+    rot[0, 0], rot[1, 1], rot[2, 2] = diag + bw0 * w0, diag + bw1 * w1, diag + bw2 * w2
+    rot[0, 1], rot[1, 0] = bw0 * w1 - aw2, bw0 * w1 + aw2
+    rot[0, 2], rot[2, 0] = bw0 * w2 + aw1, bw0 * w2 - aw1
+    rot[1, 2], rot[2, 1] = bw1 * w2 - aw0, bw1 * w2 + aw0
+    wv = c * (w0 * v0 + w1 * v1 + w2 * v2)
+    cth2 = 1.0 - c * th2
+    pos[0] = cth2 * v0 + (bw1 * v2 - bw2 * v1) + wv * w0
+    pos[1] = cth2 * v1 + (bw2 * v0 - bw0 * v2) + wv * w1
+    pos[2] = cth2 * v2 + (bw0 * v1 - bw1 * v0) + wv * w2
+
+
+@numba.njit(cache=CACHE)
+def _compose(pose, rot, pos):  # pragma: no cover - compiled
+    """``[R | p] <- [R dR | p + R dp]`` in place."""
+    for i in range(3):
+        r0, r1, r2 = pose[i, 0], pose[i, 1], pose[i, 2]
+        pose[i, 3] = r0 * pos[0] + r1 * pos[1] + r2 * pos[2] + pose[i, 3]
+        for col in range(3):
+            pose[i, col] = r0 * rot[0, col] + r1 * rot[1, col] + r2 * rot[2, col]

@@ -1,0 +1,305 @@
+"""Export a plan for a simulator or a robot: ``python -m planner.export RESULT.json``.
+
+The joint trajectory is resampled at a fixed rate by evaluating the trajectory family itself
+(rebuilt from ``result.json`` by :func:`trajectory_from_result`, segment after segment when the
+plan has several), never by interpolating the samples stored in the file. Two formats:
+
+- ``csv``: one row per time, columns ``t``, ``<joint>.position``, ``<joint>.velocity``,
+  ``<joint>.acceleration`` for every joint, then the base pose ``base.x``, ``base.y``,
+  ``base.z`` [m] and ``base.qw``, ``base.qx``, ``base.qy``, ``base.qz`` (inertial frame);
+  numbers written with 17 significant digits, so they read back exactly.
+- ``jtraj``: the JSON of ROS ``trajectory_msgs/JointTrajectory`` (``header``, ``joint_names``,
+  ``points`` with ``positions``, ``velocities``, ``accelerations``, ``effort`` and
+  ``time_from_start`` {``sec``, ``nanosec``}). The joints only: the base is not actuated.
+
+The times are ``k / rate`` rounded to whole nanoseconds (plus t_f if it is not on that grid), and
+the trajectory is evaluated at exactly those times, so ``time_from_start`` is exact.
+
+The base pose comes from a rollout (:func:`planner.dynamics.rollout.rollout` with ``record``) of each
+segment on ``ceil(duration * rate)`` Magnus steps of the plan's order, from where the segment
+before left the base; when the rate does not divide the duration, the pose between two step
+boundaries is interpolated on SE(3) (geodesic, ``exp6``/``log6``).
+
+Exit codes: 0 written, 2 bad input (one ``error:`` line on stderr, nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from planner.core.errors import OutputError, PlannerError
+from planner.core.io import atomic_write_text, read_bytes
+from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
+from planner.dynamics.rollout import Discretization, rollout
+from planner.model.robot import DEFAULT_EE_FRAME, load_robot
+from planner.paths.family import TrajectoryFamily, family_from_description
+
+FORMATS = ("csv", "jtraj")
+#: Sampling rate of ``planner.cli.solve --export`` [Hz].
+DEFAULT_RATE = 100.0
+#: File names ``planner.cli.solve --export`` writes next to result.json, by format.
+EXPORT_NAMES = {"csv": "trajectory.csv", "jtraj": "trajectory.jtraj.json"}
+
+
+class ExportError(PlannerError):
+    """A result file cannot be exported (missing fields, bad rate, ...)."""
+
+
+@dataclass(frozen=True)
+class Samples:
+    """A plan resampled at fixed times.
+
+    Attributes
+    ----------
+    joint_names : list of str
+    nanoseconds : ndarray of int, shape (T,)
+        Sample times [ns].
+    t : ndarray, shape (T,)
+        Sample times [s], ``nanoseconds / 1e9``.
+    positions, velocities, accelerations : ndarray, shape (T, n)
+        Joint angles [rad], rates [rad/s], accelerations [rad/s^2].
+    base_position : ndarray, shape (T, 3)
+        Base position [m] (inertial frame).
+    base_quaternion_wxyz : ndarray, shape (T, 4)
+        Base attitude, scalar first.
+    """
+
+    joint_names: list
+    nanoseconds: np.ndarray
+    t: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    base_position: np.ndarray
+    base_quaternion_wxyz: np.ndarray
+
+
+def _field(doc: dict, key: str):
+    try:
+        return doc[key]
+    except (KeyError, TypeError):
+        raise ExportError(f"result file has no '{key}' field (is it a planner result.json?)")
+
+
+@dataclass(frozen=True, eq=False)
+class Piece:
+    """One motion segment: the member ``x`` of ``family``, started at ``start_time`` [s]."""
+
+    family: TrajectoryFamily
+    x: np.ndarray
+    start_time: float
+
+
+def trajectory_from_result(doc: dict) -> list:
+    """The plan's motion as :class:`Piece` s, read from ``result.json``.
+
+    The one place that knows how a result names its trajectory: the family of
+    ``trajectory_family`` (the paper's when absent, :mod:`planner.paths.family`), rebuilt from
+    ``joint_lower``, ``joint_upper``
+    and, per segment of ``segments`` (when the result has them: the plan, then e.g. the paper's
+    end-effector correction), ``joint_initial``, ``joint_final``, ``duration``,
+    ``coefficients_normalized`` and ``start_time``; without ``segments``, from the top-level
+    fields of the same names (one segment from t = 0).
+    """
+    segments = doc.get("segments") or [dict(doc, start_time=0.0)]
+    try:
+        lower, upper = (np.asarray(_field(doc, k), dtype=float) for k in ("joint_lower",
+                                                                          "joint_upper"))
+        pieces = []
+        for seg in segments:
+            family = family_from_description(
+                doc.get("trajectory_family"),
+                np.asarray(_field(seg, "joint_initial"), dtype=float),
+                np.asarray(_field(seg, "joint_final"), dtype=float),
+                lower, upper, float(_field(seg, "duration")))
+            x = np.asarray(_field(seg, "coefficients_normalized"), dtype=float).reshape(-1)
+            if x.size != family.dimension or not np.all(np.isfinite(x)):
+                raise ExportError(f"coefficients_normalized must be {family.dimension} finite "
+                                  "numbers")
+            pieces.append(Piece(family, x, float(seg.get("start_time", 0.0))))
+    except ExportError:
+        raise
+    except (TypeError, ValueError, AttributeError, PlannerError) as exc:
+        raise ExportError(f"result file has malformed trajectory fields: {exc}") from None
+    return pieces
+
+
+def sample_times(duration: float, rate: float) -> np.ndarray:
+    """Whole-nanosecond times ``k / rate`` in [0, t_f], plus t_f: int array [ns]."""
+    if not (math.isfinite(rate) and rate > 0):
+        raise ExportError(f"the sampling rate must be a finite number > 0 Hz, got {rate}")
+    end = round(duration * 1e9)
+    count = math.floor(duration * rate + 1e-9)
+    if count > 10_000_000:
+        raise ExportError(f"--rate {rate:g} Hz gives {count} samples over {duration:g} s; "
+                          "choose a lower rate")
+    ns = np.round(np.arange(count + 1) * (1e9 / rate)).astype(np.int64)
+    ns = ns[ns <= end]
+    return ns if ns[-1] == end else np.append(ns, end)
+
+
+def _piece_poses(robot, piece: Piece, rot0, pos0, local: np.ndarray, rate: float, order: int):
+    """Base rotations (T, 3, 3) and positions (T, 3) along one piece at local times [s].
+
+    A rollout on ``ceil(duration * rate)`` steps, then SE(3) geodesics between step boundaries.
+    """
+    family = piece.family
+    steps = max(int(math.ceil(family.duration * rate - 1e-9)), 1)
+    motion = rollout(robot, family, piece.x[None], rot0, pos0, Discretization(steps, order),
+                     record=True)
+    rot, pos = motion.rotation[0], motion.position[0]
+    h = family.duration / steps
+    out_rot, out_pos = np.empty((local.size, 3, 3)), np.empty((local.size, 3))
+    for i, ti in enumerate(local):
+        k = min(int(ti / h), steps - 1)
+        alpha = ti / h - k
+        start, end = pin.SE3(rot[k], pos[k]), pin.SE3(rot[k + 1], pos[k + 1])
+        if abs(alpha) < 1e-12 or abs(alpha - 1.0) < 1e-12:
+            pose = start if abs(alpha) < 1e-12 else end
+        else:
+            pose = start * pin.exp6(alpha * pin.log6(start.actInv(end)))
+        out_rot[i], out_pos[i] = pose.rotation, pose.translation
+    return out_rot, out_pos, rot[-1], pos[-1]
+
+
+def resample(doc: dict, rate: float, robot=None) -> Samples:
+    """Evaluate the plan of a ``result.json`` document at ``rate`` [Hz].
+
+    ``robot`` (a :class:`planner.model.robot.FreeFlyingRobot`) is loaded from ``doc["robot"]`` when
+    not given.
+    """
+    rate = float(rate)
+    pieces = trajectory_from_result(doc)
+    ns = sample_times(pieces[-1].start_time + pieces[-1].family.duration, rate)
+    starts = np.array([round(p.start_time * 1e9) for p in pieces], dtype=np.int64)
+    which = np.searchsorted(starts, ns, side="right") - 1
+    if robot is None:
+        robot = load_robot(_field(doc, "robot"), doc.get("ee_frame", DEFAULT_EE_FRAME))
+    base = _field(doc, "base_initial")
+    rot = quaternion_wxyz_to_rotation(np.asarray(base["quaternion_wxyz"], float))
+    pos = np.asarray(base["position"], float)
+    order = int(doc.get("rollout", {}).get("order", 6))
+    n = pieces[0].family.n_joints
+    theta, rates, acc = (np.empty((ns.size, n)) for _ in range(3))
+    base_rot, base_pos = np.empty((ns.size, 3, 3)), np.empty((ns.size, 3))
+    for k, piece in enumerate(pieces):
+        sel = which == k
+        local = (ns[sel] - starts[k]) / 1e9
+        theta[sel], rates[sel], acc[sel] = (a[0] for a in piece.family.evaluate(
+            piece.x, local, derivatives=2))
+        base_rot[sel], base_pos[sel], rot, pos = _piece_poses(robot, piece, rot, pos, local,
+                                                              rate, order)
+    return Samples(joint_names=list(_field(doc, "joint_names")), nanoseconds=ns, t=ns / 1e9,
+                   positions=theta, velocities=rates, accelerations=acc,
+                   base_position=base_pos,
+                   base_quaternion_wxyz=rotation_to_quaternion_wxyz(base_rot))
+
+
+def csv_columns(joint_names) -> list:
+    """Header of the CSV export."""
+    joints = [f"{name}.{kind}" for kind in ("position", "velocity", "acceleration")
+              for name in joint_names]
+    return ["t", *joints, "base.x", "base.y", "base.z", "base.qw", "base.qx", "base.qy",
+            "base.qz"]
+
+
+def to_csv(samples: Samples) -> str:
+    """The CSV text of resampled points (see the module docstring)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(csv_columns(samples.joint_names))
+    table = np.column_stack([samples.t, samples.positions, samples.velocities,
+                             samples.accelerations, samples.base_position,
+                             samples.base_quaternion_wxyz])
+    writer.writerows([[f"{v:.17g}" for v in row] for row in table])
+    return buffer.getvalue()
+
+
+def to_joint_trajectory(samples: Samples) -> dict:
+    """The ``trajectory_msgs/JointTrajectory`` message of resampled points, as a dict."""
+    points = [{"positions": p.tolist(), "velocities": v.tolist(), "accelerations": a.tolist(),
+               "effort": [], "time_from_start": {"sec": int(ns // 10**9),
+                                                 "nanosec": int(ns % 10**9)}}
+              for p, v, a, ns in zip(samples.positions, samples.velocities,
+                                     samples.accelerations, samples.nanoseconds)]
+    return {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+            "joint_names": list(samples.joint_names), "points": points}
+
+
+def export_text(samples: Samples, fmt: str) -> str:
+    """The file text of ``samples`` in format ``csv`` or ``jtraj``."""
+    if fmt == "csv":
+        return to_csv(samples)
+    if fmt == "jtraj":
+        return json.dumps(to_joint_trajectory(samples), indent=1) + "\n"
+    raise ExportError(f"unknown format '{fmt}'; choose one of {', '.join(FORMATS)}")
+
+
+def write_exports(doc: dict, folder, rate: float = DEFAULT_RATE, robot=None) -> list:
+    """Write both formats next to result.json (``planner.cli.solve --export``); return the paths."""
+    samples = resample(doc, rate, robot)
+    return [atomic_write_text(Path(folder) / name, export_text(samples, fmt))
+            for fmt, name in EXPORT_NAMES.items()]
+
+
+def read_result(path) -> dict:
+    """Read a ``result.json``; errors name the file and the problem."""
+    data = read_bytes(path, "result file", ExportError)
+    try:
+        doc = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ExportError(f"result file {path} is not valid JSON: {exc}") from None
+    if not isinstance(doc, dict):
+        raise ExportError(f"result file {path} is not a JSON object")
+    return doc
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        raise ExportError(f"{message} (see --help)")
+
+
+def run(argv=None) -> int:
+    """Run the command line; returns the exit code."""
+    p = _Parser(prog="python -m planner.export", description=__doc__.splitlines()[0])
+    p.add_argument("result", metavar="RESULT.json")
+    p.add_argument("--format", choices=FORMATS, default="csv", help="csv (default) or jtraj")
+    p.add_argument("--rate", default=str(DEFAULT_RATE), metavar="HZ",
+                   help=f"sampling rate [Hz] (default {DEFAULT_RATE:g})")
+    p.add_argument("--out", required=True, metavar="FILE", help="file to write")
+    args = p.parse_args(argv)
+    try:
+        rate = float(args.rate)
+    except ValueError:
+        raise ExportError(f"--rate must be a number [Hz], got '{args.rate}'") from None
+    out = Path(args.out)
+    if out.is_dir():
+        raise OutputError(f"--out {out} is a folder; give a file name")
+    if not out.absolute().parent.is_dir():
+        raise OutputError(f"--out {out}: folder {out.absolute().parent} does not exist")
+    samples = resample(read_result(args.result), rate)
+    atomic_write_text(out, export_text(samples, args.format))
+    return 0
+
+
+def main(argv=None) -> int:
+    """Entry point: bad input becomes one ``error:`` line on stderr and exit code 2."""
+    try:
+        return run(argv)
+    except PlannerError as exc:
+        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

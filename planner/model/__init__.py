@@ -1,0 +1,5 @@
+"""The robot: a URDF on a free-flyer root (Pinocchio), the standard arms and their mount,
+forward kinematics with Jacobians, inverse kinematics, momentum and the base/arm coupling.
+
+May import :mod:`planner.core` only.
+"""

@@ -1,0 +1,180 @@
+"""Inverse kinematics of the end-effector position: the paper's Theta_d and the CoM-aware one.
+
+:func:`solve_ik` is the paper's choice, the solution nearest ``theta_0`` with the base held at
+its initial pose (damped least squares). :func:`solve_ik_min_base_offset` searches the IK
+solution set, with the base at its desired pose, for the configuration whose system centre of
+mass is nearest where momentum conservation keeps it (:func:`planner.model.momentum.base_offset`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import scipy.optimize
+
+from planner.core.errors import UnreachableTargetError
+from planner.model.momentum import base_offset, system_com
+from planner.model.robot import FreeFlyingRobot
+from planner.problem.task import Task
+
+
+@dataclass(frozen=True)
+class IKSolution:
+    """Result of :func:`solve_ik`.
+
+    Attributes
+    ----------
+    joints : ndarray (n,)
+        Joint angles reaching the target [rad].
+    residual : float
+        Remaining end-effector position error [m].
+    iterations : int
+        Newton iterations used (of the successful start).
+    """
+
+    joints: np.ndarray
+    residual: float
+    iterations: int
+
+
+def solve_ik(robot: FreeFlyingRobot, target_position, base_position, base_quaternion_wxyz,
+             joint_start, tol: float = 1e-10, max_iter: int = 200, restarts: int = 8,
+             seed: int = 0) -> IKSolution:
+    """Joint angles that put the end effector at ``target_position`` with the base held fixed.
+
+    Damped least squares (Levenberg-Marquardt) on the position residual, starting from
+    ``joint_start`` (so the solution is the one nearest the start) and, if that fails, from
+    seeded random configurations. Iterates are kept a small margin inside the joint limits.
+
+    Parameters
+    ----------
+    robot : FreeFlyingRobot
+    target_position : array_like (3,)
+        Desired end-effector position in the inertial frame [m].
+    base_position, base_quaternion_wxyz : array_like
+        The (fixed) base pose.
+    joint_start : array_like (n,)
+        First guess [rad].
+
+    Raises
+    ------
+    UnreachableTargetError
+        If no start gets closer than 1e-6 m; the message says how far the closest point is.
+    """
+    model = robot.model
+    data = model.createData()
+    target = np.asarray(target_position, dtype=float)
+    q = robot.configuration(base_position, base_quaternion_wxyz, joint_start)
+    margin = 1e-6 * (robot.upper - robot.lower)
+    lo, hi = robot.lower + margin, robot.upper - margin
+    rng = np.random.default_rng(seed)
+    starts = [np.asarray(joint_start, float)] + [rng.uniform(lo, hi) for _ in range(restarts)]
+    best = None
+    for theta in starts:
+        theta = np.clip(np.array(theta, dtype=float), lo, hi)
+        damping = 1e-3
+        for it in range(1, max_iter + 1):
+            q[7:] = theta
+            pin.framesForwardKinematics(model, data, q)
+            err = target - data.oMf[robot.ee_frame_id].translation
+            res = float(np.linalg.norm(err))
+            if res < tol:
+                break
+            pin.computeJointJacobians(model, data, q)
+            jac = pin.getFrameJacobian(model, data, robot.ee_frame_id,
+                                       pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
+            step = jac.T @ np.linalg.solve(jac @ jac.T + damping ** 2 * np.eye(3), err)
+            theta = np.clip(theta + step, lo, hi)
+        if best is None or res < best.residual:
+            best = IKSolution(joints=theta.copy(), residual=res, iterations=it)
+        if best.residual < tol:
+            break
+    if best.residual > 1e-6:
+        raise UnreachableTargetError(
+            f"target_position {np.round(target, 4).tolist()} m is out of reach: "
+            f"the closest end-effector position found is {best.residual:.4g} m away",
+            distance=best.residual)
+    return best
+
+
+def solve_ik_min_base_offset(robot: FreeFlyingRobot, task: Task, nearest: IKSolution,
+                             starts: int = 24, seed: int = 0) -> IKSolution:
+    """The IK solution, with the base at its desired pose, whose system CoM is nearest the start.
+
+    Minimizes ``|c(theta) - c_0|^2`` (``c`` the system CoM with the base at the desired pose,
+    ``c_0`` the system CoM at the start, which momentum conservation keeps) subject to the end
+    effector on ``task.target_position``, inside the joint limits: SLSQP with analytic
+    Jacobians from `nearest`, ``theta_0`` and `starts` seeded random configurations; each
+    candidate is finished by :func:`solve_ik` and the one with the smallest offset (ties: the
+    nearest ``theta_0``) is returned. Deterministic for a given `seed`.
+
+    Parameters
+    ----------
+    robot : FreeFlyingRobot
+    task : Task
+        With a ``target_position``.
+    nearest : IKSolution
+        The paper's solution (:func:`solve_ik` from ``theta_0``); returned if nothing better is
+        found.
+
+    Returns
+    -------
+    IKSolution
+    """
+    target = np.asarray(task.target_position, dtype=float)
+    base = (task.desired_base_position, task.desired_base_quaternion_wxyz)
+    goal = system_com(robot, task.base_position, task.base_quaternion_wxyz, task.joint_initial)
+    margin = 1e-6 * (robot.upper - robot.lower)
+    lo, hi = robot.lower + margin, robot.upper - margin
+    kinematics = _CoMKinematics(robot, base)
+
+    def offset2(theta):
+        com, com_jac, _, _ = kinematics(theta)
+        return float(np.sum((com - goal) ** 2)), 2.0 * com_jac.T @ (com - goal)
+
+    constraint = {"type": "eq", "fun": lambda t: kinematics(t)[2] - target,
+                  "jac": lambda t: kinematics(t)[3]}
+    rng = np.random.default_rng(seed)
+    candidates = [nearest.joints, task.joint_initial] + [rng.uniform(lo, hi)
+                                                          for _ in range(starts)]
+    best, best_key = nearest, (base_offset(robot, task, nearest.joints), 0.0)
+    for start in candidates:
+        found = scipy.optimize.minimize(
+            offset2, np.clip(start, lo, hi), jac=True, method="SLSQP",
+            bounds=scipy.optimize.Bounds(lo, hi), constraints=[constraint],
+            options={"maxiter": 300, "ftol": 1e-14})
+        try:  # finish on the target exactly (SLSQP meets the constraint only to ~1e-8)
+            ik = solve_ik(robot, target, *base, found.x, restarts=0)
+        except UnreachableTargetError:
+            continue
+        key = (round(base_offset(robot, task, ik.joints), 12),
+               float(np.linalg.norm(ik.joints - task.joint_initial)))
+        if key < best_key:
+            best, best_key = ik, key
+    return best
+
+
+class _CoMKinematics:
+    """System CoM, end effector and their joint Jacobians at the last joint state asked."""
+
+    def __init__(self, robot: FreeFlyingRobot, base):
+        self.robot, self.base = robot, base
+        self.data = robot.model.createData()
+        self.key, self.value = None, None
+
+    def __call__(self, theta):
+        key = np.asarray(theta, float).tobytes()
+        if key != self.key:
+            robot, model, data = self.robot, self.robot.model, self.data
+            q = robot.configuration(*self.base, theta)
+            com = pin.centerOfMass(model, data, q).copy()
+            com_jac = pin.jacobianCenterOfMass(model, data, q)[:, 6:].copy()
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            ee = data.oMf[robot.ee_frame_id].translation.copy()
+            ee_jac = pin.getFrameJacobian(model, data, robot.ee_frame_id,
+                                          pin.LOCAL_WORLD_ALIGNED)[:3, 6:].copy()
+            self.key, self.value = key, (com, com_jac, ee, ee_jac)
+        return self.value

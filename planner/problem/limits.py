@@ -1,0 +1,244 @@
+"""The arm's own rate and acceleration limits, one per joint.
+
+``rate_limit`` is one number for every joint (it overrides the URDF), a list with one number
+per joint, or ``"urdf"``: each joint's ``<limit velocity>`` (Pinocchio's
+``model.velocityLimit``, :attr:`planner.model.robot.FreeFlyingRobot.velocity_limit`; the Panda's
+2.175 rad/s for joints 1-4 and 2.61 rad/s for 5-7). URDFs carry no acceleration limits, so
+``acceleration_limit`` is a number or a list. The paper's 60 deg/s and 60 deg/s^2 of eq. (6.1)
+are the defaults.
+
+The limits hold over the whole motion, not only at sample times: ``L_rate`` and ``L_acc`` of F
+are the excess of provable peak bounds (:func:`bound_excess`), and a saved plan's peaks are
+re-checked densely (:func:`check_limits`, result.json ``limits``; a plan over a limit is
+flagged, exit 3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.core.errors import TaskError
+from planner.core.ranges import LIMIT_RANGE, check_range
+from planner.model.robot import FreeFlyingRobot
+
+#: ``rate_limit`` value meaning "each joint's URDF ``<limit velocity>``".
+URDF_LIMIT = "urdf"
+
+
+def positive_number(name, value) -> float:
+    """``value`` as a float; :class:`TaskError` unless it is a finite number > 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+        raise TaskError(f"{name} must be a number, got {value!r}")
+    if not (np.isfinite(value) and value > 0):
+        raise TaskError(f"{name} must be a finite number > 0, got {value}")
+    return float(value)
+
+
+def checked_limit(name, value, urdf: bool):
+    """A limit as given: a float > 0, a read-only array of floats > 0, or "urdf" if allowed."""
+    if isinstance(value, str):
+        if urdf and value == URDF_LIMIT:
+            return value
+        raise TaskError(f"{name} must be a number, a list with one number per joint"
+                        + (f" or \"{URDF_LIMIT}\"" if urdf else "") + f", got {value!r}")
+    if np.ndim(value) == 0:
+        return check_range(name, positive_number(name, value), LIMIT_RANGE, TaskError)
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise TaskError(f"{name} must be a list of numbers, got {value!r}") from None
+    if arr.size == 0 or not np.all(np.isfinite(arr) & (arr > 0)):
+        raise TaskError(f"{name} must hold finite numbers > 0, got {arr.tolist()}")
+    for v in arr:
+        check_range(name, float(v), LIMIT_RANGE, TaskError)
+    arr.flags.writeable = False
+    return arr
+
+
+def joint_limits(rate_limit, acceleration_limit, robot: FreeFlyingRobot):
+    """The limits of each joint of ``robot``: ``(rate (n,), acceleration (n,))``.
+
+    A scalar applies to every joint; ``"urdf"`` takes the URDF's ``<limit velocity>``.
+
+    Raises
+    ------
+    TaskError
+        If a list does not have one value per joint, or ``"urdf"`` is asked and a joint of the
+        URDF has no usable velocity limit.
+    """
+    n = robot.n_joints
+    if isinstance(rate_limit, str):
+        rate = np.asarray(robot.velocity_limit, dtype=float)
+        bad = np.flatnonzero(~(np.isfinite(rate) & (rate > 0)))
+        if bad.size:
+            raise TaskError(f"rate_limit = \"{URDF_LIMIT}\" but joint {robot.joint_names[bad[0]]} "
+                            f"of {robot.urdf_path.name} has <limit velocity={rate[bad[0]]:g}>; "
+                            "give rate_limit as a number or a list")
+    else:
+        rate = np.broadcast_to(np.asarray(rate_limit, dtype=float), (n,)) \
+            if np.ndim(rate_limit) == 0 else np.asarray(rate_limit, dtype=float)
+    acc = np.broadcast_to(np.asarray(acceleration_limit, dtype=float), (n,)) \
+        if np.ndim(acceleration_limit) == 0 else np.asarray(acceleration_limit, dtype=float)
+    for name, value in (("rate_limit", rate), ("acceleration_limit", acc)):
+        if value.shape != (n,):
+            raise TaskError(f"{name} has {value.size} values but the robot has {n} joints "
+                            f"({', '.join(robot.joint_names)}); give one number or {n}")
+    rate, acc = np.array(rate), np.array(acc)
+    rate.flags.writeable = False
+    acc.flags.writeable = False
+    return rate, acc
+
+
+#: Relative tolerance of the limit checks of a saved plan: the refine stage stops on the kink of
+#: the penalty, a bound 1e-13 over the limit (measured on the paper case at 4 s).
+LIMIT_TOLERANCE = 1e-9
+#: Samples of the dense check of a saved plan's peaks (then refined between samples).
+PEAK_SAMPLES = 2001
+
+
+def bound_excess(trajectory, shape, theta_final, rate_limit, acceleration_limit):
+    """``L_rate`` and ``L_acc`` (P,): the summed excess of the provable peak bounds.
+
+    ``sum_i max(B_i - limit_i, 0)`` with ``B_i`` from
+    :meth:`planner.paths.family.TrajectoryFamily.peak_derivative_bounds` (>= the peak of joint i
+    over all of [0, t_f], not only at sample times), so a zero term proves the plan within
+    its limits everywhere (:meth:`~planner.paths.family.TrajectoryFamily.peak_excess`).
+    """
+    return trajectory.peak_excess(shape, rate_limit, acceleration_limit,
+                                  theta_final=theta_final)
+
+
+def _refined_peaks(trajectory, x, theta_final, t, values, order: int, iterations: int = 60):
+    """Peak |derivative ``order``| per joint: the grid maximum refined by golden section.
+
+    ``values`` (T, n) at grid ``t``; each joint's search runs on the two grid intervals around
+    its grid maximum. Returns (peak (n,), time (n,)).
+    """
+    n = values.shape[1]
+    j = np.argmax(np.abs(values), axis=0)
+    lo, hi = t[np.maximum(j - 1, 0)], t[np.minimum(j + 1, t.size - 1)]
+    cols = np.arange(n)
+    end = theta_final[None]
+
+    def at(times):  # |derivative| of joint i at times[i]
+        return np.abs(trajectory.evaluate(x[None], times, derivatives=order,
+                                          theta_final=end)[order][0][cols, cols])
+
+    ratio = 0.5 * (np.sqrt(5.0) - 1.0)
+    a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+    fa, fb = at(a), at(b)
+    for _ in range(iterations):
+        left = fa > fb  # the maximum is in [lo, b]
+        hi, lo = np.where(left, b, hi), np.where(left, lo, a)
+        a_new, b_new = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+        moved = np.where(left, a_new, b_new)
+        fm = at(moved)
+        fa, fb, a, b = (np.where(left, fm, fb), np.where(left, fa, fm),
+                        np.where(left, a_new, b), np.where(left, a, b_new))
+    grid = np.abs(values[j, cols])
+    best = np.maximum(fa, fb)
+    found = best > grid
+    return (np.where(found, best, grid),
+            np.where(found, np.where(fa > fb, a, b), t[j]))
+
+
+def _below(values, limit) -> bool:
+    return bool(np.all(values <= limit * (1.0 + LIMIT_TOLERANCE)))
+
+
+@dataclass(frozen=True, eq=False)
+class LimitCheck:
+    """The peaks of a saved plan's joint rates and accelerations, against the limits.
+
+    Attributes
+    ----------
+    rate_peak, acceleration_peak : ndarray (n,)
+        Peak |theta_dot| [rad/s] and |theta_ddot| [rad/s^2] of each joint over the motion: a
+        dense grid, refined between its samples by golden section.
+    rate_peak_t, acceleration_peak_t : ndarray (n,)
+        When they occur [s].
+    rate_bound, acceleration_bound : ndarray (n,)
+        The provable bounds of those peaks (:func:`bound_excess`; >= the peak at every t).
+    rate_limit, acceleration_limit : ndarray (n,)
+    samples : int
+        Grid size per segment.
+    """
+
+    rate_peak: np.ndarray
+    rate_peak_t: np.ndarray
+    acceleration_peak: np.ndarray
+    acceleration_peak_t: np.ndarray
+    rate_bound: np.ndarray
+    acceleration_bound: np.ndarray
+    rate_limit: np.ndarray
+    acceleration_limit: np.ndarray
+    samples: int
+
+    @property
+    def within(self) -> bool:
+        """No joint's peak rate or acceleration exceeds its limit (:data:`LIMIT_TOLERANCE`)."""
+        return _below(self.rate_peak, self.rate_limit) and _below(self.acceleration_peak,
+                                                                  self.acceleration_limit)
+
+    @property
+    def proved(self) -> bool:
+        """The bounds are within the limits: the plan is within them at every t, proved."""
+        return _below(self.rate_bound, self.rate_limit) and _below(self.acceleration_bound,
+                                                                   self.acceleration_limit)
+
+    def warning(self, joint_names) -> str | None:
+        """One line naming the joint most over its limit, or None when within."""
+        if self.within:
+            return None
+        over = [(self.rate_peak / self.rate_limit, "rate", "rad/s", self.rate_peak,
+                 self.rate_peak_t, self.rate_limit),
+                (self.acceleration_peak / self.acceleration_limit, "acceleration", "rad/s^2",
+                 self.acceleration_peak, self.acceleration_peak_t, self.acceleration_limit)]
+        ratio, kind, unit, peak, when, limit = max(over, key=lambda o: o[0].max())
+        i = int(np.argmax(ratio))
+        return (f"limits exceeded: joint {joint_names[i]} peaks at {kind} {peak[i]:.6g} {unit} "
+                f"at t = {when[i]:.3f} s, over its limit {limit[i]:.6g} "
+                f"(+{(ratio[i] - 1.0) * 100:.3g} %)")
+
+    def as_dict(self) -> dict:
+        """The ``limits`` entry of result.json."""
+        out = {k: np.asarray(getattr(self, k), dtype=float).tolist() for k in (
+            "rate_peak", "rate_peak_t", "acceleration_peak", "acceleration_peak_t",
+            "rate_bound", "acceleration_bound")}
+        return {**out, "samples": self.samples, "within": self.within, "proved": self.proved}
+
+
+def check_limits(segments, rate_limit, acceleration_limit,
+                 samples: int = PEAK_SAMPLES) -> LimitCheck:
+    """Peaks of the motion ``segments`` (:class:`planner.results.outcome.Segment`) against the limits.
+
+    Each segment's family is re-evaluated at ``samples`` uniform times and each joint's grid
+    maximum is refined between samples; the bounds are the segments' provable peak bounds.
+    """
+    peaks = {"rate": [], "acceleration": []}
+    bounds = {"rate": [], "acceleration": []}
+    for seg in segments:
+        traj, x, end = seg.trajectory, np.asarray(seg.shape, float), np.asarray(seg.theta_final)
+        t = np.linspace(0.0, traj.duration, samples)
+        _, rate, acc = traj.evaluate(x[None], t, derivatives=2, theta_final=end[None])
+        for k, (name, values) in enumerate((("rate", rate[0]), ("acceleration", acc[0]))):
+            peak, when = _refined_peaks(traj, x, end, t, values, k + 1)
+            peaks[name].append((peak, when + seg.start_time))
+        rate_b, acc_b = traj.peak_derivative_bounds(x, theta_final=end[None])
+        bounds["rate"].append(rate_b[0])
+        bounds["acceleration"].append(acc_b[0])
+
+    def worst(name):
+        value = np.stack([p for p, _ in peaks[name]])
+        times = np.stack([w for _, w in peaks[name]])
+        k = np.argmax(value, axis=0)
+        cols = np.arange(value.shape[1])
+        return value[k, cols], times[k, cols], np.max(bounds[name], axis=0)
+
+    rate_peak, rate_t, rate_bound = worst("rate")
+    acc_peak, acc_t, acc_bound = worst("acceleration")
+    return LimitCheck(rate_peak, rate_t, acc_peak, acc_t, rate_bound, acc_bound,
+                      np.asarray(rate_limit, float), np.asarray(acceleration_limit, float),
+                      samples)

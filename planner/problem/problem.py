@@ -1,0 +1,351 @@
+"""The planning problem: robot, task, trajectory family, rollout settings and objective.
+
+Build it with :func:`planner.config.assemble.build_problem` (or :func:`planner.load_problem` from a
+config), inspect it, and evaluate ``problem.objective(X)`` for any batch of decision vectors;
+solving it is a separate step (:mod:`planner.solve.plan`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.collision.clearance import build_clearance_term
+from planner.collision.geometry import CollisionModelError
+from planner.config.settings import SolverSettings
+from planner.core.errors import TaskError
+from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
+from planner.dynamics.reach import REACH_TOLERANCE, Reach, arm_kinematics, reach_target
+from planner.dynamics.rollout import Discretization, rollout
+from planner.model.ik import IKSolution
+from planner.model.robot import FreeFlyingRobot
+from planner.paths.family import TrajectoryFamily
+from planner.problem.limits import bound_excess
+from planner.problem.objective import (
+    TERMS,
+    Context,
+    Evaluation,
+    Weights,
+    combine,
+    quaternion_error,
+)
+from planner.problem.task import Task
+
+#: Default half-width of the search box of each normalized coefficient b_i6, b_i7 [rad].
+DEFAULT_SEARCH_BOUND = 5.0
+#: Magnus steps of the coarse rollout on which exact reach converges first (planner.dynamics.reach).
+REACH_COARSE_STEPS = 6
+#: Magnus steps of the rollouts the swarm ranks plans by (PlanningProblem.ranking_steps):
+#: docs/paper-notes.md, "Ranking vs the final plan".
+RANKING_STEPS = 8
+#: End-effector tolerance of the plans the swarm ranks [m] (the final plan: reach_tolerance).
+#: At 1e-5 the ranking F stays as close to the accurate F as at 1e-6 (median 3.5e-5 vs 2.4e-5,
+#: 90 % 1.3e-4 vs 1.2e-4: the 8-step rollout's own error dominates), with 13 % fewer rollout
+#: nodes per plan (docs/paper-notes.md, "Exact reach": the ranking tolerance).
+RANKING_REACH_TOLERANCE = 1e-5
+
+
+@dataclass(frozen=True, eq=False)
+class PlanningProblem:
+    """A free-floating point-to-point planning problem, ready to evaluate.
+
+    The decision vector is the path shape (the family's free coefficients, ``shape_dimension``
+    of them) followed, with exact reach, by a seed ``z`` of the final joint angles (n values in
+    the joint limits): each plan's Theta_d is the solution near ``z`` that puts the end
+    effector on the target from the base pose the plan itself produces at t_f
+    (:mod:`planner.dynamics.reach`). With ``reach = "paper"`` (or a joint target) Theta_d is fixed.
+
+    Attributes
+    ----------
+    robot : FreeFlyingRobot
+    task : Task
+    ik : IKSolution or None
+        The IK solution nearest Theta_0 with the base at its initial pose (None when the task
+        gives target joints): the paper's Theta_d.
+    trajectory : TrajectoryFamily
+        Joint trajectory family from theta_0 (to the paper's theta_d) in t_f
+        (:mod:`planner.paths.family`; ``[trajectory] kind``).
+    weights : Weights
+        Scale of each term of F.
+    discretization : Discretization
+    search_bound : float
+        Half-width of the box of each path-shape coefficient [rad].
+    solver : SolverSettings
+        The configured optimizer (what :func:`planner.solve_problem` runs by default).
+    config_files : tuple of str
+        The config files the problem was built from (resolved paths), if any.
+    reach_tolerance : float
+        End-effector tolerance of exact reach [m].
+    ranking_steps : int or None
+        The Magnus steps of the rollouts behind :meth:`objective` (what the swarm ranks plans
+        by) and, with exact reach, the refine stage's SLSQP; :meth:`evaluate`,
+        :meth:`fitness` (the polish), the refine's final plan and the report use
+        ``discretization``. Fewer steps make each evaluation cheaper at an error far below the
+        differences the swarm ranks by (docs/paper-notes.md, "Ranking vs the final plan");
+        with exact reach the swarm's plans end within :data:`RANKING_REACH_TOLERANCE` of the
+        target. None: the same.
+    attitude_tolerance_deg : float or None
+        ``[objective] attitude_tolerance_deg``: with exact reach, the swarm's plan is finished
+        with the final attitude change as a constraint (:mod:`planner.solve.attitude`) [deg].
+    minimum_time : bool
+        ``[task] duration = "min"``: the search runs at the task's (nominal) duration, the
+        plan is then retimed to the least t_f within the limits (:mod:`planner.solve.mintime`).
+    """
+
+    robot: FreeFlyingRobot
+    task: Task
+    ik: IKSolution | None
+    trajectory: TrajectoryFamily
+    weights: Weights = Weights()
+    discretization: Discretization = Discretization()
+    search_bound: float = DEFAULT_SEARCH_BOUND
+    solver: SolverSettings = SolverSettings()
+    config_files: tuple = ()
+    reach_tolerance: float = REACH_TOLERANCE
+    ranking_steps: int | None = RANKING_STEPS
+    attitude_tolerance_deg: float | None = None
+    minimum_time: bool = False
+
+    def __post_init__(self):
+        if not (np.isfinite(self.search_bound) and self.search_bound > 0):
+            raise TaskError(f"search_bound must be > 0, got {self.search_bound}")
+        tol = self.attitude_tolerance_deg
+        if tol is not None and not (isinstance(tol, (int, float)) and 0 < tol <= 180):
+            raise TaskError(f"attitude_tolerance_deg must be a number in (0, 180], got {tol!r}")
+
+    @functools.cached_property
+    def clearance_term(self):
+        """The clearance model (:class:`planner.collision.clearance.ClearanceTerm`), or None.
+
+        None when ``[task] clearance`` is 0 or the robot's URDF has no collision geometry.
+        Built on first use (a worker pool forked after that shares it).
+        """
+        if self.task.clearance <= 0:
+            return None
+        try:
+            return build_clearance_term(self.robot, self.task.clearance)
+        except CollisionModelError:
+            return None
+
+    @functools.cached_property
+    def clearance_thresholds(self):
+        """Per checked pair, the distance to keep [m] (see ``ClearanceTerm.thresholds``)."""
+        term = self.clearance_term
+        return None if term is None else term.thresholds(self.task.joint_initial)
+
+    @property
+    def exact_reach(self) -> bool:
+        """Whether Theta_d is planned with the path (``reach = "exact"`` and a target position)."""
+        return self.task.reach == "exact" and self.task.target_position is not None
+
+    @property
+    def shape_dimension(self) -> int:
+        """Number m of path-shape coefficients (the family's; 2n for the paper's)."""
+        return self.trajectory.dimension
+
+    @property
+    def dimension(self) -> int:
+        """Size D of the decision vector: the shape, then n seed angles with exact reach."""
+        return self.shape_dimension + (self.robot.n_joints if self.exact_reach else 0)
+
+    @functools.cached_property
+    def final_joint_bounds(self) -> tuple:
+        """Bounds of Theta_d and of its seed [rad]: the joint limits less a 1e-6 margin."""
+        margin = 1e-6 * (self.robot.upper - self.robot.lower)
+        return self.robot.lower + margin, self.robot.upper - margin
+
+    @property
+    def box_lower(self) -> np.ndarray:
+        """Lower corner of the decision vector's search box (joint limits: ``robot.lower``)."""
+        return self._box(-1.0)
+
+    @property
+    def box_upper(self) -> np.ndarray:
+        """Upper corner of the search box of the decision vector."""
+        return self._box(1.0)
+
+    def _box(self, side: float) -> np.ndarray:
+        shape = self.trajectory.shape_box(self.search_bound)[0 if side < 0 else 1]
+        if not self.exact_reach:
+            return shape
+        return np.concatenate([shape, self.final_joint_bounds[0 if side < 0 else 1]])
+
+    def start_point(self) -> np.ndarray | None:
+        """A decision vector the search starts from beside its random draws, or None.
+
+        With exact reach, the paper's own start: the path shape 0 (the plain 7th-order
+        polynomial) and the seed at the paper's Theta_d, the IK solution nearest Theta_0
+        with the base held (docs/paper-notes.md: it lies in a basin the random draws often
+        miss). None otherwise: the paper's search is left as published.
+        """
+        if not self.exact_reach or self.ik is None:
+            return None
+        lower, upper = self.final_joint_bounds
+        return np.concatenate([self.trajectory.neutral_shape(),
+                               np.clip(self.ik.joints, lower, upper)])
+
+    @property
+    def initial_rotation(self) -> np.ndarray:
+        """Initial base attitude as a rotation matrix."""
+        return quaternion_wxyz_to_rotation(self.task.base_quaternion_wxyz)
+
+    @functools.cached_property
+    def _initial_rotation(self) -> np.ndarray:
+        """:attr:`initial_rotation`, computed once for :meth:`evaluate` (read-only)."""
+        rot = self.initial_rotation
+        rot.flags.writeable = False
+        return rot
+
+    def _checked(self, x) -> np.ndarray:
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        if x.ndim != 2 or x.shape[1] != self.dimension:
+            raise TaskError(f"expected decision vectors of length {self.dimension}, "
+                            f"got shape {x.shape}")
+        return x
+
+    def final_pose(self, shape, theta_final=None, discretization=None):
+        """Base pose at t_f ``(rotation (P, 3, 3), position (P, 3))`` of paths ``shape``."""
+        motion = rollout(self.robot, self.trajectory, shape, self._initial_rotation,
+                         self.task.base_position, discretization or self.discretization,
+                         theta_final=theta_final)
+        return motion.final_rotation, motion.final_position
+
+    def resolve(self, x) -> Reach:
+        """The plans of decision vectors ``x``: Theta_d, the final base pose and the miss."""
+        x = self._checked(x)
+        shape = x[:, :self.shape_dimension]
+        if not self.exact_reach:
+            rot, pos = self.final_pose(shape)
+            theta = np.broadcast_to(self.trajectory.theta_final, (x.shape[0], self.robot.n_joints))
+            return Reach(joints=theta, rotation=rot, position=pos, miss=None,
+                         rollouts=np.ones(x.shape[0], dtype=int))
+        lower, upper = self.final_joint_bounds
+        coarse = self.coarse_discretization
+        return reach_target(
+            self.robot, lambda rows, theta: self.final_pose(shape[rows], theta),
+            self.task.target_position, x[:, self.shape_dimension:], lower, upper,
+            (self._initial_rotation, self.task.base_position), tol=self.reach_tolerance,
+            coarse_pose=None if coarse is None else
+            (lambda rows, theta: self.final_pose(shape[rows], theta, coarse)))
+
+    @property
+    def coarse_discretization(self) -> Discretization | None:
+        """The cheaper rollout the exact reach converges on first (None if no cheaper one)."""
+        steps = min(REACH_COARSE_STEPS, self.discretization.steps // 2)
+        if steps >= self.discretization.steps:
+            return None
+        return None if steps < 2 else Discretization(steps=steps,
+                                                     order=self.discretization.order)
+
+    def evaluate(self, x) -> Evaluation:
+        """Plan and score decision vectors ``x`` (P, D) or (D,)."""
+        x = self._checked(x)
+        with np.errstate(all="ignore"):
+            return self._score(x[:, :self.shape_dimension], self.resolve(x))
+
+    def evaluate_path(self, shape, theta_final) -> Evaluation:
+        """Score paths given by their shape (P, m) and their exact final joints (P, n).
+
+        No reach iteration: the miss is what the rollout gives (exact reach only).
+        """
+        shape = np.atleast_2d(np.asarray(shape, dtype=float))
+        theta = np.atleast_2d(np.asarray(theta_final, dtype=float))
+        with np.errstate(all="ignore"):
+            rot, pos = self.final_pose(shape, theta)
+            miss = None
+            if self.exact_reach:
+                ee = pos + np.einsum("pij,pj->pi", rot, self.ee_in_base(theta))
+                miss = np.linalg.norm(ee - self.task.target_position, axis=1)
+            plans = Reach(joints=theta, rotation=rot, position=pos, miss=miss,
+                          rollouts=np.ones(shape.shape[0], dtype=int))
+            return self._score(shape, plans)
+
+    def path_values(self, y) -> np.ndarray:
+        """For rows ``y = [shape, Theta_d]`` (P, m + n): ``[F without reach, ee - target]``.
+
+        The array-only function of the refine stage (:mod:`planner.solve.refine`): F less its reach
+        term (column 0) and the end-effector residual at t_f [m] (columns 1-3), from each
+        path's own rollout; rows are independent, so a worker pool can split them.
+        """
+        y = np.atleast_2d(np.asarray(y, dtype=float))
+        m = self.shape_dimension
+        ev = self.evaluate_path(y[:, :m], y[:, m:])
+        out = np.empty((y.shape[0], 4))
+        out[:, 0] = ev.fitness - ev.terms["reach"] / self.weights["reach"]
+        out[:, 1:] = (ev.base_position + np.einsum("pij,pj->pi", ev.base_rotation,
+                                                   self.ee_in_base(y[:, m:]))
+                      - self.task.target_position)
+        return out
+
+    def ee_in_base(self, theta) -> np.ndarray:
+        """End-effector positions (P, 3) in the base frame at joint states (P, n) [m]."""
+        return arm_kinematics(self.robot, theta, with_base=False, with_com=False).ee
+
+    def _score(self, shape: np.ndarray, plans: Reach) -> Evaluation:
+        with np.errstate(all="ignore"):
+            dquat = quaternion_error(self.task.desired_base_quaternion_wxyz,
+                                     rotation_to_quaternion_wxyz(plans.rotation))
+            dpos = plans.position - self.task.desired_base_position
+            ctx = Context(problem=self, shape=shape,
+                          theta_final=np.asarray(plans.joints), quaternion_error=dquat,
+                          position_error=dpos, reach_miss=plans.miss)
+            # the terms this problem was built with (its weights), whatever was registered since
+            terms = {name: TERMS[name].function(ctx) for name in self.weights}
+            fitness = combine(terms, self.weights)
+        return Evaluation(fitness=fitness, terms=terms, quaternion_error=dquat,
+                          position_error=dpos, base_rotation=plans.rotation,
+                          base_position=plans.position, theta_final=ctx.theta_final,
+                          reach_miss=plans.miss)
+
+    def limit_violations(self, shape: np.ndarray, theta_final=None):
+        """``L_rate`` and ``L_acc`` (P,): the excess of the provable peak bounds.
+
+        :func:`planner.problem.limits.bound_excess` (the family's peak bounds over all of [0, t_f]): zero
+        proves the plan within its limits at every t, not only at sample times.
+        """
+        task = self.task
+        theta_final = None if theta_final is None else np.asarray(theta_final)
+        return bound_excess(self.trajectory, shape, theta_final, task.rate_limit,
+                            task.acceleration_limit)
+
+    @functools.cached_property
+    def ranking_problem(self) -> PlanningProblem:
+        """The problem with the rollout :meth:`objective` ranks by (see ``ranking_steps``)."""
+        steps = self.ranking_steps
+        if steps is None or steps >= self.discretization.steps:
+            return self
+        disc = Discretization(steps=steps, order=self.discretization.order)
+        ranking = dataclasses.replace(self, discretization=disc, ranking_steps=None,
+                                      reach_tolerance=max(self.reach_tolerance,
+                                                          RANKING_REACH_TOLERANCE))
+        # one clearance model for both (building one loads the meshes: 0.3 s)
+        ranking.__dict__["clearance_term"] = self.clearance_term
+        ranking.__dict__["clearance_thresholds"] = self.clearance_thresholds
+        return ranking
+
+    def objective(self, x) -> np.ndarray:
+        """F for each row of ``x`` (P, D) on the ranking rollout: what the swarm minimizes.
+
+        The array-only function the optimizers see (``ranking_steps``); non-finite rows score
+        +inf. :meth:`fitness` is the same on the accurate rollout.
+        """
+        return _fitness(self.ranking_problem, x)
+
+    def fitness(self, x) -> np.ndarray:
+        """F for each row of ``x`` (P, D) on ``discretization``: what the polish minimizes."""
+        return _fitness(self, x)
+
+    __call__ = objective
+
+
+def _fitness(problem: PlanningProblem, x) -> np.ndarray:
+    """``problem.evaluate(x).fitness`` with every non-finite row scored +inf."""
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    fitness = np.full(x.shape[0], np.inf)
+    finite = np.all(np.isfinite(x), axis=1)
+    if finite.any():
+        fitness[finite] = problem.evaluate(x[finite]).fitness
+    return fitness

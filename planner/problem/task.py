@@ -1,0 +1,185 @@
+"""The planning task: where the system starts, where the end effector must go, and the limits.
+
+The paper's target joint angles Theta_d come from inverse kinematics of the desired
+end-effector position (:mod:`planner.model.ik`); ``Task.target_ik`` chooses how:
+
+- ``"nearest"`` (the paper's, default): the IK solution nearest ``theta_0``, with the base held
+  at its initial pose (:func:`planner.model.ik.solve_ik`).
+- ``"min_base_offset"``: of all IK solutions with the base at its *desired* final pose, the one
+  that puts the system centre of mass nearest where it is
+  (:func:`planner.model.ik.solve_ik_min_base_offset`; the momentum floor of
+  :func:`planner.model.momentum.base_offset`). On the paper's case this lowers that floor from 39 mm
+  to 22 mm and the optimum of F (paper reach) from 13.68 to 7.08 (docs/paper-notes.md).
+
+With ``reach = "exact"`` (the default) Theta_d is planned with the path (:mod:`planner.dynamics.reach`)
+and this IK solution is only the search's start.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.collision.geometry import DEFAULT_CLEARANCE
+from planner.core.errors import TaskError
+from planner.core.ranges import DURATION_RANGE, MAX_POSITION, check_range
+from planner.model.robot import FreeFlyingRobot
+from planner.problem.limits import checked_limit, joint_limits, positive_number
+
+#: Default motion duration t_f [s]; see docs/paper-notes.md ("Duration").
+DEFAULT_DURATION = 8.0
+#: Joint-rate and acceleration bounds of the paper eq. (6.1) [rad/s], [rad/s^2].
+PAPER_RATE_LIMIT = np.deg2rad(60.0)
+PAPER_ACCELERATION_LIMIT = np.deg2rad(60.0)
+#: The ways to choose theta_d from a target position (see the module docstring).
+TARGET_IK_METHODS = ("nearest", "min_base_offset")
+#: How a plan reaches a target position: ``"exact"`` plans Theta_d with the path so that the end
+#: effector ends on the target from the base pose the plan produces (:mod:`planner.dynamics.reach`);
+#: ``"paper"`` is section 6: Theta_d by IK at the initial base pose, then the correction motion
+#: of eqs. (6.8)-(6.9).
+REACH_MODES = ("exact", "paper")
+
+
+def _vector(name, value, size=None):
+    arr = np.array(value, dtype=float).reshape(-1)
+    if size is not None and arr.shape != (size,):
+        raise TaskError(f"{name} must have {size} values, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise TaskError(f"{name} must be finite, got {arr.tolist()}")
+    arr.flags.writeable = False
+    return arr
+
+
+def _unit_quaternion(name, value):
+    quat = _vector(name, value, 4)
+    norm = float(np.linalg.norm(quat))
+    if abs(norm - 1.0) > 1e-6:
+        raise TaskError(f"{name} must be a unit quaternion [w, x, y, z]; its norm is {norm:.6g}")
+    return quat
+
+
+@dataclass(frozen=True, eq=False)
+class Task:
+    """A point-to-point task of the free-floating manipulator.
+
+    Attributes
+    ----------
+    base_position : ndarray (3,)
+        Initial origin of the base link frame in the inertial frame [m].
+    base_quaternion_wxyz : ndarray (4,)
+        Initial base attitude, unit quaternion, scalar first.
+    joint_initial : ndarray (n,)
+        Initial joint angles Theta_0 [rad].
+    target_position : ndarray (3,) or None
+        Desired end-effector position in the inertial frame [m].
+    target_joints : ndarray (n,) or None
+        Desired joint angles Theta_d [rad]; exactly one of the two targets is given.
+    duration : float
+        Motion duration t_f [s].
+    rate_limit : float, ndarray (n,) or "urdf"
+        Joint-rate bound |theta_dot_i| <= rate_limit_i [rad/s] eq. (6.1): one number for every
+        joint, one per joint, or ``"urdf"`` for the URDF's ``<limit velocity>`` (resolved by
+        :meth:`with_robot_limits`).
+    acceleration_limit : float or ndarray (n,)
+        Joint-acceleration bound [rad/s^2] eq. (6.1), one number or one per joint.
+    desired_base_position : ndarray (3,)
+        Base position wanted at t_f [m]; the initial one by default.
+    desired_base_quaternion_wxyz : ndarray (4,)
+        Base attitude wanted at t_f; the initial one by default.
+    target_ik : str
+        How theta_d is chosen for a target position with ``reach = "paper"``: ``"nearest"``
+        (the paper's, default) or ``"min_base_offset"`` (see the module docstring).
+    reach : str
+        ``"exact"`` (default) or ``"paper"``: see :data:`REACH_MODES`.
+    clearance : float
+        Distance every checked pair of bodies should keep [m] (:mod:`planner.collision.geometry`).
+    """
+
+    base_position: np.ndarray
+    base_quaternion_wxyz: np.ndarray
+    joint_initial: np.ndarray
+    target_position: np.ndarray | None = None
+    target_joints: np.ndarray | None = None
+    duration: float = DEFAULT_DURATION
+    rate_limit: float | np.ndarray | str = float(PAPER_RATE_LIMIT)
+    acceleration_limit: float | np.ndarray = float(PAPER_ACCELERATION_LIMIT)
+    desired_base_position: np.ndarray | None = field(default=None)
+    desired_base_quaternion_wxyz: np.ndarray | None = field(default=None)
+    target_ik: str = "nearest"
+    reach: str = "exact"
+    clearance: float = DEFAULT_CLEARANCE
+
+    def __post_init__(self):
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        set_("base_position", _vector("base_position", self.base_position, 3))
+        set_("base_quaternion_wxyz",
+             _unit_quaternion("base_quaternion_wxyz", self.base_quaternion_wxyz))
+        set_("joint_initial", _vector("joint_initial", self.joint_initial))
+        if (self.target_position is None) == (self.target_joints is None):
+            raise TaskError("give exactly one of target_position and target_joints")
+        if self.target_position is not None:
+            set_("target_position", _vector("target_position", self.target_position, 3))
+        else:
+            set_("target_joints", _vector("target_joints", self.target_joints,
+                                          self.joint_initial.size))
+        duration = positive_number("duration", self.duration)
+        set_("duration", check_range("duration", duration, DURATION_RANGE, TaskError))
+        if not (isinstance(self.clearance, (int, float, np.floating))
+                and not isinstance(self.clearance, bool)
+                and np.isfinite(self.clearance) and self.clearance >= 0):
+            raise TaskError(f"clearance must be a finite number >= 0 m, got {self.clearance!r}")
+        set_("clearance", float(self.clearance))
+        for name in ("rate_limit", "acceleration_limit"):
+            set_(name, checked_limit(name, getattr(self, name), urdf=name == "rate_limit"))
+        set_("desired_base_position", self.base_position if self.desired_base_position is None
+             else _vector("desired_base_position", self.desired_base_position, 3))
+        set_("desired_base_quaternion_wxyz", self.base_quaternion_wxyz
+             if self.desired_base_quaternion_wxyz is None
+             else _unit_quaternion("desired_base_quaternion_wxyz",
+                                   self.desired_base_quaternion_wxyz))
+        for name in ("base_position", "target_position", "desired_base_position"):
+            value = getattr(self, name)
+            if value is not None and np.max(np.abs(value)) > MAX_POSITION:
+                raise TaskError(f"{name} {value.tolist()} m is too far: positions must lie "
+                                f"within +-{MAX_POSITION:g} m")
+        if self.target_ik not in TARGET_IK_METHODS:
+            raise TaskError(f"target_ik must be one of {', '.join(TARGET_IK_METHODS)}, got "
+                            f"{self.target_ik!r}")
+        if self.reach not in REACH_MODES:
+            raise TaskError(f"reach must be one of {', '.join(REACH_MODES)}, got {self.reach!r}")
+        if self.target_joints is not None and self.target_ik != "nearest":
+            raise TaskError(f"target_ik = '{self.target_ik}' chooses theta_d for a "
+                            "target_position; with target_joints theta_d is given")
+
+    def joint_limits(self, robot: FreeFlyingRobot):
+        """The rate and acceleration limits of each joint: :func:`planner.problem.limits.joint_limits`."""
+        return joint_limits(self.rate_limit, self.acceleration_limit, robot)
+
+    def with_robot_limits(self, robot: FreeFlyingRobot) -> "Task":
+        """Return the task with ``rate_limit`` and ``acceleration_limit`` as per-joint arrays."""
+        rate, acc = self.joint_limits(robot)
+        return dataclasses.replace(self, rate_limit=rate, acceleration_limit=acc)
+
+    def check_robot(self, robot: FreeFlyingRobot) -> None:
+        """Raise :class:`TaskError` unless the joint data fit the robot and its limits."""
+        n = robot.n_joints
+        self.joint_limits(robot)
+        for name in ("joint_initial", "target_joints"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if value.size != n:
+                raise TaskError(f"{name} has {value.size} values but the robot has {n} joints "
+                                f"({', '.join(robot.joint_names)})")
+            outside = np.flatnonzero((value <= robot.lower) | (value >= robot.upper))
+            if outside.size:
+                i = outside[0]
+                raise TaskError(
+                    f"{name} of {robot.joint_names[i]} is {value[i]:.6g} rad, outside the URDF "
+                    f"limits ({robot.lower[i]:.6g}, {robot.upper[i]:.6g}) (open interval)")
+
+
+def _shown(value) -> str:
+    return repr(value) if isinstance(value, str) else str(np.asarray(value).tolist())

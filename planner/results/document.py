@@ -1,0 +1,170 @@
+"""The plan as the pinned ``result.json`` document (a serializer: the planning is done before).
+
+Field names and meanings are an interface other tools read (see README, "result.json"); add
+fields freely, never rename one. The numbers come from :attr:`planner.solve.plan.Plan.outcome`
+(:mod:`planner.results.outcome`): the state at the end of everything the user executes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.model.momentum import base_offset
+from planner.problem.objective import TERMS
+from planner.results.outcome import REACHED_TOLERANCE, TRAJECTORY_INTERVALS
+from planner.solve.plan import Plan
+
+#: Fields that change from run to run of the same seed (everything else is reproducible).
+TIMING_FIELDS = ("wall_time_s", "workers")
+
+__all__ = ["TIMING_FIELDS", "TRAJECTORY_INTERVALS", "result_document", "plan_warnings"]
+
+
+def _list(a):
+    return np.asarray(a, dtype=float).tolist()
+
+
+def _search(plan: Plan) -> dict:
+    opt = plan.optimization
+    refine_evals = 0 if plan.refinement is None else plan.refinement.evaluations
+    return {
+        "evaluations": 1 if opt is None else int(opt.evaluations) + refine_evals,
+        "generations": 0 if opt is None else int(opt.generations),
+        "status": "evaluated" if opt is None else opt.status,
+        "wall_time_s": float(plan.wall_time_s),
+        "history": [] if opt is None else _list(opt.history),
+        "swarm_names": [] if opt is None else list(opt.swarm_names),
+        "polish": None if opt is None or opt.polish is None else {
+            "evaluations": int(opt.polish.evaluations),
+            "iterations": int(opt.polish.iterations),
+            "start_fitness": float(opt.polish.start_fun),
+            "fitness": float(opt.polish.fun),
+            "status": opt.polish.status,
+            "message": opt.polish.message,
+        },
+        "interrupted": bool(plan.interrupted),
+        "refine": None if plan.refinement is None else {
+            "start_fitness": float(opt.fun if plan.refinement.start_fitness is None
+                                   else plan.refinement.start_fitness),
+            "fitness": plan.refinement.fitness,
+            "evaluations": plan.refinement.evaluations, "start": plan.refinement.start},
+    }
+
+
+def _trajectory(samples: dict) -> dict:
+    keys = ("t", "joints", "joint_rates", "joint_accelerations", "base_position",
+            "base_quaternion_wxyz", "ee_position", "com_position")
+    out = {k: _list(samples[k]) for k in keys}
+    out["segment"] = [int(k) for k in samples["segment"]]
+    return out
+
+
+def plan_warnings(plan: Plan) -> list:
+    """The warnings a user must see about a plan (each one line)."""
+    out, problem = plan.outcome, plan.problem
+    warnings = []
+    if not out.reached:
+        warnings.append(f"the end effector ends {out.ee_miss * 1e3:.3g} mm from the target "
+                        f"(more than {REACHED_TOLERANCE * 1e3:g} mm): not reached")
+    if out.collision_free is False:
+        c = out.collision
+        warnings.append(f"the plan collides: {c.pair[0]} and {c.pair[1]} are "
+                        f"{-c.min_distance * 1e3:.3g} mm inside each other at t = {c.t:.2f} s")
+    limits = out.limits.warning(problem.robot.joint_names)
+    if limits is not None:
+        warnings.append(limits)
+    tol = problem.attitude_tolerance_deg
+    if tol is not None and out.attitude_deg > tol:
+        warnings.append(f"the final attitude changes {out.attitude_deg:.3g} deg, more than "
+                        f"attitude_tolerance_deg = {tol:g}: the least found")
+    shape = plan.x[:problem.shape_dimension]
+    m = problem.shape_dimension
+    lower, upper = problem.box_lower[:m], problem.box_upper[:m]
+    centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
+    outside = float(np.max(np.abs(shape - centre) / half))  # the paper's: |x| / bound
+    if outside > 1.0:
+        warnings.append(
+            f"coefficients reach {outside:.3g} times the search bound ({problem.search_bound} "
+            "rad normalized); the rollout resolution is validated inside the search box only")
+    return warnings
+
+
+def _executed(out, ee_end) -> dict:
+    """The executed motion: the end effector against the target, the collision check, segments."""
+    return {
+        "ee_target": _list(out.target),
+        "ee_final": _list(ee_end),
+        "ee_final_error": _list(np.asarray(out.first_motion["ee_final"]) - out.target),
+        "ee_corrected": None if out.correction and "failed" in out.correction
+        else _list(ee_end),
+        "ee_error": _list(ee_end - out.target),
+        "ee_miss": out.ee_miss,
+        "correction": out.correction,
+        "collision": None if out.collision is None else out.collision.as_dict(),
+        "collision_free": out.collision_free,
+        "segments": [{"kind": s.kind, "start_time": s.start_time,
+                      "duration": s.trajectory.duration,
+                      "joint_initial": _list(s.trajectory.theta_initial),
+                      "joint_final": _list(s.theta_final),
+                      "coefficients_normalized": _list(s.shape)} for s in out.segments],
+    }
+
+
+def result_document(plan: Plan) -> dict:
+    """Build the ``result.json`` dictionary of a plan."""
+    problem = plan.problem
+    robot, task, traj = problem.robot, problem.task, problem.trajectory
+    out = plan.outcome
+    samples = out.samples
+    theta_d = out.segments[0].theta_final
+    ee_end = samples["ee_position"][-1]
+    doc = {
+        "robot": str(robot.urdf_path),
+        "optimizer": plan.optimizer,
+        "seed": plan.seed,
+        "duration": task.duration,
+        "reach": task.reach if task.target_position is not None else "joints",
+        "reached": out.reached,
+        "joint_names": list(robot.joint_names),
+        "joint_lower": _list(robot.lower),
+        "joint_upper": _list(robot.upper),
+        "joint_initial": _list(traj.theta_initial),
+        "joint_final": _list(theta_d),
+        "joint_end": _list(samples["joints"][-1]),
+        "coefficients": _list(plan.coefficients),
+        "coefficients_normalized": _list(plan.x[:problem.shape_dimension]),
+        "trajectory_family": traj.describe(),
+        "decision": _list(plan.x),
+        "fitness": out.fitness,
+        "terms": dict(out.terms),
+        "weights": problem.weights.as_dict(),
+        "term_units": {name: TERMS[name].unit for name in out.terms},
+        "base_initial": {"position": _list(task.base_position),
+                         "quaternion_wxyz": _list(task.base_quaternion_wxyz)},
+        "base_final": dict(out.base_final),
+        "base_desired": {"position": _list(task.desired_base_position),
+                         "quaternion_wxyz": _list(task.desired_base_quaternion_wxyz)},
+        "base_error": {"position": _list(out.position_error),
+                       "quaternion": _list(out.quaternion_error),
+                       "attitude_deg": out.attitude_deg},
+        "base_peak": out.base_peak(),
+        "first_motion": out.first_motion,
+        "ik_residual": None if problem.ik is None else problem.ik.residual,
+        "target_ik": None if task.target_joints is not None else task.target_ik,
+        "base_offset": base_offset(robot, task, theta_d),
+        "rate_limit": _list(task.rate_limit),
+        "acceleration_limit": _list(task.acceleration_limit),
+        "limits": out.limits.as_dict(),
+        "clearance": task.clearance,
+        "search_bound": problem.search_bound,
+        "attitude_tolerance_deg": problem.attitude_tolerance_deg,
+        "minimum_time": problem.minimum_time,
+        "rollout": {"steps": problem.discretization.steps,
+                    "order": problem.discretization.order,
+                    "nodes": problem.discretization.nodes},
+    }
+    doc.update(_executed(out, ee_end))
+    doc.update(_search(plan))
+    doc["warnings"] = plan_warnings(plan)
+    doc["trajectory"] = _trajectory(samples)
+    return doc

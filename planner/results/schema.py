@@ -1,0 +1,62 @@
+"""The ``result.json`` schema: every top-level field, and the fields each reader needs.
+
+One list shared by the writer (:func:`planner.results.document.result_document` writes exactly these, in
+this order), the replay and the figures (:data:`REPLAY_FIELDS`, :data:`FIGURE_FIELDS`, checked by
+``viz.result``) and the README's field table (tests/test_readme.py checks that it lists exactly
+:data:`RESULT_FIELDS`; the README says what each means). Fields are an interface other tools
+read: add freely, never rename one.
+"""
+
+from __future__ import annotations
+
+#: Every top-level field of result.json, grouped as the README lists them.
+RESULT_FIELDS = (
+    # what was planned
+    "robot", "ee_frame", "optimizer", "seed", "duration", "reach", "reached",
+    # the joints and the path
+    "joint_names", "joint_lower", "joint_upper", "joint_initial", "joint_final", "joint_end",
+    "coefficients", "coefficients_normalized", "trajectory_family", "decision",
+    # the objective
+    "fitness", "terms", "weights", "term_units",
+    # the base
+    "base_initial", "base_final", "base_desired", "base_error", "base_peak", "first_motion",
+    "ik_residual", "target_ik", "base_offset",
+    # limits and clearance
+    "rate_limit", "acceleration_limit", "limits", "clearance", "collision", "collision_free",
+    # the search
+    "search_bound", "attitude_tolerance_deg", "minimum_time", "rollout", "evaluations",
+    "generations", "status", "wall_time_s", "workers",
+    "history", "swarm_names", "polish", "refine", "interrupted",
+    # the end effector
+    "ee_target", "ee_final", "ee_final_error", "ee_corrected", "ee_error", "ee_miss",
+    "correction",
+    # the motion
+    "segments", "warnings", "config_files", "trajectory",
+)
+
+#: Fields the replay needs (``trajectory.x`` is the field ``x`` of the ``trajectory`` object).
+REPLAY_FIELDS = (
+    "robot", "joint_names", "ee_target",
+    "trajectory.t", "trajectory.joints", "trajectory.base_position",
+    "trajectory.base_quaternion_wxyz", "trajectory.ee_position",
+)
+
+#: Fields the figures need (``history`` may be an empty list).
+FIGURE_FIELDS = (
+    "joint_names", "ee_target", "history", "rate_limit", "acceleration_limit",
+    "trajectory.t", "trajectory.joints", "trajectory.joint_rates",
+    "trajectory.joint_accelerations", "trajectory.base_position",
+    "trajectory.base_quaternion_wxyz", "trajectory.ee_position",
+)
+
+
+def ordered(document: dict) -> dict:
+    """``document`` with its fields in :data:`RESULT_FIELDS` order; a field not in it is an error.
+
+    The writer calls this, so a field added to the document but not to the schema (and so not
+    to the README) fails every run's tests.
+    """
+    unknown = sorted(set(document) - set(RESULT_FIELDS))
+    if unknown:
+        raise KeyError(f"result.json field(s) {unknown} are not in planner.results.schema.RESULT_FIELDS")
+    return {name: document[name] for name in RESULT_FIELDS if name in document}

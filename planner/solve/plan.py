@@ -1,0 +1,252 @@
+"""Solving a planning problem: run an optimizer on F, or evaluate given coefficients.
+
+This is the thin layer between :mod:`planner.problem.problem` (arrays in, F out) and
+:mod:`planner.optimizers` (which know nothing about robots). Worker processes, if any, are
+managed here.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import functools
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.core.errors import TaskError
+from planner.optimizers import OPTIMIZERS, OptimizeResult, minimize
+from planner.problem.problem import PlanningProblem
+from planner.solve.background import BackgroundCall
+from planner.solve.mintime import at_minimum_time
+from planner.solve.parallel import ParallelObjective, max_workers
+from planner.solve.refine import Refinement, paper_start
+from planner.solve.refine import refine as refine_plan
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A planned (or evaluated) motion.
+
+    Attributes
+    ----------
+    problem : PlanningProblem
+    x : ndarray (D,)
+        Decision vector: normalized path coefficients [rad], then (exact reach) the seed of
+        the final joint angles [rad].
+    optimizer : str or None
+        Optimizer name; None when the coefficients were given.
+    seed : int or None
+    optimization : OptimizeResult or None
+    wall_time_s : float
+        Time spent in the search (or the single evaluation) [s].
+    theta_final : ndarray (n,) or None
+        Theta_d when known exactly (after the refine stage of exact reach); None: the
+        decision vector's own (its seed resolved by :meth:`PlanningProblem.resolve`).
+    refinement : Refinement or None
+        The refine stage's record (exact reach), if it ran.
+    """
+
+    def evaluation(self):
+        """The problem's :class:`~planner.problem.objective.Evaluation` of this plan (one row)."""
+        if self.theta_final is None:
+            return self.problem.evaluate(self.x[None])
+        m = self.problem.shape_dimension
+        return self.problem.evaluate_path(self.x[None, :m], self.theta_final[None])
+
+    problem: PlanningProblem
+    x: np.ndarray
+    optimizer: str | None
+    seed: int | None
+    optimization: OptimizeResult | None
+    wall_time_s: float
+    theta_final: np.ndarray | None = None
+    refinement: Refinement | None = None
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """The shape in the family's user units (the paper's ``a = [a_16, a_17, ...]``)."""
+        return self.problem.trajectory.coefficients(self.x[:self.problem.shape_dimension])
+
+    @functools.cached_property
+    def outcome(self):
+        """What the plan does when executed (:func:`planner.results.outcome.finish`), computed once."""
+        from planner.results.outcome import finish
+
+        return finish(self)
+
+    def write(self, out_dir):
+        """Write ``OUT_DIR/result.json`` as the command line does; returns its path."""
+        from planner.api import write_plan
+
+        return write_plan(self, out_dir)
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether the search was stopped before its end."""
+        return self.optimization is not None and self.optimization.interrupted
+
+
+def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
+             generations: int | None = None, workers: int = 1, callback=None,
+             polish_evaluations: int | None = None, refine: bool = True,
+             polish_callback=None, stage_callback=None) -> Plan:
+    """Search the decision vector minimizing F, then refine it (exact reach).
+
+    Parameters
+    ----------
+    problem : PlanningProblem
+    optimizer : str
+        A registered optimizer (:data:`planner.optimizers.OPTIMIZERS`).
+    seed : int
+        Seed of the ``np.random.Generator`` the optimizer draws from.
+    generations : int, optional
+        Generation budget; the paper's by default (40 for mspso, 100 for sapso).
+    workers : int
+        Processes evaluating F; the result is the same for any count. With more than one and
+        exact reach, one more process computes the refine's start from the paper's plan
+        during the search (:mod:`planner.solve.background`).
+    callback : callable, optional
+        Receives a :class:`planner.optimizers.GenerationInfo` every generation.
+    polish_evaluations : int, optional
+        Budget of the final L-BFGS-B polish of the best point (the optimizer's default, 2000,
+        if None; 0 for the swarm alone). See :mod:`planner.optimizers.polish`. With exact
+        reach the default is 0: the refine stage replaces it.
+    refine : bool
+        With exact reach, finish with the constrained SLSQP of :mod:`planner.solve.refine`.
+    polish_callback : callable, optional
+        ``polish_callback(evaluations, budget)`` as the polish runs (progress).
+    stage_callback : callable, optional
+        Called with ``"refine"`` when the refine stage starts (progress).
+    """
+    spec, params = _run_params(optimizer, generations, polish_evaluations,
+                               problem.exact_reach)
+    _check_run(seed, workers)
+    rng = np.random.default_rng(seed)
+    start = time.perf_counter()
+    result = None
+    if workers > 1:  # build (clearance model) and load (compiled kernels) once, then fork
+        problem.objective(0.5 * (problem.box_lower + problem.box_upper)[None])
+    # the refine's start from the paper's plan needs nothing from the swarm: with cores to
+    # share, it runs in the background meanwhile (planner.solve.background)
+    background = (BackgroundCall(functools.partial(paper_start, problem))
+                  if workers > 1 and refine and problem.exact_reach and problem.ik is not None
+                  else None)
+    with background or contextlib.nullcontext():
+        pool = ParallelObjective(problem, workers)
+        try:
+            with pool as objective:
+                # the swarm ranks on the cheaper rollout, the polish minimizes the accurate F
+                accurate = (None if problem.ranking_problem is problem
+                            else objective.method("fitness"))
+                result = minimize(spec, objective, problem.box_lower, problem.box_upper, rng,
+                                  params, callback=callback, x0=problem.start_point(),
+                                  polish_callback=polish_callback, polish_objective=accurate)
+        except KeyboardInterrupt:
+            if result is None:
+                raise
+            pool.close(terminate=True)  # Ctrl-C while the workers stopped: the search had ended
+        x, theta, refinement = np.asarray(result.x, dtype=float), None, None
+        try:
+            problem, x, theta, refinement = _local_stages(problem, x, result, refine, workers,
+                                                          stage_callback, background)
+        except KeyboardInterrupt:  # a signal in the local stages: the search's plan is kept
+            result = dataclasses.replace(
+                result, status="interrupted",
+                message="interrupted after the search, in its local stages: the plan is the "
+                        "search's best")
+    return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
+                wall_time_s=time.perf_counter() - start, theta_final=theta,
+                refinement=refinement)
+
+
+def _local_stages(problem, x, result, refine: bool, workers: int, stage_callback,
+                  background=None):
+    """After the search: the refine (exact reach), the attitude stage, the retiming.
+
+    ``background``: the :class:`BackgroundCall` computing the refine's paper start, if any.
+    Returns the (possibly retimed) problem, the decision vector, Theta_d (None: the decision
+    vector's own) and the local stage's record.
+    """
+    theta, refinement = None, None
+    if problem.exact_reach and refine and not result.interrupted:
+        if stage_callback is not None:
+            stage_callback("refine")
+        ev = problem.evaluate(x[None])
+        with ParallelObjective(problem.ranking_problem.path_values, workers) as values:
+            refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
+                                     float(ev.fitness[0]), values,
+                                     paper=None if background is None else background.result)
+        theta = refinement.theta_final
+        x = np.concatenate([refinement.shape, theta])
+    if problem.exact_reach and problem.attitude_tolerance_deg is not None \
+            and not result.interrupted:
+        refinement = _attitude_stage(problem, x, theta, stage_callback)
+        theta, x = refinement.theta_final, np.concatenate([refinement.shape,
+                                                           refinement.theta_final])
+    if problem.minimum_time:
+        problem, _ = at_minimum_time(problem, x, theta)
+    return problem, x, theta, refinement
+
+
+def _attitude_stage(problem, x, theta, stage_callback) -> Refinement:
+    """The attitude-first stage (planner.solve.attitude) from the plan ``x`` (Theta_d ``theta``)."""
+    from planner.solve.attitude import attitude_first
+
+    if stage_callback is not None:
+        stage_callback("attitude")
+    if theta is None:
+        theta = problem.evaluate(x[None]).theta_final[0]
+    return attitude_first(problem, x[:problem.shape_dimension], np.asarray(theta, float),
+                          problem.attitude_tolerance_deg)
+
+
+def evaluate_coefficients(problem: PlanningProblem, coefficients) -> Plan:
+    """A plan from the family's coefficients (the paper's ``a``, t in seconds), not optimized.
+
+    With exact reach the final joint angles are seeded at the paper's Theta_d (the IK solution
+    nearest Theta_0) and then made to reach the target exactly.
+    """
+    start = time.perf_counter()
+    x = problem.trajectory.from_coefficients(coefficients)
+    if problem.exact_reach:
+        x = np.concatenate([x, problem.trajectory.theta_final])
+    problem.objective(x[None])
+    return Plan(problem=problem, x=x, optimizer=None, seed=None, optimization=None,
+                wall_time_s=time.perf_counter() - start)
+
+
+def _count(name: str, value, minimum: int) -> int:
+    if (isinstance(value, bool) or not isinstance(value, (int, float, np.integer))
+            or int(value) != value or value < minimum):
+        raise TaskError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _run_params(optimizer: str, generations, polish_evaluations, exact_reach: bool):
+    """The registered optimizer and its parameters with the run's budgets, checked."""
+    try:
+        spec = OPTIMIZERS[optimizer]
+    except (KeyError, TypeError):
+        raise TaskError(f"unknown optimizer '{optimizer}'; choose one of "
+                        f"{', '.join(OPTIMIZERS)}") from None
+    params = spec.params()
+    if generations is not None:
+        params = dataclasses.replace(params, generations=_count("generations", generations, 0))
+    if polish_evaluations is not None:
+        params = dataclasses.replace(params, polish_evaluations=_count(
+            "polish_evaluations", polish_evaluations, 0))
+    elif exact_reach:  # exact reach: the local stage is the constrained refine (planner.solve.refine)
+        params = dataclasses.replace(params, polish_evaluations=0)
+    return spec, params
+
+
+def _check_run(seed, workers) -> None:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise TaskError(f"seed must be an integer >= 0, got {seed!r}")
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise TaskError(f"workers must be an integer >= 1, got {workers!r}")
+    if workers > max_workers():
+        raise TaskError(f"workers must be at most {max_workers()} on this machine (a few per "
+                        f"core, within the open-file limit), got {workers}")

@@ -1,0 +1,11 @@
+"""Maps of many targets: the grid of a sweep, its Parquet table of rows. ``python -m
+planner.sweep`` is the command line (:mod:`planner.cli.sweep`), on Dask.
+
+May import :mod:`planner.api` and the layers below.
+"""
+
+
+from planner._compat import forward as _forward
+
+# ``planner.sweep`` was the module now at :mod:`planner.cli.sweep`: its names still resolve here.
+__getattr__ = _forward(__name__, "planner.cli.sweep")
