@@ -1,4 +1,6 @@
-"""Base motion from momentum conservation: the rollout on SE(3) (eqs. (2.1)-(2.17)), its
+"""Base motion from momentum conservation.
+
+Base motion from momentum conservation: the rollout on SE(3) (eqs. (2.1)-(2.17)), its
 batched Pinocchio maps and compiled loop, exact reach, and slow independent reference
 integrators.
 

@@ -23,56 +23,14 @@ region where F is defined).
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.optimize
 
 from planner.optimizers.checks import check_count, evaluate
-from planner.optimizers.result import Objective, OptimizeResult
+from planner.optimizers.result import Objective, OptimizeResult, PolishResult
 
 _RELATIVE_STEP = float(np.sqrt(np.finfo(float).eps))
-
-
-@dataclass(frozen=True)
-class PolishResult:
-    """Outcome of a polish.
-
-    Attributes
-    ----------
-    x : numpy.ndarray
-        Shape ``(D,)``: best point evaluated (the start point if nothing was better).
-    fun : float
-        Objective value at `x`, ``<= start_fun``.
-    start_fun : float
-        Objective value at the start point (the swarm's best).
-    evaluations : int
-        Objective evaluations (rows) spent, a multiple of ``D + 1`` and at most the budget (plus
-        the one that rescores the start, see :func:`polish_result`).
-    iterations : int
-        Completed L-BFGS-B iterations.
-    status : str
-        ``"converged"`` (L-BFGS-B's own test), ``"budget"`` (the next gradient would exceed the
-        evaluation budget), ``"non_finite"`` (an evaluated row was not finite), ``"interrupted"``
-        (``KeyboardInterrupt``), ``"skipped"`` (no budget for one gradient, or the start value
-        is not finite) or ``"stopped"`` (L-BFGS-B ended for another reason, e.g. its line search
-        failed).
-    message : str
-        One readable sentence saying why the polish ended.
-    """
-
-    x: np.ndarray
-    fun: float
-    start_fun: float
-    evaluations: int
-    iterations: int
-    status: str
-    message: str
-
-    def __post_init__(self) -> None:
-        x = np.array(self.x, dtype=float)
-        x.setflags(write=False)
-        object.__setattr__(self, "x", x)
 
 
 class _Stop(Exception):

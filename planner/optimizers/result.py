@@ -9,18 +9,56 @@ is read as ``+inf``, so infeasible or failed evaluations rank last and never sta
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable, Optional, Protocol
+from typing import Callable, Optional, Protocol
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from planner.optimizers.polish import PolishResult
 
 STATUSES = ("max_generations", "converged", "interrupted")
 """The reasons a run can end, as stored in :attr:`OptimizeResult.status`."""
 
 Objective = Callable[[np.ndarray], np.ndarray]
 """``objective(X)`` with ``X`` of shape ``(n, D)`` returns an array of ``n`` floats."""
+
+
+@dataclass(frozen=True)
+class PolishResult:
+    """Outcome of a polish.
+
+    Attributes
+    ----------
+    x : numpy.ndarray
+        Shape ``(D,)``: best point evaluated (the start point if nothing was better).
+    fun : float
+        Objective value at `x`, ``<= start_fun``.
+    start_fun : float
+        Objective value at the start point (the swarm's best).
+    evaluations : int
+        Objective evaluations (rows) spent, a multiple of ``D + 1`` and at most the budget (plus
+        the one that rescores the start, see :func:`polish_result`).
+    iterations : int
+        Completed L-BFGS-B iterations.
+    status : str
+        ``"converged"`` (L-BFGS-B's own test), ``"budget"`` (the next gradient would exceed the
+        evaluation budget), ``"non_finite"`` (an evaluated row was not finite), ``"interrupted"``
+        (``KeyboardInterrupt``), ``"skipped"`` (no budget for one gradient, or the start value
+        is not finite) or ``"stopped"`` (L-BFGS-B ended for another reason, e.g. its line search
+        failed).
+    message : str
+        One readable sentence saying why the polish ended.
+    """
+
+    x: np.ndarray
+    fun: float
+    start_fun: float
+    evaluations: int
+    iterations: int
+    status: str
+    message: str
+
+    def __post_init__(self) -> None:
+        x = np.array(self.x, dtype=float)
+        x.setflags(write=False)
+        object.__setattr__(self, "x", x)
 
 
 @dataclass(frozen=True)

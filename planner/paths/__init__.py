@@ -1,7 +1,11 @@
-"""Joint paths: the trajectory-family interface and registry (:mod:`planner.paths.family`) and
+"""Joint paths: the trajectory-family interface and the shipped families.
+
+Joint paths: the trajectory-family interface and registry (:mod:`planner.paths.family`) and
 the shipped families, the paper's sinusoid of a 7th-order polynomial (:mod:`planner.paths.paper`)
 and the clamped B-spline (:mod:`planner.paths.bspline`), with their peak bounds.
 
-May import :mod:`planner.core`. Importing the family module registers the shipped families on
-first lookup.
+May import :mod:`planner.core`. Importing the package (as any import of its modules does)
+registers the shipped families.
 """
+
+from planner.paths import bspline, family, paper  # noqa: F401 (family first: they register in it)

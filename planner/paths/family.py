@@ -51,7 +51,6 @@ def register_family(cls):
 
 def family_class(kind: str) -> type:
     """The registered family ``kind``; a :class:`TaskError` naming the choices otherwise."""
-    _load_builtin()
     try:
         return FAMILIES[kind]
     except (KeyError, TypeError):
@@ -238,7 +237,3 @@ class TrajectoryFamily(abc.ABC):
                             f"{self.kind!r} trajectory family, got {x.shape[-1]}")
         return x
 
-
-def _load_builtin():
-    """Register the shipped families (imported lazily: they import this module)."""
-    from planner.paths import bspline, paper  # noqa: F401

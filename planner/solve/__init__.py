@@ -1,4 +1,6 @@
-"""Solving a problem: the optimizer run, the local stages (refine, attitude first, correction),
+"""Solving a problem: the search, the local stages and the worker processes.
+
+Solving a problem: the optimizer run, the local stages (refine, attitude first, correction),
 minimum time, and the worker processes that evaluate F.
 
 May import :mod:`planner.problem`, :mod:`planner.optimizers` and the layers below. ``python -m
@@ -8,5 +10,5 @@ planner.solve`` is the command line (:mod:`planner.cli.solve`).
 
 from planner._compat import forward as _forward
 
-# ``planner.solve`` was the module now at :mod:`planner.cli.solve`: its names still resolve here.
+# planner.solve was the module now at planner.cli.solve: its names still resolve here.
 __getattr__ = _forward(__name__, "planner.cli.solve")

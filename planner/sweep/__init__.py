@@ -1,4 +1,6 @@
-"""Maps of many targets: the grid of a sweep, its Parquet table of rows. ``python -m
+"""Maps of many targets: a grid of targets and the table of their plans.
+
+Maps of many targets: the grid of a sweep, its Parquet table of rows. ``python -m
 planner.sweep`` is the command line (:mod:`planner.cli.sweep`), on Dask.
 
 May import :mod:`planner.api` and the layers below.
@@ -7,5 +9,5 @@ May import :mod:`planner.api` and the layers below.
 
 from planner._compat import forward as _forward
 
-# ``planner.sweep`` was the module now at :mod:`planner.cli.sweep`: its names still resolve here.
+# planner.sweep was the module now at planner.cli.sweep: its names still resolve here.
 __getattr__ = _forward(__name__, "planner.cli.sweep")
