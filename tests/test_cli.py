@@ -566,7 +566,7 @@ def test_json_text_is_standard_json():
 # --- real processes ---------------------------------------------------------------------------
 
 def _solve(*args, **kwargs):
-    return subprocess.Popen([sys.executable, "-m", "planner.cli.solve", *args],
+    return subprocess.Popen([sys.executable, "-m", "planner.solve", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
 
 

@@ -49,7 +49,7 @@ def test_the_installed_planner_runs_from_another_folder(installed, tmp_path):
     where = subprocess.run([sys.executable, "-c", "import planner; print(planner.__file__)"],
                            capture_output=True, text=True, cwd=tmp_path, env=env, check=True)
     assert Path(where.stdout.strip()).is_relative_to(target)  # the copy, not the checkout
-    run = subprocess.run([sys.executable, "-m", "planner.cli.solve", "--generations", "1",
+    run = subprocess.run([sys.executable, "-m", "planner.solve", "--generations", "1",
                           "--workers", "1", "--quiet", "--out", "plan"], capture_output=True,
                          text=True, cwd=tmp_path, env=env, timeout=600)
     assert run.returncode == 0, run.stderr

@@ -70,7 +70,7 @@ def test_disabled_writes_nothing():
 @pytest.mark.parametrize("quiet", [False, True])
 def test_cli_progress_in_a_log_file(tmp_path, quiet):
     """Redirected stderr (not a terminal): every stage leaves a line; --quiet leaves none."""
-    cmd = [sys.executable, "-m", "planner.cli.solve", "--generations", "3", "--workers", "1",
+    cmd = [sys.executable, "-m", "planner.solve", "--generations", "3", "--workers", "1",
            "--out", str(tmp_path / "out")] + (["--quiet"] if quiet else [])
     with open(tmp_path / "err.log", "w") as err:
         done = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=err, text=True,
@@ -89,7 +89,7 @@ def test_cli_progress_in_a_log_file(tmp_path, quiet):
 def test_cli_progress_of_paper_reach_shows_polish_and_correction(tmp_path):
     config = tmp_path / "paper.toml"
     config.write_text('[task]\nreach = "paper"\n')
-    cmd = [sys.executable, "-m", "planner.cli.solve", "--config", str(config), "--generations", "2",
+    cmd = [sys.executable, "-m", "planner.solve", "--config", str(config), "--generations", "2",
            "--workers", "1", "--out", str(tmp_path / "out")]
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

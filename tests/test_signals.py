@@ -22,7 +22,7 @@ SLACK = 60
 
 
 def _solve(*args):
-    return subprocess.Popen([sys.executable, "-m", "planner.cli.solve", *args],
+    return subprocess.Popen([sys.executable, "-m", "planner.solve", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
 

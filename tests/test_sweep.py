@@ -42,7 +42,7 @@ def swept(tiny_config, tmp_path_factory):
 
 
 def _command(config, out, generations=6):
-    return [sys.executable, "-m", "planner.cli.sweep", "--config", str(config), "--grid", BOX,
+    return [sys.executable, "-m", "planner.sweep", "--config", str(config), "--grid", BOX,
             "--out", str(out), "--workers", "2", "--generations", str(generations)]
 
 

@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     parser = _Parser(prog="python -m viz.figures", description=__doc__.splitlines()[0])
     parser.add_argument("results", type=Path, nargs="+", metavar="RESULT.json",
-                        help="result files written by planner.cli.solve")
+                        help="result files written by python -m planner.solve")
     parser.add_argument("--out", type=Path, required=True, metavar="DIR",
                         help="folder for the PNG files (created if missing)")
     return parser

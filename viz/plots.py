@@ -41,7 +41,7 @@ def write_figures(results: list, out_dir) -> list[Path]:
     Parameters
     ----------
     results : list of dict
-        Results as written to ``result.json`` by ``planner.cli.solve``.
+        Results as written to ``result.json`` by ``python -m planner.solve``.
     out_dir : str or Path
         Folder for the PNG files; created if missing.
 

@@ -56,8 +56,8 @@ def _positive(text: str) -> float:
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     parser = _Parser(prog="python -m viz.replay", description=__doc__.splitlines()[0])
-    parser.add_argument("result", type=Path, help="result.json written by planner.cli.solve, or a "
-                        "folder written by planner.cli.sweep")
+    parser.add_argument("result", type=Path, help="result.json written by python -m planner.solve, or a "
+                        "folder written by python -m planner.sweep")
     parser.add_argument("--time-scale", type=_positive, default=1.0, metavar="X",
                         help="playback speed: plan seconds per wall-clock second (default 1; "
                              "2 plays twice as fast)")
@@ -168,7 +168,7 @@ def main(argv=None) -> int:
     """Run the command line; return the exit code."""
     args = build_parser().parse_args(argv)
     try:
-        if is_sweep(args.result):  # a folder written by planner.cli.sweep
+        if is_sweep(args.result):  # a folder written by python -m planner.sweep
             return replay_sweep(args)
         if args.html is not None:  # before any work: the page must have somewhere to go
             check_output_file(args.html)

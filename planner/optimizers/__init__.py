@@ -7,6 +7,8 @@ Every optimizer runs through one entry point, :func:`minimize`
 (parameter class and state machine); :func:`register_optimizer` adds one. The
 ``minimize_<name>`` functions are :func:`minimize` with the name filled in;
 :func:`with_generations` changes the generation budget of any parameter set.
+
+May import :mod:`planner.core` only, and no robot library: they know nothing about robots.
 """
 
 from planner.optimizers.checks import with_generations
