@@ -271,7 +271,9 @@ def main(argv=None) -> int:
             old_run, new_run = run_case(old, new, case, flags, root, args.timeout)
             found = compare(old_run, new_run)
             all_same = all_same and not found
-            walls = f"(old {old_run.wall:.1f} s, new {new_run.wall:.1f} s, exit {old_run.code})"
+            codes = (old_run.code if old_run.code == new_run.code
+                     else f"{old_run.code} != {new_run.code}")
+            walls = f"(old {old_run.wall:.1f} s, new {new_run.wall:.1f} s, exit {codes})"
             if not found:
                 print(f"{case}: same {walls}", flush=True)
                 continue
