@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 import planner
 from planner.cli.solve import main
@@ -15,6 +16,7 @@ PAPER_A = [-0.1754e-5, 0.2040e-5, 0.0322e-5, 0.1530e-5, 0.2502e-5, 0.1389e-5,
            -0.0579e-5, 0.0757e-5, 0.0480e-5, 0.2341e-5, -0.1018e-5, -0.0546e-5]
 
 
+@pytest.mark.slow
 def test_load_problem_honours_objective_search_and_rollout(tmp_path):
     cfg = tmp_path / "my.toml"
     cfg.write_text("[objective]\nK_p = 0.02\n[search]\nbound = 7.0\n[rollout]\nsteps = 20\n"

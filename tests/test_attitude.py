@@ -35,6 +35,7 @@ def dense_check(problem, shape, theta):
     return over, problem.clearance_term.check_path(problem.trajectory, shape, theta_final=theta)
 
 
+@pytest.mark.slow
 def test_attitude_first_meets_every_constraint(bspline_problem):
     problem = bspline_problem
     start = problem.trajectory.neutral_shape()
@@ -74,6 +75,7 @@ def test_the_problem_checks_its_tolerance(value, bspline_problem):
         dataclasses.replace(bspline_problem, attitude_tolerance_deg=value)
 
 
+@pytest.mark.slow
 def test_the_cli_writes_a_plan_that_keeps_the_attitude(tmp_path, paper_robot):
     path = tmp_path / "attitude.toml"
     path.write_text('[trajectory]\nkind = "bspline"\ncontrol_points = 3\n'
@@ -90,6 +92,7 @@ def test_the_cli_writes_a_plan_that_keeps_the_attitude(tmp_path, paper_robot):
     assert doc["terms"]["rate"] == doc["terms"]["acceleration"] == 0.0
 
 
+@pytest.mark.slow
 def test_the_paper_family_stage_keeps_reach_limits_and_clearance_on_its_bounds():
     """The paper family from the paper's start: SLSQP drives the last joint's Theta_d onto its
     limit (+pi), where a central difference has no value past it; the result must still be

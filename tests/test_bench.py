@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # every benchmark's --quick run in a subprocess
+
 ROOT = Path(__file__).resolve().parent.parent
 
 

@@ -23,6 +23,8 @@ from test_viz import PAPER_URDF, ROOT, make_result, ur5_urdf
 
 from viz import replay
 
+pytestmark = pytest.mark.slow  # Chromium
+
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 
 #: Flags that make headless Chromium render WebGL in software (SwiftShader) without a GPU,

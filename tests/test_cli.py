@@ -538,6 +538,7 @@ def test_atomic_write_never_leaves_half_a_file(error, tmp_path, monkeypatch):
     assert json.loads((tmp_path / "new.json").read_text()) == {"run": 3}
 
 
+@pytest.mark.slow
 def test_failed_result_write_leaves_no_result(tmp_path, capfd, monkeypatch):
     out = tmp_path / "out"
     real_replace = os.replace
@@ -570,6 +571,7 @@ def _solve(*args, **kwargs):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["missing", "missing-child-link"])
 def test_bad_input_in_a_real_process(case, tmp_path):
     if case == "missing":
@@ -603,6 +605,7 @@ def _alive(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs Linux /proc")
 @pytest.mark.parametrize("whole_group", [False, True], ids=["main-process", "process-group"])
 def test_ctrl_c_saves_best_plan_and_stops_workers(whole_group, tmp_path):
@@ -642,6 +645,7 @@ def test_ctrl_c_saves_best_plan_and_stops_workers(whole_group, tmp_path):
     assert not [pid for pid in workers if _alive(pid)], "worker processes survived"
 
 
+@pytest.mark.slow
 def test_same_seed_same_result_whatever_the_workers(tmp_path):
     texts = {}
     for workers in (1, 2):

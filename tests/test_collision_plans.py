@@ -23,6 +23,8 @@ from planner.collision.geometry import build_collision_model
 from planner.export.formats import resample
 from planner.model.robot import load_robot
 
+pytestmark = pytest.mark.slow  # full-budget plans of every shipped case
+
 #: Dense samples over each plan's motion.
 SAMPLES = 2001
 #: Relative tolerance of the limit checks (planner.problem.limits.LIMIT_TOLERANCE).

@@ -238,6 +238,7 @@ def test_default_resolution_is_not_flagged(paper_plan_coefficients, tmp_path, ca
 
 # --- random valid inputs: F is finite or the run says why not ----------------------------------
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(duration=st.floats(1e-3, 1e4), bound=st.floats(0.1, 50.0),
@@ -331,6 +332,7 @@ def test_the_calling_process_evaluates_a_chunk_and_small_batches_alone():
         assert set(few) == {os.getpid()}
 
 
+@pytest.mark.slow
 def test_sigint_while_saving_keeps_the_whole_output(tmp_path, capfd, monkeypatch):
     import signal
 

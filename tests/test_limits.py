@@ -255,6 +255,7 @@ def test_the_saved_plan_check_finds_the_true_peaks(case):
     np.testing.assert_allclose(np.abs(rate[0]).diagonal(), check.rate_peak, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_the_cli_flags_a_plan_over_its_limits(tmp_path, capsys):
     from planner.cli.solve import main
 

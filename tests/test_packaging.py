@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # a wheel build and an install
+
 ROOT = Path(__file__).resolve().parent.parent
 
 

@@ -67,6 +67,7 @@ def test_disabled_writes_nothing():
     assert log.getvalue() == ""
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("quiet", [False, True])
 def test_cli_progress_in_a_log_file(tmp_path, quiet):
     """Redirected stderr (not a terminal): every stage leaves a line; --quiet leaves none."""
@@ -86,6 +87,7 @@ def test_cli_progress_in_a_log_file(tmp_path, quiet):
     assert any("3/3" in line for line in log.splitlines() if line.startswith("search"))
 
 
+@pytest.mark.slow
 def test_cli_progress_of_paper_reach_shows_polish_and_correction(tmp_path):
     config = tmp_path / "paper.toml"
     config.write_text('[task]\nreach = "paper"\n')

@@ -137,6 +137,7 @@ def _saved_end_miss(doc, robot):
     return float(np.linalg.norm(robot.ee_position(q) - np.array(doc["ee_target"])))
 
 
+@pytest.mark.slow
 def test_paper_case_exact_reach(paper_plan):
     """The default plan of the paper's case: on the target, and the base attitude restored to
     within 1 degree with the base position within 25 mm (paper weights and limits)."""
@@ -159,6 +160,7 @@ def test_paper_case_exact_reach(paper_plan):
     assert doc["fitness"] == pytest.approx(doc["refine"]["fitness"], rel=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("arm", ["ur5", "panda"])
 def test_standard_arms_end_on_the_target(arm, tmp_path):
     out = tmp_path / "out"

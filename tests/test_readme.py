@@ -87,6 +87,7 @@ def test_the_readme_has_command_blocks():
     assert any("ur5_on_satellite.urdf" in line for line in lines)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(RUNNABLE)))
 def test_readme_block_runs_as_written(session, index):
     folder, env = session

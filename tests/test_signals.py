@@ -16,7 +16,8 @@ import time
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs Linux /proc")
+pytestmark = [pytest.mark.slow,  # signals to command-line subprocesses
+              pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs Linux /proc")]
 #: Seconds a subprocess may take for work that normally takes well under one.
 SLACK = 60
 

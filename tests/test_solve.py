@@ -94,6 +94,7 @@ def test_paper_vectors_on_our_model(tmp_path, paper_vector_result):
         assert doc["base_error"]["attitude_deg"] > first["attitude_deg"]
 
 
+@pytest.mark.slow
 def test_short_search_writes_history_and_figures(tmp_path):
     doc, out = solve(tmp_path, "--generations", "2", "--workers", "1", "--plots")
     assert doc["optimizer"] == "mspso" and doc["seed"] == 0

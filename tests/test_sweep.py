@@ -21,6 +21,8 @@ from planner.results.outcome import REACHED_TOLERANCE
 from planner.sweep.grid import parse_grid, point_seed
 from planner.sweep.rows import read_rows, row_from_document
 
+pytestmark = pytest.mark.slow  # sweeps on a Dask cluster in subprocesses, with signals
+
 BOX = "box:0.4,0.8,0.9,1.3,0.1714,0.1714:3"
 TINY = "[optimizer]\npolish_evaluations = 0\nrefine = false\n"  # the swarm alone: fast
 

@@ -214,6 +214,7 @@ def test_figures_of_one_result_are_nonblank_pngs(paper_result, tmp_path, capsys)
     assert not list((tmp_path / "figs").glob(".*")), "temporary files left behind"
 
 
+@pytest.mark.slow
 def test_figures_of_several_results_add_the_comparison(paper_result, tmp_path):
     first, second = load(paper_result), load(paper_result)
     second.update(optimizer="simu apso", seed=7, swarm_names=None,
@@ -408,6 +409,7 @@ def test_ur5_page_embeds_its_dae_meshes(mounted, ur5_result, tmp_path):
 # Replay: live server
 
 
+@pytest.mark.slow
 def test_live_replay_prints_the_url_and_exits_130_on_ctrl_c(paper_result):
     process = subprocess.Popen([sys.executable, "-m", "viz.replay", str(paper_result)],
                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
