@@ -1,4 +1,7 @@
-"""README.md works as written: every command block runs, the result.json table is complete.
+"""The README and the reference pages work as written.
+
+The command blocks of README.md, then of docs/cli.md, run; the result.json table of
+docs/results.md is ``planner.results.schema`` and what a run writes.
 
 The ``bash`` blocks are run in order, line by line, in one fresh temporary folder (the blocks
 build on each other as a reader's session does: the replay needs the plan the block before wrote),
@@ -28,7 +31,11 @@ from planner.results.schema import FIGURE_FIELDS, REPLAY_FIELDS, RESULT_FIELDS
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
-BLOCKS = re.findall(r"^```(\w*)\n(.*?)^```", README, flags=re.S | re.M)
+#: The pages whose command blocks run, in this order (one session: later blocks may use the
+#: files earlier ones wrote).
+PAGES = ("README.md", "docs/cli.md")
+#: The reference page of the result.json fields.
+RESULTS_PAGE = ROOT / "docs" / "results.md"
 SKIP = {
     "pip install": "installs the package this test already runs inside",
     "python -m pytest": "the test suite itself: running it from here would recurse",
@@ -40,7 +47,15 @@ def commands(block: str) -> list:
     return [line for line in block.splitlines() if line.strip() and not line.startswith("#")]
 
 
-RUNNABLE = [(lang, text) for lang, text in BLOCKS if lang in ("bash", "sh", "python")]
+def blocks(text: str) -> list:
+    """(language, text) of every fenced block of a page."""
+    return re.findall(r"^```(\w*)\n(.*?)^```", text, flags=re.S | re.M)
+
+
+RUNNABLE = [(lang, text) for page in PAGES for lang, text in blocks((ROOT / page).read_text())
+            if lang in ("bash", "sh", "python")]
+README_RUNNABLE = [(lang, text) for lang, text in blocks(README)
+                   if lang in ("bash", "sh", "python")]
 
 
 @pytest.fixture(scope="module")
@@ -81,10 +96,25 @@ def assert_clean(done, what):
 
 
 def test_the_readme_has_command_blocks():
-    assert sum(lang == "bash" for lang, _ in RUNNABLE) >= 3
-    lines = [line for lang, text in RUNNABLE if lang == "bash" for line in commands(text)]
-    assert any(line.startswith("python -m planner.export") for line in lines)
+    assert sum(lang == "bash" for lang, _ in README_RUNNABLE) >= 3
+    lines = [line for lang, text in README_RUNNABLE if lang == "bash" for line in commands(text)]
+    for first in ("python -m planner.solve", "python -m viz.replay", "python -m viz.figures",
+                  "python -m planner.export"):
+        assert any(line.startswith(first) for line in lines), f"README: no {first}"
     assert any("ur5_on_satellite.urdf" in line for line in lines)
+    # both test tiers, and the exact command CI runs (.ci/run)
+    assert any(line.startswith('python -m pytest -m "not slow"') for line in lines)
+    assert any(line.split("#")[0].strip() == "python -m pytest" for line in lines)
+    assert re.search(r"^python -m pytest$", (ROOT / ".ci" / "run").read_text(), flags=re.M)
+
+
+@pytest.mark.parametrize("page", ["README.md"] + sorted(
+    str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md")))
+def test_every_relative_link_leads_to_a_file(page):
+    path = ROOT / page
+    for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", path.read_text()):
+        if "://" not in target:
+            assert (path.parent / target).exists(), f"{page} links to a missing {target}"
 
 
 @pytest.mark.parametrize("index", range(len(RUNNABLE)))
@@ -116,8 +146,8 @@ def test_every_skip_is_a_readme_line():
 
 
 def readme_fields() -> dict:
-    """{field: meaning} of the README's result.json table."""
-    section = README.split("### `result.json`", 1)[1].split("\n## ", 1)[0]
+    """{field: meaning} of the result.json table of docs/results.md."""
+    section = RESULTS_PAGE.read_text().split("\n## Fields", 1)[1].split("\n## ", 1)[0]
     rows = {}
     for line in section.splitlines():
         if line.startswith("| `"):
@@ -136,13 +166,14 @@ def written(tmp_path_factory):
 
 def test_readme_lists_every_written_field_and_no_other(written):
     fields = readme_fields()
-    assert sorted(set(written) - set(fields)) == [], "written but not in the README"
-    assert sorted(set(fields) - set(written)) == [], "in the README but not written"
+    assert sorted(set(written) - set(fields)) == [], "written but not in docs/results.md"
+    assert sorted(set(fields) - set(written)) == [], "in docs/results.md but not written"
 
 
 def test_readme_table_is_the_schema_and_the_writer_follows_it(written):
     names = list(readme_fields())
-    assert names == list(RESULT_FIELDS), "README table and planner.results.schema differ (or order)"
+    assert names == list(RESULT_FIELDS), \
+        "docs/results.md and planner.results.schema differ (or their order)"
     assert list(written) == [f for f in RESULT_FIELDS if f in written]
     tops = {field.split(".")[0] for field in REPLAY_FIELDS + FIGURE_FIELDS}
     assert tops <= set(RESULT_FIELDS)
@@ -153,4 +184,5 @@ def test_readme_lists_the_keys_of_every_object_field(written):
     for name, value in written.items():
         if isinstance(value, dict):
             named = set(re.findall(r"`([^`]+)`", fields[name]))
-            assert set(value) <= named, f"{name}: {sorted(set(value) - named)} not in README"
+            assert set(value) <= named, \
+                f"{name}: {sorted(set(value) - named)} not in docs/results.md"
