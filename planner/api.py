@@ -25,7 +25,7 @@ def load_problem(config=None, robot=None, **task):
     Parameters
     ----------
     config : path, optional
-        TOML file with the keys to change (see README, "Config"); with a standard ``robot`` and
+        TOML file with the keys to change (docs/config.md); with a standard ``robot`` and
         no config, ``configs/<robot>.toml``.
     robot : str, optional
         A URDF path or a standard arm name (``ur5``, ``panda``).

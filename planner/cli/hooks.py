@@ -1,8 +1,8 @@
 """Figure writers found by entry point: how the core reaches the pictures without importing them.
 
 The data flows one way, planner -> viz: ``planner`` never imports ``viz``. The command line
-still draws figures on request (``planner.cli.solve --plots``): the installed distribution declares
-its writers as entry points of the group ``ffplanner.figures`` (pyproject.toml,
+still draws figures on request (``python -m planner.solve --plots``): the installed distribution
+declares its writers as entry points of the group ``ffplanner.figures`` (pyproject.toml,
 ``[project.entry-points."ffplanner.figures"]``: ``plan`` for ``planner.cli.solve``, ``sweep`` for
 the map ``planner.cli.sweep`` writes), and :func:`figure_writer` loads the one asked for. Another
 package can supply its own by declaring the same group.

@@ -1,17 +1,17 @@
 """The capsule proxy's distances as one compiled loop per joint state (numba).
 
-:class:`planner.collision.proxy.CapsuleProxy` states the proxy in vectorized numpy: forward kinematics of
-the whole batch, then every capsule pair, then every capsule against the satellite's primitive,
-each a pass over arrays of the batch. That is ~100 numpy calls and as many temporaries per
-batch, about 3.5 us per joint state on the paper's arm (15 pairs). This module computes the same
-numbers state by state in one ``numba.njit`` loop (:func:`proxy_distances`), with the same
-formulas in the same order of operations, so it agrees with the numpy version to rounding
-(``tests/test_proxy_kernel.py``), and :func:`proxy_shortfall` reduces them to the clearance
-term's per-pair shortfall without finishing a check whose cheap lower bound already keeps the
-threshold (exact skips: two capsules are at least as far apart as their bounding spheres, and a
-capsule's tangent bound against the satellite is at least that of its segment's two end
-tangents).
-``python -m bench.collision`` measures both against the numpy version.
+:class:`planner.collision.proxy.CapsuleProxy` states the proxy in vectorized numpy: forward
+kinematics of the whole batch, then every capsule pair, then every capsule against the
+satellite's primitive, each a pass over arrays of the batch. That is ~100 numpy calls and as
+many temporaries per batch, which at the swarm's batch sizes cost more than the arithmetic. This
+module computes the same numbers state by state in one ``numba.njit`` loop
+(:func:`proxy_distances`), with the same formulas in the same order of operations, so it agrees
+with the numpy version to rounding (``tests/test_proxy_kernel.py``), and :func:`proxy_shortfall`
+reduces them to the clearance term's per-pair shortfall without finishing a check whose cheap
+lower bound already keeps the threshold (exact skips: two capsules are at least as far apart as
+their bounding spheres, and a capsule's tangent bound against the satellite is at least that of
+its segment's two end tangents). ``python -m bench.collision`` measures both against the numpy
+version.
 
 The proxy's geometry is flattened into :class:`ProxyArrays` once per proxy.
 """

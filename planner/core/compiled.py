@@ -3,8 +3,8 @@
 The kernels (:mod:`planner.collision.proxy_kernel`, :mod:`planner.dynamics.rollout_kernel`,
 :mod:`planner.model.kinematics_kernel`, :mod:`planner.paths.peak_kernel`,
 :mod:`planner.paths.paper_kernel`) are ``numba.njit`` functions cached on disk
-(:data:`CACHE`): compiled once per install (about 13 s for all of them), then loaded in about
-0.1 s per process. numba compiles one version per argument type, and a read-only or
+(:data:`CACHE`): compiled once per install, then loaded from the cache by every later
+process. numba compiles one version per argument type, and a read-only or
 non-contiguous array is another type; :func:`kernel_array` gives every call the same one.
 """
 

@@ -1,7 +1,7 @@
 """The rollout's batched engine: base twists of many joint states, several per Pinocchio call.
 
-The equations are those of :mod:`planner.model.coupling`; what this module adds is speed. Pinocchio's
-Python binding costs about 40% of a ``computeCentroidalMap`` call per call, so
+The equations are those of :mod:`planner.model.coupling`; what this module adds is speed.
+Pinocchio's Python binding costs about 40% of a ``computeCentroidalMap`` call per call, so
 :func:`trajectory_twists` evaluates :data:`GROUP_SIZE` joint states at once on a model of as many
 copies of the robot side by side (:func:`side_by_side`) and solves for the twists in vectorized
 numpy. ``bench.rollout`` and ``bench.plan`` measure it against the one-state-per-call floor.
@@ -56,7 +56,8 @@ class _GroupedModels(threading.local):
     """Per thread: models of :data:`GROUP_SIZE` copies of recently used robots, with their Data.
 
     An entry is rebuilt when the robot's model has changed in place since (it keeps a copy of
-    the model it was built from and compares: ``pin.Model.__eq__``, about 1 us).
+    the model it was built from and compares with ``pin.Model.__eq__``, far cheaper than a
+    signature of the model's arrays).
     """
 
     def __init__(self):
@@ -157,8 +158,9 @@ def trajectory_twists(robot: FreeFlyingRobot, theta, theta_dot) -> np.ndarray:
     and the angular velocity comes from its Schur complement
     ``S = I' - M L / m`` (the inertia about the copy's own CoM):
     ``omega = -S^-1 (h_ang - M h_lin / m)``, ``v = -(h_lin + L omega) / m``.
-    The rollout does the same per node in compiled code (:mod:`planner.dynamics.rollout_kernel`); this
-    is the vectorized statement it is tested against.
+    The rollout does the same per node in compiled code
+    (:mod:`planner.dynamics.rollout_kernel`); this is the vectorized statement it is tested
+    against.
     """
     n_traj, n_states, n = np.shape(theta)
     raw, rates, padded = grouped_maps(robot, theta, theta_dot)

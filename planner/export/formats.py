@@ -15,8 +15,8 @@ plan has several), never by interpolating the samples stored in the file. Two fo
 The times are ``k / rate`` rounded to whole nanoseconds (plus t_f if it is not on that grid), and
 the trajectory is evaluated at exactly those times, so ``time_from_start`` is exact.
 
-The base pose comes from a rollout (:func:`planner.dynamics.rollout.rollout` with ``record``) of each
-segment on ``ceil(duration * rate)`` Magnus steps of the plan's order, from where the segment
+The base pose comes from a rollout (:func:`planner.dynamics.rollout.rollout` with ``record``) of
+each segment on ``ceil(duration * rate)`` Magnus steps of the plan's order, from where the segment
 before left the base; when the rate does not divide the duration, the pose between two step
 boundaries is interpolated on SE(3) (geodesic, ``exp6``/``log6``).
 
@@ -45,9 +45,9 @@ from planner.model.robot import DEFAULT_EE_FRAME, load_robot
 from planner.paths.family import TrajectoryFamily, family_from_description
 
 FORMATS = ("csv", "jtraj")
-#: Sampling rate of ``planner.cli.solve --export`` [Hz].
+#: Sampling rate of ``python -m planner.solve --export`` [Hz].
 DEFAULT_RATE = 100.0
-#: File names ``planner.cli.solve --export`` writes next to result.json, by format.
+#: File names ``python -m planner.solve --export`` writes next to result.json, by format.
 EXPORT_NAMES = {"csv": "trajectory.csv", "jtraj": "trajectory.jtraj.json"}
 
 
@@ -246,7 +246,10 @@ def export_text(samples: Samples, fmt: str) -> str:
 
 
 def write_exports(doc: dict, folder, rate: float = DEFAULT_RATE, robot=None) -> list:
-    """Write both formats next to result.json (``planner.cli.solve --export``); return the paths."""
+    """Write both formats next to result.json (``python -m planner.solve --export``).
+
+    Returns the paths written.
+    """
     samples = resample(doc, rate, robot)
     return [atomic_write_text(Path(folder) / name, export_text(samples, fmt))
             for fmt, name in EXPORT_NAMES.items()]

@@ -2,7 +2,7 @@
 
 :func:`planner.dynamics.reach.arm_kinematics` asks Pinocchio for them one state at a time (joint
 Jacobians, CoM Jacobian, frame placement and frame Jacobian: four binding calls and their
-arrays per state, about 5 us); the exact reach's iterations need them for every plan at every
+arrays per state); the exact reach's iterations need them for every plan at every
 step. For a chain of 1-DoF revolute or prismatic joints on the free flyer (every arm here) they
 are a few products once the joint placements are known: with ``a_j`` the world axis and ``p_j``
 the origin of joint j,

@@ -4,8 +4,8 @@
 ``s = s_0 + S p_S + b_6 p_6 + b_7 p_7`` and its time derivatives from the tabulated polynomials,
 then ``theta = D1 sin s + D2``, ``theta_dot = D1 cos s s_dot`` and ``theta_ddot = D1 (cos s
 s_ddot - sin s s_dot^2)`` (eq. (3.2) differentiated). That is a dozen passes over (P, n, T)
-arrays and a separate sine and cosine of every entry: in the swarm about 10 us of each 24-node
-rollout, and the exact reach rolls each plan out 6-8 times. :func:`evaluate` computes the same
+arrays and a separate sine and cosine of every entry, paid on every rollout, and the exact reach
+rolls each plan out several times. :func:`evaluate` computes the same
 entries in one pass, one ``sin`` and one ``cos`` of the same argument each (which the compiler
 fuses). ``tests/test_paper_kernel.py`` checks it against the numpy statement.
 """

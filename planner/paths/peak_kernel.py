@@ -3,7 +3,7 @@
 :func:`planner.paths.paper.peak_bounds` states them in numpy: Bernstein hulls of ``s``,
 ``s_dot`` and ``s_ddot`` on every piece of [0, t_f] for the whole batch, then ``max |cos|`` and
 ``max |sin|`` over each piece's range of s (four trigonometric calls per piece). In the swarm
-that is ~17 us of each evaluation. :func:`peak_bounds` computes the same numbers in the same
+that is paid on every evaluation. :func:`peak_bounds` computes the same numbers in the same
 order per row and joint; :func:`peak_excess` is what F's rate and acceleration terms need, the
 summed excess over the limits, and skips the trigonometry of a joint whose bound with
 ``|cos|, |sin| <= 1`` is already within its limits (its excess is 0 whichever bound is used, and

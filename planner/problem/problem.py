@@ -36,7 +36,8 @@ from planner.problem.task import Task
 
 #: Default half-width of the search box of each normalized coefficient b_i6, b_i7 [rad].
 DEFAULT_SEARCH_BOUND = 5.0
-#: Magnus steps of the coarse rollout on which exact reach converges first (planner.dynamics.reach).
+#: Magnus steps of the coarse rollout on which exact reach converges first
+#: (planner.dynamics.reach).
 REACH_COARSE_STEPS = 6
 #: Magnus steps of the rollouts the swarm ranks plans by (PlanningProblem.ranking_steps):
 #: docs/paper-notes.md, "Ranking vs the final plan".
@@ -303,8 +304,8 @@ class PlanningProblem:
     def limit_violations(self, shape: np.ndarray, theta_final=None):
         """``L_rate`` and ``L_acc`` (P,): the excess of the provable peak bounds.
 
-        :func:`planner.problem.limits.bound_excess` (the family's peak bounds over all of [0, t_f]): zero
-        proves the plan within its limits at every t, not only at sample times.
+        :func:`planner.problem.limits.bound_excess` (the family's peak bounds over all of
+        [0, t_f]): zero proves the plan within its limits at every t, not only at sample times.
         """
         task = self.task
         theta_final = None if theta_final is None else np.asarray(theta_final)
@@ -321,7 +322,7 @@ class PlanningProblem:
         ranking = dataclasses.replace(self, discretization=disc, ranking_steps=None,
                                       reach_tolerance=max(self.reach_tolerance,
                                                           RANKING_REACH_TOLERANCE))
-        # one clearance model for both (building one loads the meshes: 0.3 s)
+        # one clearance model for both (building one loads the meshes)
         ranking.__dict__["clearance_term"] = self.clearance_term
         ranking.__dict__["clearance_thresholds"] = self.clearance_thresholds
         return ranking

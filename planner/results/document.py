@@ -1,6 +1,6 @@
 """The plan as the pinned ``result.json`` document (a serializer: the planning is done before).
 
-Field names and meanings are an interface other tools read (see README, "result.json"); add
+Field names and meanings are an interface other tools read (docs/results.md); add
 fields freely, never rename one. The numbers come from :attr:`planner.solve.plan.Plan.outcome`
 (:mod:`planner.results.outcome`): the state at the end of everything the user executes.
 """

@@ -1,15 +1,15 @@
 """The ``result.json`` schema: every top-level field, and the fields each reader needs.
 
-One list shared by the writer (:func:`planner.results.document.result_document` writes exactly these, in
-this order), the replay and the figures (:data:`REPLAY_FIELDS`, :data:`FIGURE_FIELDS`, checked by
-``viz.result``) and the README's field table (tests/test_readme.py checks that it lists exactly
-:data:`RESULT_FIELDS`; the README says what each means). Fields are an interface other tools
-read: add freely, never rename one.
+One list shared by the writer (:func:`planner.results.document.result_document` writes exactly
+these, in this order), the replay and the figures (:data:`REPLAY_FIELDS`, :data:`FIGURE_FIELDS`,
+checked by ``viz.result``) and the field table of docs/results.md (tests/test_readme.py checks
+that it lists exactly :data:`RESULT_FIELDS`; the table says what each means). Fields are an
+interface other tools read: add freely, never rename one.
 """
 
 from __future__ import annotations
 
-#: Every top-level field of result.json, grouped as the README lists them.
+#: Every top-level field of result.json, grouped as docs/results.md lists them.
 RESULT_FIELDS = (
     # what was planned
     "robot", "ee_frame", "optimizer", "seed", "duration", "reach", "reached",
@@ -54,7 +54,7 @@ def ordered(document: dict) -> dict:
     """``document`` with its fields in :data:`RESULT_FIELDS` order; a field not in it is an error.
 
     The writer calls this, so a field added to the document but not to the schema (and so not
-    to the README) fails every run's tests.
+    to docs/results.md) fails every run's tests.
     """
     unknown = sorted(set(document) - set(RESULT_FIELDS))
     if unknown:

@@ -14,7 +14,7 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
    the start plan already brings closer must come no closer than it does there) and y in the
    family's box and the joint limits. Measured on the paper case with the B-spline family
    (K = 4): about 30 iterations to 1e-10 deg, where F with the attitude as one weighted term
-   stalls at tenths of a degree (issue 13);
+   stalls at tenths of a degree;
 2. from a phase-1 plan within eps / 2, minimize the rest of F (F less its attitude and reach
    terms: the base position error, the limit and clearance penalties being zero there) subject
    to ``||dq|| <= sin(eps / 4)`` and the same constraints.
@@ -273,8 +273,8 @@ def _on_target(problem, y, rollout: _Point, steps: int = 3):
     """Least-change Gauss-Newton steps on Theta_d until the end effector is within tolerance.
 
     SLSQP ends within ~1e-8 m; the reach tolerance is 1e-9 m. The minimum-norm step keeps
-    Theta_d where it was (the reach iteration of :mod:`planner.dynamics.reach` may move it along the
-    arm's self-motion, and the attitude with it).
+    Theta_d where it was (the reach iteration of :mod:`planner.dynamics.reach` may move it along
+    the arm's self-motion, and the attitude with it).
     """
     m = problem.shape_dimension
     for _ in range(steps):

@@ -3,9 +3,8 @@
 :func:`planner.solve.plan.optimize` runs the refine stage's start from the paper's own plan
 (:func:`planner.solve.refine.paper_start`) this way during the swarm, when the swarm has worker
 processes: it needs nothing from the swarm, and at nice 19 it takes the cores' idle moments (the
-generations' barriers, uneven chunks) rather than the swarm's time. On the paper case with 2
-workers that takes about 0.4 s off the exact-reach plan (docs/paper-notes.md, "Exact reach":
-its cost).
+generations' barriers, uneven chunks) rather than the swarm's time (docs/paper-notes.md,
+"Exact reach": its cost).
 
 The child ignores SIGINT and SIGTERM (this process handles them and stops it), dies with this
 process (``prctl(PR_SET_PDEATHSIG)``, as the workers of :mod:`planner.solve.parallel`), and sends

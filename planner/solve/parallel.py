@@ -3,19 +3,18 @@
 :class:`ParallelObjective` with ``workers`` = k evaluates every batch in k processes: it starts
 k - 1 worker processes once (with the ``fork`` start method they inherit the objective and
 nothing is pickled; with ``spawn`` it is sent once), splits each batch into k contiguous chunks,
-sends k - 1 of them and evaluates the first itself while they work. (An idle worker's core wakes
-0.5-1 ms after its chunk is sent, on this virtual machine: the calling process, busy with its own
-chunk meanwhile, hides that.) A batch too small to give every process :data:`MIN_CHUNK_ROWS`
-rows is split into fewer chunks, and one under twice that is evaluated here alone (the refine's
-19-row gradients: the exact-reach plan on 2 workers took 2.9 s split, 2.4 s so). Every row is
-evaluated the same way whatever chunk it lands in,
-so results do not depend on the number of workers; all randomness stays in the optimizer, in
-the main process.
+sends k - 1 of them and evaluates the first itself while they work. (An idle worker's core takes
+a while to wake after its chunk is sent: the calling process, busy with its own chunk meanwhile,
+hides that.) A batch too small to give every process :data:`MIN_CHUNK_ROWS` rows is split into
+fewer chunks, and one under twice that is evaluated here alone (the refine's 19-row gradients:
+split, their round trips would cost more than the rows). Every row is evaluated the same way
+whatever chunk it lands in, so results do not depend on the number of workers; all randomness
+stays in the optimizer, in the main process.
 
 Each worker is a loop over one duplex pipe: receive a chunk, send back its values. A call costs
-two pipe messages per worker (about 0.1 ms) instead of a ``multiprocessing.Pool`` round trip
-through its task and result threads (about 3 ms on a 2-core machine, which for a 40-particle
-generation is more than the evaluation itself; see bench/plan.py).
+two pipe messages per worker instead of a ``multiprocessing.Pool`` round trip through its task
+and result threads, which for a 40-particle generation would cost more than the evaluation
+itself.
 
 Workers ignore SIGINT and SIGTERM: the main process handles them (it stops the search, saves the
 best plan and stops the workers). Workers exit when the main process is gone, however it died:
@@ -50,7 +49,7 @@ FDS_PER_WORKER = 3
 #: Descriptors kept free for everything else (the output files, Python, Pinocchio).
 RESERVED_FDS = 64
 #: Rows each process gets at least: a smaller batch is evaluated here alone (a chunk's round
-#: trip, 0.2-1 ms, costs more than evaluating so few rows beside the others).
+#: trip costs more than evaluating so few rows beside the others).
 MIN_CHUNK_ROWS = 16
 #: Seconds between two parent checks of an idle worker.
 PARENT_POLL_S = 1.0
@@ -272,8 +271,8 @@ class ParallelObjective:
     def method(self, name: str):
         """``f(X)`` evaluating ``objective.<name>(X)`` in the same workers, split the same way.
 
-        E.g. the accurate :meth:`~planner.problem.problem.PlanningProblem.fitness` of a problem whose
-        ``__call__`` is its cheaper ranking objective.
+        E.g. the accurate :meth:`~planner.problem.problem.PlanningProblem.fitness` of a problem
+        whose ``__call__`` is its cheaper ranking objective.
         """
         getattr(self.objective, name)  # an AttributeError here, not in a worker
         return functools.partial(self._evaluate, method=name)
