@@ -8,11 +8,11 @@ end-effector position (:mod:`planner.model.ik`); ``Task.target_ik`` chooses how:
 - ``"min_base_offset"``: of all IK solutions with the base at its *desired* final pose, the one
   that puts the system centre of mass nearest where it is
   (:func:`planner.model.ik.solve_ik_min_base_offset`; the momentum floor of
-  :func:`planner.model.momentum.base_offset`). On the paper's case this lowers that floor from 39 mm
-  to 22 mm and the optimum of F (paper reach) from 13.68 to 7.08 (docs/paper-notes.md).
+  :func:`planner.model.momentum.base_offset`). On the paper's case this lowers that floor from
+  39 mm to 22 mm and the optimum of F (paper reach) from 13.68 to 7.08 (docs/paper-notes.md).
 
-With ``reach = "exact"`` (the default) Theta_d is planned with the path (:mod:`planner.dynamics.reach`)
-and this IK solution is only the search's start.
+With ``reach = "exact"`` (the default) Theta_d is planned with the path
+(:mod:`planner.dynamics.reach`) and this IK solution is only the search's start.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from planner.core.ranges import DURATION_RANGE, MAX_POSITION, check_range
 from planner.model.robot import FreeFlyingRobot
 from planner.problem.limits import checked_limit, joint_limits, positive_number
 
-#: Default motion duration t_f [s]; see docs/paper-notes.md ("Duration").
+#: Default motion duration t_f [s]; see docs/paper-notes.md ("Section 4 and 6", duration t_f).
 DEFAULT_DURATION = 8.0
 #: Joint-rate and acceleration bounds of the paper eq. (6.1) [rad/s], [rad/s^2].
 PAPER_RATE_LIMIT = np.deg2rad(60.0)
@@ -36,9 +36,9 @@ PAPER_ACCELERATION_LIMIT = np.deg2rad(60.0)
 #: The ways to choose theta_d from a target position (see the module docstring).
 TARGET_IK_METHODS = ("nearest", "min_base_offset")
 #: How a plan reaches a target position: ``"exact"`` plans Theta_d with the path so that the end
-#: effector ends on the target from the base pose the plan produces (:mod:`planner.dynamics.reach`);
-#: ``"paper"`` is section 6: Theta_d by IK at the initial base pose, then the correction motion
-#: of eqs. (6.8)-(6.9).
+#: effector ends on the target from the base pose the plan produces
+#: (:mod:`planner.dynamics.reach`); ``"paper"`` is section 6: Theta_d by IK at the initial base
+#: pose, then the correction motion of eqs. (6.8)-(6.9).
 REACH_MODES = ("exact", "paper")
 
 
@@ -154,7 +154,10 @@ class Task:
                             "target_position; with target_joints theta_d is given")
 
     def joint_limits(self, robot: FreeFlyingRobot):
-        """The rate and acceleration limits of each joint: :func:`planner.problem.limits.joint_limits`."""
+        """The rate and acceleration limits of each joint.
+
+        See :func:`planner.problem.limits.joint_limits`.
+        """
         return joint_limits(self.rate_limit, self.acceleration_limit, robot)
 
     def with_robot_limits(self, robot: FreeFlyingRobot) -> "Task":
