@@ -5,8 +5,11 @@ import pytest
 
 from planner.config.assemble import build_problem
 from planner.core.numdiff import (
+    FORWARD_STEP,
     OUTPUTS,
+    LastPoint,
     central_differences,
+    difference_steps,
     fitness_gradient,
     forward_differences,
     path_jacobian,
@@ -113,3 +116,64 @@ def test_the_attitude_depends_on_the_path_not_only_its_end(paper_problem):
     y = np.concatenate([np.zeros(m), paper_problem.ik.joints])
     block = pose_jacobian(paper_problem, y).matrix[:3, :m]
     assert np.linalg.matrix_rank(block, tol=1e-8) == 3
+
+
+def test_forward_differences_with_the_value_known_evaluate_the_steps_only():
+    y = np.array([0.7, -1.3, 2.1])
+    full = forward_differences(analytic, y)
+    given = forward_differences(analytic, y, value=analytic(y[None])[0])
+    assert given.rows == 3 and full.rows == 4
+    np.testing.assert_array_equal(given.matrix, full.matrix)
+    # signed steps: backwards along the first axis, the same slope to O(h)
+    steps = difference_steps(y, FORWARD_STEP) * np.array([-1.0, 1.0, 1.0])
+    back = forward_differences(analytic, y, steps=steps)
+    np.testing.assert_allclose(back.matrix, analytic_jacobian(y), rtol=1e-5, atol=1e-6)
+
+
+def test_difference_steps_turn_inwards_at_the_upper_bound():
+    y = np.array([0.0, 1.0, 3.0])
+    h = difference_steps(y, 1e-3, floor=2.0, upper=np.array([1.0, 1.0, 10.0]))
+    np.testing.assert_array_equal(h, [2e-3, -2e-3, 3e-3])
+
+
+@pytest.mark.parametrize("method", ["central", "forward"])
+def test_last_point_computes_each_value_and_jacobian_once(method):
+    calls = []
+
+    def counted(rows):
+        calls.append(rows.shape[0])
+        return analytic(rows)
+
+    point = LastPoint(counted, method)
+    y = np.array([0.7, -1.3, 2.1])
+    for _ in range(3):
+        np.testing.assert_array_equal(point.value(y), analytic(y[None])[0])
+        np.testing.assert_allclose(point.jacobian(y), analytic_jacobian(y), rtol=1e-5,
+                                   atol=1e-6)
+    # forward: the value, then the D steps beside it; central: the value row, then 2D + 1
+    assert calls == ([1, 3] if method == "forward" else [1, 7])
+    assert point.rows == sum(calls)
+    z = y + 0.1
+    point.value(z)
+    point.value(y)  # a new point forgets the old one
+    assert calls[-2:] == [1, 1]
+
+
+def test_last_point_keeps_central_rows_inside_the_box():
+    lower, upper = np.array([-1.0, -2.0, -3.0]), np.array([0.7, 2.0, 3.0])
+
+    def inside_only(rows):
+        assert np.all((rows >= lower) & (rows <= upper))
+        return analytic(rows)
+
+    point = LastPoint(inside_only, "central", lower=lower, upper=upper)
+    np.testing.assert_allclose(point.jacobian(np.array([0.7, 0.0, -3.0])),
+                               analytic_jacobian(np.array([0.7, 0.0, -3.0])), rtol=1e-8,
+                               atol=1e-9)
+
+
+def test_jacobian_rows_are_contiguous_gradients():
+    """scipy's SLSQP reads a gradient as a contiguous array: each row handed to it must be one."""
+    y = np.array([0.7, -1.3, 2.1])
+    for jac in (central_differences(analytic, y), forward_differences(analytic, y)):
+        assert jac.matrix.flags.c_contiguous and jac.matrix[0].flags.c_contiguous

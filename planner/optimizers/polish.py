@@ -27,6 +27,8 @@ import dataclasses
 import numpy as np
 import scipy.optimize
 
+from planner.core.numdiff import difference_steps as _steps
+from planner.core.numdiff import forward_differences
 from planner.optimizers.checks import check_count, evaluate
 from planner.optimizers.result import Objective, OptimizeResult, PolishResult
 
@@ -56,9 +58,7 @@ def difference_steps(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.
     numpy.ndarray
         Shape ``(D,)``: the step along each axis; ``x + step`` lies in the box.
     """
-    width = upper - lower
-    h = _RELATIVE_STEP * np.maximum(np.abs(x), width)
-    return np.where(x + h <= upper, h, -h)
+    return _steps(x, _RELATIVE_STEP, floor=upper - lower, upper=upper)
 
 
 def polish(
@@ -120,6 +120,9 @@ def polish(
 class _BatchedGradient:
     """``x -> (f(x), forward-difference gradient)`` in one objective call of D + 1 rows.
 
+    The gradient is :func:`planner.core.numdiff.forward_differences` with the steps of
+    :func:`difference_steps`.
+
     Keeps the best row evaluated in ``best`` and stops (:class:`_Stop`) before the budget would
     be exceeded or at the first non-finite value.
     """
@@ -134,16 +137,20 @@ class _BatchedGradient:
         if self.evaluations + d + 1 > self.max_evaluations:
             raise _Stop("budget",
                         f"stopped: the evaluation budget ({self.max_evaluations}) is spent")
-        step = difference_steps(x, self.lower, self.upper)
-        rows = np.vstack([x, x + np.diag(step)])
+        jac = forward_differences(self._rows, x, steps=difference_steps(x, self.lower,
+                                                                         self.upper))
+        return float(jac.value[0]), jac.matrix[0]
+
+    def _rows(self, rows: np.ndarray) -> np.ndarray:
+        """The objective at the gradient's rows: the best kept, a non-finite value a stop."""
         values = evaluate(self.objective, rows)
-        self.evaluations += d + 1
+        self.evaluations += rows.shape[0]
         k = int(np.argmin(values))
         if values[k] < self.best["f"]:
             self.best["x"], self.best["f"] = rows[k].copy(), float(values[k])
         if not np.all(np.isfinite(values)):
             raise _Stop("non_finite", "stopped: the objective was not finite near the point")
-        return float(values[0]), (values[1:] - values[0]) / step
+        return values
 
     def count_iteration(self, _xk: np.ndarray) -> None:
         self.iterations += 1

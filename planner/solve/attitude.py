@@ -35,7 +35,7 @@ import numpy as np
 import scipy.optimize
 from threadpoolctl import threadpool_limits
 
-from planner.core.numdiff import central_differences
+from planner.core.numdiff import LastPoint
 from planner.problem.objective import attitude_degrees
 from planner.solve.refine import Refinement
 
@@ -57,31 +57,9 @@ CLEARANCE_REFINEMENT = 4
 MAX_ITERATIONS = 300
 
 
-class _Point:
-    """A function's value and central-difference Jacobian at the last point asked, each once."""
-
-    def __init__(self, function, bounds=None):
-        self.function, self.rows, self.bounds = function, 0, bounds
-        self.values, self.jacobians = {}, {}
-
-    def value(self, y: np.ndarray) -> np.ndarray:
-        """The function at y (one row)."""
-        key = y.tobytes()
-        if key not in self.values:
-            self.values = {key: self.function(y[None])[0]}
-            self.rows += 1
-        return self.values[key]
-
-    def jacobian(self, y: np.ndarray) -> np.ndarray:
-        """Its Jacobian at y, one batch of 2D + 1 rows (none outside ``bounds``)."""
-        key = y.tobytes()
-        if key not in self.jacobians:
-            box = (None, None) if self.bounds is None else (self.bounds.lb, self.bounds.ub)
-            jac = central_differences(self.function, y, lower=box[0], upper=box[1])
-            self.jacobians = {key: jac.matrix}
-            self.values = {key: jac.value}
-            self.rows += jac.rows
-        return self.jacobians[key]
+def _point(function, bounds) -> LastPoint:
+    """``function``'s value and central-difference Jacobian at the last point, inside bounds."""
+    return LastPoint(function, "central", lower=bounds.lb, upper=bounds.ub)
 
 
 def _path_constraints(problem, start=None):
@@ -144,7 +122,7 @@ def _minimize(objective, gradient, y0, bounds, constraints, ftol: float,
             options={"maxiter": maxiter, "ftol": ftol}).x
 
 
-def _constraints(rollout: _Point, path: _Point, attitude_scale=None) -> list:
+def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None) -> list:
     """The constraints: end effector on target (in cm), the path's limits and clearance.
 
     With ``attitude_scale`` s also the box ``|dq_i| <= s / sqrt(3)`` (inside ``||dq|| <= s``),
@@ -166,7 +144,7 @@ def _constraints(rollout: _Point, path: _Point, attitude_scale=None) -> list:
     return out
 
 
-def _least_attitude(y0, bounds, rollout: _Point, path: _Point):
+def _least_attitude(y0, bounds, rollout: LastPoint, path: LastPoint):
     """Phase 1: minimize ``(||dq|| / ATTITUDE_UNIT)^2`` subject to reach, limits, clearance."""
     def objective(y):
         return float(rollout.value(y)[1:4] @ rollout.value(y)[1:4]) / ATTITUDE_UNIT ** 2
@@ -176,7 +154,7 @@ def _least_attitude(y0, bounds, rollout: _Point, path: _Point):
     return _minimize(objective, gradient, y0, bounds, _constraints(rollout, path), 1e-12)
 
 
-def _least_rest(y0, bounds, scale: float, rollout: _Point, path: _Point):
+def _least_rest(y0, bounds, scale: float, rollout: LastPoint, path: LastPoint):
     """Phase 2: minimize the rest of F subject to ``||dq|| <= scale`` and the others."""
     return _minimize(lambda y: rollout.value(y)[0], lambda y: rollout.jacobian(y)[0], y0,
                      bounds, _constraints(rollout, path, scale), 1e-10, REST_ITERATIONS)
@@ -198,9 +176,9 @@ def least_attitude(problem, shape, theta_final) -> np.ndarray:
     ``python -m bench.branches``); the stage itself is :func:`attitude_first`.
     """
     bounds = _bounds(problem)
-    rollout = _Point(_rollout_function(problem), bounds)
+    rollout = _point(_rollout_function(problem), bounds)
     y0 = np.clip(np.concatenate([shape, theta_final]), bounds.lb, bounds.ub)
-    y = _least_attitude(y0, bounds, rollout, _Point(_path_constraints(problem), bounds))
+    y = _least_attitude(y0, bounds, rollout, _point(_path_constraints(problem), bounds))
     return _on_target(problem, y, rollout)
 
 
@@ -226,7 +204,7 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
     """
     m = problem.shape_dimension
     bounds = _bounds(problem)
-    rollout = _Point(_rollout_function(problem), bounds)
+    rollout = _point(_rollout_function(problem), bounds)
     given = np.concatenate([shape, theta_final])
     starts = {"swarm": given}
     paper = None if problem.ik is None else np.concatenate([problem.trajectory.neutral_shape(),
@@ -236,10 +214,10 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
     scale = np.sin(np.radians(tolerance_deg) / 4.0)  # half the tolerance: a margin
     rows = 0
     ranked = [_rank(problem, "none", given, tolerance_deg, rollout,
-                    _Point(_path_constraints(problem, given), bounds))]
+                    _point(_path_constraints(problem, given), bounds))]
     for name, y0 in starts.items():
         y0 = np.clip(y0, bounds.lb, bounds.ub)
-        path = _Point(_path_constraints(problem, y0), bounds)
+        path = _point(_path_constraints(problem, y0), bounds)
         y = _least_attitude(y0, bounds, rollout, path)
         candidates = [y]
         if np.linalg.norm(rollout.value(y)[1:4]) <= scale and path.value(y).min() >= 0.0:
@@ -251,7 +229,7 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
                       float(ranked[0][5]))
 
 
-def _rank(problem, name, y, tolerance_deg, rollout: _Point, path: _Point) -> tuple:
+def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint) -> tuple:
     """``(tier, objective or attitude, name, y, miss, F)`` of a result, put on target.
 
     Tier 0: every constraint met (ranked by the rest of F); 1: on target, within the limits
@@ -269,12 +247,12 @@ def _rank(problem, name, y, tolerance_deg, rollout: _Point, path: _Point) -> tup
     return (tier, rest if tier == 0 else degrees, name, y, miss, float(ev.fitness[0]))
 
 
-def _on_target(problem, y, rollout: _Point, steps: int = 3):
+def _on_target(problem, y, rollout: LastPoint, steps: int = 3):
     """Least-change Gauss-Newton steps on Theta_d until the end effector is within tolerance.
 
     SLSQP ends within ~1e-8 m; the reach tolerance is 1e-9 m. The minimum-norm step keeps
-    Theta_d where it was (the reach iteration of :mod:`planner.dynamics.reach` may move it along the
-    arm's self-motion, and the attitude with it).
+    Theta_d where it was (the reach iteration of :mod:`planner.dynamics.reach` may move it
+    along the arm's self-motion, and the attitude with it).
     """
     m = problem.shape_dimension
     for _ in range(steps):

@@ -1,24 +1,25 @@
 """The local stage of exact reach: SLSQP on (path shape, Theta_d) with the target as a constraint.
 
-The swarm searches the decision vector ``(b, z)``, whose seed ``z`` the reach iteration turns
-into a Theta_d on the target (:mod:`planner.dynamics.reach`). Near an optimum it is cheaper and sharper
+The swarm searches the decision vector ``(b, z)``, whose seed ``z`` the reach iteration turns into
+a Theta_d on the target (:mod:`planner.dynamics.reach`). Near an optimum it is cheaper and sharper
 to drop the inner iteration and let a constrained local solver move the path shape ``b`` and
 Theta_d together: minimize F(b, Theta_d) subject to ``ee(b, Theta_d) = target`` (three equality
-constraints; the end effector is measured from the base pose the rollout gives), inside the
-search box and the joint limits. scipy's SLSQP does it with gradients by batched forward
-differences (one rollout batch of D + 1 rows per gradient of F and of the constraint).
+constraints; the end effector is measured from the base pose the rollout gives), inside the search
+box and the joint limits. scipy's SLSQP does it with gradients by batched forward differences
+(:mod:`planner.core.numdiff`: one rollout batch of D rows beside the point per Jacobian of F and of
+the constraint).
 
 SLSQP runs on the swarm's ranking rollout (``PlanningProblem.ranking_problem``: 8 Magnus steps
 instead of 28, F within about 2e-4 of the accurate one) and stops at an absolute change of F of
-:data:`F_TOLERANCE`; :func:`planner.dynamics.reach.settle_reach` then puts the end effector on the target
-to ``reach_tolerance`` on the accurate rollout (1-5 rollouts, Theta_d moves by the residual
+:data:`F_TOLERANCE`; :func:`planner.dynamics.reach.settle_reach` then puts the end effector on the
+target to ``reach_tolerance`` on the accurate rollout (1-5 rollouts, Theta_d moves by the residual
 only) and the plan is scored there. docs/paper-notes.md, "Exact reach", has the measurements.
 
-It starts from the swarm's best plan (at most :data:`SWARM_START_ITERATIONS`: the swarm has
-found the basin, SLSQP polishes) and from the paper's own start (b = 0, Theta_d the IK solution
-nearest Theta_0, base held; at most :data:`PAPER_START_ITERATIONS`): the two are often in
-different basins (paper case without clearance: 12.18 from the swarm's, 12.03 from the
-paper's), and the best plan that reaches is kept. Deterministic: no random numbers.
+It starts from the swarm's best plan (at most :data:`SWARM_START_ITERATIONS`: the swarm has found
+the basin, SLSQP polishes) and from the paper's own start (b = 0, Theta_d the IK solution nearest
+Theta_0, base held; at most :data:`PAPER_START_ITERATIONS`): the two are often in different basins
+(paper case without clearance: 12.18 from the swarm's, 12.03 from the paper's), and the best plan
+that reaches is kept. Deterministic: no random numbers.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import numpy as np
 import scipy.optimize
 from threadpoolctl import threadpool_limits
 
+from planner.core.numdiff import FORWARD_STEP, LastPoint, forward_differences
 from planner.dynamics.reach import settle_reach
 
 #: SLSQP iterations from the swarm's best plan at most.
@@ -38,8 +40,6 @@ SWARM_START_ITERATIONS = 10
 PAPER_START_ITERATIONS = 100
 #: SLSQP's stopping tolerance on the change of F (absolute; F is about 12 on the paper case).
 F_TOLERANCE = 1e-9
-#: Relative forward-difference step (of max(|y|, 1)).
-DIFFERENCE_STEP = 1e-7
 
 
 @dataclass(frozen=True)
@@ -72,40 +72,6 @@ class Refinement:
     evaluations: int
     start: str
     start_fitness: float | None = None
-
-
-class _Cached:
-    """F, the constraint and their forward-difference Jacobians, once per point, when asked.
-
-    ``values(Y) -> (P, 4)`` is :meth:`PlanningProblem.path_values` of the ranking problem (or a
-    worker pool of it): F less its reach term (the equality constraint replaces it), then the
-    constraint. ``single`` evaluates the lone points of SLSQP's line search in this process (a
-    round trip to a worker costs more than the row; the values are the same either way).
-    """
-
-    def __init__(self, values, single):
-        self.values_of, self.single, self.evaluations = values, single, 0
-        self.points, self.slopes = {}, {}
-
-    def value(self, y: np.ndarray):
-        """``(F, constraint)`` at y."""
-        key = y.tobytes()
-        if key not in self.points:
-            v = self.single(y[None])[0]
-            self.evaluations += 1
-            self.points = {key: (v[0], v[1:])}
-        return self.points[key]
-
-    def slope(self, y: np.ndarray):
-        """``(grad F, constraint Jacobian)`` at y, by forward differences in one batch."""
-        key = y.tobytes()
-        if key not in self.slopes:
-            f0, c0 = self.value(y)
-            h = DIFFERENCE_STEP * np.maximum(np.abs(y), 1.0)
-            v = self.values_of(y + np.diag(h))
-            self.evaluations += y.size
-            self.slopes = {key: ((v[:, 0] - f0) / h, ((v[:, 1:] - c0) / h[:, None]).T)}
-        return self.slopes[key]
 
 
 #: How far inside its limit the refine keeps each peak bound (relative): an active bound ended
@@ -145,9 +111,8 @@ class _Limits:
         return self._margins(y[None])[0]
 
     def slope(self, y: np.ndarray) -> np.ndarray:
-        """Their Jacobian (2n, D) by forward differences."""
-        h = DIFFERENCE_STEP * np.maximum(np.abs(y), 1.0)
-        return ((self._margins(y + np.diag(h)) - self.margins(y)) / h[:, None]).T
+        """Their Jacobian (2n, D) by forward differences (one batch of D rows)."""
+        return forward_differences(self._margins, y, FORWARD_STEP, value=self.margins(y)).matrix
 
 
 def refine(problem, shape, theta_final, fitness: float, values=None, paper=None) -> Refinement:
@@ -201,17 +166,21 @@ def _start(problem, name: str, y0, iterations: int, values=None) -> Refinement:
     box = problem.trajectory.shape_box(problem.search_bound)  # the family's search box
     bounds = scipy.optimize.Bounds(np.concatenate([box[0], lo_j]), np.concatenate([box[1], hi_j]))
     limits = _Limits(problem)
+    # F less its reach term (the equality constraint replaces it), then the constraint, of
+    # PlanningProblem.path_values of the ranking problem (or a worker pool of it); the lone
+    # points of SLSQP's line search are evaluated in this process (a round trip to a worker
+    # costs more than the row; the values are the same either way)
     single = problem.ranking_problem.path_values
-    cached = _Cached(single if values is None else values, single)
+    cached = LastPoint(single if values is None else values, "forward", single=single)
     y0 = np.clip(np.asarray(y0, dtype=float), bounds.lb, bounds.ub)
     # one BLAS thread: SLSQP's path (and so the plan) must not depend on the machine's thread
     # settings (a Dask worker runs with one, a shell with all cores)
     with np.errstate(all="ignore"), threadpool_limits(limits=1, user_api="blas"):
         found = scipy.optimize.minimize(
-            lambda y: cached.value(y)[0], y0, jac=lambda y: cached.slope(y)[0],
+            lambda y: cached.value(y)[0], y0, jac=lambda y: cached.jacobian(y)[0],
             method="SLSQP", bounds=bounds,
-            constraints=[{"type": "eq", "fun": lambda y: cached.value(y)[1],
-                          "jac": lambda y: cached.slope(y)[1]},
+            constraints=[{"type": "eq", "fun": lambda y: cached.value(y)[1:],
+                          "jac": lambda y: cached.jacobian(y)[1:]},
                          {"type": "ineq", "fun": limits.margins, "jac": limits.slope}],
             options={"maxiter": iterations, "ftol": F_TOLERANCE})
     shape_found, theta, rollouts = _settled(problem, found.x, lo_j, hi_j)
@@ -219,7 +188,7 @@ def _start(problem, name: str, y0, iterations: int, values=None) -> Refinement:
     f, miss = float(ev.fitness[0]), float(ev.reach_miss[0])
     if not (np.isfinite(f) and miss <= problem.reach_tolerance):
         f = np.inf
-    return Refinement(shape_found, theta, f, miss, cached.evaluations + rollouts, name)
+    return Refinement(shape_found, theta, f, miss, cached.rows + rollouts, name)
 
 
 def _settled(problem, y, lower, upper):
