@@ -1,4 +1,4 @@
-"""Tests of planner.export.formats: resampled points are the trajectory family at the sample times."""
+"""Tests of planner.export.formats: resampled points are the trajectory family at its times."""
 
 import csv
 import json
@@ -235,3 +235,21 @@ def test_bad_segments_are_one_error_line(result, tmp_path, capfd):
     assert export.main([str(path), "--out", str(tmp_path / "x.csv")]) == 2
     err = capfd.readouterr().err
     assert err.startswith("error: ") and "'joint_final'" in err and err.count("\n") == 1
+
+
+def test_the_result_reads_back_as_the_outcomes_segments(result):
+    """The export rebuilds the outcome's own Segment type: one per ``segments`` entry, each
+    with the kind, start, end joints and coefficients the document wrote."""
+    from planner.export.formats import trajectory_from_result
+    from planner.results.outcome import Segment
+
+    doc = two_segments(json.loads((result / "result.json").read_text()))
+    read = trajectory_from_result(doc)
+    assert [type(s) for s in read] == [Segment, Segment]
+    for seg, entry in zip(read, doc["segments"]):
+        assert seg.kind == entry.get("kind", "plan")
+        assert seg.start_time == entry["start_time"]
+        assert seg.trajectory.duration == entry["duration"]
+        np.testing.assert_array_equal(seg.shape, entry["coefficients_normalized"])
+        np.testing.assert_array_equal(seg.theta_final, entry["joint_final"])
+        np.testing.assert_array_equal(seg.trajectory.theta_initial, entry["joint_initial"])

@@ -15,8 +15,8 @@ plan has several), never by interpolating the samples stored in the file. Two fo
 The times are ``k / rate`` rounded to whole nanoseconds (plus t_f if it is not on that grid), and
 the trajectory is evaluated at exactly those times, so ``time_from_start`` is exact.
 
-The base pose comes from a rollout (:func:`planner.dynamics.rollout.rollout` with ``record``) of each
-segment on ``ceil(duration * rate)`` Magnus steps of the plan's order, from where the segment
+The base pose comes from a rollout (:func:`planner.dynamics.rollout.rollout` with ``record``) of
+each segment on ``ceil(duration * rate)`` Magnus steps of the plan's order, from where the segment
 before left the base; when the rate does not divide the duration, the pose between two step
 boundaries is interpolated on SE(3) (geodesic, ``exp6``/``log6``).
 
@@ -42,7 +42,8 @@ from planner.core.io import atomic_write_text, read_bytes
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from planner.dynamics.rollout import Discretization, rollout
 from planner.model.robot import DEFAULT_EE_FRAME, load_robot
-from planner.paths.family import TrajectoryFamily, family_from_description
+from planner.paths.family import family_from_description
+from planner.paths.segment import PLAN, Segment
 
 FORMATS = ("csv", "jtraj")
 #: Sampling rate of ``planner.cli.solve --export`` [Hz].
@@ -91,31 +92,22 @@ def _field(doc: dict, key: str):
         raise ExportError(f"result file has no '{key}' field (is it a planner result.json?)")
 
 
-@dataclass(frozen=True, eq=False)
-class Piece:
-    """One motion segment: the member ``x`` of ``family``, started at ``start_time`` [s]."""
-
-    family: TrajectoryFamily
-    x: np.ndarray
-    start_time: float
-
-
 def trajectory_from_result(doc: dict) -> list:
-    """The plan's motion as :class:`Piece` s, read from ``result.json``.
+    """The plan's motion as :class:`~planner.paths.segment.Segment` s, read from ``result.json``.
 
     The one place that knows how a result names its trajectory: the family of
     ``trajectory_family`` (the paper's when absent, :mod:`planner.paths.family`), rebuilt from
     ``joint_lower``, ``joint_upper``
     and, per segment of ``segments`` (when the result has them: the plan, then e.g. the paper's
     end-effector correction), ``joint_initial``, ``joint_final``, ``duration``,
-    ``coefficients_normalized`` and ``start_time``; without ``segments``, from the top-level
-    fields of the same names (one segment from t = 0).
+    ``coefficients_normalized``, ``start_time`` and ``kind``; without ``segments``, from the
+    top-level fields of the same names (one segment from t = 0).
     """
     segments = doc.get("segments") or [dict(doc, start_time=0.0)]
     try:
         lower, upper = (np.asarray(_field(doc, k), dtype=float) for k in ("joint_lower",
                                                                           "joint_upper"))
-        pieces = []
+        motions = []
         for seg in segments:
             family = family_from_description(
                 doc.get("trajectory_family"),
@@ -126,12 +118,13 @@ def trajectory_from_result(doc: dict) -> list:
             if x.size != family.dimension or not np.all(np.isfinite(x)):
                 raise ExportError(f"coefficients_normalized must be {family.dimension} finite "
                                   "numbers")
-            pieces.append(Piece(family, x, float(seg.get("start_time", 0.0))))
+            motions.append(Segment(family, x, family.theta_final,
+                                   float(seg.get("start_time", 0.0)), seg.get("kind", PLAN)))
     except ExportError:
         raise
     except (TypeError, ValueError, AttributeError, PlannerError) as exc:
         raise ExportError(f"result file has malformed trajectory fields: {exc}") from None
-    return pieces
+    return motions
 
 
 def sample_times(duration: float, rate: float) -> np.ndarray:
@@ -148,15 +141,16 @@ def sample_times(duration: float, rate: float) -> np.ndarray:
     return ns if ns[-1] == end else np.append(ns, end)
 
 
-def _piece_poses(robot, piece: Piece, rot0, pos0, local: np.ndarray, rate: float, order: int):
-    """Base rotations (T, 3, 3) and positions (T, 3) along one piece at local times [s].
+def _segment_poses(robot, segment: Segment, rot0, pos0, local: np.ndarray, rate: float,
+                   order: int):
+    """Base rotations (T, 3, 3) and positions (T, 3) along one segment at local times [s].
 
     A rollout on ``ceil(duration * rate)`` steps, then SE(3) geodesics between step boundaries.
     """
-    family = piece.family
+    family = segment.trajectory
     steps = max(int(math.ceil(family.duration * rate - 1e-9)), 1)
-    motion = rollout(robot, family, piece.x[None], rot0, pos0, Discretization(steps, order),
-                     record=True)
+    motion = rollout(robot, family, segment.shape[None], rot0, pos0,
+                     Discretization(steps, order), record=True)
     rot, pos = motion.rotation[0], motion.position[0]
     h = family.duration / steps
     out_rot, out_pos = np.empty((local.size, 3, 3)), np.empty((local.size, 3))
@@ -179,9 +173,9 @@ def resample(doc: dict, rate: float, robot=None) -> Samples:
     not given.
     """
     rate = float(rate)
-    pieces = trajectory_from_result(doc)
-    ns = sample_times(pieces[-1].start_time + pieces[-1].family.duration, rate)
-    starts = np.array([round(p.start_time * 1e9) for p in pieces], dtype=np.int64)
+    motions = trajectory_from_result(doc)
+    ns = sample_times(motions[-1].start_time + motions[-1].trajectory.duration, rate)
+    starts = np.array([round(segment.start_time * 1e9) for segment in motions], dtype=np.int64)
     which = np.searchsorted(starts, ns, side="right") - 1
     if robot is None:
         robot = load_robot(_field(doc, "robot"), doc.get("ee_frame", DEFAULT_EE_FRAME))
@@ -189,16 +183,16 @@ def resample(doc: dict, rate: float, robot=None) -> Samples:
     rot = quaternion_wxyz_to_rotation(np.asarray(base["quaternion_wxyz"], float))
     pos = np.asarray(base["position"], float)
     order = int(doc.get("rollout", {}).get("order", 6))
-    n = pieces[0].family.n_joints
+    n = motions[0].trajectory.n_joints
     theta, rates, acc = (np.empty((ns.size, n)) for _ in range(3))
     base_rot, base_pos = np.empty((ns.size, 3, 3)), np.empty((ns.size, 3))
-    for k, piece in enumerate(pieces):
+    for k, segment in enumerate(motions):
         sel = which == k
         local = (ns[sel] - starts[k]) / 1e9
-        theta[sel], rates[sel], acc[sel] = (a[0] for a in piece.family.evaluate(
-            piece.x, local, derivatives=2))
-        base_rot[sel], base_pos[sel], rot, pos = _piece_poses(robot, piece, rot, pos, local,
-                                                              rate, order)
+        theta[sel], rates[sel], acc[sel] = (a[0] for a in segment.trajectory.evaluate(
+            segment.shape, local, derivatives=2))
+        base_rot[sel], base_pos[sel], rot, pos = _segment_poses(robot, segment, rot, pos,
+                                                                local, rate, order)
     return Samples(joint_names=list(_field(doc, "joint_names")), nanoseconds=ns, t=ns / 1e9,
                    positions=theta, velocities=rates, accelerations=acc,
                    base_position=base_pos,
@@ -246,7 +240,7 @@ def export_text(samples: Samples, fmt: str) -> str:
 
 
 def write_exports(doc: dict, folder, rate: float = DEFAULT_RATE, robot=None) -> list:
-    """Write both formats next to result.json (``planner.cli.solve --export``); return the paths."""
+    """Write both formats next to result.json (``planner.cli.solve --export``); return paths."""
     samples = resample(doc, rate, robot)
     return [atomic_write_text(Path(folder) / name, export_text(samples, fmt))
             for fmt, name in EXPORT_NAMES.items()]

@@ -3,8 +3,8 @@
 With exact reach (the default) the motion is one segment that ends on the target. With
 ``reach = "paper"`` it is the paper's section 6: the planned motion to Theta_d (IK at the initial
 base pose), then the end-effector correction of eqs. (6.8)-(6.9) as a second segment of the same
-duration (:mod:`planner.solve.correction`). The outcome reports the state at the end of *everything*
-the user executes: the final base pose and its errors, F and its terms, the peak base
+duration (:mod:`planner.solve.correction`). The outcome reports the state at the end of
+*everything* the user executes: the final base pose and its errors, F and its terms, the peak base
 disturbance along the way, and how far the end effector ends from the target.
 """
 
@@ -19,7 +19,7 @@ import pinocchio as pin
 from planner.core.errors import TaskError, UnreachableTargetError
 from planner.core.lie import rotation_to_quaternion_wxyz
 from planner.dynamics.rollout import Discretization, rollout
-from planner.paths.family import TrajectoryFamily
+from planner.paths.segment import CORRECTION, PLAN, Segment
 from planner.problem.limits import check_limits
 from planner.problem.objective import attitude_degrees, combine, quaternion_error
 from planner.solve.correction import correct_end_effector
@@ -28,31 +28,6 @@ from planner.solve.correction import correct_end_effector
 TRAJECTORY_INTERVALS = 200
 #: A plan whose end effector ends farther than this from the target has not reached it [m].
 REACHED_TOLERANCE = 1e-6
-
-
-@dataclass(frozen=True, eq=False)
-class Segment:
-    """One motion of a plan: a member of a trajectory family, started at ``start_time``.
-
-    Attributes
-    ----------
-    trajectory : TrajectoryFamily
-        The family (its duration is the segment's).
-    shape : ndarray (m,)
-        Path-shape coefficients of the member.
-    theta_final : ndarray (n,)
-        Joint angles at the segment's end [rad].
-    start_time : float
-        When the segment starts [s].
-    kind : str
-        ``"plan"`` or ``"correction"``.
-    """
-
-    trajectory: TrajectoryFamily
-    shape: np.ndarray
-    theta_final: np.ndarray
-    start_time: float
-    kind: str
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,7 +120,7 @@ def plan_segments(plan, ev=None) -> tuple:
     shape = plan.x[:problem.shape_dimension]
     ev = plan.evaluation() if ev is None else ev
     theta_d = np.array(ev.theta_final[0])
-    first = Segment(problem.trajectory, shape, theta_d, 0.0, "plan")
+    first = Segment(problem.trajectory, shape, theta_d, 0.0, PLAN)
     if problem.exact_reach:
         return (first,), None
     try:
@@ -155,7 +130,7 @@ def plan_segments(plan, ev=None) -> tuple:
         # a plan that throws the base far away (e.g. absurd --coefficients): no correction
         return (first,), {"failed": str(exc)}
     move = problem.trajectory.with_endpoints(theta_d, corr.joints)
-    second = Segment(move, move.neutral_shape(), corr.joints, task.duration, "correction")
+    second = Segment(move, move.neutral_shape(), corr.joints, task.duration, CORRECTION)
     return (first, second), {"joints": corr.joints.tolist(), "iterations": corr.iterations}
 
 
