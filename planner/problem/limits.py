@@ -110,6 +110,36 @@ def bound_excess(trajectory, shape, theta_final, rate_limit, acceleration_limit)
                                   theta_final=theta_final)
 
 
+#: How far inside its limit a local stage keeps each provable peak bound (relative), in SLSQP's
+#: inequality constraints (:func:`peak_slack`): SLSQP ends on an active constraint to its own
+#: tolerance, and the reach's settling then moves Theta_d by the residual miss (the refine's
+#: :func:`planner.dynamics.reach.settle_reach`, the attitude stage's Gauss-Newton steps; both
+#: ~1e-8 m). Without a margin an active bound ended 1e-8 over its limit (the paper case at 4 s),
+#: which :data:`LIMIT_TOLERANCE` (1e-9) does not accept; 1e-6 is a hundred times that and
+#: gives up a millionth of each limit. It is a margin on the bound, not a tolerance: whether a
+#: plan is within its limits is ``peak_slack(..., margin=0) >= 0``.
+SLSQP_LIMIT_MARGIN = 1e-6
+
+
+def peak_slack(trajectory, shape, theta_final, rate_limit, acceleration_limit,
+               margin: float = SLSQP_LIMIT_MARGIN) -> np.ndarray:
+    """``limit (1 - margin) - bound`` (P, 2n) of rows: the rates [rad/s], then the accelerations.
+
+    The one way the local stages (:mod:`planner.solve.refine`, :mod:`planner.solve.attitude`)
+    put the joint limits into SLSQP: ``>= 0`` as inequality constraints. The bounds are
+    :meth:`planner.paths.family.TrajectoryFamily.peak_derivative_bounds`, which hold at every t,
+    so a plan that keeps them is within its limits everywhere, and they need no rollout (a
+    Jacobian is a cheap batch). F's rate and acceleration terms are penalties, which SLSQP
+    trades against the rest of F when that pays (the UR5 with 2 generations ended 6e-5 rad/s
+    over its rate limit between samples when they were the only bound).
+    """
+    n = trajectory.n_joints
+    limits = np.concatenate([np.broadcast_to(rate_limit, n),
+                             np.broadcast_to(acceleration_limit, n)]) * (1.0 - margin)
+    rate, acc = trajectory.peak_derivative_bounds(shape, theta_final)
+    return limits - np.concatenate([rate, acc], axis=1)
+
+
 def _refined_peaks(trajectory, x, theta_final, t, values, order: int, iterations: int = 60):
     """Peak |derivative ``order``| per joint: the grid maximum refined by golden section.
 
@@ -212,7 +242,7 @@ class LimitCheck:
 
 def check_limits(segments, rate_limit, acceleration_limit,
                  samples: int = PEAK_SAMPLES) -> LimitCheck:
-    """Peaks of the motion ``segments`` (:class:`planner.results.outcome.Segment`) against the limits.
+    """Peaks of the motion ``segments`` (:class:`planner.paths.segment.Segment`) vs. the limits.
 
     Each segment's family is re-evaluated at ``samples`` uniform times and each joint's grid
     maximum is refined between samples; the bounds are the segments' provable peak bounds.

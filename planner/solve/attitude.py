@@ -8,7 +8,8 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
 1. minimize ``||dq(y)||^2`` (dq the vector part of the error quaternion of eq. (3.15), so
    ``||dq|| = sin(phi / 2)`` for a final attitude change phi) subject to the end effector on
    the target (3 equalities: exact reach), ``|theta_dot|, |theta_ddot| <= limits`` (per joint,
-   the family's provable peak bound, with a relative margin :data:`LIMIT_MARGIN`), every
+   the family's provable peak bound kept a relative
+   :data:`~planner.problem.limits.SLSQP_LIMIT_MARGIN` inside, as in the refine), every
    checked pair of bodies at least its clearance threshold apart at each time of the
    clearance term's grid refined :data:`CLEARANCE_REFINEMENT` times (proxy distances; a pair
    the start plan already brings closer must come no closer than it does there) and y in the
@@ -36,11 +37,15 @@ import scipy.optimize
 from threadpoolctl import threadpool_limits
 
 from planner.core.numdiff import LastPoint
+from planner.problem.limits import peak_slack
 from planner.problem.objective import attitude_degrees
 from planner.solve.refine import Refinement
 
-#: Relative slack on the limits the constraints keep (rounding).
-LIMIT_MARGIN = 1e-3
+#: How far a result's clearance constraints may end below zero and the result still rank as
+#: clear (in units of the clearance threshold, as the constraints are): a tolerance of the
+#: ranking, not a margin the constraints keep (the limits need none: a result is within them
+#: when its bounds are, ``peak_slack(..., margin=0) >= 0``).
+CLEARANCE_TOLERANCE = 1e-3
 #: Unit of the end-effector equality constraints [m] (1 cm: residuals of order 1).
 EE_SCALE = 1e-2
 #: Unit of ||dq|| in the least-attitude objective (measured: 1e-3 converges in ~30 SLSQP
@@ -66,9 +71,9 @@ def _path_constraints(problem, start=None):
     """``g(Y) (P, c) >= 0``: the rate/acceleration limits and the clearance of rows Y.
 
     The limits are kept by the family's provable peak bounds
-    (:meth:`~planner.paths.family.TrajectoryFamily.peak_derivative_bounds`, as in
-    :mod:`planner.solve.refine`): they hold at every t, so F's rate and acceleration terms (the
-    excess of the same bounds) are zero on a feasible plan. The clearance is sampled on the
+    (:func:`planner.problem.limits.peak_slack`, as in :mod:`planner.solve.refine`; the first
+    2n columns): they hold at every t, so F's rate and acceleration terms (the excess of the
+    same bounds) are zero on a feasible plan. The clearance is sampled on the
     clearance term's grid with each interval split in :data:`CLEARANCE_REFINEMENT` (125
     times for the term's 32): measured on the paper case, on the 32 samples alone SLSQP swung
     link6 7.5 mm into the satellite between two of them (coal).
@@ -78,7 +83,6 @@ def _path_constraints(problem, start=None):
     """
     m = problem.shape_dimension
     family, task = problem.trajectory, problem.task
-    slack = 1.0 - LIMIT_MARGIN
     term, thresholds = problem.clearance_term, problem.clearance_thresholds
     if term is not None:
         term = dataclasses.replace(
@@ -88,8 +92,8 @@ def _path_constraints(problem, start=None):
         thresholds = np.minimum(thresholds, along)
 
     def g(rows):
-        rate, acc = family.peak_derivative_bounds(rows[:, :m], rows[:, m:])
-        out = [slack - rate / task.rate_limit, slack - acc / task.acceleration_limit]
+        out = [peak_slack(family, rows[:, :m], rows[:, m:], task.rate_limit,
+                          task.acceleration_limit)]
         if term is not None:
             d = term.distances(family, rows[:, :m], rows[:, m:])
             out.append(((d[:, 1:] - thresholds) / max(term.clearance, 1e-3)).reshape(len(d), -1))
@@ -239,12 +243,22 @@ def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint) 
     y = _on_target(problem, y, rollout)
     ev = problem.evaluate_path(y[None, :m], y[None, m:])
     miss, degrees = float(ev.reach_miss[0]), float(attitude_degrees(ev.terms["attitude"][0]))
-    admissible = miss <= problem.reach_tolerance and path.function(y[None]).min() >= -LIMIT_MARGIN
+    admissible = miss <= problem.reach_tolerance and _within(problem, y, path)
     tier = 2 - int(admissible) - int(admissible and degrees <= tolerance_deg)
     rest = float(rollout.value(y)[0])
     if not (np.isfinite(rest) and np.isfinite(degrees)):
         return (3, np.inf, name, y, miss, np.inf)
     return (tier, rest if tier == 0 else degrees, name, y, miss, float(ev.fitness[0]))
+
+
+def _within(problem, y, path: LastPoint) -> bool:
+    """Whether y is within its limits (bounds <= limits) and clear to CLEARANCE_TOLERANCE."""
+    m, n, task = problem.shape_dimension, problem.robot.n_joints, problem.task
+    slack = peak_slack(problem.trajectory, y[None, :m], y[None, m:], task.rate_limit,
+                       task.acceleration_limit, margin=0.0)
+    clearance = path.function(y[None])[0, 2 * n:]
+    return bool(slack.min() >= 0.0 and (clearance.size == 0
+                                        or clearance.min() >= -CLEARANCE_TOLERANCE))
 
 
 def _on_target(problem, y, rollout: LastPoint, steps: int = 3):

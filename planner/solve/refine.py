@@ -32,6 +32,7 @@ from threadpoolctl import threadpool_limits
 
 from planner.core.numdiff import FORWARD_STEP, LastPoint, forward_differences
 from planner.dynamics.reach import settle_reach
+from planner.problem.limits import peak_slack
 
 #: SLSQP iterations from the swarm's best plan at most.
 SWARM_START_ITERATIONS = 10
@@ -74,40 +75,19 @@ class Refinement:
     start_fitness: float | None = None
 
 
-#: How far inside its limit the refine keeps each peak bound (relative): an active bound ended
-#: 1e-8 over its limit after SLSQP and the reach's settling (the paper case at 4 s), which the
-#: saved plan's check (planner.problem.limits.LIMIT_TOLERANCE, 1e-9) does not prove within.
-LIMIT_MARGIN = 1e-6
-
-
 class _Limits:
-    """The joint limits as inequality constraints: limit less the provable peak bound, >= 0.
-
-    F's rate and acceleration terms are penalties, which SLSQP trades against the rest of F
-    when that pays (measured before they were bounds: the UR5 with 2 generations ended 6e-5
-    rad/s over its rate limit between samples). As constraints, the bounds of
-    :meth:`planner.paths.family.TrajectoryFamily.peak_derivative_bounds` hold at every t, so a
-    plan that keeps them is within its limits everywhere; they need no rollout (the Jacobian is
-    a cheap batch).
-    """
+    """The joint limits as inequality constraints (:func:`planner.problem.limits.peak_slack`)."""
 
     def __init__(self, problem):
         self.problem = problem
-        task = problem.task
-        limits = np.concatenate([np.broadcast_to(task.rate_limit, problem.robot.n_joints),
-                                 np.broadcast_to(task.acceleration_limit,
-                                                 problem.robot.n_joints)])
-        # SLSQP ends on an active constraint to its own tolerance, and settle_reach then moves
-        # Theta_d by the residual miss: keep the bounds a relative LIMIT_MARGIN inside
-        self.limits = limits * (1.0 - LIMIT_MARGIN)
 
     def _margins(self, y: np.ndarray) -> np.ndarray:
-        m = self.problem.shape_dimension
-        rate, acc = self.problem.trajectory.peak_derivative_bounds(y[:, :m], y[:, m:])
-        return self.limits - np.concatenate([rate, acc], axis=1)
+        m, task = self.problem.shape_dimension, self.problem.task
+        return peak_slack(self.problem.trajectory, y[:, :m], y[:, m:], task.rate_limit,
+                          task.acceleration_limit)
 
     def margins(self, y: np.ndarray) -> np.ndarray:
-        """``limit - bound`` (2n,) at y: rates, then accelerations."""
+        """``limit (1 - margin) - bound`` (2n,) at y: rates, then accelerations."""
         return self._margins(y[None])[0]
 
     def slope(self, y: np.ndarray) -> np.ndarray:
