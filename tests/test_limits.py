@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.optimize
 from conftest import PAPER_BASE_POSITION, PAPER_TARGET, PAPER_URDF
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from planner.config.files import validate
@@ -271,3 +271,35 @@ def test_the_cli_flags_a_plan_over_its_limits(tmp_path, capsys):
     sampled = np.abs(np.array(doc["trajectory"]["joint_accelerations"])).max(axis=0)
     assert np.all(peak >= sampled * (1 - 1e-12)) and peak.max() > 0.02
     assert doc["terms"]["acceleration"] >= np.maximum(peak - 0.02, 0).sum() - 1e-12
+
+
+@settings(max_examples=25, deadline=None)
+@given(trajectories())
+def test_the_slsqp_constraint_keeps_the_bounds_a_margin_inside_the_limits(case):
+    """peak_slack >= 0 exactly when every provable bound is within limit (1 - margin); the
+    dense check of a plan that keeps it finds it within its limits."""
+    from planner.problem.limits import SLSQP_LIMIT_MARGIN, check_limits, peak_slack
+    from planner.results.outcome import Segment
+
+    traj, x = case
+    n = traj.n_joints
+    rate, acc = (b[0] for b in traj.peak_derivative_bounds(x[None], traj.theta_final[None]))
+    assume(rate[0] > 1e-6)  # a joint that moves (a limit is > 0)
+    # limits that make one joint's rate bound active, the rest loose
+    rate_limit = np.full(n, 2.0 * rate.max() + 1.0)
+    rate_limit[0] = rate[0] / (1.0 - SLSQP_LIMIT_MARGIN)
+    acc_limit = 2.0 * acc + 1.0
+    slack = peak_slack(traj, x[None], traj.theta_final[None], rate_limit, acc_limit)[0]
+    np.testing.assert_allclose(slack[:n], rate_limit * (1 - SLSQP_LIMIT_MARGIN) - rate,
+                               atol=1e-12)
+    np.testing.assert_allclose(slack[n:], acc_limit * (1 - SLSQP_LIMIT_MARGIN) - acc,
+                               atol=1e-12)
+    assert abs(slack[0]) <= 1e-12 * rate_limit[0] and slack[1:].min() > 0.0
+    check = check_limits([Segment(traj, x, traj.theta_final, 0.0, "plan")], rate_limit,
+                         acc_limit)
+    assert check.within and check.proved
+    # a limit a little below the bound: the constraint is violated, by the bound's excess
+    tight = rate_limit.copy()
+    tight[0] = rate[0] * (1.0 - 1e-4)
+    over = peak_slack(traj, x[None], traj.theta_final[None], tight, acc_limit, margin=0.0)
+    assert over[0, 0] == pytest.approx(tight[0] - rate[0], rel=1e-12) and over[0, 0] < 0.0
