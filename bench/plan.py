@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from planner.core.lie import rotation_to_quaternion_wxyz
+from planner.core.lie import quaternion_xyzw_to_rotation, rotation_to_quaternion_wxyz
 from planner.dynamics.grouped import GROUP_SIZE, grouped_model
 from planner.dynamics.reference import rollout_stepwise
 from planner.model.coupling import identity_base_configurations
@@ -78,7 +78,7 @@ class StepwiseObjective:
         p, task = self.problem, self.problem.task
         finals = np.array([rollout_stepwise(p.robot, p.trajectory, xi, self.q0, self.steps,
                                             self.data)[-1] for xi in x])
-        rot = np.array([pin.Quaternion(q[3:7]).toRotationMatrix() for q in finals])
+        rot = np.array([quaternion_xyzw_to_rotation(q[3:7]) for q in finals])
         dquat = quaternion_error(task.desired_base_quaternion_wxyz,
                                  rotation_to_quaternion_wxyz(rot))
         rate, acc = p.limit_violations(x)
@@ -100,7 +100,7 @@ def loop_steps_for_target(problem, x, target: float = TARGET_ATTITUDE_ERROR):
 
     def error(steps):
         q = rollout_stepwise(robot, traj, x, q0, steps)[-1]
-        return attitude_error(pin.Quaternion(q[3:7]).toRotationMatrix(), rot_ref)
+        return attitude_error(quaternion_xyzw_to_rotation(q[3:7]), rot_ref)
 
     e0 = error(1000)
     steps = max(100, int(math.ceil(1000 * math.sqrt(e0 / target) / 100.0)) * 100)

@@ -29,7 +29,7 @@ import pinocchio as pin
 
 from planner import lie
 from planner import rollout as rollout_module
-from planner.core.lie import rotation_to_quaternion_wxyz
+from planner.core.lie import quaternion_xyzw_to_rotation, rotation_to_quaternion_wxyz
 from planner.dynamics.grouped import GROUP_SIZE, grouped_maps, grouped_model, grouped_twists
 from planner.dynamics.reference import rollout_stepwise
 from planner.dynamics.rollout import Discretization, rollout
@@ -199,7 +199,7 @@ def accuracy_table(problem, samples: int, steps: dict) -> tuple[str, dict]:
             if method == "loop":
                 for x, (rot, p) in zip(xs, refs):
                     qs = rollout_stepwise(robot, traj, x, q0, k, data)
-                    final = pin.Quaternion(qs[-1][3:7]).toRotationMatrix()
+                    final = quaternion_xyzw_to_rotation(qs[-1][3:7])
                     att.append(attitude_error(final, rot))
                     pos.append(np.linalg.norm(qs[-1][:3] - p))
                     com.append(max(np.linalg.norm(pin.centerOfMass(robot.model, data, q)

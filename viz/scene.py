@@ -22,6 +22,7 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
 from planner.core.errors import RobotDescriptionError
+from planner.core.lie import wxyz_to_xyzw
 from planner.model.robot import build_failure_reason, console_output, package_dirs
 
 from .result import ResultFileError, trajectory_array
@@ -131,10 +132,10 @@ class RobotVisuals:
 
     def configuration(self, base_position, base_quaternion_wxyz, joints) -> np.ndarray:
         """Return the Pinocchio configuration of one sample (the quaternion is normalised)."""
-        w, x, y, z = np.asarray(base_quaternion_wxyz, float) / np.linalg.norm(base_quaternion_wxyz)
+        quat = np.asarray(base_quaternion_wxyz, float)
         q = self._q_rest.copy()
         q[:3] = base_position
-        q[3:7] = [x, y, z, w]
+        q[3:7] = wxyz_to_xyzw(quat / np.linalg.norm(quat))
         q[self._idx_q] = joints
         return q
 

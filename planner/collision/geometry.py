@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner.core.errors import PlannerError, RobotDescriptionError
+from planner.core.lie import IDENTITY_WXYZ
 from planner.model.robot import FreeFlyingRobot, package_dirs
 
 #: Default clearance ``[task] clearance``: pairs closer than this are penalized [m].
@@ -194,7 +195,7 @@ class CollisionModel:
 
     def _configuration(self, joints, base_position, base_quaternion_wxyz) -> np.ndarray:
         position = np.zeros(3) if base_position is None else base_position
-        attitude = [1.0, 0, 0, 0] if base_quaternion_wxyz is None else base_quaternion_wxyz
+        attitude = IDENTITY_WXYZ if base_quaternion_wxyz is None else base_quaternion_wxyz
         return self.robot.configuration(position, attitude, joints)
 
     def check(self, theta) -> ClearanceCheck:

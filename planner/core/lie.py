@@ -3,6 +3,13 @@
 Twists are 6-vectors ``[v, omega]`` (linear first, as in Pinocchio's ``Motion``). Poses are
 pairs ``(R, p)``: rotation (..., 3, 3) and translation (..., 3) of a frame in its parent. The
 tests check every function against Pinocchio (``pin.exp6``, ``pin.Quaternion``).
+
+Every quaternion conversion of the project is here. The planner's quaternions (the task, the
+result.json fields ``*_quaternion_wxyz``, the export) are scalar first, ``[w, x, y, z]``;
+Pinocchio's configuration vector stores the free-flyer's quaternion scalar last, ``q[3:7] = [x,
+y, z, w]`` (:func:`wxyz_to_xyzw`, :func:`xyzw_to_wxyz`); rotation matrices convert to and from
+the scalar-first form (:func:`rotation_to_quaternion_wxyz`, :func:`quaternion_wxyz_to_rotation`,
+:func:`quaternion_xyzw_to_rotation` for a configuration's quaternion).
 """
 
 from __future__ import annotations
@@ -81,6 +88,20 @@ def exp_se3(xi: np.ndarray):
     return np.moveaxis(rot, (0, 1), (-2, -1)), np.moveaxis(pos, 0, -1)
 
 
+#: The identity rotation as a quaternion, scalar first.
+IDENTITY_WXYZ = (1.0, 0.0, 0.0, 0.0)
+
+
+def wxyz_to_xyzw(q) -> np.ndarray:
+    """Quaternions (..., 4) scalar first to scalar last (Pinocchio's configuration order)."""
+    return np.asarray(q, dtype=float)[..., [1, 2, 3, 0]]
+
+
+def xyzw_to_wxyz(q) -> np.ndarray:
+    """Quaternions (..., 4) scalar last (Pinocchio's configuration order) to scalar first."""
+    return np.asarray(q, dtype=float)[..., [3, 0, 1, 2]]
+
+
 def rotation_to_quaternion_wxyz(rot: np.ndarray) -> np.ndarray:
     """Convert rotation matrices (..., 3, 3) to unit quaternions (..., 4), scalar first, w >= 0.
 
@@ -145,6 +166,11 @@ def quaternion_wxyz_to_rotation(q: np.ndarray) -> np.ndarray:
         np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
         np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
     ], -2)
+
+
+def quaternion_xyzw_to_rotation(q: np.ndarray) -> np.ndarray:
+    """Convert unit quaternions (..., 4), scalar last (e.g. ``q[3:7]`` of a configuration)."""
+    return quaternion_wxyz_to_rotation(xyzw_to_wxyz(q))
 
 
 def rotation_from_first_deg(quat_wxyz) -> tuple[np.ndarray, np.ndarray]:

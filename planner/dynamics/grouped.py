@@ -15,6 +15,7 @@ from itertools import repeat
 import numpy as np
 import pinocchio as pin
 
+from planner.core.lie import IDENTITY_WXYZ, wxyz_to_xyzw
 from planner.model.coupling import solve_symmetric3_rows
 from planner.model.robot import FreeFlyingRobot
 
@@ -138,7 +139,7 @@ class _GroupRows(threading.local):
         if held is None or held[0].shape[0] < rows:
             size = max(rows, _BLOCK_GROUPS)
             buffer = np.zeros((size, copies * nq))
-            buffer.reshape(size, copies, nq)[:, :, 6] = 1.0  # unit quaternion (w last)
+            buffer.reshape(size, copies, nq)[:, :, 3:7] = wxyz_to_xyzw(IDENTITY_WXYZ)
             held = self.by_shape[nq, copies] = (buffer, list(buffer))
         return held
 

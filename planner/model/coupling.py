@@ -19,6 +19,7 @@ from itertools import repeat
 import numpy as np
 import pinocchio as pin
 
+from planner.core.lie import IDENTITY_WXYZ, wxyz_to_xyzw
 from planner.model.robot import FreeFlyingRobot
 
 
@@ -26,7 +27,7 @@ def identity_base_configurations(robot: FreeFlyingRobot, theta: np.ndarray) -> n
     """Return configurations (N, nq) with the base at the identity pose and joints ``theta``."""
     theta = np.asarray(theta, dtype=float).reshape(-1, robot.n_joints)
     q = np.zeros((theta.shape[0], robot.model.nq))
-    q[:, 6] = 1.0
+    q[:, 3:7] = wxyz_to_xyzw(IDENTITY_WXYZ)
     q[:, 7:] = theta
     return q
 

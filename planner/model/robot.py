@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from planner.core.errors import RobotDescriptionError
 from planner.core.io import read_bytes
+from planner.core.lie import wxyz_to_xyzw
 from planner.core.ranges import MAX_JOINT_LIMIT
 from planner.model.validation import check_physics
 
@@ -117,9 +118,8 @@ class FreeFlyingRobot:
         joints : array_like, shape (n,)
             Joint angles [rad].
         """
-        w, x, y, z = np.asarray(base_quaternion_wxyz, dtype=float)
-        return np.concatenate([np.asarray(base_position, float), [x, y, z, w],
-                               np.asarray(joints, float)])
+        return np.concatenate([np.asarray(base_position, float),
+                               wxyz_to_xyzw(base_quaternion_wxyz), np.asarray(joints, float)])
 
     def ee_position(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
         """Return the end-effector position in the inertial frame for configuration ``q`` [m]."""
