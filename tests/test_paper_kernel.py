@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planner.paths.paper import PaperFamily
+from planner.paths.paper import PaperFamily, reference_evaluate_by_joint
 
 
 @pytest.fixture
@@ -25,7 +25,7 @@ def test_kernel_equals_the_numpy_statement(family, rng, derivatives, own_final):
                    family.lower + (family.upper - family.lower) * rng.uniform(0.05, 0.95,
                                                                               (300, 6)))
     fast = family.evaluate_by_joint(x, t, derivatives, theta_final)
-    ref = family.numpy_evaluate_by_joint(x, t, derivatives, theta_final)
+    ref = reference_evaluate_by_joint(family, x, t, derivatives, theta_final)
     assert len(fast) == len(ref) == derivatives + 1
     for f, r in zip(fast, ref):
         assert f.shape == (300, 6, 37) and f.flags.c_contiguous

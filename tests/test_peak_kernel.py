@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from planner.paths.paper import PEAK_SUBINTERVALS, PaperFamily, peak_bounds
+from planner.paths.paper import (
+    PEAK_SUBINTERVALS,
+    PaperFamily,
+    peak_bounds,
+    reference_peak_derivative_bounds,
+    reference_peak_excess,
+)
 
 
 @pytest.fixture(params=[8.0, 2.5])
@@ -17,15 +23,10 @@ def family(request):
                        lower=lower, upper=upper, duration=request.param)
 
 
-def numpy_bounds(family, x):
-    span = np.broadcast_to(family.span(), (x.shape[0], 6))
-    return peak_bounds(span, x[:, 0::2], x[:, 1::2], family.amplitude, family.duration,
-                       PEAK_SUBINTERVALS, family.s_initial)
-
-
 def test_kernel_bounds_equal_the_numpy_statement(family, rng):
     x = rng.uniform(-5, 5, (500, 12)) * rng.uniform(0, 1, (500, 1))
-    for fast, ref in zip(family.peak_derivative_bounds(x), numpy_bounds(family, x)):
+    ref = reference_peak_derivative_bounds(family, x)
+    for fast, ref in zip(family.peak_derivative_bounds(x), ref):
         np.testing.assert_allclose(fast, ref, rtol=1e-13, atol=0)
 
 
@@ -35,12 +36,12 @@ def test_excess_equals_the_excess_of_the_bounds(family, rng, per_joint):
     # skips the trigonometry of joints its cruder bound already puts within; the sum must not
     # change
     x = rng.uniform(-5, 5, (500, 12)) * rng.uniform(0, 1, (500, 1))
-    rate, acc = numpy_bounds(family, x)
+    rate, acc = reference_peak_derivative_bounds(family, x)
     if per_joint:
         rate_limit, acc_limit = np.quantile(rate, 0.9, axis=0), np.quantile(acc, 0.9, axis=0)
     else:
         rate_limit, acc_limit = np.median(rate.max(axis=1)), np.median(acc.max(axis=1))
-    ref = (np.maximum(rate - rate_limit, 0).sum(-1), np.maximum(acc - acc_limit, 0).sum(-1))
+    ref = reference_peak_excess(family, x, rate_limit, acc_limit)
     fast = family.peak_excess(x, rate_limit, acc_limit)
     for f, r in zip(fast, ref):
         np.testing.assert_allclose(f, r, rtol=1e-12, atol=1e-14)
@@ -81,8 +82,8 @@ def test_the_precheck_pieces_nest_the_fine_ones_and_never_hide_an_excess(family,
 
     assert PEAK_SUBINTERVALS % PRECHECK_SUBINTERVALS == 0
     x = rng.uniform(-5, 5, (300, 12)) * rng.uniform(0, 1, (300, 1))
-    rate, acc = numpy_bounds(family, x)
+    rate, acc = reference_peak_derivative_bounds(family, x)
     rate_limit, acc_limit = rate.max(axis=0) * 1.0001, np.quantile(acc, 0.5, axis=0)
-    ref = (np.maximum(rate - rate_limit, 0).sum(-1), np.maximum(acc - acc_limit, 0).sum(-1))
+    ref = reference_peak_excess(family, x, rate_limit, acc_limit)
     for f, r in zip(family.peak_excess(x, rate_limit, acc_limit), ref):
         np.testing.assert_allclose(f, r, rtol=1e-12, atol=1e-14)

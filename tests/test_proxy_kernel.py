@@ -1,4 +1,4 @@
-"""The compiled proxy (planner.collision.proxy_kernel) against its numpy statement (planner.collision.proxy)."""
+"""The compiled proxy (planner.collision.proxy_kernel) against its numpy twin (collision.proxy)."""
 
 import re
 
@@ -7,7 +7,7 @@ import pytest
 from conftest import PAPER_URDF
 
 from planner.collision.geometry import build_collision_model
-from planner.collision.proxy import build_proxy
+from planner.collision.proxy import build_proxy, reference_distances, reference_shortfall
 from planner.model.mount import mount_arm
 from planner.model.robot import load_robot
 
@@ -46,7 +46,7 @@ def states(proxy, count, seed):
 
 def test_kernel_distances_equal_the_numpy_statement(proxy):
     theta = states(proxy, 3000, 1)
-    fast, ref = proxy.distances(theta), proxy.numpy_distances(theta)
+    fast, ref = proxy.distances(theta), reference_distances(proxy, theta)
     assert fast.shape == ref.shape == (3000, proxy.n_pairs)
     assert (ref < 0).any() and (ref > 0.05).any()  # touching and far pairs both covered
     np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
@@ -59,7 +59,7 @@ def test_shortfall_skips_only_pairs_that_keep_the_threshold(proxy, threshold):
     theta = states(proxy, 40 * 32, 2).reshape(40, 32, -1)
     thresholds = np.full(proxy.n_pairs, threshold)
     thresholds[::3] *= 0.5  # per-pair thresholds (a pair that starts closer keeps less)
-    ref = np.maximum(thresholds - proxy.numpy_distances(theta), 0.0).max(axis=1)
+    ref = reference_shortfall(proxy, theta, thresholds)
     fast = proxy.shortfall(theta, thresholds)
     assert fast.shape == (40, proxy.n_pairs)
     np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
@@ -74,6 +74,8 @@ def test_empty_batches_and_non_finite_states(proxy):
         (0, proxy.n_pairs)
     np.testing.assert_array_equal(proxy.shortfall(np.zeros((2, 0, n)), np.zeros(proxy.n_pairs)),
                                   0.0)
+    np.testing.assert_array_equal(
+        reference_shortfall(proxy, np.zeros((2, 0, n)), np.zeros(proxy.n_pairs)), 0.0)
     theta = states(proxy, 3, 4)
     theta[1, 0], theta[2, -1] = np.nan, np.inf
     d = proxy.distances(theta)

@@ -4,6 +4,13 @@ The numba counterparts of :mod:`planner.collision.distances` (its batched numpy 
 ``tests/test_proxy_kernel.py`` compares them with through the proxy): segment to segment
 (Ericson, Real-Time Collision Detection 5.1.9), the tangent bound of a segment against a box or
 a cylinder, their signed distance with its slope, and a bounding-sphere test.
+
+Reference twins (the convention of :mod:`planner.core.compiled`):
+
+- no entry of their own: :func:`planner.collision.proxy_kernel.proxy_distances` runs them, so
+  they are checked through its twin :func:`planner.collision.proxy.reference_distances` (which
+  uses their batched statements :func:`planner.collision.distances.segment_distances`,
+  :func:`planner.collision.distances.primitive_distances`); ``tests/test_proxy_kernel.py``.
 """
 
 from __future__ import annotations
@@ -34,7 +41,7 @@ def apart(a, i, b, j, distance):  # pragma: no cover - compiled
 
 @numba.njit(cache=CACHE)
 def segment_distance(p1, q1, p2, q2):  # pragma: no cover - compiled
-    """:func:`planner.collision.distances.segment_distances` for one pair (Ericson, 5.1.9); ends (3,)."""
+    """:func:`planner.collision.distances.segment_distances` of one pair (Ericson, 5.1.9)."""
     a = e = b = c = f = 0.0
     for i in range(3):
         d1, d2, r = q1[i] - p1[i], q2[i] - p2[i], p1[i] - p2[i]
@@ -64,7 +71,7 @@ def segment_distance(p1, q1, p2, q2):  # pragma: no cover - compiled
 @numba.njit(cache=CACHE)
 def primitive_distance(kinds, sizes, rotations, translations, g, ends, c,
                         skip_at):  # pragma: no cover - compiled
-    """:func:`planner.collision.distances.primitive_distances` of segment ``ends[c]`` to primitive ``g``.
+    """:func:`planner.collision.distances.primitive_distances`: segment ``ends[c]``, primitive g.
 
     ``ends[c]`` (2, 3) is in the satellite frame; the primitive's kind, sizes, rotation and
     translation are rows ``g`` of those arrays (by index: a view per call costs more than the
@@ -124,7 +131,7 @@ def tangent_bound(f0, f1, g0, g1, width):  # pragma: no cover - compiled
 
 @numba.njit(cache=CACHE)
 def sdf(kind, s0, s1, s2, x, y, z, dx, dy, dz):  # pragma: no cover - compiled
-    """:func:`planner.collision.distances.sdf` with its slope along d for one point (sizes s0-s2)."""
+    """:func:`planner.collision.distances.sdf` and its slope along d at one point (sizes s0-s2)."""
     if kind == BOX:  # half sides s0, s1, s2
         qa, qb, qc = abs(x) - s0, abs(y) - s1, abs(z) - s2
         ga, gb, gc = np.sign(x) * dx, np.sign(y) * dy, np.sign(z) * dz

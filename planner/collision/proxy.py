@@ -220,7 +220,7 @@ class CapsuleProxy:
 
     @property
     def arrays(self) -> ProxyArrays:
-        """The proxy flattened for :mod:`planner.collision.proxy_kernel` (redone if the model changes).
+        """The proxy flattened for :mod:`planner.collision.proxy_kernel` (redone on a new model).
 
         :meth:`numpy_distances` reads the model at each call; this compares a copy of it.
         """
@@ -234,14 +234,18 @@ class CapsuleProxy:
         """Proxy distance of every pair at joint states theta (..., n): shape (..., K) [m].
 
         Compiled (:func:`planner.collision.proxy_kernel.proxy_distances`); equal to
-        :meth:`numpy_distances` to rounding.
+        :func:`reference_distances` to rounding.
         """
         theta = np.asarray(theta, dtype=float)
         flat = theta.reshape(-1, theta.shape[-1])
         return proxy_distances(self.arrays, flat).reshape(theta.shape[:-1] + (self.n_pairs,))
 
     def shortfall(self, theta, thresholds) -> np.ndarray:
-        """Per path and pair, the peak of ``max(thresholds - d, 0)``: theta (P, T, n) -> (P, K)."""
+        """Per path and pair, the peak of ``max(thresholds - d, 0)``: theta (P, T, n) -> (P, K).
+
+        Compiled (:func:`planner.collision.proxy_kernel.proxy_shortfall`); equal to
+        :func:`reference_shortfall` to rounding.
+        """
         return proxy_shortfall(self.arrays, np.asarray(theta, dtype=float),
                                np.asarray(thresholds, dtype=float))
 
@@ -269,6 +273,24 @@ class CapsuleProxy:
                    - self.radii[caps][:, None])
             starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
             out[pair[starts]] = np.minimum.reduceat(gap, starts, axis=0)
+
+
+def reference_distances(proxy: CapsuleProxy, theta) -> np.ndarray:
+    """:meth:`CapsuleProxy.distances` in vectorized numpy: the reference twin of its kernel.
+
+    :meth:`CapsuleProxy.numpy_distances`, the batched statement of the same formulas
+    (:func:`joint_placements`, then :mod:`planner.collision.distances` on every pair).
+    """
+    return proxy.numpy_distances(theta)
+
+
+def reference_shortfall(proxy: CapsuleProxy, theta, thresholds) -> np.ndarray:
+    """:meth:`CapsuleProxy.shortfall` in numpy: the peak of ``max(thresholds - d, 0)`` (P, K)."""
+    theta = np.asarray(theta, dtype=float)
+    if theta.shape[1] == 0:
+        return np.zeros((theta.shape[0], proxy.n_pairs))
+    gap = np.asarray(thresholds, dtype=float) - reference_distances(proxy, theta)
+    return np.maximum(gap, 0.0).max(axis=1)
 
 
 def _is_primitive(obj) -> bool:

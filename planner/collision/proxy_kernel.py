@@ -1,19 +1,25 @@
 """The capsule proxy's distances as one compiled loop per joint state (numba).
 
-:class:`planner.collision.proxy.CapsuleProxy` states the proxy in vectorized numpy: forward kinematics of
-the whole batch, then every capsule pair, then every capsule against the satellite's primitive,
-each a pass over arrays of the batch. That is ~100 numpy calls and as many temporaries per
-batch, about 3.5 us per joint state on the paper's arm (15 pairs). This module computes the same
-numbers state by state in one ``numba.njit`` loop (:func:`proxy_distances`), with the same
+:class:`planner.collision.proxy.CapsuleProxy` states the proxy in vectorized numpy: forward
+kinematics of the whole batch, then every capsule pair, then every capsule against the satellite's
+primitive, each a pass over arrays of the batch. That is ~100 numpy calls and as many temporaries
+per batch, about 3.5 us per joint state on the paper's arm (15 pairs). This module computes the
+same numbers state by state in one ``numba.njit`` loop (:func:`proxy_distances`), with the same
 formulas in the same order of operations, so it agrees with the numpy version to rounding
-(``tests/test_proxy_kernel.py``), and :func:`proxy_shortfall` reduces them to the clearance
-term's per-pair shortfall without finishing a check whose cheap lower bound already keeps the
-threshold (exact skips: two capsules are at least as far apart as their bounding spheres, and a
-capsule's tangent bound against the satellite is at least that of its segment's two end
-tangents).
+(``tests/test_proxy_kernel.py``), and :func:`proxy_shortfall` reduces them to the clearance term's
+per-pair shortfall without finishing a check whose cheap lower bound already keeps the threshold
+(exact skips: two capsules are at least as far apart as their bounding spheres, and a capsule's
+tangent bound against the satellite is at least that of its segment's two end tangents).
 ``python -m bench.collision`` measures both against the numpy version.
 
 The proxy's geometry is flattened into :class:`ProxyArrays` once per proxy.
+
+Reference twins (the convention of :mod:`planner.core.compiled`):
+
+- :meth:`planner.collision.proxy.CapsuleProxy.distances` runs :func:`proxy_distances`; twin
+  :func:`planner.collision.proxy.reference_distances`; ``tests/test_proxy_kernel.py``.
+- :meth:`planner.collision.proxy.CapsuleProxy.shortfall` runs :func:`proxy_shortfall`; twin
+  :func:`planner.collision.proxy.reference_shortfall`; ``tests/test_proxy_kernel.py``.
 """
 
 from __future__ import annotations

@@ -1,10 +1,11 @@
 """Base pose along joint trajectories: momentum-conserving rollout on SE(3).
 
 The base twist in the base frame, ``xi(t) = J_b(theta(t)) theta_dot(t)``, depends on the joint
-trajectory only (see :mod:`planner.model.coupling`), so the whole rollout is: evaluate the closed-form
-joint trajectories at the quadrature nodes of every step, get all base twists in one batched pass
-(:func:`planner.dynamics.grouped.trajectory_twists`, several joint states per Pinocchio call), then
-integrate ``g' = g xi^`` on SE(3) with a Magnus integrator (Gauss-Legendre nodes):
+trajectory only (see :mod:`planner.model.coupling`), so the whole rollout is: evaluate the
+closed-form joint trajectories at the quadrature nodes of every step, get all base twists in one
+batched pass (:func:`planner.dynamics.grouped.trajectory_twists`, several joint states per
+Pinocchio call), then integrate ``g' = g xi^`` on SE(3) with a Magnus integrator
+(Gauss-Legendre nodes):
 
 - order 4, two nodes per step: ``Omega = h/2 (A1 + A2) + sqrt(3)/12 h^2 [A1, A2]``;
 - order 6, three nodes per step (Blanes, Casas & Ros, 2000).
@@ -13,12 +14,12 @@ Each step is ``g_{k+1} = g_k exp(Omega_k)``: the pose stays on SE(3) exactly, an
 has the stated order for this left-invariant equation (xi is a body twist). The integration
 is vectorized over particles; the steps themselves are a short loop of batched 3x3 products.
 
-After Pinocchio (:func:`planner.dynamics.grouped.grouped_maps`), the twist solve, the Magnus step, its
-exponential and the composition run node by node in one compiled loop
-(:func:`planner.dynamics.rollout_kernel.integrate`); :func:`magnus_components` and
-:func:`planner.dynamics.grouped.trajectory_twists` are their vectorized numpy statement, which the tests
-compare it with. Every trajectory goes through the same operations whatever the batch, so a
-row's result does not depend on the rows beside it.
+After Pinocchio (:func:`planner.dynamics.grouped.grouped_maps`), the twist solve, the Magnus step,
+its exponential and the composition run node by node in one compiled loop
+(:func:`planner.dynamics.rollout_kernel.integrate`); :func:`reference_rollout` is the same in
+vectorized numpy (:func:`magnus_components`, :func:`planner.dynamics.grouped.trajectory_twists`),
+its reference twin, which the tests compare it with. Every trajectory goes through the same
+operations whatever the batch, so a row's result does not depend on the rows beside it.
 """
 
 from __future__ import annotations
@@ -27,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.core.lie import bracket_components
+from planner.core.lie import bracket_components, exp_se3_components
 from planner.core.ranges import MAX_STEPS
-from planner.dynamics.grouped import grouped_maps
+from planner.dynamics.grouped import grouped_maps, trajectory_twists
 from planner.dynamics.rollout_kernel import integrate
 from planner.model.robot import FreeFlyingRobot
 from planner.paths.family import TrajectoryFamily
@@ -180,3 +181,41 @@ def rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
     return BaseMotion(times=disc.step_times(duration),
                       rotation=np.ascontiguousarray(poses[..., :3]),
                       position=np.ascontiguousarray(poses[..., 3]))
+
+
+def reference_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
+                      base_rotation=None, base_position=None,
+                      discretization: Discretization = Discretization(), record: bool = False,
+                      theta_final=None) -> BaseMotion:
+    """:func:`rollout` in vectorized numpy: the reference twin of its compiled loop.
+
+    Twists of all nodes (:func:`planner.dynamics.grouped.trajectory_twists`), Magnus exponents
+    of all steps (:func:`magnus_components`), their exponentials
+    (:func:`planner.core.lie.exp_se3_components`), composed step after step. The same
+    arguments and result as :func:`rollout` (which
+    :func:`planner.dynamics.rollout_kernel.integrate` computes node by node), equal to rounding.
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    disc = discretization
+    theta, theta_dot = trajectory.evaluate_by_joint(x, disc.node_times(trajectory.duration),
+                                                    derivatives=1, theta_final=theta_final)
+    xi = trajectory_twists(robot, theta.transpose(0, 2, 1), theta_dot.transpose(0, 2, 1))
+    m = disc.nodes_per_step
+    xi = xi.reshape(6, x.shape[0], disc.steps, m)
+    d_rot, d_pos = exp_se3_components(magnus_components(
+        [xi[..., j] for j in range(m)], trajectory.duration / disc.steps, disc.order))
+    rot = np.broadcast_to(np.eye(3) if base_rotation is None else base_rotation,
+                          (x.shape[0], 3, 3)).astype(float)
+    pos = np.broadcast_to(np.zeros(3) if base_position is None else base_position,
+                          (x.shape[0], 3)).astype(float)
+    out_rot, out_pos = [rot], [pos]
+    for k in range(disc.steps):
+        pos = pos + np.einsum("pij,jp->pi", rot, d_pos[:, :, k])
+        rot = np.einsum("pij,jkp->pik", rot, d_rot[:, :, :, k])
+        out_rot.append(rot)
+        out_pos.append(pos)
+    if not record:
+        out_rot, out_pos = out_rot[-1:], out_pos[-1:]
+    return BaseMotion(times=disc.step_times(trajectory.duration),
+                      rotation=np.stack(out_rot, axis=1), position=np.stack(out_pos, axis=1))
+

@@ -1,15 +1,19 @@
 """The rollout after Pinocchio, fused: base twists, Magnus steps and poses in one compiled loop.
 
-:func:`planner.dynamics.rollout.rollout` states the integration in vectorized numpy: gather the base
-blocks of the centroidal maps, solve every node's twist
-(:func:`planner.dynamics.grouped.twists_about_group_com`), form every step's Magnus exponent
+:func:`planner.dynamics.rollout.rollout` states the integration in vectorized numpy: gather the
+base blocks of the centroidal maps, solve every node's twist
+(:func:`planner.dynamics.grouped.grouped_twists`), form every step's Magnus exponent
 (:func:`planner.dynamics.rollout.magnus_components`), its exponential
 (:func:`planner.core.lie.exp_se3_components`) and compose the steps. Each is a pass over arrays of
 all nodes with its own temporaries; at the swarm's batch sizes those passes cost more than the
-Pinocchio calls they follow. :func:`integrate` does the same arithmetic, in the same order,
-node by node in one ``numba.njit`` loop straight from the bytes Pinocchio returned;
-``tests/test_rollout_kernel.py`` checks it against the numpy statement to rounding and
+Pinocchio calls they follow. :func:`integrate` does the same arithmetic, in the same order, node by
+node in one ``numba.njit`` loop straight from the bytes Pinocchio returned;
 ``python -m bench.rollout`` measures both.
+
+Reference twins (the convention of :mod:`planner.core.compiled`):
+
+- :func:`planner.dynamics.rollout.rollout` runs :func:`integrate`; twin
+  :func:`planner.dynamics.rollout.reference_rollout`; ``tests/test_rollout_kernel.py``.
 """
 
 from __future__ import annotations
@@ -36,7 +40,8 @@ def integrate(maps: np.ndarray, rates: np.ndarray, padded: int, mass: float, ste
     Parameters
     ----------
     maps : ndarray (G, 6, g, nv)
-        The grouped ``computeCentroidalMap`` results (:func:`planner.dynamics.grouped.grouped_maps`):
+        The grouped ``computeCentroidalMap`` results
+        (:func:`planner.dynamics.grouped.grouped_maps`):
         joint state ``i`` of the flattened (trajectory, node) list is slot ``i % g`` of group
         ``i // g``, the nodes of trajectory p starting at ``p * padded``.
     rates : ndarray (G g, n)
@@ -92,7 +97,7 @@ def _integrate(maps, rates, mass, padded, steps, order, h, pose0, record,
 
 @numba.njit(cache=CACHE)
 def _twist(maps, group, slot, rates, node, mass, work, xi, j):  # pragma: no cover - compiled
-    """:func:`planner.dynamics.grouped.twists_about_group_com` for one state of a grouped map.
+    """:func:`planner.dynamics.grouped.grouped_twists` for one state of a grouped map.
 
     Joint state ``node`` is slot ``slot`` of group ``group``; the twist goes to ``xi[j]``;
     ``work[0]`` is scratch space for ``A_m theta_dot``.

@@ -19,6 +19,14 @@ innermost, so its loops vectorize), are shared with the capsule proxy
 ``tests/test_kinematics_kernel.py`` checks them against Pinocchio to 1e-12 on every arm, an
 unaligned, a negative and a prismatic axis included. :func:`kinematics_arrays` returns None for
 a model it does not cover (the caller keeps Pinocchio).
+
+Reference twins (the convention of :mod:`planner.core.compiled`):
+
+- :func:`planner.dynamics.reach.arm_kinematics` runs :func:`kinematics`; twin Pinocchio, one
+  state at a time: :func:`planner.dynamics.reach._pinocchio_kinematics` (the same arguments);
+  ``tests/test_kinematics_kernel.py``.
+- :func:`block_placements` is run by :mod:`planner.collision.proxy_kernel`: checked through
+  :func:`planner.collision.proxy.reference_distances`; ``tests/test_proxy_kernel.py``.
 """
 
 from __future__ import annotations

@@ -131,7 +131,7 @@ class PaperFamily(TrajectoryFamily):
         of :func:`free_coefficient_basis`, tabulated once per call at the T times: every entry
         of the result is a few elementwise operations, computed the same way whatever the
         batch (so a row's result does not depend on the rows beside it), in one compiled
-        loop (:mod:`planner.paths.paper_kernel`; :meth:`numpy_evaluate_by_joint` is the
+        loop (:mod:`planner.paths.paper_kernel`; :func:`reference_evaluate_by_joint` is the
         same in numpy).
         """
         x = self.checked(x)
@@ -139,25 +139,6 @@ class PaperFamily(TrajectoryFamily):
                                derivatives)
         return paper_kernel.evaluate(tables, self.span(theta_final), x[:, 0::2], x[:, 1::2],
                                      self.amplitude, self.offset, self.s_initial, derivatives)
-
-    def numpy_evaluate_by_joint(self, x, t, derivatives: int = 2, theta_final=None):
-        """:meth:`evaluate_by_joint` in numpy: the statement the compiled kernel reproduces."""
-        x = self.checked(x)
-        tables = _basis_tables(np.asarray(t, dtype=float).reshape(-1), self.duration,
-                               derivatives)
-        span = self.span(theta_final)
-        s = self._phase(x, tables[0], with_start=True, span=span)
-        amplitude = self.amplitude[:, None]
-        sin_s = np.sin(s)
-        out = [amplitude * sin_s + self.offset[:, None]]
-        if derivatives >= 1:
-            s_dot = self._phase(x, tables[1], span=span)
-            amp_cos = amplitude * np.cos(s)
-            out.append(amp_cos * s_dot)
-        if derivatives >= 2:
-            s_ddot = self._phase(x, tables[2], span=span)
-            out.append(amp_cos * s_ddot - (amplitude * sin_s) * (s_dot * s_dot))
-        return tuple(out)
 
     def peak_derivative_bounds(self, x, theta_final=None,
                                subintervals: int = PEAK_SUBINTERVALS):
@@ -189,6 +170,11 @@ class PaperFamily(TrajectoryFamily):
         -------
         tuple of ndarray, each of shape (P, n)
             Bounds on the peak rates [rad/s] and accelerations [rad/s^2] of each joint.
+
+        Notes
+        -----
+        The compiled loop :func:`planner.paths.peak_kernel.peak_bounds`;
+        :func:`reference_peak_derivative_bounds` is the same in numpy.
         """
         x = self.checked(x)
         span = np.broadcast_to(self.span(theta_final), (x.shape[0], self.n_joints))
@@ -200,7 +186,7 @@ class PaperFamily(TrajectoryFamily):
         """``L_rate``, ``L_acc`` (P,) of :meth:`peak_derivative_bounds`, compiled.
 
         :func:`planner.paths.peak_kernel.peak_excess`: no trigonometry for the joints that
-        are clearly within their limits.
+        are clearly within their limits (:func:`reference_peak_excess` is the same in numpy).
         """
         x = self.checked(x)
         span = np.broadcast_to(self.span(theta_final), (x.shape[0], self.n_joints))
@@ -325,3 +311,46 @@ def peak_bounds(span, b6, b7, amplitude, duration: float, subintervals: int = PE
     rate = (cos_peak * s_dot).max(axis=1).reshape(b6.shape)
     acceleration = (cos_peak * s_ddot + sin_peak * s_dot * s_dot).max(axis=1).reshape(b6.shape)
     return amplitude * rate * inflate, amplitude * acceleration * inflate
+
+
+def reference_evaluate_by_joint(family: PaperFamily, x, t, derivatives: int = 2,
+                                theta_final=None):
+    """:meth:`PaperFamily.evaluate_by_joint` in numpy: the reference twin of its compiled loop.
+
+    The phase and its derivatives from the tabulated polynomials, then eq. (3.2) and its time
+    derivatives, each a pass over (P, n, T) arrays; the same arguments and results as the
+    method (which :func:`planner.paths.paper_kernel.evaluate` computes in one pass).
+    """
+    x = family.checked(x)
+    tables = _basis_tables(np.asarray(t, dtype=float).reshape(-1), family.duration, derivatives)
+    span = family.span(theta_final)
+    s = family._phase(x, tables[0], with_start=True, span=span)
+    amplitude = family.amplitude[:, None]
+    sin_s = np.sin(s)
+    out = [amplitude * sin_s + family.offset[:, None]]
+    if derivatives >= 1:
+        s_dot = family._phase(x, tables[1], span=span)
+        amp_cos = amplitude * np.cos(s)
+        out.append(amp_cos * s_dot)
+    if derivatives >= 2:
+        s_ddot = family._phase(x, tables[2], span=span)
+        out.append(amp_cos * s_ddot - (amplitude * sin_s) * (s_dot * s_dot))
+    return tuple(out)
+
+
+def reference_peak_derivative_bounds(family: PaperFamily, x, theta_final=None,
+                                     subintervals: int = PEAK_SUBINTERVALS):
+    """:meth:`PaperFamily.peak_derivative_bounds` in numpy (:func:`peak_bounds`): its twin."""
+    x = family.checked(x)
+    span = np.broadcast_to(family.span(theta_final), (x.shape[0], family.n_joints))
+    return peak_bounds(span, x[:, 0::2], x[:, 1::2], family.amplitude, family.duration,
+                       subintervals, family.s_initial)
+
+
+def reference_peak_excess(family: PaperFamily, x, rate_limit, acceleration_limit,
+                          theta_final=None):
+    """:meth:`PaperFamily.peak_excess` in numpy: the summed excess of the numpy bounds, (P,)."""
+    rate, acc = reference_peak_derivative_bounds(family, x, theta_final)
+    return (np.maximum(rate - rate_limit, 0.0).sum(axis=-1),
+            np.maximum(acc - acceleration_limit, 0.0).sum(axis=-1))
+

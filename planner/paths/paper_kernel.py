@@ -7,7 +7,12 @@ s_ddot - sin s s_dot^2)`` (eq. (3.2) differentiated). That is a dozen passes ove
 arrays and a separate sine and cosine of every entry: in the swarm about 10 us of each 24-node
 rollout, and the exact reach rolls each plan out 6-8 times. :func:`evaluate` computes the same
 entries in one pass, one ``sin`` and one ``cos`` of the same argument each (which the compiler
-fuses). ``tests/test_paper_kernel.py`` checks it against the numpy statement.
+fuses).
+
+Reference twins (the convention of :mod:`planner.core.compiled`):
+
+- :meth:`planner.paths.paper.PaperFamily.evaluate_by_joint` runs :func:`evaluate`; twin
+  :func:`planner.paths.paper.reference_evaluate_by_joint`; ``tests/test_paper_kernel.py``.
 """
 
 from __future__ import annotations

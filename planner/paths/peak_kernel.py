@@ -7,8 +7,15 @@ that is ~17 us of each evaluation. :func:`peak_bounds` computes the same numbers
 order per row and joint; :func:`peak_excess` is what F's rate and acceleration terms need, the
 summed excess over the limits, and skips the trigonometry of a joint whose bound with
 ``|cos|, |sin| <= 1`` is already within its limits (its excess is 0 whichever bound is used, and
-that cruder bound is >= the tight one). ``tests/test_peak_kernel.py`` checks both against the
-numpy statement.
+that cruder bound is >= the tight one).
+
+Reference twins (the convention of :mod:`planner.core.compiled`):
+
+- :meth:`planner.paths.paper.PaperFamily.peak_derivative_bounds` runs :func:`peak_bounds`; twin
+  :func:`planner.paths.paper.reference_peak_derivative_bounds` (the vectorized
+  :func:`planner.paths.paper.peak_bounds`); ``tests/test_peak_kernel.py``.
+- :meth:`planner.paths.paper.PaperFamily.peak_excess` runs :func:`peak_excess`; twin
+  :func:`planner.paths.paper.reference_peak_excess`; ``tests/test_peak_kernel.py``.
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ INFLATE = 1.0 + 1e-12
 
 
 def peak_bounds(tables, span, b6, b7, amplitude, s_initial, duration: float):
-    """Bounds (P, n) of the peak rates and accelerations: see ``paper.peak_bounds``.
+    """Bounds (P, n) of the peak rates and accelerations (:func:`planner.paths.paper.peak_bounds`).
 
     ``tables`` are the Bernstein tables of ``p``, ``p'`` and ``p''`` (3, m, 8/7/6); ``span``,
     ``b6``, ``b7`` (P, n); ``amplitude``, ``s_initial`` (n,).
