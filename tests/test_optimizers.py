@@ -734,12 +734,17 @@ def imported_modules(path):
 
 
 def test_optimizers_import_only_numpy_and_each_other():
+    """The optimizers see arrays only: numpy, each other, scipy's L-BFGS-B in the polish and
+    the numerical differentiation of planner.core (itself numpy only)."""
     allowed = {"__future__", "dataclasses", "typing", "numpy"}
     for path in pathlib.Path(mspso_module.__file__).parent.glob("*.py"):
         for name in imported_modules(path):
             ok = name.split(".")[0] in allowed or name.startswith("planner.optimizers")
-            ok = ok or (path.name == "polish.py" and name == "scipy.optimize")
+            ok = ok or (path.name == "polish.py" and name in ("scipy.optimize",
+                                                               "planner.core.numdiff"))
             assert ok, f"{path.name} imports {name}"
+    numdiff = pathlib.Path(mspso_module.__file__).parent.parent / "core" / "numdiff.py"
+    assert {name.split(".")[0] for name in imported_modules(numdiff)} <= allowed
 
 
 def test_mspso_alone_reaches_the_rosenbrock_minimum_with_a_larger_budget():
