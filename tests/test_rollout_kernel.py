@@ -1,4 +1,4 @@
-"""The fused rollout (planner.dynamics.rollout_kernel) against its numpy statement, step by step."""
+"""The fused rollout (planner.dynamics.rollout_kernel) against its numpy twin, step by step."""
 
 import numpy as np
 import pytest
