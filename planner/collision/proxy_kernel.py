@@ -14,6 +14,13 @@ its segment's two end tangents). ``python -m bench.collision`` measures both aga
 version.
 
 The proxy's geometry is flattened into :class:`ProxyArrays` once per proxy.
+
+Reference twins (the convention of :mod:`planner.core.compiled`):
+
+- :meth:`planner.collision.proxy.CapsuleProxy.distances` runs :func:`proxy_distances`; twin
+  :func:`planner.collision.proxy.reference_distances`; ``tests/test_proxy_kernel.py``.
+- :meth:`planner.collision.proxy.CapsuleProxy.shortfall` runs :func:`proxy_shortfall`; twin
+  :func:`planner.collision.proxy.reference_shortfall`; ``tests/test_proxy_kernel.py``.
 """
 
 from __future__ import annotations

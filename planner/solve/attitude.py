@@ -8,7 +8,8 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
 1. minimize ``||dq(y)||^2`` (dq the vector part of the error quaternion of eq. (3.15), so
    ``||dq|| = sin(phi / 2)`` for a final attitude change phi) subject to the end effector on
    the target (3 equalities: exact reach), ``|theta_dot|, |theta_ddot| <= limits`` (per joint,
-   the family's provable peak bound, with a relative margin :data:`LIMIT_MARGIN`), every
+   the family's provable peak bound kept a relative
+   :data:`~planner.problem.limits.SLSQP_LIMIT_MARGIN` inside, as in the refine), every
    checked pair of bodies at least its clearance threshold apart at each time of the
    clearance term's grid refined :data:`CLEARANCE_REFINEMENT` times (proxy distances; a pair
    the start plan already brings closer must come no closer than it does there) and y in the
@@ -35,12 +36,16 @@ import numpy as np
 import scipy.optimize
 from threadpoolctl import threadpool_limits
 
-from planner.core.numdiff import central_differences
+from planner.core.numdiff import LastPoint
+from planner.problem.limits import peak_slack
 from planner.problem.objective import attitude_degrees
 from planner.solve.refine import Refinement
 
-#: Relative slack on the limits the constraints keep (rounding).
-LIMIT_MARGIN = 1e-3
+#: How far a result's clearance constraints may end below zero and the result still rank as
+#: clear (in units of the clearance threshold, as the constraints are): a tolerance of the
+#: ranking, not a margin the constraints keep (the limits need none: a result is within them
+#: when its bounds are, ``peak_slack(..., margin=0) >= 0``).
+CLEARANCE_TOLERANCE = 1e-3
 #: Unit of the end-effector equality constraints [m] (1 cm: residuals of order 1).
 EE_SCALE = 1e-2
 #: Unit of ||dq|| in the least-attitude objective (measured: 1e-3 converges in ~30 SLSQP
@@ -57,40 +62,18 @@ CLEARANCE_REFINEMENT = 4
 MAX_ITERATIONS = 300
 
 
-class _Point:
-    """A function's value and central-difference Jacobian at the last point asked, each once."""
-
-    def __init__(self, function, bounds=None):
-        self.function, self.rows, self.bounds = function, 0, bounds
-        self.values, self.jacobians = {}, {}
-
-    def value(self, y: np.ndarray) -> np.ndarray:
-        """The function at y (one row)."""
-        key = y.tobytes()
-        if key not in self.values:
-            self.values = {key: self.function(y[None])[0]}
-            self.rows += 1
-        return self.values[key]
-
-    def jacobian(self, y: np.ndarray) -> np.ndarray:
-        """Its Jacobian at y, one batch of 2D + 1 rows (none outside ``bounds``)."""
-        key = y.tobytes()
-        if key not in self.jacobians:
-            box = (None, None) if self.bounds is None else (self.bounds.lb, self.bounds.ub)
-            jac = central_differences(self.function, y, lower=box[0], upper=box[1])
-            self.jacobians = {key: jac.matrix}
-            self.values = {key: jac.value}
-            self.rows += jac.rows
-        return self.jacobians[key]
+def _point(function, bounds) -> LastPoint:
+    """``function``'s value and central-difference Jacobian at the last point, inside bounds."""
+    return LastPoint(function, "central", lower=bounds.lb, upper=bounds.ub)
 
 
 def _path_constraints(problem, start=None):
     """``g(Y) (P, c) >= 0``: the rate/acceleration limits and the clearance of rows Y.
 
     The limits are kept by the family's provable peak bounds
-    (:meth:`~planner.paths.family.TrajectoryFamily.peak_derivative_bounds`, as in
-    :mod:`planner.solve.refine`): they hold at every t, so F's rate and acceleration terms (the
-    excess of the same bounds) are zero on a feasible plan. The clearance is sampled on the
+    (:func:`planner.problem.limits.peak_slack`, as in :mod:`planner.solve.refine`; the first
+    2n columns): they hold at every t, so F's rate and acceleration terms (the excess of the
+    same bounds) are zero on a feasible plan. The clearance is sampled on the
     clearance term's grid with each interval split in :data:`CLEARANCE_REFINEMENT` (125
     times for the term's 32): measured on the paper case, on the 32 samples alone SLSQP swung
     link6 7.5 mm into the satellite between two of them (coal).
@@ -100,7 +83,6 @@ def _path_constraints(problem, start=None):
     """
     m = problem.shape_dimension
     family, task = problem.trajectory, problem.task
-    slack = 1.0 - LIMIT_MARGIN
     term, thresholds = problem.clearance_term, problem.clearance_thresholds
     if term is not None:
         term = dataclasses.replace(
@@ -110,8 +92,8 @@ def _path_constraints(problem, start=None):
         thresholds = np.minimum(thresholds, along)
 
     def g(rows):
-        rate, acc = family.peak_derivative_bounds(rows[:, :m], rows[:, m:])
-        out = [slack - rate / task.rate_limit, slack - acc / task.acceleration_limit]
+        out = [peak_slack(family, rows[:, :m], rows[:, m:], task.rate_limit,
+                          task.acceleration_limit)]
         if term is not None:
             d = term.distances(family, rows[:, :m], rows[:, m:])
             out.append(((d[:, 1:] - thresholds) / max(term.clearance, 1e-3)).reshape(len(d), -1))
@@ -144,7 +126,7 @@ def _minimize(objective, gradient, y0, bounds, constraints, ftol: float,
             options={"maxiter": maxiter, "ftol": ftol}).x
 
 
-def _constraints(rollout: _Point, path: _Point, attitude_scale=None) -> list:
+def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None) -> list:
     """The constraints: end effector on target (in cm), the path's limits and clearance.
 
     With ``attitude_scale`` s also the box ``|dq_i| <= s / sqrt(3)`` (inside ``||dq|| <= s``),
@@ -166,7 +148,7 @@ def _constraints(rollout: _Point, path: _Point, attitude_scale=None) -> list:
     return out
 
 
-def _least_attitude(y0, bounds, rollout: _Point, path: _Point):
+def _least_attitude(y0, bounds, rollout: LastPoint, path: LastPoint):
     """Phase 1: minimize ``(||dq|| / ATTITUDE_UNIT)^2`` subject to reach, limits, clearance."""
     def objective(y):
         return float(rollout.value(y)[1:4] @ rollout.value(y)[1:4]) / ATTITUDE_UNIT ** 2
@@ -176,7 +158,7 @@ def _least_attitude(y0, bounds, rollout: _Point, path: _Point):
     return _minimize(objective, gradient, y0, bounds, _constraints(rollout, path), 1e-12)
 
 
-def _least_rest(y0, bounds, scale: float, rollout: _Point, path: _Point):
+def _least_rest(y0, bounds, scale: float, rollout: LastPoint, path: LastPoint):
     """Phase 2: minimize the rest of F subject to ``||dq|| <= scale`` and the others."""
     return _minimize(lambda y: rollout.value(y)[0], lambda y: rollout.jacobian(y)[0], y0,
                      bounds, _constraints(rollout, path, scale), 1e-10, REST_ITERATIONS)
@@ -198,9 +180,9 @@ def least_attitude(problem, shape, theta_final) -> np.ndarray:
     ``python -m bench.branches``); the stage itself is :func:`attitude_first`.
     """
     bounds = _bounds(problem)
-    rollout = _Point(_rollout_function(problem), bounds)
+    rollout = _point(_rollout_function(problem), bounds)
     y0 = np.clip(np.concatenate([shape, theta_final]), bounds.lb, bounds.ub)
-    y = _least_attitude(y0, bounds, rollout, _Point(_path_constraints(problem), bounds))
+    y = _least_attitude(y0, bounds, rollout, _point(_path_constraints(problem), bounds))
     return _on_target(problem, y, rollout)
 
 
@@ -226,7 +208,7 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
     """
     m = problem.shape_dimension
     bounds = _bounds(problem)
-    rollout = _Point(_rollout_function(problem), bounds)
+    rollout = _point(_rollout_function(problem), bounds)
     given = np.concatenate([shape, theta_final])
     starts = {"swarm": given}
     paper = None if problem.ik is None else np.concatenate([problem.trajectory.neutral_shape(),
@@ -236,10 +218,10 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
     scale = np.sin(np.radians(tolerance_deg) / 4.0)  # half the tolerance: a margin
     rows = 0
     ranked = [_rank(problem, "none", given, tolerance_deg, rollout,
-                    _Point(_path_constraints(problem, given), bounds))]
+                    _point(_path_constraints(problem, given), bounds))]
     for name, y0 in starts.items():
         y0 = np.clip(y0, bounds.lb, bounds.ub)
-        path = _Point(_path_constraints(problem, y0), bounds)
+        path = _point(_path_constraints(problem, y0), bounds)
         y = _least_attitude(y0, bounds, rollout, path)
         candidates = [y]
         if np.linalg.norm(rollout.value(y)[1:4]) <= scale and path.value(y).min() >= 0.0:
@@ -251,7 +233,7 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
                       float(ranked[0][5]))
 
 
-def _rank(problem, name, y, tolerance_deg, rollout: _Point, path: _Point) -> tuple:
+def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint) -> tuple:
     """``(tier, objective or attitude, name, y, miss, F)`` of a result, put on target.
 
     Tier 0: every constraint met (ranked by the rest of F); 1: on target, within the limits
@@ -261,7 +243,7 @@ def _rank(problem, name, y, tolerance_deg, rollout: _Point, path: _Point) -> tup
     y = _on_target(problem, y, rollout)
     ev = problem.evaluate_path(y[None, :m], y[None, m:])
     miss, degrees = float(ev.reach_miss[0]), float(attitude_degrees(ev.terms["attitude"][0]))
-    admissible = miss <= problem.reach_tolerance and path.function(y[None]).min() >= -LIMIT_MARGIN
+    admissible = miss <= problem.reach_tolerance and _within(problem, y, path)
     tier = 2 - int(admissible) - int(admissible and degrees <= tolerance_deg)
     rest = float(rollout.value(y)[0])
     if not (np.isfinite(rest) and np.isfinite(degrees)):
@@ -269,12 +251,22 @@ def _rank(problem, name, y, tolerance_deg, rollout: _Point, path: _Point) -> tup
     return (tier, rest if tier == 0 else degrees, name, y, miss, float(ev.fitness[0]))
 
 
-def _on_target(problem, y, rollout: _Point, steps: int = 3):
+def _within(problem, y, path: LastPoint) -> bool:
+    """Whether y is within its limits (bounds <= limits) and clear to CLEARANCE_TOLERANCE."""
+    m, n, task = problem.shape_dimension, problem.robot.n_joints, problem.task
+    slack = peak_slack(problem.trajectory, y[None, :m], y[None, m:], task.rate_limit,
+                       task.acceleration_limit, margin=0.0)
+    clearance = path.function(y[None])[0, 2 * n:]
+    return bool(slack.min() >= 0.0 and (clearance.size == 0
+                                        or clearance.min() >= -CLEARANCE_TOLERANCE))
+
+
+def _on_target(problem, y, rollout: LastPoint, steps: int = 3):
     """Least-change Gauss-Newton steps on Theta_d until the end effector is within tolerance.
 
     SLSQP ends within ~1e-8 m; the reach tolerance is 1e-9 m. The minimum-norm step keeps
-    Theta_d where it was (the reach iteration of :mod:`planner.dynamics.reach` may move it along
-    the arm's self-motion, and the attitude with it).
+    Theta_d where it was (the reach iteration of :mod:`planner.dynamics.reach` may move it
+    along the arm's self-motion, and the attitude with it).
     """
     m = problem.shape_dimension
     for _ in range(steps):
