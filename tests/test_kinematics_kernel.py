@@ -6,7 +6,7 @@ from conftest import PAPER_URDF
 from test_proxy_kernel import odd_joints_urdf
 
 from planner.dynamics.reach import _pinocchio_kinematics, arm_kinematics
-from planner.model.kinematics_kernel import kinematics_arrays
+from planner.model.chain import chain_arrays
 from planner.model.mount import mount_arm
 from planner.model.robot import load_robot
 
@@ -20,7 +20,7 @@ def robot(request, tmp_path_factory):
 
 
 def test_the_kernel_covers_every_shipped_arm(robot):
-    assert kinematics_arrays(robot.model, robot.ee_frame_id) is not None
+    assert chain_arrays(robot.model, robot.ee_frame_id) is not None
 
 
 @pytest.mark.parametrize("with_com", [True, False])

@@ -40,7 +40,7 @@ from planner.collision.proxy_kernel import (
     proxy_distances,
     proxy_shortfall,
 )
-from planner.model.kinematics_kernel import joint_axis
+from planner.model.chain import chain_arrays, joint_axis, unsupported_joint
 
 #: Sides of the polygon circumscribing a cylinder's circle.
 _POLYGON_SIDES = 24
@@ -220,14 +220,17 @@ class CapsuleProxy:
 
     @property
     def arrays(self) -> ProxyArrays:
-        """The proxy flattened for :mod:`planner.collision.proxy_kernel` (redone if the model changes).
+        """The proxy flattened for :mod:`planner.collision.proxy_kernel` (redone on a change).
 
         :meth:`numpy_distances` reads the model at each call; this compares a copy of it.
         """
         held = self.__dict__.get("_arrays")
         if held is None or held[0] != self.model:
-            held = self.__dict__["_arrays"] = (pin.Model(self.model),
-                                               proxy_arrays(self, _joint_axis))
+            chain = chain_arrays(self.model)
+            if chain is None:
+                raise CollisionModelError(f"{unsupported_joint(self.model)} is not supported by "
+                                          "the collision proxy")
+            held = self.__dict__["_arrays"] = (pin.Model(self.model), proxy_arrays(self, chain))
         return held[1]
 
     def distances(self, theta) -> np.ndarray:

@@ -1,19 +1,19 @@
 """The capsule proxy's distances as one compiled loop per joint state (numba).
 
-:class:`planner.collision.proxy.CapsuleProxy` states the proxy in vectorized numpy: forward kinematics of
-the whole batch, then every capsule pair, then every capsule against the satellite's primitive,
-each a pass over arrays of the batch. That is ~100 numpy calls and as many temporaries per
-batch, about 3.5 us per joint state on the paper's arm (15 pairs). This module computes the same
-numbers state by state in one ``numba.njit`` loop (:func:`proxy_distances`), with the same
-formulas in the same order of operations, so it agrees with the numpy version to rounding
-(``tests/test_proxy_kernel.py``), and :func:`proxy_shortfall` reduces them to the clearance
-term's per-pair shortfall without finishing a check whose cheap lower bound already keeps the
-threshold (exact skips: two capsules are at least as far apart as their bounding spheres, and a
-capsule's tangent bound against the satellite is at least that of its segment's two end
-tangents).
+:class:`planner.collision.proxy.CapsuleProxy` states the proxy in vectorized numpy: forward
+kinematics of the whole batch, then every capsule pair, then every capsule against the
+satellite's primitive, each a pass over arrays of the batch: ~100 numpy calls and as many
+temporaries per batch. This module computes the same numbers state by state in one
+``numba.njit`` loop (:func:`proxy_distances`), with the same formulas in the same order of
+operations, so it agrees with the numpy version to rounding (``tests/test_proxy_kernel.py``),
+and :func:`proxy_shortfall` reduces them to the clearance term's per-pair shortfall without
+finishing a check whose cheap lower bound already keeps the threshold (exact skips: two capsules
+are at least as far apart as their bounding spheres, and a capsule's tangent bound against the
+satellite is at least that of its segment's two end tangents).
 ``python -m bench.collision`` measures both against the numpy version.
 
-The proxy's geometry is flattened into :class:`ProxyArrays` once per proxy.
+The proxy's geometry is flattened into :class:`ProxyArrays` once per proxy; its kinematic chain
+is the robot's :class:`planner.model.chain.Chain`.
 """
 
 from __future__ import annotations
@@ -32,31 +32,23 @@ from planner.collision.distance_kernels import (
     segment_distance,
 )
 from planner.core.compiled import CACHE, kernel_array
-from planner.model.kinematics_kernel import BLOCK, aligned_axes, block_placements
+from planner.model.chain import Chain
+from planner.model.kinematics_kernel import BLOCK, block_placements
 
 
 @dataclass(frozen=True, eq=False)
 class ProxyArrays:
     """A :class:`~planner.collision.proxy.CapsuleProxy` as flat arrays for the compiled loop.
 
-    Joints ``2 .. J - 1`` (the arm): ``parents``, ``q_index`` (column of the joint state),
-    ``prismatic`` (0 or 1), ``aligned`` (a in 0-2 for an axis +-e_a, else -1),
-    ``fixed_rotation``/``fixed_translation`` (joint placement),
-    ``axes``; capsules: ``capsule_joint``, ``capsule_ends`` (C, 2, 3), ``radii``, ``reach``
+    The arm's ``chain`` (:class:`planner.model.chain.Chain`); capsules: ``capsule_joint``,
+    ``capsule_ends`` (C, 2, 3), ``radii``, ``reach``
     (radius of the sphere about the segment's midpoint that holds the capsule); capsule pairs
     ``(pair, a, b)``; primitive checks ``(kind, size, rotation, translation, reach)`` per
     primitive (reach: the radius of its circumscribed sphere about its centre, the placement's
     origin) and ``(primitive, pair, capsule)`` per capsule checked against one.
     """
 
-    n_joints: int
-    parents: np.ndarray
-    q_index: np.ndarray
-    prismatic: np.ndarray
-    aligned: np.ndarray
-    fixed_rotation: np.ndarray
-    fixed_translation: np.ndarray
-    axes: np.ndarray
+    chain: Chain
     capsule_joint: np.ndarray
     capsule_ends: np.ndarray
     radii: np.ndarray
@@ -72,25 +64,16 @@ class ProxyArrays:
 
     def arguments(self) -> tuple:
         """The arrays in the order the compiled functions take them."""
-        return (self.parents, self.q_index, self.prismatic, self.aligned, self.fixed_rotation,
-                self.fixed_translation, self.axes, self.reach, self.primitive_reach,
-                self.capsule_joint, self.capsule_ends,
-                self.radii, self.capsule_pairs, self.primitive_kind, self.primitive_size,
+        chain = self.chain
+        return (chain.parents, chain.q_index, chain.prismatic, chain.aligned,
+                chain.fixed_rotation, chain.fixed_translation, chain.axes, self.reach,
+                self.primitive_reach, self.capsule_joint, self.capsule_ends, self.radii,
+                self.capsule_pairs, self.primitive_kind, self.primitive_size,
                 self.primitive_rotation, self.primitive_translation, self.primitive_checks)
 
 
-def proxy_arrays(proxy, joint_axis) -> ProxyArrays:
-    """Flatten ``proxy`` (a CapsuleProxy); ``joint_axis(joint) -> (kind, axis)``."""
-    model = proxy.model
-    joints = range(model.njoints)
-    axes = np.zeros((model.njoints, 3))
-    prismatic = np.zeros(model.njoints, dtype=np.int64)
-    q_index = np.zeros(model.njoints, dtype=np.int64)
-    for j in range(2, model.njoints):
-        kind, axes[j] = joint_axis(model.joints[j])
-        prismatic[j] = kind == "P"
-        q_index[j] = model.joints[j].idx_q - 7
-    aligned = aligned_axes(axes)
+def proxy_arrays(proxy, chain: Chain) -> ProxyArrays:
+    """Flatten ``proxy`` (a CapsuleProxy) on its model's ``chain``."""
     kinds, sizes, rotations, translations, checks, reaches = [], [], [], [], [], []
     for g, (shape, placement, pairs, caps) in enumerate(proxy.primitive_pairs):
         if isinstance(shape, coal.Box):
@@ -106,11 +89,7 @@ def proxy_arrays(proxy, joint_axis) -> ProxyArrays:
         checks.extend((g, k, c) for k, c in zip(pairs, caps))
     pair, a, b = proxy.capsule_pairs
     return ProxyArrays(
-        n_joints=model.njoints, parents=np.array([model.parents[j] for j in joints], np.int64),
-        q_index=q_index, prismatic=prismatic, aligned=aligned,
-        fixed_rotation=np.array([model.jointPlacements[j].rotation for j in joints]),
-        fixed_translation=np.array([model.jointPlacements[j].translation for j in joints]),
-        axes=axes, capsule_joint=np.asarray(proxy.joint, np.int64),
+        chain=chain, capsule_joint=np.asarray(proxy.joint, np.int64),
         capsule_ends=np.ascontiguousarray(proxy.ends, dtype=float),
         radii=np.asarray(proxy.radii, dtype=float),
         reach=(0.5 * np.linalg.norm(proxy.ends[:, 1] - proxy.ends[:, 0], axis=1) + proxy.radii)
@@ -131,7 +110,7 @@ def _workspace(arrays: ProxyArrays) -> tuple:
     The placements of a block of states, the capsules' midpoints (and their ends, placed when a
     check needs them) and the midpoints in the joint frames.
     """
-    joints, caps, block = arrays.n_joints, arrays.radii.size, BLOCK
+    joints, caps, block = arrays.chain.n_joints, arrays.radii.size, BLOCK
     rot = np.zeros((joints, 3, 3, block))  # states innermost: the block's loops vectorize
     rot[:2] = np.eye(3)[None, :, :, None]  # the universe and the satellite: identity
     local_mids = np.ascontiguousarray(arrays.capsule_ends.mean(axis=1))

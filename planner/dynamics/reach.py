@@ -24,19 +24,19 @@ set: the optimizer searches the IK branches and the self-motion by moving ``z``.
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from planner.core.lie import rotation_vector
+from planner.model.chain import robot_chain
 from planner.model.coupling import (
     centroidal_maps,
     identity_base_configurations,
     solve_symmetric3_rows,
 )
-from planner.model.kinematics_kernel import kinematics, kinematics_arrays
+from planner.model.kinematics_kernel import kinematics
 from planner.model.robot import FreeFlyingRobot
 
 #: Default end-effector tolerance of the exact reach [m].
@@ -72,16 +72,16 @@ def arm_kinematics(robot: FreeFlyingRobot, theta, with_base: bool = True,
                    with_com: bool = True) -> ArmKinematics:
     """:class:`ArmKinematics` at joint states ``theta`` (P, n).
 
-    End effector and CoM from the compiled loop of :mod:`planner.model.kinematics_kernel` (Pinocchio
-    one state at a time for a model it does not cover); the base's angular map from Pinocchio's
-    centroidal map. ``with_com=False`` leaves ``com`` and ``com_jacobian`` zero,
+    End effector and CoM from the compiled loop of :mod:`planner.model.kinematics_kernel`
+    (Pinocchio one state at a time for a model it does not cover); the base's angular map from
+    Pinocchio's centroidal map. ``with_com=False`` leaves ``com`` and ``com_jacobian`` zero,
     ``with_base=False`` ``base_angular`` None (the kinematic IK needs neither).
     """
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
-    arrays = _KINEMATICS.get(robot)
-    if arrays is None:
+    chain = robot_chain(robot)
+    if chain is None:
         return _pinocchio_kinematics(robot, theta, with_base, with_com)
-    ee, ee_jac, com, com_jac = kinematics(arrays, theta, with_com)
+    ee, ee_jac, com, com_jac = kinematics(chain, theta, with_com)
     return ArmKinematics(ee=ee, com=com, ee_jacobian=ee_jac, com_jacobian=com_jac,
                          base_angular=_base_angular(robot, theta) if with_base else None)
 
@@ -124,26 +124,6 @@ def _pinocchio_kinematics(robot, theta, with_base: bool, with_com: bool) -> ArmK
         ee_jac[i] = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
     return ArmKinematics(ee=ee, com=com, ee_jacobian=ee_jac, com_jacobian=com_jac,
                          base_angular=_base_angular(robot, theta) if with_base else None)
-
-
-class _KinematicsCache(threading.local):
-    """Per thread: the kernel's arrays of recently used robots (redone if a model changes)."""
-
-    def __init__(self):
-        self.entries = []
-
-    def get(self, robot: FreeFlyingRobot):
-        model = robot.model
-        for entry in self.entries:
-            if entry[0] is model and entry[1] == model and entry[2] == robot.ee_frame_id:
-                return entry[3]
-        entry = (model, pin.Model(model), robot.ee_frame_id,
-                 kinematics_arrays(model, robot.ee_frame_id))
-        self.entries = [entry] + [e for e in self.entries if e[0] is not model][:2]
-        return entry[3]
-
-
-_KINEMATICS = _KinematicsCache()
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,111 +12,28 @@ the origin of joint j,
 - the CoM is ``sum_k m_k c_k / M`` and its Jacobian column ``sum_k m_k a_j x (c_k - p_j) / M``
   over the bodies k that joint j carries (or ``a_j sum_k m_k / M``, prismatic).
 
-The joint placements themselves, :func:`block_placements` (a block of states at once, states
-innermost, so its loops vectorize), are shared with the capsule proxy
-(:mod:`planner.collision.proxy_kernel`), as is the joint parsing (:func:`joint_axis`).
+The kernels read the chain as the flat arrays of :class:`planner.model.chain.Chain`. The joint
+placements themselves, :func:`block_placements` (a block of states at once, states innermost, so
+its loops vectorize), are shared with the capsule proxy (:mod:`planner.collision.proxy_kernel`).
 :func:`kinematics` computes them with the base at the identity pose;
 ``tests/test_kinematics_kernel.py`` checks them against Pinocchio to 1e-12 on every arm, an
-unaligned, a negative and a prismatic axis included. :func:`kinematics_arrays` returns None for
-a model it does not cover (the caller keeps Pinocchio).
+unaligned, a negative and a prismatic axis included. A model that
+:func:`planner.model.chain.chain_arrays` does not cover keeps Pinocchio (the caller's fallback).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numba
 import numpy as np
-import pinocchio as pin
 
 from planner.core.compiled import CACHE, kernel_array
-
-
-@dataclass(frozen=True, eq=False)
-class KinematicsArrays:
-    """A model's chain as flat arrays.
-
-    Joints 2 .. J - 1 (parents, state column, prismatic, aligned axis index, placement, axis),
-    plus each body's mass and CoM lever,
-    ``carries[j, k]`` (joint j moves body k) and the end effector's parent joint and placement.
-    """
-
-    parents: np.ndarray
-    q_index: np.ndarray
-    prismatic: np.ndarray
-    aligned: np.ndarray
-    axes: np.ndarray
-    fixed_rotation: np.ndarray
-    fixed_translation: np.ndarray
-    masses: np.ndarray
-    levers: np.ndarray
-    carries: np.ndarray
-    ee_joint: int
-    ee_translation: np.ndarray
-    total_mass: float
-
+from planner.model.chain import Chain
 
 #: Joint states whose placements are computed together (:func:`block_placements`).
 BLOCK = 32
 
 
-def joint_axis(joint) -> tuple | None:
-    """``(kind, unit axis)`` of a 1-DoF joint model, kind "R" (revolute) or "P"; else None."""
-    short = joint.shortname()
-    if joint.nq != 1 or joint.nv != 1:
-        return None
-    if short[:11] in ("JointModelR", "JointModelP") and short[11:] in ("X", "Y", "Z"):
-        axis = np.zeros(3)
-        axis["XYZ".index(short[11:])] = 1.0
-        return short[10], axis
-    if short in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
-        return short[10], np.asarray(joint.extract().axis, dtype=float)
-    return None
-
-
-def aligned_axes(axes: np.ndarray) -> np.ndarray:
-    """Per joint, a in 0-2 if its axis is +-e_a (two columns mix), else -1 (Rodrigues)."""
-    return np.array([int(np.argmax(np.abs(a))) if np.count_nonzero(a) == 1 else -1
-                     for a in axes], dtype=np.int64)
-
-
-def kinematics_arrays(model: pin.Model, ee_frame_id: int) -> KinematicsArrays | None:
-    """The arrays of ``model`` (a free flyer, then 1-DoF revolute/prismatic joints), or None."""
-    if model.njoints < 2 or model.joints[1].shortname() != "JointModelFreeFlyer":
-        return None
-    axes = np.zeros((model.njoints, 3))
-    prismatic = np.zeros(model.njoints, dtype=np.int64)
-    q_index = np.zeros(model.njoints, dtype=np.int64)
-    for j in range(2, model.njoints):
-        found = joint_axis(model.joints[j])
-        if found is None:
-            return None
-        kind, axes[j] = found
-        prismatic[j] = kind == "P"
-        q_index[j] = model.joints[j].idx_q - 7
-    parents = np.array([model.parents[j] for j in range(model.njoints)], dtype=np.int64)
-    carries = np.zeros((model.njoints, model.njoints), dtype=np.bool_)
-    for k in range(1, model.njoints):
-        j = k
-        while j > 0:
-            carries[j, k] = True
-            j = parents[j]
-    frame = model.frames[ee_frame_id]
-    return KinematicsArrays(
-        parents=parents, q_index=q_index, prismatic=prismatic, aligned=aligned_axes(axes),
-        axes=axes,
-        fixed_rotation=np.array([model.jointPlacements[j].rotation
-                                 for j in range(model.njoints)]),
-        fixed_translation=np.array([model.jointPlacements[j].translation
-                                    for j in range(model.njoints)]),
-        masses=np.array([model.inertias[j].mass for j in range(model.njoints)]),
-        levers=np.array([model.inertias[j].lever for j in range(model.njoints)]),
-        carries=carries, ee_joint=int(frame.parentJoint),
-        ee_translation=np.array(frame.placement.translation),
-        total_mass=float(pin.computeTotalMass(model)))
-
-
-def kinematics(arrays: KinematicsArrays, theta: np.ndarray, with_com: bool = True) -> tuple:
+def kinematics(chain: Chain, theta: np.ndarray, with_com: bool = True) -> tuple:
     """``(ee (P, 3), ee_jacobian (P, 3, n), com (P, 3), com_jacobian (P, 3, n))`` at ``theta``.
 
     Base at the identity pose; ``with_com=False`` leaves the CoM parts zero.
@@ -125,15 +42,15 @@ def kinematics(arrays: KinematicsArrays, theta: np.ndarray, with_com: bool = Tru
     rows, n = theta.shape
     ee, com = np.empty((rows, 3)), np.zeros((rows, 3))
     ee_jac, com_jac = np.empty((rows, 3, n)), np.zeros((rows, 3, n))
-    joints, block = arrays.parents.size, max(1, min(BLOCK, rows))
+    joints, block = chain.parents.size, max(1, min(BLOCK, rows))
     rot = np.zeros((joints, 3, 3, block))
     rot[:2] = np.eye(3)[None, :, :, None]  # the universe and the free flyer: identity
     scratch = (rot, np.zeros((joints, 3, block)), np.empty((3, 3, block)), np.empty(block),
                np.empty(block), np.zeros((joints, 3)), np.zeros((joints, 3)))
-    _kinematics(theta, arrays.parents, arrays.q_index, arrays.prismatic, arrays.aligned,
-                arrays.axes, arrays.fixed_rotation, arrays.fixed_translation, arrays.masses,
-                arrays.levers, arrays.carries, arrays.ee_joint, arrays.ee_translation,
-                arrays.total_mass, bool(with_com), scratch, ee, ee_jac, com, com_jac)
+    _kinematics(theta, chain.parents, chain.q_index, chain.prismatic, chain.aligned,
+                chain.axes, chain.fixed_rotation, chain.fixed_translation, chain.masses,
+                chain.levers, chain.carries, chain.ee_joint, chain.ee_translation,
+                chain.total_mass, bool(with_com), scratch, ee, ee_jac, com, com_jac)
     return ee, ee_jac, com, com_jac
 
 
