@@ -17,7 +17,7 @@ from planner.collision.geometry import (
     clearance_penalty,
     link_name,
 )
-from planner.collision.proxy import build_proxy, joint_placements
+from planner.collision.proxy import build_proxy
 from planner.model.mount import mount_arm
 from planner.model.robot import load_robot
 
@@ -74,20 +74,6 @@ def test_pairs_skip_same_and_adjacent_bodies_and_cover_the_satellite(collision):
     assert arm
     for g, s in itertools.product(arm, satellite):  # every arm link not on the mount
         assert frozenset((g, s)) in chosen
-
-
-def test_vectorized_forward_kinematics_matches_pinocchio(collision):
-    _, model, _ = collision
-    robot = model.robot
-    theta = random_states(robot, 7, 1)
-    rot, pos = joint_placements(robot.model, theta)
-    data = robot.model.createData()
-    for b in range(len(theta)):
-        pin.forwardKinematics(robot.model, data, robot.configuration([0, 0, 0], [1, 0, 0, 0],
-                                                                     theta[b]))
-        for j in range(1, robot.model.njoints):
-            np.testing.assert_allclose(rot[b, j], data.oMi[j].rotation, atol=1e-12)
-            np.testing.assert_allclose(pos[b, j], data.oMi[j].translation, atol=1e-12)
 
 
 def test_proxy_is_conservative_against_coal(collision):

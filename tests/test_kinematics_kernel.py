@@ -1,12 +1,14 @@
 """The compiled end-effector and CoM kinematics against Pinocchio, on every arm."""
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import PAPER_URDF
 from test_proxy_kernel import odd_joints_urdf
 
 from planner.dynamics.reach import _pinocchio_kinematics, arm_kinematics
-from planner.model.chain import chain_arrays
+from planner.model.chain import chain_arrays, robot_chain
+from planner.model.kinematics_kernel import joint_placements
 from planner.model.mount import mount_arm
 from planner.model.robot import load_robot
 
@@ -62,3 +64,28 @@ def test_base_angular_rows_are_those_of_the_full_base_jacobian(robot):
     ref = np.array([base_jacobian(robot, row)[3:] for row in theta])
     np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
     assert np.abs(ref).max() > 1e-3
+
+
+def test_joint_placements_equal_pinocchio(robot):
+    # more states than a block, and a last block that is not full
+    lower, upper = np.maximum(robot.lower, -3), np.minimum(robot.upper, 3)
+    theta = np.random.default_rng(7).uniform(lower, upper, (45, robot.n_joints))
+    rot, pos = joint_placements(robot_chain(robot), theta)
+    data = robot.model.createData()
+    for b in range(len(theta)):
+        pin.forwardKinematics(robot.model, data, robot.configuration([0, 0, 0], [1, 0, 0, 0],
+                                                                     theta[b]))
+        for j in range(robot.model.njoints):
+            np.testing.assert_allclose(rot[b, j], data.oMi[j].rotation, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(pos[b, j], data.oMi[j].translation, rtol=0, atol=1e-12)
+    assert np.abs(pos[:, -1]).max() > 0.1
+
+
+def test_a_model_the_chain_does_not_cover_is_named():
+    from planner.model.chain import unsupported_joint
+
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
+    model.addJoint(1, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    assert chain_arrays(model) is None
+    assert "JointModelSpherical" in unsupported_joint(model)

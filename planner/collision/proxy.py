@@ -19,8 +19,9 @@ planes, and the capsule (convex) around those points contains it. So the proxy d
 true one whenever the true one is >= 0, and <= 0 when the objects intersect
 (``tests/test_collision.py`` checks both against coal on random states).
 
-Link placements for a whole batch come from :func:`joint_placements`, forward kinematics in
-numpy over the joint placements and axes.
+Link placements for a whole batch come from the robot's one forward-kinematics kernel
+(:func:`planner.model.kinematics_kernel.joint_placements`, on the model's
+:class:`planner.model.chain.Chain`).
 """
 
 from __future__ import annotations
@@ -40,53 +41,11 @@ from planner.collision.proxy_kernel import (
     proxy_distances,
     proxy_shortfall,
 )
-from planner.model.chain import chain_arrays, joint_axis, unsupported_joint
+from planner.model.chain import Chain, chain_arrays, unsupported_joint
+from planner.model.kinematics_kernel import joint_placements
 
 #: Sides of the polygon circumscribing a cylinder's circle.
 _POLYGON_SIDES = 24
-
-
-def _joint_axis(joint) -> tuple:
-    """``(kind, unit axis)`` of a 1-DoF joint model: kind 'R' (revolute) or 'P'."""
-    found = joint_axis(joint)
-    if found is None:
-        raise CollisionModelError(f"joint type {joint.shortname()} is not supported by the "
-                                  "collision proxy")
-    return found
-
-
-def joint_placements(model: pin.Model, theta: np.ndarray):
-    """Placements of every joint with the base at the identity pose, for states theta (B, n).
-
-    ``oMi[j] = oMi[parent] * jointPlacement[j] * exp(axis theta_j)``, with the rotation
-    ``M (I + sin K + (1 - cos) K^2)`` (Rodrigues) folded into three constant matrices, so each
-    joint costs three (3B, 3) x (3, 3) products. Returns rotations (B, J, 3, 3) and translations
-    (B, J, 3), J = ``model.njoints``; entries 0 (universe) and 1 (the satellite) are identity.
-    """
-    theta = np.asarray(theta, dtype=float)
-    batch = theta.shape[0]
-    rot = np.zeros((batch, model.njoints, 3, 3))
-    pos = np.zeros((batch, model.njoints, 3))
-    rot[:, :2] = np.eye(3)
-    for j in range(2, model.njoints):
-        kind, axis = _joint_axis(model.joints[j])
-        angle = theta[:, model.joints[j].idx_q - 7]
-        fixed = model.jointPlacements[j]
-        parent = rot[:, model.parents[j]].reshape(-1, 3)
-        p_fixed = pos[:, model.parents[j]] + (parent @ fixed.translation).reshape(batch, 3)
-        r_fixed = (parent @ fixed.rotation).reshape(batch, 3, 3)
-        if kind == "P":
-            rot[:, j] = r_fixed
-            pos[:, j] = p_fixed + (r_fixed @ axis) * angle[:, None]
-            continue
-        cross = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]],
-                          [-axis[1], axis[0], 0]])
-        r_sin = (parent @ (fixed.rotation @ cross)).reshape(batch, 3, 3)
-        r_cos = (parent @ (fixed.rotation @ cross @ cross)).reshape(batch, 3, 3)
-        rot[:, j] = (r_fixed + np.sin(angle)[:, None, None] * r_sin
-                     + (1.0 - np.cos(angle))[:, None, None] * r_cos)
-        pos[:, j] = p_fixed
-    return rot, pos
 
 
 def _polytope(shape) -> np.ndarray:
@@ -207,7 +166,7 @@ class CapsuleProxy:
 
     def capsule_ends(self, theta: np.ndarray) -> np.ndarray:
         """Segment ends (3, C, 2, B) in the satellite frame at states theta (B, n)."""
-        rot, pos = joint_placements(self.model, theta)
+        rot, pos = joint_placements(self.chain, theta)
         batch = theta.shape[0]
         out = np.empty((3, self.radii.size, 2, batch))
         for j in np.unique(self.joint):
@@ -219,10 +178,16 @@ class CapsuleProxy:
         return out
 
     @property
+    def chain(self) -> Chain:
+        """The model's :class:`~planner.model.chain.Chain` (as of :attr:`arrays`)."""
+        return self.arrays.chain
+
+    @property
     def arrays(self) -> ProxyArrays:
         """The proxy flattened for :mod:`planner.collision.proxy_kernel` (redone on a change).
 
-        :meth:`numpy_distances` reads the model at each call; this compares a copy of it.
+        :meth:`numpy_distances` reads the same chain; the model is compared with a copy of it
+        at each call.
         """
         held = self.__dict__.get("_arrays")
         if held is None or held[0] != self.model:

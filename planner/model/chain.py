@@ -92,8 +92,10 @@ def aligned_axes(axes: np.ndarray) -> np.ndarray:
 
 def unsupported_joint(model: pin.Model) -> str | None:
     """Why :func:`chain_arrays` cannot flatten ``model`` (the joint that stops it), or None."""
-    if model.njoints < 2 or model.joints[1].shortname() != "JointModelFreeFlyer":
-        return "the root joint is not a free flyer"
+    if model.njoints < 2:
+        return "a model without a root joint"
+    if model.joints[1].shortname() != "JointModelFreeFlyer":
+        return f"root joint type {model.joints[1].shortname()} (not a free flyer)"
     for j in range(2, model.njoints):
         if joint_axis(model.joints[j]) is None:
             return f"joint type {model.joints[j].shortname()}"

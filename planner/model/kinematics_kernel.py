@@ -54,6 +54,45 @@ def kinematics(chain: Chain, theta: np.ndarray, with_com: bool = True) -> tuple:
     return ee, ee_jac, com, com_jac
 
 
+def joint_placements(chain: Chain, theta: np.ndarray) -> tuple:
+    """Placements of every joint with the base at the identity pose, at states theta (B, n).
+
+    ``oMi[j] = oMi[parent] M_j exp(axis theta_j)`` (:func:`block_placements`). Returns rotations
+    (B, J, 3, 3) and translations (B, J, 3), J = ``chain.n_joints``; entries 0 (universe) and 1
+    (the base) are the identity.
+    """
+    theta = kernel_array(np.atleast_2d(theta))
+    rows, joints = theta.shape[0], chain.n_joints
+    block = max(1, min(BLOCK, rows))
+    rot = np.zeros((joints, 3, 3, block))
+    rot[:2] = np.eye(3)[None, :, :, None]
+    scratch = (rot, np.zeros((joints, 3, block)), np.empty((3, 3, block)), np.empty(block),
+               np.empty(block))
+    out_rot, out_pos = np.empty((rows, joints, 3, 3)), np.empty((rows, joints, 3))
+    _placements(theta, chain.parents, chain.q_index, chain.prismatic, chain.aligned,
+                chain.fixed_rotation, chain.fixed_translation, chain.axes, scratch, out_rot,
+                out_pos)
+    return out_rot, out_pos
+
+
+@numba.njit(cache=CACHE)
+def _placements(theta, parents, q_index, prismatic, aligned, fixed_rotation, fixed_translation,
+                axes, scratch, out_rot, out_pos):  # pragma: no cover - compiled
+    rot, pos, r_fixed, sines, cosines = scratch
+    block = sines.size
+    for first in range(0, theta.shape[0], block):
+        count = min(block, theta.shape[0] - first)
+        block_placements(theta, first, count, parents, q_index, prismatic, aligned,
+                         fixed_rotation, fixed_translation, axes, rot, pos, r_fixed, sines,
+                         cosines)
+        for s in range(count):
+            for j in range(parents.size):
+                for i in range(3):
+                    out_pos[first + s, j, i] = pos[j, i, s]
+                    for k in range(3):
+                        out_rot[first + s, j, i, k] = rot[j, i, k, s]
+
+
 @numba.njit(cache=CACHE)
 def _kinematics(theta, parents, q_index, prismatic, aligned, axes, fixed_rotation,
                 fixed_translation, masses, levers, carries, ee_joint, ee_translation,
