@@ -3,7 +3,7 @@
 Issue 11 asks, on the paper case (``configs/paper.toml``: exact reach, paper weights and
 limits, 20 mm clearance), for a plan ending within 1 deg of base attitude and 25 mm of base
 position. This benchmark searches the paper family for one beyond the default pipeline's local
-stage. Kinematic IK with the base held (:func:`planner.dynamics.reach.fixed_base_ik`) runs from uniform
+stage. Kinematic IK with the base held (:func:`planner.model.ik.fixed_base_ik`) runs from uniform
 seeds in the joint box; the solutions are sorted into branch classes by the quadrants of
 joints 1, 3 and 4 and the sign of joint 2. From each class the neutral path (shape 0) to the
 member with the least F (its Theta_d put on the target by the plan's own reach iteration)
@@ -26,7 +26,8 @@ from collections import defaultdict
 import numpy as np
 
 from planner.api import load_problem
-from planner.dynamics.reach import arm_kinematics, fixed_base_ik
+from planner.model.ik import fixed_base_ik
+from planner.model.kinematics import arm_kinematics
 from planner.problem.objective import attitude_degrees
 from planner.solve.attitude import least_attitude
 

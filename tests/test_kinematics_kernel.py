@@ -6,8 +6,8 @@ import pytest
 from conftest import PAPER_URDF
 from test_proxy_kernel import odd_joints_urdf
 
-from planner.dynamics.reach import _pinocchio_kinematics, arm_kinematics
 from planner.model.chain import chain_arrays, robot_chain
+from planner.model.kinematics import arm_kinematics, pinocchio_kinematics
 from planner.model.kinematics_kernel import joint_placements
 from planner.model.mount import mount_arm
 from planner.model.robot import load_robot
@@ -30,7 +30,7 @@ def test_compiled_kinematics_equal_pinocchio(robot, with_com):
     lower, upper = np.maximum(robot.lower, -3), np.minimum(robot.upper, 3)
     theta = np.random.default_rng(3).uniform(lower, upper, (200, robot.n_joints))
     fast = arm_kinematics(robot, theta, with_base=True, with_com=with_com)
-    ref = _pinocchio_kinematics(robot, theta, True, with_com)
+    ref = pinocchio_kinematics(robot, theta, True, with_com)
     for name in ("ee", "ee_jacobian", "com", "com_jacobian", "base_angular"):
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0, atol=1e-12,
                                    err_msg=name)
@@ -45,7 +45,7 @@ def test_a_model_changed_in_place_is_followed(robot):
     robot.model.inertias[robot.model.njoints - 1] = inertia
     try:
         after = arm_kinematics(robot, theta, with_base=False).com
-        np.testing.assert_allclose(after, _pinocchio_kinematics(robot, theta, False, True).com,
+        np.testing.assert_allclose(after, pinocchio_kinematics(robot, theta, False, True).com,
                                    atol=1e-12)
         assert np.abs(after - before).max() > 1e-6
     finally:
@@ -89,3 +89,22 @@ def test_a_model_the_chain_does_not_cover_is_named():
     model.addJoint(1, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
     assert chain_arrays(model) is None
     assert "JointModelSpherical" in unsupported_joint(model)
+
+
+def test_ee_residual_is_the_inertial_end_effector_less_the_target(robot):
+    from planner.core.lie import rotation_to_quaternion_wxyz
+    from planner.model.kinematics import ee_residual
+
+    rng = np.random.default_rng(11)
+    lower, upper = np.maximum(robot.lower, -3), np.minimum(robot.upper, 3)
+    theta = rng.uniform(lower, upper, (6, robot.n_joints))
+    rotations = np.array([pin.exp3(rng.normal(size=3)) for _ in theta])
+    positions, target = rng.normal(size=(6, 3)), rng.normal(size=3)
+    ee = arm_kinematics(robot, theta, with_base=False, with_com=False).ee
+    per_row = ee_residual(rotations, positions, ee, target)
+    for b in range(len(theta)):
+        q = robot.configuration(positions[b], rotation_to_quaternion_wxyz(rotations[b]), theta[b])
+        np.testing.assert_allclose(per_row[b] + target, robot.ee_position(q), rtol=0, atol=1e-12)
+        shared = ee_residual(rotations[b], positions[b], ee[b:b + 1], target)
+        np.testing.assert_allclose(shared[0], per_row[b], rtol=0, atol=1e-14)
+    assert np.abs(per_row).max() > 0.1

@@ -14,6 +14,7 @@ import pytest
 
 import planner
 import planner.dynamics.reach
+import planner.model.ik
 from planner.cli.solve import main
 from planner.dynamics.rollout import rollout
 from planner.optimizers import OPTIMIZERS
@@ -90,7 +91,7 @@ def test_settle_reach_stays_where_it_starts(paper_problem):
         ee = _ee_from_pose(problem.robot, motion.final_rotation[i], motion.final_position[i],
                            settled.joints[i])
         assert np.linalg.norm(ee - problem.task.target_position) <= 1e-8
-        kinematic = planner.dynamics.reach.fixed_base_ik(
+        kinematic = planner.model.ik.fixed_base_ik(
             problem.robot, problem.task.target_position, problem.initial_rotation,
             problem.task.base_position, start[i:i + 1], lower, upper)[0]
         assert np.abs(kinematic - start[i]).max() > 1e-2  # what a kinematic start would do

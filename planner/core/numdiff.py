@@ -103,9 +103,7 @@ def path_outputs(problem, y) -> np.ndarray:
     out[:, 1:4] = ev.quaternion_error[:, 1:]
     out[:, 4:7] = ev.base_position
     if problem.task.target_position is not None:
-        ee = ev.base_position + np.einsum("pij,pj->pi", ev.base_rotation,
-                                          problem.ee_in_base(y[:, m:]))
-        out[:, 7:] = ee - problem.task.target_position
+        out[:, 7:] = problem.ee_residual(ev.base_rotation, ev.base_position, y[:, m:])
     return out
 
 

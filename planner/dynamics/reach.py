@@ -27,16 +27,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from planner.core.lie import rotation_vector
-from planner.model.chain import robot_chain
-from planner.model.coupling import (
-    centroidal_maps,
-    identity_base_configurations,
-    solve_symmetric3_rows,
-)
-from planner.model.kinematics_kernel import kinematics
+from planner.model.ik import damped_step, fixed_base_ik, limit_step
+from planner.model.kinematics import arm_kinematics, ee_residual
 from planner.model.robot import FreeFlyingRobot
 
 #: Default end-effector tolerance of the exact reach [m].
@@ -45,85 +39,6 @@ REACH_TOLERANCE = 1e-9
 MAX_ROLLOUTS = 10
 #: End-effector tolerance of the coarse phase of :func:`reach_target` [m].
 COARSE_TOLERANCE = 1e-6
-
-
-@dataclass(frozen=True, eq=False)
-class ArmKinematics:
-    """Kinematics of P joint states with the base at the identity pose (base-frame quantities).
-
-    Attributes
-    ----------
-    ee, com : ndarray (P, 3)
-        End-effector position ``f`` and system CoM ``c`` in the base frame [m].
-    ee_jacobian, com_jacobian : ndarray (P, 3, n)
-        Their derivatives with respect to the joint angles [m/rad].
-    base_angular : ndarray (P, 3, n)
-        Base angular velocity (base frame) per unit joint rate, the angular rows of eq. (2.15).
-    """
-
-    ee: np.ndarray
-    com: np.ndarray
-    ee_jacobian: np.ndarray
-    com_jacobian: np.ndarray
-    base_angular: np.ndarray | None
-
-
-def arm_kinematics(robot: FreeFlyingRobot, theta, with_base: bool = True,
-                   with_com: bool = True) -> ArmKinematics:
-    """:class:`ArmKinematics` at joint states ``theta`` (P, n).
-
-    End effector and CoM from the compiled loop of :mod:`planner.model.kinematics_kernel`
-    (Pinocchio one state at a time for a model it does not cover); the base's angular map from
-    Pinocchio's centroidal map. ``with_com=False`` leaves ``com`` and ``com_jacobian`` zero,
-    ``with_base=False`` ``base_angular`` None (the kinematic IK needs neither).
-    """
-    theta = np.atleast_2d(np.asarray(theta, dtype=float))
-    chain = robot_chain(robot)
-    if chain is None:
-        return _pinocchio_kinematics(robot, theta, with_base, with_com)
-    ee, ee_jac, com, com_jac = kinematics(chain, theta, with_com)
-    return ArmKinematics(ee=ee, com=com, ee_jacobian=ee_jac, com_jacobian=com_jac,
-                         base_angular=_base_angular(robot, theta) if with_base else None)
-
-
-def _base_angular(robot: FreeFlyingRobot, theta: np.ndarray) -> np.ndarray:
-    """The angular rows of ``-A_b^-1 A_m`` (eq. (2.15)) at each state (P, 3, n).
-
-    At the identity base pose ``A_b = [[m I, -m [c]x], [0, I_G]]``
-    (:func:`planner.model.coupling.twists_from_maps`), so these rows are ``-I_G^-1 A_m[3:]``: one
-    Pinocchio call per state, then one batched 3x3 solve.
-    """
-    ag = centroidal_maps(robot, identity_base_configurations(robot, theta))
-    inertia = ag[:, 3:6, 3:6]
-    entries = [inertia[:, i, j, None] for i, j in _UPPER_TRIANGLE]
-    angular = ag[:, 3:6, 6:]
-    return -np.stack(solve_symmetric3_rows(*entries, *angular.transpose(1, 0, 2)), axis=1)
-
-
-_UPPER_TRIANGLE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-
-
-def _pinocchio_kinematics(robot, theta, with_base: bool, with_com: bool) -> ArmKinematics:
-    """:func:`arm_kinematics` with Pinocchio, one state at a time (any joint model)."""
-    model = robot.model
-    data = model.createData()
-    n_rows, n = theta.shape
-    ee, com = np.empty((n_rows, 3)), np.zeros((n_rows, 3))
-    ee_jac, com_jac = np.empty((n_rows, 3, n)), np.zeros((n_rows, 3, n))
-    q = np.zeros(model.nq)
-    q[6] = 1.0
-    frame = robot.ee_frame_id
-    for i in range(n_rows):
-        q[7:] = theta[i]
-        pin.computeJointJacobians(model, data, q)
-        if with_com:  # from the joint Jacobians just computed
-            com_jac[i] = pin.jacobianCenterOfMass(model, data, True)[:, 6:]
-            com[i] = data.com[0]
-        pin.updateFramePlacement(model, data, frame)
-        ee[i] = data.oMf[frame].translation
-        ee_jac[i] = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
-    return ArmKinematics(ee=ee, com=com, ee_jacobian=ee_jac, com_jacobian=com_jac,
-                         base_angular=_base_angular(robot, theta) if with_base else None)
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,62 +64,6 @@ class Reach:
     rollouts: np.ndarray
 
 
-def _damped_step(jac: np.ndarray, residual: np.ndarray, damping) -> np.ndarray:
-    """Minimum-norm damped steps ``-J^T (J J^T + d^2 I)^-1 r``: (P, 3, n) -> (P, n).
-
-    ``damping`` scalar or (P,); the symmetric 3x3 systems are solved entry by entry (the
-    adjugate). A row whose system is singular gets a zero step.
-    """
-    gram = jac @ jac.transpose(0, 2, 1)
-    d2 = np.asarray(damping, dtype=float) ** 2
-    entries = [gram[:, i, j] + (d2 if i == j else 0.0) for i, j in _UPPER_TRIANGLE]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        weights = np.stack(solve_symmetric3_rows(*entries, *residual.T), axis=1)
-    step = -np.einsum("pij,pi->pj", jac, weights)
-    # a singular system (a singular J with no damping to speak of) gives no step: the row keeps
-    # its iterate, and the reach iteration stops it as stalled
-    return np.where(np.isfinite(step).all(axis=1, keepdims=True), step, 0.0)
-
-
-def _limit_step(step: np.ndarray, largest: float = 0.5) -> np.ndarray:
-    norm = np.linalg.norm(step, axis=1, keepdims=True)
-    return step * np.minimum(1.0, largest / np.maximum(norm, 1e-300))
-
-
-def fixed_base_ik(robot: FreeFlyingRobot, target, rotation, position, seeds, lower, upper,
-                  iterations: int = 80, tol: float = 1e-10) -> np.ndarray:
-    """Joint angles near ``seeds`` (P, n) putting the end effector on ``target``, base held fixed.
-
-    Levenberg-Marquardt from each seed: minimum-norm damped steps of at most 0.5 rad, clipped to
-    ``[lower, upper]``, accepted when they lower the residual (the damping then shrinks), else
-    rejected (the damping grows). Rows that do not converge keep their best iterate: the caller
-    measures the miss.
-    """
-    theta = np.clip(np.atleast_2d(np.asarray(seeds, dtype=float)), lower, upper)
-    target = np.asarray(target, dtype=float)
-    damping = np.full(theta.shape[0], 1e-2)
-    kin = arm_kinematics(robot, theta, with_base=False, with_com=False)
-    residual = position + kin.ee @ rotation.T - target
-    norm = np.linalg.norm(residual, axis=1)
-    jac = rotation @ kin.ee_jacobian
-    for _ in range(iterations):
-        active = np.flatnonzero((norm > tol) & (damping < 1e6))
-        if active.size == 0:
-            break
-        step = _damped_step(jac[active], residual[active], damping[active])
-        trial = np.clip(theta[active] + _limit_step(step), lower, upper)
-        new = arm_kinematics(robot, trial, with_base=False, with_com=False)
-        new_res = position + new.ee @ rotation.T - target
-        new_norm = np.linalg.norm(new_res, axis=1)
-        better = new_norm < norm[active]
-        take = active[better]
-        theta[take], residual[take], norm[take] = trial[better], new_res[better], new_norm[better]
-        jac[take] = rotation @ new.ee_jacobian[better]
-        damping[take] = np.maximum(damping[take] / 3.0, 1e-6)
-        damping[active[~better]] *= 4.0
-    return theta
-
-
 def _skew(v: np.ndarray) -> np.ndarray:
     out = np.zeros(v.shape[:-1] + (3, 3))
     out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
@@ -228,8 +87,7 @@ class _Iterate:
     def observe(self, rows, rot, pos) -> None:
         """Record the final base poses of ``rows`` at their current joints."""
         self.rot[rows], self.pos[rows] = rot, pos
-        self.residual[rows] = (pos + np.einsum("pij,pj->pi", rot, self.kin.ee[rows])
-                               - self.target)
+        self.residual[rows] = ee_residual(rot, pos, self.kin.ee[rows], self.target)
         self.miss[rows] = np.linalg.norm(self.residual[rows], axis=1)
         self.rollouts[rows] += 1
         if self.sensitivity is None:  # B0: the instantaneous reaction of eq. (2.15)
@@ -241,7 +99,7 @@ class _Iterate:
         lever = np.einsum("pij,pj->pi", rot, kin.ee[rows] - kin.com[rows])
         jac = (rot @ (kin.ee_jacobian[rows] - kin.com_jacobian[rows])
                - _skew(lever) @ self.sensitivity[rows])
-        step = _limit_step(_damped_step(jac, self.residual[rows], 1e-9))
+        step = limit_step(damped_step(jac, self.residual[rows], 1e-9))
         new_theta = np.clip(self.theta[rows] + step, self.lower, self.upper)
         step = new_theta - self.theta[rows]
         new_rot, new_pos = final_pose(rows, new_theta)
@@ -301,7 +159,7 @@ def reach_target(robot: FreeFlyingRobot, final_pose, target, seeds, lower, upper
     state = _Iterate(robot, target, theta, lower, upper)
     rows = np.arange(theta.shape[0])
     # A seed whose kinematic IK fails is a point of no branch: one rollout, for its F.
-    fixed = np.linalg.norm(initial_pose[1] + state.kin.ee @ initial_pose[0].T - target, axis=1)
+    fixed = np.linalg.norm(ee_residual(*initial_pose, state.kin.ee, target), axis=1)
     good = rows[fixed < 1e-6]
     if coarse_pose is not None and good.size:
         state.observe(good, *coarse_pose(good, theta[good]))

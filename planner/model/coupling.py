@@ -90,6 +90,10 @@ def centroidal_maps(robot: FreeFlyingRobot, q: np.ndarray, data: pin.Data | None
                                                                           model.nv)
 
 
+#: The entries ``(i, j)`` of a symmetric 3x3 matrix that :func:`solve_symmetric3_rows` takes.
+UPPER_TRIANGLE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
 def solve_symmetric3_rows(a00, a01, a02, a11, a12, a22, b0, b1, b2):
     """Adjugate solve of a symmetric 3x3 system given entry by entry (arrays of one shape)."""
     c00 = a11 * a22 - a12 * a12

@@ -1,5 +1,10 @@
 """Inverse kinematics of the end-effector position: the paper's Theta_d and the CoM-aware one.
 
+:func:`fixed_base_ik` is damped least squares (Levenberg-Marquardt) with the base held, for a
+batch of seeds at once, on the compiled kinematics
+(:func:`planner.model.kinematics.arm_kinematics`); the exact reach
+(:mod:`planner.dynamics.reach`) starts from it and takes its damped steps (:func:`damped_step`).
+
 :func:`solve_ik` is the paper's choice, the solution nearest ``theta_0`` with the base held at
 its initial pose (damped least squares). :func:`solve_ik_min_base_offset` searches the IK
 solution set, with the base at its desired pose, for the configuration whose system centre of
@@ -15,6 +20,8 @@ import pinocchio as pin
 import scipy.optimize
 
 from planner.core.errors import UnreachableTargetError
+from planner.model.coupling import UPPER_TRIANGLE, solve_symmetric3_rows
+from planner.model.kinematics import arm_kinematics, ee_residual
 from planner.model.momentum import base_offset, system_com
 from planner.model.robot import FreeFlyingRobot
 from planner.problem.task import Task
@@ -97,6 +104,64 @@ def solve_ik(robot: FreeFlyingRobot, target_position, base_position, base_quater
             f"the closest end-effector position found is {best.residual:.4g} m away",
             distance=best.residual)
     return best
+
+
+def damped_step(jac: np.ndarray, residual: np.ndarray, damping) -> np.ndarray:
+    """Minimum-norm damped steps ``-J^T (J J^T + d^2 I)^-1 r``: (P, 3, n) -> (P, n).
+
+    ``damping`` scalar or (P,); the symmetric 3x3 systems are solved entry by entry (the
+    adjugate). A row whose system is singular gets a zero step.
+    """
+    gram = jac @ jac.transpose(0, 2, 1)
+    d2 = np.asarray(damping, dtype=float) ** 2
+    entries = [gram[:, i, j] + (d2 if i == j else 0.0) for i, j in UPPER_TRIANGLE]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weights = np.stack(solve_symmetric3_rows(*entries, *residual.T), axis=1)
+    step = -np.einsum("pij,pi->pj", jac, weights)
+    # a singular system (a singular J with no damping to speak of) gives no step: the row keeps
+    # its iterate, and the reach iteration stops it as stalled
+    return np.where(np.isfinite(step).all(axis=1, keepdims=True), step, 0.0)
+
+
+def limit_step(step: np.ndarray, largest: float = 0.5) -> np.ndarray:
+    """Steps (P, n) scaled down to a norm of at most ``largest`` [rad]."""
+    norm = np.linalg.norm(step, axis=1, keepdims=True)
+    return step * np.minimum(1.0, largest / np.maximum(norm, 1e-300))
+
+
+def fixed_base_ik(robot: FreeFlyingRobot, target, rotation, position, seeds, lower, upper,
+                  iterations: int = 80, tol: float = 1e-10) -> np.ndarray:
+    """Joint angles near ``seeds`` (P, n) putting the end effector on ``target``, base held fixed.
+
+    Levenberg-Marquardt from each seed: minimum-norm damped steps of at most 0.5 rad, clipped to
+    ``[lower, upper]``, accepted when they lower the residual (the damping then shrinks), else
+    rejected (the damping grows). Rows that do not converge keep their best iterate: the caller
+    measures the miss.
+    """
+    theta = np.clip(np.atleast_2d(np.asarray(seeds, dtype=float)), lower, upper)
+    target = np.asarray(target, dtype=float)
+    damping = np.full(theta.shape[0], 1e-2)
+    kin = arm_kinematics(robot, theta, with_base=False, with_com=False)
+    residual = ee_residual(rotation, position, kin.ee, target)
+    norm = np.linalg.norm(residual, axis=1)
+    jac = rotation @ kin.ee_jacobian
+    for _ in range(iterations):
+        active = np.flatnonzero((norm > tol) & (damping < 1e6))
+        if active.size == 0:
+            break
+        step = damped_step(jac[active], residual[active], damping[active])
+        trial = np.clip(theta[active] + limit_step(step), lower, upper)
+        new = arm_kinematics(robot, trial, with_base=False, with_com=False)
+        new_res = ee_residual(rotation, position, new.ee, target)
+        new_norm = np.linalg.norm(new_res, axis=1)
+        better = new_norm < norm[active]
+        take = active[better]
+        theta[take], residual[take], norm[take] = trial[better], new_res[better], new_norm[better]
+        jac[take] = rotation @ new.ee_jacobian[better]
+        damping[take] = np.maximum(damping[take] / 3.0, 1e-6)
+        damping[active[~better]] *= 4.0
+    return theta
+
 
 
 def solve_ik_min_base_offset(robot: FreeFlyingRobot, task: Task, nearest: IKSolution,

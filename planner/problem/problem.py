@@ -18,9 +18,10 @@ from planner.collision.geometry import CollisionModelError
 from planner.config.settings import SolverSettings
 from planner.core.errors import TaskError
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
-from planner.dynamics.reach import REACH_TOLERANCE, Reach, arm_kinematics, reach_target
+from planner.dynamics.reach import REACH_TOLERANCE, Reach, reach_target
 from planner.dynamics.rollout import Discretization, rollout
 from planner.model.ik import IKSolution
+from planner.model.kinematics import arm_kinematics, ee_residual
 from planner.model.robot import FreeFlyingRobot
 from planner.paths.family import TrajectoryFamily
 from planner.problem.limits import bound_excess
@@ -257,8 +258,7 @@ class PlanningProblem:
             rot, pos = self.final_pose(shape, theta)
             miss = None
             if self.exact_reach:
-                ee = pos + np.einsum("pij,pj->pi", rot, self.ee_in_base(theta))
-                miss = np.linalg.norm(ee - self.task.target_position, axis=1)
+                miss = np.linalg.norm(self.ee_residual(rot, pos, theta), axis=1)
             plans = Reach(joints=theta, rotation=rot, position=pos, miss=miss,
                           rollouts=np.ones(shape.shape[0], dtype=int))
             return self._score(shape, plans)
@@ -275,14 +275,19 @@ class PlanningProblem:
         ev = self.evaluate_path(y[:, :m], y[:, m:])
         out = np.empty((y.shape[0], 4))
         out[:, 0] = ev.fitness - ev.terms["reach"] / self.weights["reach"]
-        out[:, 1:] = (ev.base_position + np.einsum("pij,pj->pi", ev.base_rotation,
-                                                   self.ee_in_base(y[:, m:]))
-                      - self.task.target_position)
+        out[:, 1:] = self.ee_residual(ev.base_rotation, ev.base_position, y[:, m:])
         return out
 
     def ee_in_base(self, theta) -> np.ndarray:
         """End-effector positions (P, 3) in the base frame at joint states (P, n) [m]."""
         return arm_kinematics(self.robot, theta, with_base=False, with_com=False).ee
+
+    def ee_residual(self, rotation, position, theta) -> np.ndarray:
+        """``p + R f(theta) - target`` (P, 3) [m] for final base poses (P, 3, 3), (P, 3).
+
+        :func:`planner.model.kinematics.ee_residual` at the task's target position.
+        """
+        return ee_residual(rotation, position, self.ee_in_base(theta), self.task.target_position)
 
     def _score(self, shape: np.ndarray, plans: Reach) -> Evaluation:
         with np.errstate(all="ignore"):

@@ -126,10 +126,9 @@ def _rollout_function(problem):
     def f(rows):
         ev = problem.evaluate_path(rows[:, :m], rows[:, m:])
         rest = ev.fitness - ev.terms["attitude"] / w["attitude"] - ev.terms["reach"] / w["reach"]
-        ee = ev.base_position + np.einsum("pij,pj->pi", ev.base_rotation,
-                                          problem.ee_in_base(rows[:, m:]))
         return np.column_stack([rest, ev.quaternion_error[:, 1:],
-                                ee - problem.task.target_position])
+                                problem.ee_residual(ev.base_rotation, ev.base_position,
+                                                    rows[:, m:])])
     return f
 
 

@@ -1,0 +1,130 @@
+"""Forward kinematics and Jacobians of the arm, many joint states at once: what every caller asks.
+
+:func:`arm_kinematics` gives, with the base at the identity pose, the end effector ``f`` and the
+system centre of mass ``c`` in the base frame and their joint Jacobians (the compiled loop of
+:mod:`planner.model.kinematics_kernel` on the robot's :class:`planner.model.chain.Chain`;
+Pinocchio, :func:`pinocchio_kinematics`, for a model the chain does not cover), and the base's
+angular reaction (the angular rows of eq. (2.15)). The IK, the exact reach, the correction and
+the problem's end-effector residual read it. :func:`ee_residual` is that residual,
+``p + R f - target``, for a base pose ``(R, p)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from planner.model.chain import robot_chain
+from planner.model.coupling import (
+    UPPER_TRIANGLE,
+    centroidal_maps,
+    identity_base_configurations,
+    solve_symmetric3_rows,
+)
+from planner.model.kinematics_kernel import kinematics
+from planner.model.robot import FreeFlyingRobot
+
+
+@dataclass(frozen=True, eq=False)
+class ArmKinematics:
+    """Kinematics of P joint states with the base at the identity pose (base-frame quantities).
+
+    Attributes
+    ----------
+    ee, com : ndarray (P, 3)
+        End-effector position ``f`` and system CoM ``c`` in the base frame [m].
+    ee_jacobian, com_jacobian : ndarray (P, 3, n)
+        Their derivatives with respect to the joint angles [m/rad].
+    base_angular : ndarray (P, 3, n)
+        Base angular velocity (base frame) per unit joint rate, the angular rows of eq. (2.15).
+    """
+
+    ee: np.ndarray
+    com: np.ndarray
+    ee_jacobian: np.ndarray
+    com_jacobian: np.ndarray
+    base_angular: np.ndarray | None
+
+
+def arm_kinematics(robot: FreeFlyingRobot, theta, with_base: bool = True,
+                   with_com: bool = True) -> ArmKinematics:
+    """:class:`ArmKinematics` at joint states ``theta`` (P, n).
+
+    End effector and CoM from the compiled loop of :mod:`planner.model.kinematics_kernel`
+    (Pinocchio one state at a time for a model it does not cover); the base's angular map from
+    Pinocchio's centroidal map. ``with_com=False`` leaves ``com`` and ``com_jacobian`` zero,
+    ``with_base=False`` ``base_angular`` None (the kinematic IK needs neither).
+    """
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    chain = robot_chain(robot)
+    if chain is None:
+        return pinocchio_kinematics(robot, theta, with_base, with_com)
+    ee, ee_jac, com, com_jac = kinematics(chain, theta, with_com)
+    return ArmKinematics(ee=ee, com=com, ee_jacobian=ee_jac, com_jacobian=com_jac,
+                         base_angular=_base_angular(robot, theta) if with_base else None)
+
+
+def _base_angular(robot: FreeFlyingRobot, theta: np.ndarray) -> np.ndarray:
+    """The angular rows of ``-A_b^-1 A_m`` (eq. (2.15)) at each state (P, 3, n).
+
+    At the identity base pose ``A_b = [[m I, -m [c]x], [0, I_G]]``
+    (:func:`planner.model.coupling.twists_from_maps`), so these rows are ``-I_G^-1 A_m[3:]``: one
+    Pinocchio call per state, then one batched 3x3 solve.
+    """
+    ag = centroidal_maps(robot, identity_base_configurations(robot, theta))
+    inertia = ag[:, 3:6, 3:6]
+    entries = [inertia[:, i, j, None] for i, j in UPPER_TRIANGLE]
+    angular = ag[:, 3:6, 6:]
+    return -np.stack(solve_symmetric3_rows(*entries, *angular.transpose(1, 0, 2)), axis=1)
+
+
+def pinocchio_kinematics(robot, theta, with_base: bool, with_com: bool) -> ArmKinematics:
+    """:func:`arm_kinematics` with Pinocchio, one state at a time (any joint model).
+
+    The fallback for a model :func:`planner.model.chain.chain_arrays` does not cover, and the
+    independent reference the kernel is tested against.
+    """
+    model = robot.model
+    data = model.createData()
+    n_rows, n = theta.shape
+    ee, com = np.empty((n_rows, 3)), np.zeros((n_rows, 3))
+    ee_jac, com_jac = np.empty((n_rows, 3, n)), np.zeros((n_rows, 3, n))
+    q = np.zeros(model.nq)
+    q[6] = 1.0
+    frame = robot.ee_frame_id
+    for i in range(n_rows):
+        q[7:] = theta[i]
+        pin.computeJointJacobians(model, data, q)
+        if with_com:  # from the joint Jacobians just computed
+            com_jac[i] = pin.jacobianCenterOfMass(model, data, True)[:, 6:]
+            com[i] = data.com[0]
+        pin.updateFramePlacement(model, data, frame)
+        ee[i] = data.oMf[frame].translation
+        ee_jac[i] = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
+    return ArmKinematics(ee=ee, com=com, ee_jacobian=ee_jac, com_jacobian=com_jac,
+                         base_angular=_base_angular(robot, theta) if with_base else None)
+
+
+def ee_residual(rotation, position, ee_in_base, target) -> np.ndarray:
+    """End-effector residual ``p + R f - target`` (P, 3) [m] for base poses ``(R, p)``.
+
+    Parameters
+    ----------
+    rotation : ndarray (3, 3) or (P, 3, 3)
+        Base attitude (base to inertial frame): one for every row, or one per row.
+    position : ndarray (3,) or (P, 3)
+        Base position in the inertial frame [m].
+    ee_in_base : ndarray (P, 3)
+        End-effector positions in the base frame, ``f`` of :func:`arm_kinematics` [m].
+    target : array_like (3,)
+        End-effector target in the inertial frame [m].
+
+    A shared rotation is applied as one matrix product, per-row ones by ``einsum``: the two round
+    differently, and each is the one its caller has always used (the plans are pinned bit for
+    bit).
+    """
+    if np.ndim(rotation) == 2:
+        return position + ee_in_base @ np.asarray(rotation).T - target
+    return position + np.einsum("pij,pj->pi", rotation, ee_in_base) - target
