@@ -22,9 +22,9 @@ import time
 
 import numpy as np
 
-from planner.model.ik import solve_ik_min_base_offset
 from planner.model.momentum import base_offset
 from planner.optimizers import OPTIMIZERS
+from planner.problem.target_ik import solve_ik_min_base_offset
 from planner.solve.parallel import ParallelObjective
 from planner.solve.plan import Plan, optimize
 from planner.solve.refine import refine

@@ -17,12 +17,13 @@ from planner.config.files import STANDARD_ROBOTS
 from planner.config.settings import Settings, SolverSettings
 from planner.core.errors import TaskError
 from planner.dynamics.rollout import Discretization
-from planner.model.ik import solve_ik, solve_ik_min_base_offset
+from planner.model.ik import solve_ik
 from planner.model.mount import compose_urdf
 from planner.model.robot import FreeFlyingRobot, load_robot
 from planner.paths.family import build_family
 from planner.problem.objective import Weights
 from planner.problem.problem import DEFAULT_SEARCH_BOUND, PlanningProblem
+from planner.problem.target_ik import solve_ik_min_base_offset
 from planner.problem.task import Task
 
 

@@ -1,4 +1,4 @@
-"""Inverse kinematics of the end-effector position: the paper's Theta_d and the CoM-aware one.
+"""Inverse kinematics of the end-effector position with the base held: the paper's and the batched.
 
 :func:`fixed_base_ik` is damped least squares (Levenberg-Marquardt) with the base held, for a
 batch of seeds at once, on the compiled kinematics
@@ -6,9 +6,9 @@ batch of seeds at once, on the compiled kinematics
 (:mod:`planner.dynamics.reach`) starts from it and takes its damped steps (:func:`damped_step`).
 
 :func:`solve_ik` is the paper's choice, the solution nearest ``theta_0`` with the base held at
-its initial pose (damped least squares). :func:`solve_ik_min_base_offset` searches the IK
-solution set, with the base at its desired pose, for the configuration whose system centre of
-mass is nearest where momentum conservation keeps it (:func:`planner.model.momentum.base_offset`).
+its initial pose (damped least squares, one start at a time, on Pinocchio).
+:func:`planner.problem.target_ik.solve_ik_min_base_offset` searches the IK solution set for the
+configuration with the smallest base offset and finishes each candidate with :func:`solve_ik`.
 """
 
 from __future__ import annotations
@@ -17,14 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import scipy.optimize
 
 from planner.core.errors import UnreachableTargetError
 from planner.model.coupling import UPPER_TRIANGLE, solve_symmetric3_rows
 from planner.model.kinematics import arm_kinematics, ee_residual
-from planner.model.momentum import base_offset, system_com
 from planner.model.robot import FreeFlyingRobot
-from planner.problem.task import Task
 
 
 @dataclass(frozen=True)
@@ -161,85 +158,3 @@ def fixed_base_ik(robot: FreeFlyingRobot, target, rotation, position, seeds, low
         damping[take] = np.maximum(damping[take] / 3.0, 1e-6)
         damping[active[~better]] *= 4.0
     return theta
-
-
-
-def solve_ik_min_base_offset(robot: FreeFlyingRobot, task: Task, nearest: IKSolution,
-                             starts: int = 24, seed: int = 0) -> IKSolution:
-    """The IK solution, with the base at its desired pose, whose system CoM is nearest the start.
-
-    Minimizes ``|c(theta) - c_0|^2`` (``c`` the system CoM with the base at the desired pose,
-    ``c_0`` the system CoM at the start, which momentum conservation keeps) subject to the end
-    effector on ``task.target_position``, inside the joint limits: SLSQP with analytic
-    Jacobians from `nearest`, ``theta_0`` and `starts` seeded random configurations; each
-    candidate is finished by :func:`solve_ik` and the one with the smallest offset (ties: the
-    nearest ``theta_0``) is returned. Deterministic for a given `seed`.
-
-    Parameters
-    ----------
-    robot : FreeFlyingRobot
-    task : Task
-        With a ``target_position``.
-    nearest : IKSolution
-        The paper's solution (:func:`solve_ik` from ``theta_0``); returned if nothing better is
-        found.
-
-    Returns
-    -------
-    IKSolution
-    """
-    target = np.asarray(task.target_position, dtype=float)
-    base = (task.desired_base_position, task.desired_base_quaternion_wxyz)
-    goal = system_com(robot, task.base_position, task.base_quaternion_wxyz, task.joint_initial)
-    margin = 1e-6 * (robot.upper - robot.lower)
-    lo, hi = robot.lower + margin, robot.upper - margin
-    kinematics = _CoMKinematics(robot, base)
-
-    def offset2(theta):
-        com, com_jac, _, _ = kinematics(theta)
-        return float(np.sum((com - goal) ** 2)), 2.0 * com_jac.T @ (com - goal)
-
-    constraint = {"type": "eq", "fun": lambda t: kinematics(t)[2] - target,
-                  "jac": lambda t: kinematics(t)[3]}
-    rng = np.random.default_rng(seed)
-    candidates = [nearest.joints, task.joint_initial] + [rng.uniform(lo, hi)
-                                                          for _ in range(starts)]
-    best, best_key = nearest, (base_offset(robot, task, nearest.joints), 0.0)
-    for start in candidates:
-        found = scipy.optimize.minimize(
-            offset2, np.clip(start, lo, hi), jac=True, method="SLSQP",
-            bounds=scipy.optimize.Bounds(lo, hi), constraints=[constraint],
-            options={"maxiter": 300, "ftol": 1e-14})
-        try:  # finish on the target exactly (SLSQP meets the constraint only to ~1e-8)
-            ik = solve_ik(robot, target, *base, found.x, restarts=0)
-        except UnreachableTargetError:
-            continue
-        key = (round(base_offset(robot, task, ik.joints), 12),
-               float(np.linalg.norm(ik.joints - task.joint_initial)))
-        if key < best_key:
-            best, best_key = ik, key
-    return best
-
-
-class _CoMKinematics:
-    """System CoM, end effector and their joint Jacobians at the last joint state asked."""
-
-    def __init__(self, robot: FreeFlyingRobot, base):
-        self.robot, self.base = robot, base
-        self.data = robot.model.createData()
-        self.key, self.value = None, None
-
-    def __call__(self, theta):
-        key = np.asarray(theta, float).tobytes()
-        if key != self.key:
-            robot, model, data = self.robot, self.robot.model, self.data
-            q = robot.configuration(*self.base, theta)
-            com = pin.centerOfMass(model, data, q).copy()
-            com_jac = pin.jacobianCenterOfMass(model, data, q)[:, 6:].copy()
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacements(model, data)
-            ee = data.oMf[robot.ee_frame_id].translation.copy()
-            ee_jac = pin.getFrameJacobian(model, data, robot.ee_frame_id,
-                                          pin.LOCAL_WORLD_ALIGNED)[:3, 6:].copy()
-            self.key, self.value = key, (com, com_jac, ee, ee_jac)
-        return self.value
