@@ -10,11 +10,12 @@ the one whose system centre of mass is nearest where momentum conservation keeps
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import scipy.optimize
 
 from planner.core.errors import UnreachableTargetError
+from planner.core.lie import quaternion_wxyz_to_rotation
 from planner.model.ik import IKSolution, solve_ik
+from planner.model.kinematics import arm_kinematics, ee_residual
 from planner.model.momentum import base_offset, system_com
 from planner.model.robot import FreeFlyingRobot
 from planner.problem.task import Task
@@ -49,13 +50,13 @@ def solve_ik_min_base_offset(robot: FreeFlyingRobot, task: Task, nearest: IKSolu
     goal = system_com(robot, task.base_position, task.base_quaternion_wxyz, task.joint_initial)
     margin = 1e-6 * (robot.upper - robot.lower)
     lo, hi = robot.lower + margin, robot.upper - margin
-    kinematics = _CoMKinematics(robot, base)
+    kinematics = _CoMKinematics(robot, base, target)
 
     def offset2(theta):
         com, com_jac, _, _ = kinematics(theta)
         return float(np.sum((com - goal) ** 2)), 2.0 * com_jac.T @ (com - goal)
 
-    constraint = {"type": "eq", "fun": lambda t: kinematics(t)[2] - target,
+    constraint = {"type": "eq", "fun": lambda t: kinematics(t)[2],
                   "jac": lambda t: kinematics(t)[3]}
     rng = np.random.default_rng(seed)
     candidates = [nearest.joints, task.joint_initial] + [rng.uniform(lo, hi)
@@ -78,24 +79,27 @@ def solve_ik_min_base_offset(robot: FreeFlyingRobot, task: Task, nearest: IKSolu
 
 
 class _CoMKinematics:
-    """System CoM, end effector and their joint Jacobians at the last joint state asked."""
+    """System CoM, end-effector residual and their joint Jacobians at the last joint state asked.
 
-    def __init__(self, robot: FreeFlyingRobot, base):
-        self.robot, self.base = robot, base
-        self.data = robot.model.createData()
+    The compiled kinematics (:func:`planner.model.kinematics.arm_kinematics`) carried to the
+    base pose ``base = (position, quaternion_wxyz)``: ``c = p + R c_b``, ``J_c = R J_c,b``, and
+    likewise the end effector, whose residual is :func:`planner.model.kinematics.ee_residual`.
+    """
+
+    def __init__(self, robot: FreeFlyingRobot, base, target):
+        self.robot, self.target = robot, target
+        self.position = np.asarray(base[0], dtype=float)
+        self.rotation = quaternion_wxyz_to_rotation(base[1])
         self.key, self.value = None, None
 
     def __call__(self, theta):
-        key = np.asarray(theta, float).tobytes()
+        theta = np.asarray(theta, dtype=float)
+        key = theta.tobytes()
         if key != self.key:
-            robot, model, data = self.robot, self.robot.model, self.data
-            q = robot.configuration(*self.base, theta)
-            com = pin.centerOfMass(model, data, q).copy()
-            com_jac = pin.jacobianCenterOfMass(model, data, q)[:, 6:].copy()
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacements(model, data)
-            ee = data.oMf[robot.ee_frame_id].translation.copy()
-            ee_jac = pin.getFrameJacobian(model, data, robot.ee_frame_id,
-                                          pin.LOCAL_WORLD_ALIGNED)[:3, 6:].copy()
-            self.key, self.value = key, (com, com_jac, ee, ee_jac)
+            kin = arm_kinematics(self.robot, theta[None], with_base=False)
+            rot = self.rotation
+            self.key, self.value = key, (
+                self.position + rot @ kin.com[0], rot @ kin.com_jacobian[0],
+                ee_residual(rot, self.position, kin.ee, self.target)[0],
+                rot @ kin.ee_jacobian[0])
         return self.value
