@@ -96,11 +96,16 @@ def solve_ik(robot: FreeFlyingRobot, target_position, base_position, base_quater
         if best.residual < tol:
             break
     if best.residual > 1e-6:
-        raise UnreachableTargetError(
-            f"target_position {np.round(target, 4).tolist()} m is out of reach: "
-            f"the closest end-effector position found is {best.residual:.4g} m away",
-            distance=best.residual)
+        raise unreachable(target, best.residual)
     return best
+
+
+def unreachable(target, distance: float) -> UnreachableTargetError:
+    """The error of an IK that ends ``distance`` [m] from ``target``: it says how far."""
+    return UnreachableTargetError(
+        f"target_position {np.round(np.asarray(target, dtype=float), 4).tolist()} m is out of "
+        f"reach: the closest end-effector position found is {distance:.4g} m away",
+        distance=distance)
 
 
 def damped_step(jac: np.ndarray, residual: np.ndarray, damping) -> np.ndarray:
