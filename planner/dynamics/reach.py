@@ -6,16 +6,18 @@ takes it, ``(R_f, p_f) = rollout(b, Theta_d)``, and the end effector then sits a
 finds, for each row, the Theta_d near a seed ``z`` that makes this *exactly* the target, so every
 plan the optimizer evaluates ends on the target in the inertial frame:
 
-1. kinematic IK from ``z`` with the base held at its initial pose (damped least squares, no
-   rollout: the seed picks the IK branch and the point of the self-motion manifold);
+1. kinematic IK from ``z`` with the base held at its initial pose (damped least squares,
+   :func:`planner.model.ik.fixed_base_ik`; no rollout: the seed picks the IK branch and the
+   point of the self-motion manifold);
 2. a quasi-Newton iteration on the true residual ``r(Theta) = p_f + R_f f(Theta) - target``, one
    rollout per iteration. Momentum keeps the system centre of mass ``p_G`` still, so
    ``p_f = p_G - R_f c(Theta)`` (``c``: system CoM in the base frame) and
    ``dr = dphi x R_f (f - c) + R_f (J_f - J_c) dTheta`` with ``dphi`` the change of the base
-   attitude (inertial rotation vector). The kinematic part is exact (Pinocchio); the attitude's
-   sensitivity ``B = dphi / dTheta_d`` depends on the whole path. It starts as the instantaneous
-   reaction ``R_f J_omega(Theta_d)`` (what eq. (2.17)'s J* uses) and is refined by Broyden's
-   rank-one secant update from the rotations the rollouts return, which makes the iteration
+   attitude (inertial rotation vector). The kinematic part is exact
+   (:mod:`planner.model.kinematics`); the attitude's sensitivity ``B = dphi / dTheta_d``
+   depends on the whole path. It starts as the instantaneous reaction ``R_f J_omega(Theta_d)``
+   (what eq. (2.17)'s J* uses) and is refined by Broyden's rank-one secant update from the
+   rotations the rollouts return, which makes the iteration
    superlinear (docs/paper-notes.md, "Exact reach", has the measured iteration counts).
 
 The minimum-norm steps keep Theta_d near the seed, so the seed is a coordinate of the solution

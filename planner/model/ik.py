@@ -9,6 +9,12 @@ batch of seeds at once, on the compiled kinematics
 its initial pose (damped least squares, one start at a time, on Pinocchio).
 :func:`planner.problem.target_ik.solve_ik_min_base_offset` searches the IK solution set for the
 configuration with the smallest base offset and finishes each candidate with :func:`solve_ik`.
+
+Why two iterations: :func:`solve_ik` gives the Theta_d every plan starts from, and the plans are
+pinned bit for bit. Its fixed damping and unlimited steps land elsewhere on the self-motion
+manifold than :func:`fixed_base_ik`'s adaptive damping and 0.5 rad steps (up to 0.027 rad on the
+Panda), and even the same iteration on the compiled kinematics moves Theta_d by about 1e-15 rad,
+which changes every swarm's path from there. So it keeps its own loop on Pinocchio.
 """
 
 from __future__ import annotations

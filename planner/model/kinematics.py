@@ -7,6 +7,12 @@ Pinocchio, :func:`pinocchio_kinematics`, for a model the chain does not cover), 
 angular reaction (the angular rows of eq. (2.15)). The IK, the exact reach, the correction and
 the problem's end-effector residual read it. :func:`ee_residual` is that residual,
 ``p + R f - target``, for a base pose ``(R, p)``.
+
+Pinocchio stays the independent reference (``tests/test_kinematics_kernel.py``) and, one
+configuration at a time, the source of the result's sampled trajectory
+(:meth:`planner.model.robot.FreeFlyingRobot.ee_position`) and of the paper's Theta_d
+(:func:`planner.model.ik.solve_ik`): those numbers are pinned bit for bit, and the kernel agrees
+with Pinocchio only to rounding.
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
 """End effector and centre of mass with their Jacobians, many joint states, one compiled loop.
 
-:func:`planner.dynamics.reach.arm_kinematics` asks Pinocchio for them one state at a time (joint
-Jacobians, CoM Jacobian, frame placement and frame Jacobian: four binding calls and their
-arrays per state, about 5 us); the exact reach's iterations need them for every plan at every
-step. For a chain of 1-DoF revolute or prismatic joints on the free flyer (every arm here) they
-are a few products once the joint placements are known: with ``a_j`` the world axis and ``p_j``
+Pinocchio gives them one state at a time (:func:`planner.model.kinematics.pinocchio_kinematics`:
+joint Jacobians, CoM Jacobian, frame placement and frame Jacobian, four binding calls and their
+arrays per state); the exact reach's iterations need them for every plan at every step. For a
+chain of 1-DoF revolute or prismatic joints on the free flyer (every arm here) they are a few
+products once the joint placements are known: with ``a_j`` the world axis and ``p_j``
 the origin of joint j,
 
 - the end-effector Jacobian column is ``a_j x (f - p_j)`` (revolute) or ``a_j`` (prismatic)

@@ -77,8 +77,8 @@ class FreeFlyingRobot:
     base_link : str
         Name of the root link (the free-floating base).
     urdf_text : str or None
-        The URDF text of a robot composed by :mod:`planner.model.mount` (its ``urdf_path`` is then a
-        temporary file, gone after loading); None for a robot loaded from a user's file.
+        The URDF text of a robot composed by :mod:`planner.model.mount` (its ``urdf_path`` is
+        then a temporary file, gone after loading); None for a robot loaded from a user's file.
     velocity_limit : ndarray, shape (n,)
         Joint rate limits from the URDF ``<limit velocity>`` [rad/s] (or [m/s]); what
         ``rate_limit = "urdf"`` uses (:meth:`planner.problem.task.Task.with_robot_limits`).
@@ -122,7 +122,12 @@ class FreeFlyingRobot:
                                np.asarray(joints, float)])
 
     def ee_position(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
-        """Return the end-effector position in the inertial frame for configuration ``q`` [m]."""
+        """Return the end-effector position in the inertial frame for configuration ``q`` [m].
+
+        Pinocchio's frame placement, one configuration: the result's samples and the tests'
+        reference. The batched, compiled kinematics is :mod:`planner.model.kinematics`; it agrees
+        to about 1e-15 m, not bit for bit, and the sampled trajectory in result.json is pinned.
+        """
         data = self.model.createData() if data is None else data
         pin.framesForwardKinematics(self.model, data, q)
         return data.oMf[self.ee_frame_id].translation.copy()
