@@ -12,9 +12,9 @@ configuration with the smallest base offset and finishes each candidate with :fu
 
 Why two iterations: :func:`solve_ik` gives the Theta_d every plan starts from, and the plans are
 pinned bit for bit. Its fixed damping and unlimited steps land elsewhere on the self-motion
-manifold than :func:`fixed_base_ik`'s adaptive damping and 0.5 rad steps (up to 0.027 rad on the
-Panda), and even the same iteration on the compiled kinematics moves Theta_d by about 1e-15 rad,
-which changes every swarm's path from there. So it keeps its own loop on Pinocchio.
+manifold than :func:`fixed_base_ik`'s adaptive damping and limited steps (hundredths of a radian
+apart on the arms here), and even the same iteration on the compiled kinematics moves Theta_d by
+rounding, which changes every swarm's path from there. So it keeps its own loop on Pinocchio.
 """
 
 from __future__ import annotations
@@ -77,8 +77,7 @@ def solve_ik(robot: FreeFlyingRobot, target_position, base_position, base_quater
     data = model.createData()
     target = np.asarray(target_position, dtype=float)
     q = robot.configuration(base_position, base_quaternion_wxyz, joint_start)
-    margin = 1e-6 * (robot.upper - robot.lower)
-    lo, hi = robot.lower + margin, robot.upper - margin
+    lo, hi = inner_limits(robot)
     rng = np.random.default_rng(seed)
     starts = [np.asarray(joint_start, float)] + [rng.uniform(lo, hi) for _ in range(restarts)]
     best = None
@@ -104,6 +103,12 @@ def solve_ik(robot: FreeFlyingRobot, target_position, base_position, base_quater
     if best.residual > 1e-6:
         raise unreachable(target, best.residual)
     return best
+
+
+def inner_limits(robot: FreeFlyingRobot) -> tuple:
+    """The joint limits less a relative 1e-6 margin ``(lower, upper)``: where IK iterates stay."""
+    margin = 1e-6 * (robot.upper - robot.lower)
+    return robot.lower + margin, robot.upper - margin
 
 
 def unreachable(target, distance: float) -> UnreachableTargetError:

@@ -14,7 +14,7 @@ import scipy.optimize
 
 from planner.core.errors import UnreachableTargetError
 from planner.core.lie import quaternion_wxyz_to_rotation
-from planner.model.ik import IKSolution, solve_ik
+from planner.model.ik import IKSolution, inner_limits, solve_ik
 from planner.model.kinematics import arm_kinematics, ee_residual
 from planner.model.momentum import base_offset, system_com
 from planner.model.robot import FreeFlyingRobot
@@ -48,8 +48,7 @@ def solve_ik_min_base_offset(robot: FreeFlyingRobot, task: Task, nearest: IKSolu
     target = np.asarray(task.target_position, dtype=float)
     base = (task.desired_base_position, task.desired_base_quaternion_wxyz)
     goal = system_com(robot, task.base_position, task.base_quaternion_wxyz, task.joint_initial)
-    margin = 1e-6 * (robot.upper - robot.lower)
-    lo, hi = robot.lower + margin, robot.upper - margin
+    lo, hi = inner_limits(robot)
     kinematics = _CoMKinematics(robot, base, target)
 
     def offset2(theta):

@@ -20,7 +20,7 @@ import numpy as np
 
 from planner.core.lie import rotation_to_quaternion_wxyz
 from planner.dynamics.rollout import rollout
-from planner.model.ik import fixed_base_ik, unreachable
+from planner.model.ik import fixed_base_ik, inner_limits, unreachable
 from planner.model.kinematics import arm_kinematics, ee_residual
 from planner.problem.problem import PlanningProblem
 
@@ -74,8 +74,7 @@ def correct_end_effector(problem: PlanningProblem, final_rotation, final_positio
     rot0 = np.asarray(final_rotation, float)
     pos0 = np.asarray(final_position, float)
     rot, pos = rot0, pos0
-    margin = 1e-6 * (robot.upper - robot.lower)
-    lower, upper = robot.lower + margin, robot.upper - margin
+    lower, upper = inner_limits(robot)
     joints = traj.theta_final
     for it in range(1, max_iter + 1):
         joints = fixed_base_ik(robot, target, rot, pos, joints, lower, upper)
