@@ -1,8 +1,9 @@
-"""The compiled proxy (planner.collision.proxy_kernel) against its numpy statement (planner.collision.proxy)."""
+"""The compiled proxy (planner.collision.proxy_kernel) against its numpy statement (.proxy)."""
 
 import re
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import PAPER_URDF
 
@@ -78,3 +79,17 @@ def test_empty_batches_and_non_finite_states(proxy):
     theta[1, 0], theta[2, -1] = np.nan, np.inf
     d = proxy.distances(theta)
     assert np.all(np.isfinite(d[0])) and np.all(np.isnan(d[1:]))  # never "clear"
+
+
+def test_capsule_ends_are_placed_as_pinocchio_places_their_joints(proxy):
+    # the numpy statement and the kernel share one forward kinematics; Pinocchio checks it here
+    theta = states(proxy, 40, 3)
+    ends = proxy.capsule_ends(theta)  # (3, C, 2, B)
+    data = proxy.model.createData()
+    for b in range(len(theta)):
+        pin.forwardKinematics(proxy.model, data, np.r_[0, 0, 0, 0, 0, 0, 1, theta[b]])
+        for c, j in enumerate(proxy.joint):
+            for e in range(2):
+                placed = data.oMi[int(j)].act(proxy.ends[c, e])
+                np.testing.assert_allclose(ends[:, c, e, b], placed, rtol=0, atol=1e-12)
+    assert np.ptp(ends, axis=-1).max() > 0.1  # the states move the capsules
