@@ -3,7 +3,7 @@
 For each kernel module the docstring has a ``Reference twins:`` list; each item names the
 entry that runs the kernel, the twin (a plain numpy function ``reference_<entry>``, not a
 compiled one) and the test file that compares them, and that file calls the twin. The
-kinematics kernel's twin is Pinocchio itself (``planner.dynamics.reach._pinocchio_kinematics``,
+kinematics kernel's twin is Pinocchio itself (``planner.model.kinematics.pinocchio_kinematics``,
 the entry's signature), named but not ``reference_``.
 """
 
@@ -21,7 +21,7 @@ KERNEL_MODULES = ("planner.collision.distance_kernels", "planner.collision.proxy
                   "planner.dynamics.rollout_kernel", "planner.model.kinematics_kernel",
                   "planner.paths.paper_kernel", "planner.paths.peak_kernel")
 #: Twins that are not ``reference_*`` numpy functions, with the reason.
-OTHER_TWINS = {"planner.dynamics.reach._pinocchio_kinematics": "Pinocchio is the reference"}
+OTHER_TWINS = {"planner.model.kinematics.pinocchio_kinematics": "Pinocchio is the reference"}
 
 ROLE = re.compile(r":(?:func|meth):`~?([\w.]+)`")
 

@@ -1,9 +1,20 @@
-"""Inverse kinematics of the end-effector position: the paper's Theta_d and the CoM-aware one.
+"""Inverse kinematics of the end-effector position with the base held: the paper's and the batched.
+
+:func:`fixed_base_ik` is damped least squares (Levenberg-Marquardt) with the base held, for a
+batch of seeds at once, on the compiled kinematics
+(:func:`planner.model.kinematics.arm_kinematics`); the exact reach
+(:mod:`planner.dynamics.reach`) starts from it and takes its damped steps (:func:`damped_step`).
 
 :func:`solve_ik` is the paper's choice, the solution nearest ``theta_0`` with the base held at
-its initial pose (damped least squares). :func:`solve_ik_min_base_offset` searches the IK
-solution set, with the base at its desired pose, for the configuration whose system centre of
-mass is nearest where momentum conservation keeps it (:func:`planner.model.momentum.base_offset`).
+its initial pose (damped least squares, one start at a time, on Pinocchio).
+:func:`planner.problem.target_ik.solve_ik_min_base_offset` searches the IK solution set for the
+configuration with the smallest base offset and finishes each candidate with :func:`solve_ik`.
+
+Why two iterations: :func:`solve_ik` gives the Theta_d every plan starts from, and the plans are
+pinned bit for bit. Its fixed damping and unlimited steps land elsewhere on the self-motion
+manifold than :func:`fixed_base_ik`'s adaptive damping and limited steps (hundredths of a radian
+apart on the arms here), and even the same iteration on the compiled kinematics moves Theta_d by
+rounding, which changes every swarm's path from there. So it keeps its own loop on Pinocchio.
 """
 
 from __future__ import annotations
@@ -12,12 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import scipy.optimize
 
 from planner.core.errors import UnreachableTargetError
-from planner.model.momentum import base_offset, system_com
+from planner.model.coupling import UPPER_TRIANGLE, solve_symmetric3_rows
+from planner.model.kinematics import arm_kinematics, ee_residual
 from planner.model.robot import FreeFlyingRobot
-from planner.problem.task import Task
 
 
 @dataclass(frozen=True)
@@ -67,8 +77,7 @@ def solve_ik(robot: FreeFlyingRobot, target_position, base_position, base_quater
     data = model.createData()
     target = np.asarray(target_position, dtype=float)
     q = robot.configuration(base_position, base_quaternion_wxyz, joint_start)
-    margin = 1e-6 * (robot.upper - robot.lower)
-    lo, hi = robot.lower + margin, robot.upper - margin
+    lo, hi = inner_limits(robot)
     rng = np.random.default_rng(seed)
     starts = [np.asarray(joint_start, float)] + [rng.uniform(lo, hi) for _ in range(restarts)]
     best = None
@@ -92,89 +101,76 @@ def solve_ik(robot: FreeFlyingRobot, target_position, base_position, base_quater
         if best.residual < tol:
             break
     if best.residual > 1e-6:
-        raise UnreachableTargetError(
-            f"target_position {np.round(target, 4).tolist()} m is out of reach: "
-            f"the closest end-effector position found is {best.residual:.4g} m away",
-            distance=best.residual)
+        raise unreachable(target, best.residual)
     return best
 
 
-def solve_ik_min_base_offset(robot: FreeFlyingRobot, task: Task, nearest: IKSolution,
-                             starts: int = 24, seed: int = 0) -> IKSolution:
-    """The IK solution, with the base at its desired pose, whose system CoM is nearest the start.
-
-    Minimizes ``|c(theta) - c_0|^2`` (``c`` the system CoM with the base at the desired pose,
-    ``c_0`` the system CoM at the start, which momentum conservation keeps) subject to the end
-    effector on ``task.target_position``, inside the joint limits: SLSQP with analytic
-    Jacobians from `nearest`, ``theta_0`` and `starts` seeded random configurations; each
-    candidate is finished by :func:`solve_ik` and the one with the smallest offset (ties: the
-    nearest ``theta_0``) is returned. Deterministic for a given `seed`.
-
-    Parameters
-    ----------
-    robot : FreeFlyingRobot
-    task : Task
-        With a ``target_position``.
-    nearest : IKSolution
-        The paper's solution (:func:`solve_ik` from ``theta_0``); returned if nothing better is
-        found.
-
-    Returns
-    -------
-    IKSolution
-    """
-    target = np.asarray(task.target_position, dtype=float)
-    base = (task.desired_base_position, task.desired_base_quaternion_wxyz)
-    goal = system_com(robot, task.base_position, task.base_quaternion_wxyz, task.joint_initial)
+def inner_limits(robot: FreeFlyingRobot) -> tuple:
+    """The joint limits less a relative 1e-6 margin ``(lower, upper)``: where IK iterates stay."""
     margin = 1e-6 * (robot.upper - robot.lower)
-    lo, hi = robot.lower + margin, robot.upper - margin
-    kinematics = _CoMKinematics(robot, base)
-
-    def offset2(theta):
-        com, com_jac, _, _ = kinematics(theta)
-        return float(np.sum((com - goal) ** 2)), 2.0 * com_jac.T @ (com - goal)
-
-    constraint = {"type": "eq", "fun": lambda t: kinematics(t)[2] - target,
-                  "jac": lambda t: kinematics(t)[3]}
-    rng = np.random.default_rng(seed)
-    candidates = [nearest.joints, task.joint_initial] + [rng.uniform(lo, hi)
-                                                          for _ in range(starts)]
-    best, best_key = nearest, (base_offset(robot, task, nearest.joints), 0.0)
-    for start in candidates:
-        found = scipy.optimize.minimize(
-            offset2, np.clip(start, lo, hi), jac=True, method="SLSQP",
-            bounds=scipy.optimize.Bounds(lo, hi), constraints=[constraint],
-            options={"maxiter": 300, "ftol": 1e-14})
-        try:  # finish on the target exactly (SLSQP meets the constraint only to ~1e-8)
-            ik = solve_ik(robot, target, *base, found.x, restarts=0)
-        except UnreachableTargetError:
-            continue
-        key = (round(base_offset(robot, task, ik.joints), 12),
-               float(np.linalg.norm(ik.joints - task.joint_initial)))
-        if key < best_key:
-            best, best_key = ik, key
-    return best
+    return robot.lower + margin, robot.upper - margin
 
 
-class _CoMKinematics:
-    """System CoM, end effector and their joint Jacobians at the last joint state asked."""
+def unreachable(target, distance: float) -> UnreachableTargetError:
+    """The error of an IK that ends ``distance`` [m] from ``target``: it says how far."""
+    return UnreachableTargetError(
+        f"target_position {np.round(np.asarray(target, dtype=float), 4).tolist()} m is out of "
+        f"reach: the closest end-effector position found is {distance:.4g} m away",
+        distance=distance)
 
-    def __init__(self, robot: FreeFlyingRobot, base):
-        self.robot, self.base = robot, base
-        self.data = robot.model.createData()
-        self.key, self.value = None, None
 
-    def __call__(self, theta):
-        key = np.asarray(theta, float).tobytes()
-        if key != self.key:
-            robot, model, data = self.robot, self.robot.model, self.data
-            q = robot.configuration(*self.base, theta)
-            com = pin.centerOfMass(model, data, q).copy()
-            com_jac = pin.jacobianCenterOfMass(model, data, q)[:, 6:].copy()
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacements(model, data)
-            ee = data.oMf[robot.ee_frame_id].translation.copy()
-            ee_jac = pin.getFrameJacobian(model, data, robot.ee_frame_id,
-                                          pin.LOCAL_WORLD_ALIGNED)[:3, 6:].copy()
-            self.key, self.value = key, (com, com_jac, ee, ee_jac)
-        return self.value
+def damped_step(jac: np.ndarray, residual: np.ndarray, damping) -> np.ndarray:
+    """Minimum-norm damped steps ``-J^T (J J^T + d^2 I)^-1 r``: (P, 3, n) -> (P, n).
+
+    ``damping`` scalar or (P,); the symmetric 3x3 systems are solved entry by entry (the
+    adjugate). A row whose system is singular gets a zero step.
+    """
+    gram = jac @ jac.transpose(0, 2, 1)
+    d2 = np.asarray(damping, dtype=float) ** 2
+    entries = [gram[:, i, j] + (d2 if i == j else 0.0) for i, j in UPPER_TRIANGLE]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weights = np.stack(solve_symmetric3_rows(*entries, *residual.T), axis=1)
+    step = -np.einsum("pij,pi->pj", jac, weights)
+    # a singular system (a singular J with no damping to speak of) gives no step: the row keeps
+    # its iterate, and the reach iteration stops it as stalled
+    return np.where(np.isfinite(step).all(axis=1, keepdims=True), step, 0.0)
+
+
+def limit_step(step: np.ndarray, largest: float = 0.5) -> np.ndarray:
+    """Steps (P, n) scaled down to a norm of at most ``largest`` [rad]."""
+    norm = np.linalg.norm(step, axis=1, keepdims=True)
+    return step * np.minimum(1.0, largest / np.maximum(norm, 1e-300))
+
+
+def fixed_base_ik(robot: FreeFlyingRobot, target, rotation, position, seeds, lower, upper,
+                  iterations: int = 80, tol: float = 1e-10) -> np.ndarray:
+    """Joint angles near ``seeds`` (P, n) putting the end effector on ``target``, base held fixed.
+
+    Levenberg-Marquardt from each seed: minimum-norm damped steps of at most 0.5 rad, clipped to
+    ``[lower, upper]``, accepted when they lower the residual (the damping then shrinks), else
+    rejected (the damping grows). Rows that do not converge keep their best iterate: the caller
+    measures the miss.
+    """
+    theta = np.clip(np.atleast_2d(np.asarray(seeds, dtype=float)), lower, upper)
+    target = np.asarray(target, dtype=float)
+    damping = np.full(theta.shape[0], 1e-2)
+    kin = arm_kinematics(robot, theta, with_base=False, with_com=False)
+    residual = ee_residual(rotation, position, kin.ee, target)
+    norm = np.linalg.norm(residual, axis=1)
+    jac = rotation @ kin.ee_jacobian
+    for _ in range(iterations):
+        active = np.flatnonzero((norm > tol) & (damping < 1e6))
+        if active.size == 0:
+            break
+        step = damped_step(jac[active], residual[active], damping[active])
+        trial = np.clip(theta[active] + limit_step(step), lower, upper)
+        new = arm_kinematics(robot, trial, with_base=False, with_com=False)
+        new_res = ee_residual(rotation, position, new.ee, target)
+        new_norm = np.linalg.norm(new_res, axis=1)
+        better = new_norm < norm[active]
+        take = active[better]
+        theta[take], residual[take], norm[take] = trial[better], new_res[better], new_norm[better]
+        jac[take] = rotation @ new.ee_jacobian[better]
+        damping[take] = np.maximum(damping[take] / 3.0, 1e-6)
+        damping[active[~better]] *= 4.0
+    return theta
