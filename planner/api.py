@@ -36,12 +36,19 @@ def load_problem(config=None, robot=None, **task):
 
 
 def solve_problem(problem, optimizer=None, seed=None, workers=None, generations=None,
-                  polish_evaluations=None, callback=None, refine=None):
+                  polish_evaluations=None, callback=None, refine=None, observer=None):
     """Plan: run the optimizer (the configured one by default) and finish the plan.
+
+    The same call the command line makes (:func:`planner.results.pipeline.run_plan`): for the
+    same config and seed, ``solve_problem(load_problem(...)).write(out)`` writes the
+    ``result.json`` ``python -m planner.solve`` writes.
 
     Parameters
     ----------
     problem : PlanningProblem
+        From :func:`load_problem` (or :func:`problem_from_settings`): its config's
+        ``[optimizer]`` section and files come with it; any other problem runs
+        :class:`~planner.config.run.RunOptions`' defaults and records no config files.
     optimizer, seed, generations, polish_evaluations : optional
         Override the problem's ``[optimizer]`` settings.
     workers : int, optional
@@ -50,21 +57,26 @@ def solve_problem(problem, optimizer=None, seed=None, workers=None, generations=
         Receives a :class:`planner.optimizers.GenerationInfo` every generation.
     refine : bool, optional
         Run the refine stage of exact reach (:mod:`planner.solve.refine`); the config's by default.
+    observer : Observer, optional
+        Told of every stage, generation and polish step (:mod:`planner.solve.observer`), in
+        place of ``callback``.
 
     Returns
     -------
-    Plan
+    PlanResult
+        The plan, its outcome and its document; ``.write(out)`` saves it.
     """
-    from planner.solve.parallel import default_workers
-    from planner.solve.plan import optimize
+    from planner.config.run import run_of
+    from planner.results.pipeline import run_plan
+    from planner.solve.observer import Callbacks
 
-    cfg = problem.solver
-    return optimize(problem, cfg.name if optimizer is None else optimizer,
-                    cfg.seed if seed is None else seed,
-                    cfg.generations if generations is None else generations,
-                    default_workers() if workers is None else workers, callback,
-                    cfg.polish_evaluations if polish_evaluations is None
-                    else polish_evaluations, cfg.refine if refine is None else refine)
+    configured, files = run_of(problem)
+    options = configured.overridden(optimizer=optimizer, seed=seed, workers=workers,
+                                    generations=generations,
+                                    polish_evaluations=polish_evaluations, refine=refine)
+    if observer is None and callback is not None:
+        observer = Callbacks(generation=callback)
+    return run_plan(problem, options, config_files=files, observer=observer)
 
 
 def write_plan(plan, out_dir, document: dict | None = None, write_figures=None) -> Path:
@@ -75,11 +87,13 @@ def write_plan(plan, out_dir, document: dict | None = None, write_figures=None) 
 
     Parameters
     ----------
-    plan : Plan
+    plan : PlanResult or Plan
+        What :func:`solve_problem` returns, or a bare :class:`planner.solve.plan.Plan` (its
+        document is built here, with the config files of its problem, if any).
     out_dir : path
         Output folder, created if needed.
     document : dict, optional
-        The result document if already built (:func:`planner.results.document.result_document`).
+        The result document, if not the plan's own.
     write_figures : callable, optional
         ``write_figures([document], folder)``, e.g. :func:`viz.plots.write_figures`.
 
@@ -88,28 +102,10 @@ def write_plan(plan, out_dir, document: dict | None = None, write_figures=None) 
     Path
         ``OUT_DIR/result.json``.
     """
-    from planner.core.io import (
-        atomic_write_json,
-        atomic_write_text,
-        check_output_dir,
-        staged_output,
-    )
-    from planner.results.document import result_document
-    from planner.results.schema import ordered
+    from planner.config.run import run_of
+    from planner.results.pipeline import PlanResult, plan_result, write_document
 
-    doc = result_document(plan) if document is None else document
-    out = Path(out_dir)
-    robot = plan.problem.robot
-    urdf_name = Path(robot.urdf_path).name
-    names = ["result.json"] + ([urdf_name] if robot.urdf_text is not None else []) + (
-        ["figures/"] if write_figures is not None else [])
-    check_output_dir(out, names)
-    doc["config_files"] = list(plan.problem.config_files)
-    with staged_output(out) as stage:
-        if robot.urdf_text is not None:
-            atomic_write_text(stage / urdf_name, robot.urdf_text)
-            doc["robot"] = str((out / urdf_name).resolve())
-        atomic_write_json(stage / "result.json", ordered(doc))
-        if write_figures is not None:
-            write_figures([doc], stage / "figures")
-    return out / "result.json"
+    if not isinstance(plan, PlanResult) and document is None:
+        plan = plan_result(plan, run_of(plan.problem)[1])
+    doc = plan.document if document is None else document
+    return write_document(doc, plan.problem.robot, out_dir, write_figures)

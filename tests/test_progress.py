@@ -25,13 +25,13 @@ def info(generation):
 
 
 def run_stages(progress, generations=50):
-    progress.stage("search", generations, "gen")
+    progress.on_stage("search", generations)
     for g in range(generations + 1):
-        progress.generation(info(g))
+        assert progress.on_generation(info(g)) is False  # the bars never stop a search
     for spent in range(0, 300, 13):
-        progress.polish(spent, 2000)
-    progress.begin("correction")
-    progress.close()
+        progress.on_polish(spent, 2000)
+    progress.on_stage("correction")
+    progress.on_end()
 
 
 def test_log_file_gets_plain_lines_throttled_by_the_interval():

@@ -5,9 +5,10 @@ tqdm line is written as a plain line, at most every ``interval`` seconds and onc
 ends, so a long run's log shows where it is without carriage returns. A disabled
 :class:`Progress` writes nothing (``--quiet``).
 
-This is the thin outer layer: the planner reports through plain callbacks
-(:class:`planner.optimizers.GenerationInfo` per generation, the polish's evaluation count, the
-start of the refine stage) and never imports this module; the stage that builds the result
+This is the thin outer layer: the planner reports to an observer
+(:class:`planner.solve.observer.Observer`: the start of each stage, a
+:class:`planner.optimizers.GenerationInfo` per generation, the polish's evaluation count) and
+never imports this module; :class:`Progress` is that observer. The stage that builds the result
 (with the paper's end-effector correction, if any) shows its time.
 """
 
@@ -16,6 +17,8 @@ from __future__ import annotations
 import sys
 
 from tqdm import tqdm
+
+from planner.solve.observer import Observer
 
 #: Seconds between two plain progress lines when stderr is not a terminal.
 LINE_INTERVAL = 5.0
@@ -36,8 +39,8 @@ class _Lines:
         self.stream.flush()
 
 
-class Progress:
-    """The stages of one run, each a tqdm bar; the callbacks the planner calls.
+class Progress(Observer):
+    """The stages of one run, each a tqdm bar: the observer of the command line's runs.
 
     Parameters
     ----------
@@ -81,12 +84,20 @@ class Progress:
             self.bar.set_postfix_str(postfix, refresh=False)
         self.bar.update(n - self.bar.n)
 
-    def generation(self, info) -> None:
-        """Callback of the optimizers: one :class:`GenerationInfo` per generation."""
-        self._set(info.generation, f"best F {info.best_f:.6g}, {info.evaluations} evaluations")
+    def on_stage(self, name: str, total: int | None = None) -> None:
+        """Stage ``name`` starts: a bar of ``total`` generations, or (None) its time alone."""
+        if total is None:
+            self.begin(name)
+        else:
+            self.stage(name, total, "gen")
 
-    def polish(self, evaluations: int, budget: int) -> None:
-        """Callback of the polish: ``evaluations`` of at most ``budget`` spent so far."""
+    def on_generation(self, info) -> bool:
+        """One :class:`GenerationInfo` per generation (never asks to stop)."""
+        self._set(info.generation, f"best F {info.best_f:.6g}, {info.evaluations} evaluations")
+        return False
+
+    def on_polish(self, evaluations: int, budget: int) -> None:
+        """The polish: ``evaluations`` of at most ``budget`` spent so far (its own bar)."""
         if self.name != "polish":
             self.stage("polish", budget, "eval")
         self._set(evaluations)
@@ -101,6 +112,10 @@ class Progress:
             self.bar.close()
         self.bar = None
         self.name = None
+
+    def on_end(self) -> None:
+        """The run ended: close the last bar."""
+        self.close()
 
 
 __all__ = ["LINE_INTERVAL", "Progress"]

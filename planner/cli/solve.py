@@ -9,6 +9,7 @@ obeyed).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import signal
 import sys
 import warnings
@@ -16,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.api import problem_from_settings, write_plan
+from planner.api import problem_from_settings
 from planner.cli.hooks import figure_writer
 from planner.cli.interrupts import STARTUP_SIGNALS, Interrupts
 from planner.cli.progress import Progress
+from planner.config.assemble import config_files, run_options
 from planner.config.files import (
     STANDARD_ROBOTS,
     companion_config,
@@ -28,13 +30,12 @@ from planner.config.files import (
 )
 from planner.core.errors import OutputError, PlannerError
 from planner.core.io import atomic_write_text, check_output_dir
-from planner.core.ranges import resolution_warning
 from planner.export.formats import DEFAULT_RATE, EXPORT_NAMES, sample_times, write_exports
 from planner.optimizers import OPTIMIZERS
-from planner.results.document import result_document
+from planner.results.pipeline import run_plan
 from planner.results.summary import summary
-from planner.solve.parallel import default_workers, max_workers
-from planner.solve.plan import evaluate_coefficients, optimize
+from planner.solve.observer import DOCUMENT_STAGES, Observer
+from planner.solve.parallel import max_workers, resolved_workers
 
 EXIT_BAD_INPUT = 2
 EXIT_FLAGGED = 3
@@ -137,7 +138,7 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     check_output_dir(args.out)
     settings = load_settings(args.config, args.robot)
     check_output_dir(out, _output_names(settings, args.plots, args.export is not None))
-    optimizer, seed, generations, polish, workers = _search_options(args, settings)
+    options = _run_options(args, settings)
     coefficients = _coefficients(args.coefficients)
     write_figures = _figure_writer() if args.plots else None
     export_rate = _export_rate(args.export)
@@ -145,73 +146,63 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     target = {} if args.target is None else {
         "target_position": [_float_arg("target", v) for v in args.target]}
     problem = problem_from_settings(settings, **target)
-    if coefficients is not None:
-        plan = evaluate_coefficients(problem, coefficients)
-    else:
-        plan = _search(problem, (optimizer, seed, generations, polish, workers), args,
-                       progress, interrupts)
-    interrupts.armed = False  # from here on a signal is recorded: the plan is being saved
-    progress.begin("correction" if problem.task.reach == "paper" else "result")
-    try:
-        doc = result_document(plan)  # the executed plan: the correction, if any, and samples
-    finally:
-        progress.close()
-    flagged = resolution_warning(problem, plan.x, plan.theta_final)
-    if flagged is not None:
-        doc["warnings"].append(flagged)
-    doc["workers"] = workers
-    doc["ee_frame"] = settings.ee_frame
+    result = run_plan(problem, options, config_files=config_files(settings),
+                      coefficients=coefficients, observer=_Watch(progress, interrupts))
+    doc = result.document
     if not np.isfinite(doc["fitness"]):
         raise PlannerError("the plan's F is not finite (the rollout diverged): check the robot's "
                            "masses and the task; nothing written")
     try:
-        write_plan(plan, out, doc, _stage_writer(write_figures, problem, settings, export_rate))
+        result.write(out, _stage_writer(write_figures, problem, settings, export_rate))
     except (ValueError, OverflowError, RuntimeError) as exc:  # matplotlib's own errors
         raise OutputError(f"cannot draw the figures: {_one_line(exc)}") from None
     return _report(doc, out, args.quiet, interrupts)
 
 
-def _search_options(args, settings):
-    """Optimizer, seed, generations, polish budget and workers: the options over the config."""
-    opt = settings.optimizer
-    optimizer = args.optimizer or opt.name
+def _run_options(args, settings):
+    """The config's run options with the command line's over them, each flag checked."""
+    options = run_options(settings)
+    optimizer = args.optimizer or options.optimizer
     if optimizer not in OPTIMIZERS:
         given = "--optimizer" if args.optimizer else "[optimizer] name"
         raise PlannerError(f"unknown optimizer '{optimizer}' ({given}); choose one of "
                            f"{', '.join(OPTIMIZERS)}")
-    seed = int_arg("seed", args.seed, 0) if args.seed is not None else opt.seed
-    generations = (int_arg("generations", args.generations, 0) if args.generations is not None
-                   else opt.generations)
-    polish = 0 if args.no_polish else opt.polish_evaluations
-    workers = (int_arg("workers", args.workers, 1) if args.workers is not None
-               else min(default_workers(), max_workers()))
+    seed = None if args.seed is None else int_arg("seed", args.seed, 0)
+    generations = (None if args.generations is None
+                   else int_arg("generations", args.generations, 0))
+    workers = resolved_workers(None if args.workers is None
+                               else int_arg("workers", args.workers, 1))
     if workers > max_workers():
         raise PlannerError(f"--workers {workers} is more than this machine can run: at most "
                            f"{max_workers()} (4 per core, within the open-file limit)")
-    return optimizer, seed, generations, polish, workers
+    options = options.overridden(optimizer=optimizer, seed=seed, generations=generations,
+                                 workers=workers)
+    if args.no_polish:  # the swarm alone: neither the polish nor the refine stage
+        options = dataclasses.replace(options, polish_evaluations=0, refine=False)
+    return options
 
 
-def _search(problem, options, args, progress: Progress, interrupts: Interrupts):
-    """Run the search with a progress bar; a signal stops it (the best plan is kept)."""
-    optimizer, seed, generations, polish, workers = options
-    params = OPTIMIZERS[optimizer].params()
-    total = params.generations if generations is None else generations
-    progress.stage("search", total, "gen")
+class _Watch(Observer):
+    """The run's progress bars, and the signals: one stops the search, none loses the plan."""
 
-    def on_generation(info):
-        progress.generation(info)
+    def __init__(self, progress: Progress, interrupts: Interrupts):
+        self.progress, self.interrupts = progress, interrupts
+
+    def on_stage(self, name: str, total: int | None = None) -> None:
+        if name in DOCUMENT_STAGES:  # from here on a signal is recorded: the plan is being saved
+            self.interrupts.armed = False
+        self.progress.on_stage(name, total)
+
+    def on_generation(self, info) -> bool:
+        self.progress.on_generation(info)
         # a signal whose KeyboardInterrupt was absorbed elsewhere still stops the run
-        return interrupts.signum is not None
-    try:
-        plan = optimize(problem, optimizer, seed, generations, workers, on_generation,
-                        polish_evaluations=polish,
-                        refine=problem.solver.refine and not args.no_polish,
-                        polish_callback=progress.polish, stage_callback=progress.begin)
-    finally:
-        progress.close()
-    if plan.interrupted and plan.optimization.evaluations == 0:
-        raise KeyboardInterrupt  # stopped before any plan was evaluated
-    return plan
+        return self.interrupts.signum is not None
+
+    def on_polish(self, evaluations: int, budget: int) -> None:
+        self.progress.on_polish(evaluations, budget)
+
+    def on_end(self) -> None:
+        self.progress.on_end()
 
 
 def _report(doc: dict, out: Path, quiet: bool, interrupts: Interrupts) -> int:

@@ -1,8 +1,9 @@
 """Command line: ``python -m planner.sweep`` plans every target of a grid, on Dask.
 
-Each point is one full plan through :mod:`planner.api` (``problem_from_settings`` with the
-point's target, ``solve_problem`` on one core, ``report.result_document``) with the sweep's
-settings and the point's seed (:func:`planner.sweep.grid.point_seed`); the same point reruns alone
+Each point is one full plan through the pipeline the command line runs
+(:func:`planner.config.assemble.run_from_settings` with the point's target, then
+:func:`planner.results.pipeline.run_plan` on one core) with the sweep's settings and the point's
+seed (:func:`planner.sweep.grid.point_seed`); the same point reruns alone
 with ``python -m planner.solve --config C --target X Y Z --seed S [--generations G]``.
 
 The points run on a Dask ``LocalCluster`` (``--workers`` processes, one thread each) or on an
@@ -28,15 +29,14 @@ import threading
 import time
 from pathlib import Path
 
-from planner.api import solve_problem
 from planner.cli.hooks import figure_writer
 from planner.cli.solve import int_arg
-from planner.config.assemble import problem_from_settings, robot_from_settings
+from planner.config.assemble import robot_from_settings, run_from_settings
 from planner.config.files import STANDARD_ROBOTS, load_settings
 from planner.core.errors import OutputError, PlannerError, UnreachableTargetError
 from planner.core.io import atomic_write_text
 from planner.optimizers import OPTIMIZERS
-from planner.results.document import result_document
+from planner.results.pipeline import run_plan
 from planner.solve.parallel import default_workers, signals_ignored
 from planner.sweep.grid import GRID_SYNTAX, parse_grid, point_seed
 from planner.sweep.rows import SweepStore, row_from_document, sweep_manifest, unreachable_row
@@ -101,12 +101,14 @@ def plan_point(settings, point: int, target, seed: int, generations) -> dict:
     start = time.perf_counter()
     ids = {"point": point, "target": target, "seed": seed}
     try:
-        problem = problem_from_settings(settings, target_position=[float(v) for v in target])
+        problem, options, files = run_from_settings(
+            settings, target_position=[float(v) for v in target])
     except UnreachableTargetError as exc:
         return unreachable_row(**ids, wall_s=time.perf_counter() - start,
                                worker=_worker_address(), error=str(exc))
-    plan = solve_problem(problem, seed=seed, generations=generations, workers=1)
-    return row_from_document(result_document(plan), **ids, wall_s=time.perf_counter() - start,
+    result = run_plan(problem, options.overridden(seed=seed, generations=generations, workers=1),
+                      config_files=files)
+    return row_from_document(result.document, **ids, wall_s=time.perf_counter() - start,
                              worker=_worker_address())
 
 
@@ -176,7 +178,7 @@ def _validate(settings, grid) -> list:
                            f"{', '.join(OPTIMIZERS)}")
     robot = robot_from_settings(settings)
     try:
-        problem_from_settings(settings, robot, target_position=list(grid.targets[0]))
+        run_from_settings(settings, robot, target_position=list(grid.targets[0]))
     except UnreachableTargetError:
         pass  # an unreachable point is data
     return list(robot.joint_names)

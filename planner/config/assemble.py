@@ -1,9 +1,10 @@
-"""Settings -> problem, in one place: robot, task, trajectory family, objective and solver.
+"""Settings -> problem and run options, in one place: robot, task, trajectory family, objective.
 
 :func:`build_problem` assembles a :class:`~planner.problem.problem.PlanningProblem` from typed parts
 (checking the task against the robot and solving the IK for the paper's Theta_d);
-:func:`problem_from_settings` reads every section of a config (:class:`planner.config.files.Settings`)
-into those parts. The CLI, the sweep and :func:`planner.load_problem` all go through here.
+:func:`run_from_settings` reads every section of a config (:class:`planner.config.files.Settings`)
+into those parts and the :class:`~planner.config.run.RunOptions` beside them. The CLI, the sweep
+and :func:`planner.load_problem` all go through here.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from planner.config.files import STANDARD_ROBOTS
+from planner.config.run import ConfiguredProblem, RunOptions
 from planner.config.settings import Settings, SolverSettings
 from planner.core.errors import TaskError
 from planner.dynamics.rollout import Discretization
@@ -67,6 +69,18 @@ def solver_settings(settings: Settings) -> SolverSettings:
     return settings.optimizer
 
 
+def run_options(settings: Settings) -> RunOptions:
+    """The :class:`RunOptions` a config asks for (its ``[optimizer]`` section; every core)."""
+    opt = settings.optimizer
+    return RunOptions(optimizer=opt.name, seed=opt.seed, generations=opt.generations,
+                      polish_evaluations=opt.polish_evaluations, refine=opt.refine)
+
+
+def config_files(settings: Settings) -> tuple:
+    """The config files the settings were read from, resolved, in layering order."""
+    return tuple(str(Path(s).resolve()) for s in settings.sources)
+
+
 def robot_from_settings(settings: Settings) -> FreeFlyingRobot:
     """Load the configured robot; a standard arm is composed onto the satellite first.
 
@@ -83,8 +97,8 @@ def robot_from_settings(settings: Settings) -> FreeFlyingRobot:
     return replace(robot, urdf_text=text)
 
 
-def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = None, **task):
-    """Build the :class:`~planner.problem.problem.PlanningProblem` a config describes.
+def run_from_settings(settings: Settings, robot: FreeFlyingRobot | None = None, **task):
+    """The problem a config describes, the run options it asks for, and its files.
 
     Parameters
     ----------
@@ -95,16 +109,34 @@ def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = No
     **task
         ``[task]`` keys that replace the config's (e.g. ``target_position=[x, y, z]``);
         giving ``target_position`` drops a configured ``target_joints`` and vice versa.
+
+    Returns
+    -------
+    problem : PlanningProblem
+        The formulation alone (no solver settings, no file names).
+    options : RunOptions
+    config_files : tuple of str
+        Resolved paths, in layering order.
     """
     robot = robot_from_settings(settings) if robot is None else robot
     task_value = _task_with(settings.task, task)
     problem = build_problem(robot, task_value, settings.weights, settings.rollout,
                             settings.search_bound, trajectory=settings.trajectory.kind,
                             trajectory_options=settings.trajectory.as_dict())
-    return replace(problem, solver=solver_settings(settings),
-                   config_files=tuple(str(Path(s).resolve()) for s in settings.sources),
-                   attitude_tolerance_deg=settings.attitude_tolerance_deg,
-                   minimum_time=settings.minimum_time)
+    problem = replace(problem, attitude_tolerance_deg=settings.attitude_tolerance_deg,
+                      minimum_time=settings.minimum_time)
+    return problem, run_options(settings), config_files(settings)
+
+
+def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = None,
+                          **task) -> ConfiguredProblem:
+    """The problem a config describes, with the run it asks for beside it.
+
+    What :func:`run_from_settings` gives, as one :class:`~planner.config.run.ConfiguredProblem`
+    (a problem that :func:`planner.solve_problem` solves as the config says); the parameters
+    are :func:`run_from_settings`'s.
+    """
+    return ConfiguredProblem.of(*run_from_settings(settings, robot, **task))
 
 
 def _task_with(task: Task, changes: dict) -> Task:

@@ -2,7 +2,9 @@
 
 Build it with :func:`planner.config.assemble.build_problem` (or :func:`planner.load_problem` from a
 config), inspect it, and evaluate ``problem.objective(X)`` for any batch of decision vectors;
-solving it is a separate step (:mod:`planner.solve.plan`).
+solving it is a separate step (:mod:`planner.solve.plan`). The problem is the formulation alone:
+how to solve it (:class:`planner.config.run.RunOptions`) and the config files it came from travel
+beside it.
 """
 
 from __future__ import annotations
@@ -15,7 +17,6 @@ import numpy as np
 
 from planner.collision.clearance import build_clearance_term
 from planner.collision.geometry import CollisionModelError
-from planner.config.settings import SolverSettings
 from planner.core.errors import TaskError
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from planner.dynamics.reach import REACH_TOLERANCE, Reach, arm_kinematics, reach_target
@@ -73,10 +74,6 @@ class PlanningProblem:
     discretization : Discretization
     search_bound : float
         Half-width of the box of each path-shape coefficient [rad].
-    solver : SolverSettings
-        The configured optimizer (what :func:`planner.solve_problem` runs by default).
-    config_files : tuple of str
-        The config files the problem was built from (resolved paths), if any.
     reach_tolerance : float
         End-effector tolerance of exact reach [m].
     ranking_steps : int or None
@@ -102,8 +99,6 @@ class PlanningProblem:
     weights: Weights = Weights()
     discretization: Discretization = Discretization()
     search_bound: float = DEFAULT_SEARCH_BOUND
-    solver: SolverSettings = SolverSettings()
-    config_files: tuple = ()
     reach_tolerance: float = REACH_TOLERANCE
     ranking_steps: int | None = RANKING_STEPS
     attitude_tolerance_deg: float | None = None

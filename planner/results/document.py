@@ -1,17 +1,21 @@
 """The plan as the pinned ``result.json`` document (a serializer: the planning is done before).
 
 Field names and meanings are an interface other tools read (see README, "result.json"); add
-fields freely, never rename one. The numbers come from :attr:`planner.solve.plan.Plan.outcome`
-(:mod:`planner.results.outcome`): the state at the end of everything the user executes.
+fields freely, never rename one. The numbers come from the plan's outcome
+(:func:`planner.results.outcome.finish`): the state at the end of everything the user executes.
+:func:`result_document` is the one place the document is built: the command line, the API and
+the sweep all get theirs from it (through :func:`planner.results.pipeline.run_plan`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from planner.core.ranges import resolution_warning
 from planner.model.momentum import base_offset
 from planner.problem.objective import TERMS
-from planner.results.outcome import REACHED_TOLERANCE, TRAJECTORY_INTERVALS
+from planner.results.outcome import REACHED_TOLERANCE, TRAJECTORY_INTERVALS, Outcome, finish
+from planner.results.schema import ordered
 from planner.solve.plan import Plan
 
 #: Fields that change from run to run of the same seed (everything else is reproducible).
@@ -59,9 +63,12 @@ def _trajectory(samples: dict) -> dict:
     return out
 
 
-def plan_warnings(plan: Plan) -> list:
-    """The warnings a user must see about a plan (each one line)."""
-    out, problem = plan.outcome, plan.problem
+def plan_warnings(plan: Plan, outcome: Outcome | None = None) -> list:
+    """The warnings a user must see about a plan (each one line).
+
+    ``outcome``: the plan's :func:`~planner.results.outcome.finish`, if the caller has it.
+    """
+    out, problem = finish(plan) if outcome is None else outcome, plan.problem
     warnings = []
     if not out.reached:
         warnings.append(f"the end effector ends {out.ee_miss * 1e3:.3g} mm from the target "
@@ -110,16 +117,33 @@ def _executed(out, ee_end) -> dict:
     }
 
 
-def result_document(plan: Plan) -> dict:
-    """Build the ``result.json`` dictionary of a plan."""
+def result_document(plan: Plan, outcome: Outcome | None = None, *, workers: int | None = None,
+                    config_files=(), searched=None) -> dict:
+    """Build the ``result.json`` dictionary of a plan, its fields in the schema's order.
+
+    Parameters
+    ----------
+    plan : Plan
+    outcome : Outcome, optional
+        The plan's :func:`~planner.results.outcome.finish`, if the caller has it.
+    workers : int, optional
+        The processes the search ran on (``workers``; left out if None).
+    config_files : sequence of str
+        The config files the run was built from (``config_files``).
+    searched : PlanningProblem, optional
+        The problem the search ran on (before a minimum-time retiming): its rollout resolution
+        is checked (:func:`planner.core.ranges.resolution_warning`, one more warning if it
+        is too coarse). None: not checked.
+    """
     problem = plan.problem
     robot, task, traj = problem.robot, problem.task, problem.trajectory
-    out = plan.outcome
+    out = finish(plan) if outcome is None else outcome
     samples = out.samples
     theta_d = out.segments[0].theta_final
     ee_end = samples["ee_position"][-1]
     doc = {
         "robot": str(robot.urdf_path),
+        "ee_frame": robot.ee_frame,
         "optimizer": plan.optimizer,
         "seed": plan.seed,
         "duration": task.duration,
@@ -165,6 +189,13 @@ def result_document(plan: Plan) -> dict:
     }
     doc.update(_executed(out, ee_end))
     doc.update(_search(plan))
-    doc["warnings"] = plan_warnings(plan)
+    if workers is not None:
+        doc["workers"] = workers
+    doc["warnings"] = plan_warnings(plan, out)
+    flagged = None if searched is None else resolution_warning(searched, plan.x,
+                                                                 plan.theta_final)
+    if flagged is not None:
+        doc["warnings"].append(flagged)
+    doc["config_files"] = list(config_files)
     doc["trajectory"] = _trajectory(samples)
-    return doc
+    return ordered(doc)

@@ -191,6 +191,11 @@ def max_workers() -> int:
     return max(cap, 1)
 
 
+def resolved_workers(workers: int | None) -> int:
+    """``workers``, or for None every usable core (within :func:`max_workers`)."""
+    return min(default_workers(), max_workers()) if workers is None else workers
+
+
 class ParallelObjective:
     """``objective(X)`` evaluated in ``workers`` processes; use as a context manager.
 

@@ -20,6 +20,7 @@ from planner.optimizers import OPTIMIZERS, OptimizeResult, minimize
 from planner.problem.problem import PlanningProblem
 from planner.solve.background import BackgroundCall
 from planner.solve.mintime import at_minimum_time
+from planner.solve.observer import Callbacks, Observer
 from planner.solve.parallel import ParallelObjective, max_workers
 from planner.solve.refine import Refinement, paper_start
 from planner.solve.refine import refine as refine_plan
@@ -46,6 +47,9 @@ class Plan:
         decision vector's own (its seed resolved by :meth:`PlanningProblem.resolve`).
     refinement : Refinement or None
         The refine stage's record (exact reach), if it ran.
+
+    What the plan does when executed is :func:`planner.results.outcome.finish` of it; the
+    plan with its outcome and result document is :class:`planner.results.pipeline.PlanResult`.
     """
 
     def evaluation(self):
@@ -69,19 +73,6 @@ class Plan:
         """The shape in the family's user units (the paper's ``a = [a_16, a_17, ...]``)."""
         return self.problem.trajectory.coefficients(self.x[:self.problem.shape_dimension])
 
-    @functools.cached_property
-    def outcome(self):
-        """What the plan does when executed (:func:`planner.results.outcome.finish`), computed once."""
-        from planner.results.outcome import finish
-
-        return finish(self)
-
-    def write(self, out_dir):
-        """Write ``OUT_DIR/result.json`` as the command line does; returns its path."""
-        from planner.api import write_plan
-
-        return write_plan(self, out_dir)
-
     @property
     def interrupted(self) -> bool:
         """Whether the search was stopped before its end."""
@@ -91,7 +82,7 @@ class Plan:
 def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
              generations: int | None = None, workers: int = 1, callback=None,
              polish_evaluations: int | None = None, refine: bool = True,
-             polish_callback=None, stage_callback=None) -> Plan:
+             polish_callback=None, stage_callback=None, observer: Observer | None = None) -> Plan:
     """Search the decision vector minimizing F, then refine it (exact reach).
 
     Parameters
@@ -119,10 +110,16 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         ``polish_callback(evaluations, budget)`` as the polish runs (progress).
     stage_callback : callable, optional
         Called with ``"refine"`` when the refine stage starts (progress).
+    observer : Observer, optional
+        Told of every stage, generation and polish step (:mod:`planner.solve.observer`); in
+        place of the three callbacks, which make one if it is not given.
     """
     spec, params = _run_params(optimizer, generations, polish_evaluations,
                                problem.exact_reach)
     _check_run(seed, workers)
+    if observer is None:
+        observer = Callbacks(callback, polish_callback, stage_callback)
+    observer.on_stage("search", params.generations)
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
     result = None
@@ -141,8 +138,10 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
                 accurate = (None if problem.ranking_problem is problem
                             else objective.method("fitness"))
                 result = minimize(spec, objective, problem.box_lower, problem.box_upper, rng,
-                                  params, callback=callback, x0=problem.start_point(),
-                                  polish_callback=polish_callback, polish_objective=accurate)
+                                  params, callback=observer.on_generation,
+                                  x0=problem.start_point(),
+                                  polish_callback=observer.on_polish,
+                                  polish_objective=accurate)
         except KeyboardInterrupt:
             if result is None:
                 raise
@@ -150,7 +149,7 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         x, theta, refinement = np.asarray(result.x, dtype=float), None, None
         try:
             problem, x, theta, refinement = _local_stages(problem, x, result, refine, workers,
-                                                          stage_callback, background)
+                                                          observer, background)
         except KeyboardInterrupt:  # a signal in the local stages: the search's plan is kept
             result = dataclasses.replace(
                 result, status="interrupted",
@@ -161,7 +160,7 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
                 refinement=refinement)
 
 
-def _local_stages(problem, x, result, refine: bool, workers: int, stage_callback,
+def _local_stages(problem, x, result, refine: bool, workers: int, observer: Observer,
                   background=None):
     """After the search: the refine (exact reach), the attitude stage, the retiming.
 
@@ -171,8 +170,7 @@ def _local_stages(problem, x, result, refine: bool, workers: int, stage_callback
     """
     theta, refinement = None, None
     if problem.exact_reach and refine and not result.interrupted:
-        if stage_callback is not None:
-            stage_callback("refine")
+        observer.on_stage("refine")
         ev = problem.evaluate(x[None])
         with ParallelObjective(problem.ranking_problem.path_values, workers) as values:
             refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
@@ -182,7 +180,7 @@ def _local_stages(problem, x, result, refine: bool, workers: int, stage_callback
         x = np.concatenate([refinement.shape, theta])
     if problem.exact_reach and problem.attitude_tolerance_deg is not None \
             and not result.interrupted:
-        refinement = _attitude_stage(problem, x, theta, stage_callback)
+        refinement = _attitude_stage(problem, x, theta, observer)
         theta, x = refinement.theta_final, np.concatenate([refinement.shape,
                                                            refinement.theta_final])
     if problem.minimum_time:
@@ -190,12 +188,11 @@ def _local_stages(problem, x, result, refine: bool, workers: int, stage_callback
     return problem, x, theta, refinement
 
 
-def _attitude_stage(problem, x, theta, stage_callback) -> Refinement:
+def _attitude_stage(problem, x, theta, observer: Observer) -> Refinement:
     """The attitude-first stage (planner.solve.attitude) from the plan ``x`` (Theta_d ``theta``)."""
     from planner.solve.attitude import attitude_first
 
-    if stage_callback is not None:
-        stage_callback("attitude")
+    observer.on_stage("attitude")
     if theta is None:
         theta = problem.evaluate(x[None]).theta_final[0]
     return attitude_first(problem, x[:problem.shape_dimension], np.asarray(theta, float),
