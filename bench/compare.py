@@ -5,7 +5,7 @@ eqs. (6.8)-(6.9) correction; ``exact``: Theta_d planned with the path, the defau
 ``mspso`` (5 x 40 children, 40 elite, 40 generations), ``sapso`` (40 particles, 100
 generations), ``pso`` (40 particles, 245 generations) and pycma's CMA-ES (the multi-swarm's
 budget; needs the ``bench`` extra), over several seeds, through the planner's own path
-(:func:`planner.solve.plan.optimize`, then :attr:`planner.solve.plan.Plan.outcome`: the numbers
+(:func:`planner.solve.plan.optimize`, then :func:`planner.results.outcome.finish`: the numbers
 ``result.json`` reports, at the end of everything the user executes): F, the final and peak base
 attitude, the base position error, the end-effector miss and the wall time. Exact reach is
 multimodal (IK branches): the tables of end configurations group the Theta_d of every run, where
@@ -25,6 +25,7 @@ import numpy as np
 from planner.model.ik import solve_ik_min_base_offset
 from planner.model.momentum import base_offset
 from planner.optimizers import OPTIMIZERS
+from planner.results.outcome import finish
 from planner.solve.parallel import ParallelObjective
 from planner.solve.plan import Plan, optimize
 from planner.solve.refine import refine
@@ -80,7 +81,7 @@ def run(problem, name: str, seeds, workers: int, generations: int | None) -> dic
         else:
             plan = optimize(problem, name, seed=seed, workers=workers, generations=generations)
             found = plan.optimization.x
-        outcome = plan.outcome
+        outcome = finish(plan)
         out["F"].append(outcome.fitness)
         out["att"].append(outcome.attitude_deg)
         out["peak"].append(outcome.base_peak()["attitude_deg"])

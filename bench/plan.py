@@ -13,8 +13,8 @@ extrapolated to the plan's evaluation count. ``--full`` really runs the plan wit
 Exact reach against the paper's reach (``--reach`` for this part alone): the default plan
 (``reach = "exact"``: the swarm, then the refine stage) and the paper-settings plan
 (``reach = "paper"``: the swarm, its polish, then the (6.8)-(6.9) correction), each timed from
-:func:`planner.solve.plan.optimize` to its :attr:`~planner.solve.plan.Plan.outcome` (what ``planner.cli.solve``
-does before it writes), 2 workers, rounds interleaved; the ratio of their medians. The issue's
+:func:`planner.solve.plan.optimize` to its :func:`~planner.results.outcome.finish` (what
+``planner.cli.solve`` does before it writes), 2 workers, rounds interleaved; the ratio of their medians. The issue's
 figure (at most 3) is against the paper-settings plan of the day it was written:
 ``--baseline CHECKOUT`` times, in the same rounds, the paper-settings plan of another checkout of
 the project (``git worktree add ../issue-day 7a22404``, the last commit before exact reach).
@@ -43,6 +43,7 @@ from planner.dynamics.reference import rollout_stepwise
 from planner.model.coupling import identity_base_configurations
 from planner.optimizers import OPTIMIZERS
 from planner.problem.objective import combine, quaternion_error
+from planner.results.outcome import finish
 from planner.solve.parallel import ParallelObjective
 from planner.solve.plan import optimize
 
@@ -146,7 +147,7 @@ def reach_rows(rounds: int, workers: int = 2, seed: int = 0, generations=None, b
             plan = optimize(problem, "mspso", seed=seed, workers=workers,
                             generations=generations,
                             stage_callback=lambda s: stages.setdefault(s, time.perf_counter()))
-            fitness[reach] = plan.outcome.fitness
+            fitness[reach] = finish(plan).fitness
             walls[reach].append(time.perf_counter() - start)
             cpus[reach].append(_cpu_time() - cpu)
             if "refine" in stages:
@@ -171,8 +172,12 @@ except TaskError:
 def finish(plan):
     if hasattr(plan, "outcome"):
         return plan.outcome
-    from planner.results.document import result_document
-    return result_document(plan)
+    try:
+        from planner.results.outcome import finish
+    except ImportError:
+        from planner.results.document import result_document
+        return result_document(plan)
+    return finish(plan)
 finish(optimize(problem, "mspso", seed=seed, workers=2, generations=1))
 start = time.perf_counter()
 finish(optimize(problem, "mspso", seed=seed, workers=2, generations=generations))

@@ -22,7 +22,7 @@ def test_load_problem_honours_objective_search_and_rollout(tmp_path):
     problem = planner.load_problem(cfg)
     assert problem.weights.position == 0.02 and problem.search_bound == 7.0
     assert problem.discretization.steps == 20
-    assert (problem.solver.name, problem.solver.seed) == ("sapso", 3)
+    assert (problem.options.optimizer, problem.options.seed) == ("sapso", 3)
     out = tmp_path / "out"
     assert main(["--config", str(cfg), "--coefficients", *map(str, PAPER_A), "--out", str(out),
                  "--quiet"]) == 0
@@ -37,7 +37,7 @@ def test_load_problem_standard_arm_and_write(tmp_path):
     problem = planner.load_problem(robot="ur5")
     assert problem.robot.n_joints == 6 and problem.robot.urdf_text is not None
     plan = evaluate_coefficients(problem, np.zeros(problem.shape_dimension))
-    path = plan.write(tmp_path / "out")
+    path = planner.write_plan(plan, tmp_path / "out")
     doc = json.loads(path.read_text())
     assert doc["robot"].endswith("ur5_on_satellite.urdf")
     assert (tmp_path / "out" / "ur5_on_satellite.urdf").read_text() == problem.robot.urdf_text

@@ -132,6 +132,7 @@ def test_a_signal_in_the_local_stages_keeps_the_search_plan():
     # what a Ctrl-C or SIGTERM during the refine does (the signal handler raises there): the
     # plan is the search's best, marked interrupted, so the command line saves it (130/143)
     from planner.api import load_problem
+    from planner.results.outcome import finish
     from planner.solve.plan import optimize
 
     def stage(name):
@@ -143,4 +144,5 @@ def test_a_signal_in_the_local_stages_keeps_the_search_plan():
     assert plan.interrupted and plan.optimization.status == "interrupted"
     assert plan.refinement is None and plan.theta_final is None
     np.testing.assert_array_equal(plan.x, plan.optimization.x)
-    assert np.isfinite(plan.outcome.fitness) and plan.outcome.reached
+    outcome = finish(plan)
+    assert np.isfinite(outcome.fitness) and outcome.reached

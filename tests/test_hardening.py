@@ -373,16 +373,16 @@ def test_a_pool_never_closed_does_not_hang_the_interpreter_exit(tmp_path):
 
 def test_a_non_finite_plan_never_exits_0(tmp_path, capfd, monkeypatch):
     # Every known way to a non-finite F is refused at the input; this guards the ones unknown.
-    import planner.cli.solve
+    import planner.results.pipeline
 
-    real = planner.cli.solve.result_document
+    real = planner.results.pipeline.result_document
 
-    def diverged(plan):
-        doc = real(plan)
+    def diverged(*args, **kwargs):
+        doc = real(*args, **kwargs)
         doc["fitness"] = float("nan")
         return doc
 
-    monkeypatch.setattr(planner.cli.solve, "result_document", diverged)
+    monkeypatch.setattr(planner.results.pipeline, "result_document", diverged)
     out = tmp_path / "out"
     out.mkdir()
     write(out / "result.json", "old\n")
