@@ -14,10 +14,11 @@ Exact reach against the paper's reach (``--reach`` for this part alone): the def
 (``reach = "exact"``: the swarm, then the refine stage) and the paper-settings plan
 (``reach = "paper"``: the swarm, its polish, then the (6.8)-(6.9) correction), each timed from
 :func:`planner.solve.plan.optimize` to its :func:`~planner.results.outcome.finish` (what
-``planner.cli.solve`` does before it writes), 2 workers, rounds interleaved; the ratio of their medians. The issue's
-figure (at most 3) is against the paper-settings plan of the day it was written:
-``--baseline CHECKOUT`` times, in the same rounds, the paper-settings plan of another checkout of
-the project (``git worktree add ../issue-day 7a22404``, the last commit before exact reach).
+``planner.cli.solve`` does before it writes), 2 workers, rounds interleaved; the ratio of their
+medians. The issue's figure (at most 3) is against the paper-settings plan of the day it was
+written: ``--baseline CHECKOUT`` times, in the same rounds, the paper-settings plan of another
+checkout of the project (``git worktree add ../issue-day 7a22404``, the last commit before exact
+reach).
 """
 
 from __future__ import annotations

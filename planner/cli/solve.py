@@ -28,6 +28,7 @@ from planner.config.files import (
     companion_config_text,
     load_settings,
 )
+from planner.config.run import check_optimizer
 from planner.core.errors import OutputError, PlannerError
 from planner.core.io import atomic_write_text, check_output_dir
 from planner.export.formats import DEFAULT_RATE, EXPORT_NAMES, sample_times, write_exports
@@ -162,11 +163,8 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
 def _run_options(args, settings):
     """The config's run options with the command line's over them, each flag checked."""
     options = run_options(settings)
-    optimizer = args.optimizer or options.optimizer
-    if optimizer not in OPTIMIZERS:
-        given = "--optimizer" if args.optimizer else "[optimizer] name"
-        raise PlannerError(f"unknown optimizer '{optimizer}' ({given}); choose one of "
-                           f"{', '.join(OPTIMIZERS)}")
+    optimizer = check_optimizer(args.optimizer or options.optimizer,
+                                "--optimizer" if args.optimizer else "[optimizer] name")
     seed = None if args.seed is None else int_arg("seed", args.seed, 0)
     generations = (None if args.generations is None
                    else int_arg("generations", args.generations, 0))

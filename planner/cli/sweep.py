@@ -33,6 +33,7 @@ from planner.cli.hooks import figure_writer
 from planner.cli.solve import int_arg
 from planner.config.assemble import robot_from_settings, run_from_settings
 from planner.config.files import STANDARD_ROBOTS, load_settings
+from planner.config.run import check_optimizer
 from planner.core.errors import OutputError, PlannerError, UnreachableTargetError
 from planner.core.io import atomic_write_text
 from planner.optimizers import OPTIMIZERS
@@ -172,10 +173,7 @@ def _resolved_generations(settings, generations):
 
 def _validate(settings, grid) -> list:
     """Fail on bad settings before anything runs; return the robot's joint names."""
-    name = settings.optimizer.name
-    if name not in OPTIMIZERS:
-        raise PlannerError(f"unknown optimizer '{name}' ([optimizer] name); choose one of "
-                           f"{', '.join(OPTIMIZERS)}")
+    check_optimizer(settings.optimizer.name, "[optimizer] name")
     robot = robot_from_settings(settings)
     try:
         run_from_settings(settings, robot, target_position=list(grid.targets[0]))

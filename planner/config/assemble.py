@@ -1,7 +1,7 @@
 """Settings -> problem and run options, in one place: robot, task, trajectory family, objective.
 
-:func:`build_problem` assembles a :class:`~planner.problem.problem.PlanningProblem` from typed parts
-(checking the task against the robot and solving the IK for the paper's Theta_d);
+:func:`build_problem` assembles a :class:`~planner.problem.problem.PlanningProblem` from typed
+parts (checking the task against the robot and solving the IK for the paper's Theta_d);
 :func:`run_from_settings` reads every section of a config (:class:`planner.config.files.Settings`)
 into those parts and the :class:`~planner.config.run.RunOptions` beside them. The CLI, the sweep
 and :func:`planner.load_problem` all go through here.

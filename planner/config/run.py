@@ -16,6 +16,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from planner.core.errors import TaskError
+from planner.optimizers import OPTIMIZERS
 from planner.problem.problem import PlanningProblem
 
 
@@ -76,6 +78,21 @@ class ConfiguredProblem(PlanningProblem):
         """``problem`` with ``options`` and ``config_files`` beside it."""
         fields = {f.name: getattr(problem, f.name) for f in dataclasses.fields(PlanningProblem)}
         return cls(**fields, options=options, config_files=tuple(config_files))
+
+
+def check_optimizer(name, given: str | None = None) -> str:
+    """``name`` if an optimizer is registered under it; a :class:`TaskError` naming the choices.
+
+    ``given``: where the name came from (``--optimizer``, ``[optimizer] name``), for the message.
+    The command line, the sweep and :func:`planner.solve.plan.optimize` all check here.
+    """
+    try:
+        if name in OPTIMIZERS:
+            return name
+    except TypeError:  # not hashable: not a name
+        pass
+    where = "" if given is None else f" ({given})"
+    raise TaskError(f"unknown optimizer '{name}'{where}; choose one of {', '.join(OPTIMIZERS)}")
 
 
 def run_of(problem) -> tuple[RunOptions, tuple]:

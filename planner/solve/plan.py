@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.config.run import check_optimizer
 from planner.core.errors import TaskError
 from planner.optimizers import OPTIMIZERS, OptimizeResult, minimize
 from planner.problem.problem import PlanningProblem
@@ -189,7 +190,7 @@ def _local_stages(problem, x, result, refine: bool, workers: int, observer: Obse
 
 
 def _attitude_stage(problem, x, theta, observer: Observer) -> Refinement:
-    """The attitude-first stage (planner.solve.attitude) from the plan ``x`` (Theta_d ``theta``)."""
+    """The attitude-first stage (planner.solve.attitude) from ``x`` (Theta_d ``theta``)."""
     from planner.solve.attitude import attitude_first
 
     observer.on_stage("attitude")
@@ -223,18 +224,14 @@ def _count(name: str, value, minimum: int) -> int:
 
 def _run_params(optimizer: str, generations, polish_evaluations, exact_reach: bool):
     """The registered optimizer and its parameters with the run's budgets, checked."""
-    try:
-        spec = OPTIMIZERS[optimizer]
-    except (KeyError, TypeError):
-        raise TaskError(f"unknown optimizer '{optimizer}'; choose one of "
-                        f"{', '.join(OPTIMIZERS)}") from None
+    spec = OPTIMIZERS[check_optimizer(optimizer)]
     params = spec.params()
     if generations is not None:
         params = dataclasses.replace(params, generations=_count("generations", generations, 0))
     if polish_evaluations is not None:
         params = dataclasses.replace(params, polish_evaluations=_count(
             "polish_evaluations", polish_evaluations, 0))
-    elif exact_reach:  # exact reach: the local stage is the constrained refine (planner.solve.refine)
+    elif exact_reach:  # exact reach: the local stage is the constrained refine (solve.refine)
         params = dataclasses.replace(params, polish_evaluations=0)
     return spec, params
 
