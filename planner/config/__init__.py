@@ -1,7 +1,8 @@
 """Configuration: TOML files to typed settings to a problem.
 
 Configuration: TOML files layered over ``configs/paper.toml``, their checked values, the typed
-settings, and the one function that builds a problem from settings (:mod:`.assemble`).
+settings, the one function that builds a problem from settings (:mod:`.assemble`), and the run
+options that travel beside the problem (:mod:`.run`).
 
 May import :mod:`planner.problem` and the layers below it.
 """

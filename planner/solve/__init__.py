@@ -1,7 +1,8 @@
 """Solving a problem: the search, the local stages and the worker processes.
 
 Solving a problem: the optimizer run, the local stages (refine, attitude first, correction),
-minimum time, and the worker processes that evaluate F.
+minimum time, the worker processes that evaluate F, and the observer a run reports its progress
+to.
 
 May import :mod:`planner.problem`, :mod:`planner.optimizers` and the layers below. ``python -m
 planner.solve`` is the command line (:mod:`planner.cli.solve`).
