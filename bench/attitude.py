@@ -2,7 +2,8 @@
 
 The paper's case (``configs/paper.toml``, exact reach, clearance 20 mm) with the B-spline
 family of K free control points per joint and, for comparison, the paper's family: the
-attitude-first stage (:mod:`planner.solve.attitude`, tolerance 0.001 deg) from the straight line with
+attitude-first stage (:mod:`planner.solve.attitude`, tolerance 0.001 deg) from the straight line
+with
 the paper's Theta_d (no swarm, so the figure is the local stage's alone). Per row: the final
 attitude change, the end-effector miss, the peak rate and acceleration over their limits on
 2001 samples, the exact (coal) closest approach on 2001 samples, the rest of F (the base

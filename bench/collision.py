@@ -1,9 +1,11 @@
 """Cost and resolution of the clearance term: ``python -m bench.collision``.
 
 Cost (one run, interleaved round by round, best and median of the rounds) per evaluation of a
-generation of the paper's case: the batched rollout (:func:`planner.dynamics.rollout.rollout`, the shipped
+generation of the paper's case: the batched rollout (:func:`planner.dynamics.rollout.rollout`, the
+shipped
 discretization) against the capsule proxy (:mod:`planner.collision.proxy`) at T time samples per
-trajectory, and against the exact coal check (:mod:`planner.collision.geometry`) at the same samples.
+trajectory, and against the exact coal check (:mod:`planner.collision.geometry`) at the same
+samples.
 
 Plan: the planner's default plan of the paper's case (swarm and refine) with and without the
 term, interleaved in one run.

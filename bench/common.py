@@ -77,7 +77,7 @@ def machine() -> str:
 
 
 def reference_final_pose(problem, x):
-    """Final base pose of ``problem``'s path ``x`` by DOP853 (:mod:`planner.dynamics.reference`)."""
+    """Final base pose of ``problem``'s path ``x`` by DOP853 (``dynamics.reference``)."""
     return reference.reference_final_pose(problem.robot, problem.trajectory, x,
                                           problem.initial_rotation, problem.task.base_position)
 

@@ -9,7 +9,8 @@ Issue 16's figures, in one run:
   single-state ``pin.computeCentroidalMap`` calls, split over 2 cores (rounds interleaved, the
   floor measured in each round);
 - F on the accurate rollout per node against the grouped Pinocchio floor (the engine's own
-  calls, :data:`planner.dynamics.grouped.GROUP_SIZE` states each), and F as the swarm ranks it, on the
+  calls, :data:`planner.dynamics.grouped.GROUP_SIZE` states each), and F as the swarm ranks it, on
+  the
   plans the swarm evaluates;
 - the peak memory of the plan, in a fresh process.
 """

@@ -1,7 +1,8 @@
 """The paper-settings plan end to end: ``python -m bench.plan``.
 
 Multi-swarm PSO with the paper's settings (5 child swarms of 40, an elite swarm of 40,
-40 generations: 9,800 evaluations) on the paper's case, through :func:`planner.solve.plan.optimize`,
+40 generations: 9,800 evaluations) on the paper's case, through
+:func:`planner.solve.plan.optimize`,
 with 1 and 2 worker processes: wall time, evaluations per second, and where the time goes.
 
 For comparison, the per-step-loop engine (:func:`planner.dynamics.reference.rollout_stepwise`, one
@@ -376,7 +377,8 @@ def print_breakdown(problem, seed: int) -> None:
 def _floor_per_node(problem) -> float:
     """Best per-state time of the bare ``computeCentroidalMap`` calls the engine makes [s].
 
-    :data:`planner.dynamics.grouped.GROUP_SIZE` joint states per call, on the model of as many copies.
+    :data:`planner.dynamics.grouped.GROUP_SIZE` joint states per call, on the model of as many
+    copies.
     """
     robot = problem.robot
     rng = np.random.default_rng(0)

@@ -12,7 +12,8 @@ F), over several seeds:
 - scipy's ``differential_evolution``: ``popsize=15`` (180 per generation), 53 generations (9,720
   evaluations), ``tol=0`` so it uses the whole budget, no polishing (it would spend more).
 
-All evaluate F in batches through the same 2-worker :class:`planner.solve.parallel.ParallelObjective`,
+All evaluate F in batches through the same 2-worker
+:class:`planner.solve.parallel.ParallelObjective`,
 on the swarm's ranking rollout (``problem.objective``); the table reports F of each method's
 final point on the accurate rollout (``problem.fitness``).
 PySwarms draws from numpy's global generator, so it is seeded with ``np.random.seed`` (the

@@ -2,9 +2,11 @@
 
 Cost (one run, engines interleaved round by round, best and median of the rounds):
 
-- the per-step loop :func:`planner.dynamics.reference.rollout_stepwise` (one ``computeCentroidalMap``, one
+- the per-step loop :func:`planner.dynamics.reference.rollout_stepwise` (one
+``computeCentroidalMap``, one
   6x6 solve and one ``pin.integrate`` per step, for one trajectory at a time);
-- the batched engine :func:`planner.dynamics.rollout.rollout` on a generation of particles, F on that
+- the batched engine :func:`planner.dynamics.rollout.rollout` on a generation of particles, F on
+that
   accurate rollout (``problem.fitness``: rollout plus every term of F, the clearance included)
   and F as the swarm ranks it (``problem.objective``, on the coarser ranking rollout);
 - the bare ``pin.computeCentroidalMap`` calls on prepared configurations: the floor for any engine

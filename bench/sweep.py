@@ -3,10 +3,12 @@
 The same points are planned three ways, in one run, on two ``LocalCluster`` s started (and
 warmed up by one plan per worker) before any timing; their start is reported apart:
 
-- **direct**: one task on the 1-worker cluster that calls :func:`planner.cli.sweep.plan_point` point
+- **direct**: one task on the 1-worker cluster that calls :func:`planner.cli.sweep.plan_point`
+point
   after point and writes each row, timed inside the task: the same process, environment (one
   BLAS thread) and warm caches as the Dask way, without a task per point;
-- **Dask, 1 worker** and **Dask, 2 workers**: :func:`planner.cli.sweep.run_points` as the sweep runs
+- **Dask, 1 worker** and **Dask, 2 workers**: :func:`planner.cli.sweep.run_points` as the sweep
+runs
   it (``client.submit`` per point, rows written by the client as ``as_completed`` yields them).
 
 The ways run in rounds, in alternating order (direct, 1, 2, then 2, 1, direct, ...), and every

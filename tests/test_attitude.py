@@ -1,4 +1,5 @@
-"""Tests of planner.solve.attitude: the final attitude as a constraint, with reach, limits, clearance."""
+"""Tests of planner.solve.attitude: the final attitude as a constraint, with reach, limits,
+clearance."""
 
 import dataclasses
 import json

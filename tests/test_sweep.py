@@ -1,4 +1,5 @@
-"""planner.cli.sweep: grids, rows that rerun alone, resume after Ctrl-C, a worker killed mid-sweep."""
+"""planner.cli.sweep: grids, rows that rerun alone, resume after Ctrl-C, a worker killed
+mid-sweep."""
 
 from __future__ import annotations
 

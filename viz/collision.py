@@ -1,6 +1,7 @@
 """Collision geometry of a plan in meshcat: ``python -m viz.replay RESULT --collision``.
 
-The exact check (:mod:`planner.collision.geometry`: coal on the URDF's ``<collision>`` objects, meshes as
+The exact check (:mod:`planner.collision.geometry`: coal on the URDF's ``<collision>`` objects,
+meshes as
 convex hulls) runs over every saved sample of the plan. The collision objects are drawn,
 translucent, at the sample where the closest pair is closest (green, the two objects of that
 pair red), with a red line between their nearest points (or deepest points, if they

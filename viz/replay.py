@@ -56,7 +56,8 @@ def _positive(text: str) -> float:
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
     parser = _Parser(prog="python -m viz.replay", description=__doc__.splitlines()[0])
-    parser.add_argument("result", type=Path, help="result.json written by python -m planner.solve, or a "
+    parser.add_argument("result", type=Path, help="result.json written by python -m "
+                        "planner.solve, or a "
                         "folder written by python -m planner.sweep")
     parser.add_argument("--time-scale", type=_positive, default=1.0, metavar="X",
                         help="playback speed: plan seconds per wall-clock second (default 1; "

@@ -1,11 +1,13 @@
 """The clearance term for the objective, and the dense re-check of a plan.
 
-:class:`ClearanceTerm` bundles the exact collision model (:mod:`planner.collision.geometry`) and its
+:class:`ClearanceTerm` bundles the exact collision model (:mod:`planner.collision.geometry`) and
+its
 capsule proxy (:mod:`planner.collision.proxy`):
 
 - :meth:`ClearanceTerm.penalty` is the term for the swarm: the proxy distances of every pair at
   :data:`DEFAULT_SAMPLES` uniform times of each trajectory, reduced by
-  :func:`planner.collision.geometry.clearance_penalty` (zero when every pair keeps ``clearance``; the
+  :func:`planner.collision.geometry.clearance_penalty` (zero when every pair keeps ``clearance``;
+  the
   resolution is justified in docs/collision.md, measured by ``python -m bench.collision``);
 - :meth:`ClearanceTerm.check_path` re-checks one plan with coal on a dense grid and says where
   it comes closest: what ``result.json`` reports as ``collision`` {``min_distance``, ``pair``,

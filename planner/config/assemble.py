@@ -85,8 +85,8 @@ def config_files(settings: Settings) -> tuple:
 def robot_from_settings(settings: Settings) -> FreeFlyingRobot:
     """Load the configured robot; a standard arm is composed onto the satellite first.
 
-    A composed robot keeps its URDF text (``robot.urdf_text``) so that :meth:`Plan.write` can
-    save it beside the result.
+    A composed robot keeps its URDF text (``robot.urdf_text``) so that
+    :meth:`planner.results.pipeline.PlanResult.write` can save it beside the result.
     """
     if settings.robot not in STANDARD_ROBOTS:
         return load_robot(settings.robot, settings.ee_frame)

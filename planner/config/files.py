@@ -40,7 +40,8 @@ else:  # pragma: no cover
 CONFIG_DIR = data_dir("configs")
 #: The paper's case study: defaults for every key.
 PAPER_CONFIG = CONFIG_DIR / "paper.toml"
-#: Names accepted for ``[robot] urdf`` / ``--robot`` besides URDF paths (:mod:`planner.model.arms`).
+#: Names accepted for ``[robot] urdf`` / ``--robot`` besides URDF paths
+#: (:mod:`planner.model.arms`).
 STANDARD_ROBOTS = tuple(STANDARD_ARMS)
 
 

@@ -78,7 +78,8 @@ class Settings:
     search_bound : float
         Half-width of the search box [rad].
     rollout : Discretization
-        Steps and order of the Magnus integrator (:class:`planner.dynamics.rollout.Discretization`).
+        Steps and order of the Magnus integrator
+        (:class:`planner.dynamics.rollout.Discretization`).
     optimizer : SolverSettings
         The ``[optimizer]`` section.
     sources : tuple of str

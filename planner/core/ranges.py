@@ -101,7 +101,8 @@ def resolution_error(problem, x, theta_final=None) -> tuple[float, float, int]:
 def resolution_warning(problem, x, theta_final=None) -> str | None:
     """A warning if F changes by more than :data:`RESOLUTION_TOLERANCE` at four times the steps.
 
-    Only a :class:`planner.problem.problem.PlanningProblem` (a dataclass) can be re-discretized; any
+    Only a :class:`planner.problem.problem.PlanningProblem` (a dataclass) can be re-discretized;
+    any
     other objective (a wrapper) is not checked.
     """
     if not dataclasses.is_dataclass(problem):

@@ -74,7 +74,8 @@ class Evaluation:
     fitness : ndarray (P,)
         F; +inf where any term is not finite.
     terms : dict of ndarray (P,)
-        Each term of F by name: those of the problem's weights (:data:`planner.problem.objective.TERMS`).
+        Each term of F by name: those of the problem's weights
+        (:data:`planner.problem.objective.TERMS`).
     quaternion_error : ndarray (P, 4)
         ``[d_eta, dq]`` of eq. (3.15).
     position_error : ndarray (P, 3)

@@ -8,7 +8,8 @@ end-effector position (:mod:`planner.model.ik`); ``Task.target_ik`` chooses how:
 - ``"min_base_offset"``: of all IK solutions with the base at its *desired* final pose, the one
   that puts the system centre of mass nearest where it is
   (:func:`planner.problem.target_ik.solve_ik_min_base_offset`; the momentum floor of
-  :func:`planner.model.momentum.base_offset`). On the paper's case this lowers that floor from 39 mm
+  :func:`planner.model.momentum.base_offset`). On the paper's case this lowers that floor from 39
+  mm
   to 22 mm and the optimum of F (paper reach) from 13.68 to 7.08 (docs/paper-notes.md).
 
 With ``reach = "exact"`` (the default) Theta_d is planned with the path

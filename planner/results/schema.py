@@ -58,5 +58,6 @@ def ordered(document: dict) -> dict:
     """
     unknown = sorted(set(document) - set(RESULT_FIELDS))
     if unknown:
-        raise KeyError(f"result.json field(s) {unknown} are not in planner.results.schema.RESULT_FIELDS")
+        raise KeyError(f"result.json field(s) {unknown} are not in "
+                       "planner.results.schema.RESULT_FIELDS")
     return {name: document[name] for name in RESULT_FIELDS if name in document}

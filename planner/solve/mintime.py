@@ -24,7 +24,8 @@ import numpy as np
 
 from planner.problem.task import DEFAULT_DURATION
 
-#: Duration the search runs at when ``duration = "min"`` [s] (planner.config.files.MINIMUM_DURATION).
+#: Duration the search runs at when ``duration = "min"`` [s]
+#: (planner.config.files.MINIMUM_DURATION).
 NOMINAL_DURATION = DEFAULT_DURATION
 #: Uniform samples of normalized time on which the peaks are taken (the peak between two
 #: samples exceeds the sampled one by O(1 / SAMPLES^2): measured up to 1.1e-6 relative).

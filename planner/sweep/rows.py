@@ -54,7 +54,7 @@ def _norm(vector) -> float:
 
 def row_from_document(doc: dict, *, point: int, target, seed: int, wall_s: float,
                       worker: str | None) -> dict:
-    """The row of one plan from its result document (:func:`planner.results.document.result_document`).
+    """The row of one plan from its result document (``result_document``'s).
 
     Fields a plan may not report are read with defaults: ``reached`` True, ``collision_free``
     None (no collision geometry), ``base_peak`` None, ``ee_miss`` the first motion's miss.
