@@ -2,7 +2,7 @@
 
 For the paper's case (``configs/paper.toml``, exact reach) with the paper's family and the
 B-spline family (K = 4), at the path variables y = [neutral shape, the paper's Theta_d]: the
-wall time of one :func:`planner.core.numdiff.path_outputs` row (one rollout and F), of the
+wall time of one :func:`planner.problem.gradients.path_outputs` row (one rollout and F), of the
 central-difference Jacobian (one batch of 2D + 1 rows) and of the forward-difference one
 (D + 1 rows). The ratio is what a gradient costs in evaluations; batching makes it far below
 2D + 1. Timings interleaved round by round, best of the rounds.
@@ -15,7 +15,8 @@ import argparse
 import numpy as np
 
 from planner.api import load_problem
-from planner.core.numdiff import central_differences, forward_differences, path_outputs
+from planner.core.numdiff import central_differences, forward_differences
+from planner.problem.gradients import path_outputs
 
 from .common import machine, table, timings
 

@@ -17,7 +17,7 @@ import sys
 #: ``planner.<old>`` -> ``planner.<new>``.
 MOVED = {
     "exceptions": "core.errors", "io": "core.io", "data": "core.data", "lie": "core.lie",
-    "ranges": "core.ranges", "gradients": "core.numdiff", "compiled": "core.compiled",
+    "ranges": "core.ranges", "gradients": "problem.gradients", "compiled": "core.compiled",
     "robot": "model.robot", "validation": "model.validation", "arms": "model.arms",
     "mount": "model.mount", "kinematics_kernel": "model.kinematics_kernel", "ik": "model.ik",
     "momentum": "model.momentum", "coupling": "model.coupling",

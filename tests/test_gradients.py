@@ -6,12 +6,14 @@ import pytest
 from planner.config.assemble import build_problem
 from planner.core.numdiff import (
     FORWARD_STEP,
-    OUTPUTS,
     LastPoint,
     central_differences,
     difference_steps,
-    fitness_gradient,
     forward_differences,
+)
+from planner.problem.gradients import (
+    OUTPUTS,
+    fitness_gradient,
     path_jacobian,
     path_outputs,
     pose_jacobian,
