@@ -6,4 +6,7 @@ Export of a saved plan for simulators and controllers (CSV, npz, JointTrajectory
 May import :mod:`planner.results` and the layers below.
 """
 
-from planner.export.formats import *  # noqa: F401,F403
+from planner._compat import forward as _forward
+
+# planner.export was the module now at planner.export.formats: its names still resolve here.
+__getattr__ = _forward(__name__, "planner.export.formats")
