@@ -1,7 +1,9 @@
-"""Collision geometry, the cheap proxy the search uses, and the clearance term.
+"""Collision: the exact check, the cheap proxy the search uses, and the clearance term.
 
-Collision: the coal geometry of the robot and the exact clearance check, the cheap capsule
-proxy the search uses (numpy and compiled), and the clearance term.
+The coal geometry of the robot and the exact clearance check (:mod:`.geometry`), the capsule
+proxy of the search in numpy and compiled (:mod:`.proxy`, :mod:`.proxy_kernel`, with the
+distances of simple shapes in :mod:`.distances` and :mod:`.distance_kernels`), and the clearance
+term of F with the dense re-check of a plan (:mod:`.clearance`).
 
 May import :mod:`planner.model` and :mod:`planner.core`.
 """

@@ -1,8 +1,8 @@
-"""Configuration: TOML files to typed settings to a problem.
+"""Configuration: TOML files to typed settings to a problem and its run options.
 
-Configuration: TOML files layered over ``configs/paper.toml``, their checked values, the typed
-settings, the one function that builds a problem from settings (:mod:`.assemble`), and the run
-options that travel beside the problem (:mod:`.run`).
+TOML files layered over ``configs/paper.toml`` (:mod:`.files`), their checked values
+(:mod:`.values`), the typed settings (:mod:`.settings`), the one place a problem is built from
+settings (:mod:`.assemble`), and the run options that travel beside the problem (:mod:`.run`).
 
 May import :mod:`planner.problem` and the layers below it.
 """

@@ -1,7 +1,9 @@
 """The base layer: what every other layer uses.
 
-The base layer: errors, bounded input and atomic output, rotations, ranges, numerical
-differentiation, the shipped-data folders and the settings of the compiled kernels.
+Errors (:mod:`.errors`), bounded input and atomic output (:mod:`.io`), rotations and every
+quaternion convention (:mod:`.lie`), ranges (:mod:`.ranges`), numerical differentiation and the
+last-point cache (:mod:`.numdiff`), the shipped-data folders (:mod:`.data`) and the settings of
+the compiled kernels with their twin convention (:mod:`.compiled`).
 
 Imports nothing from the rest of ``planner``; everything else may import it.
 """

@@ -1,6 +1,6 @@
 """Export of a saved plan for simulators and controllers.
 
-Export of a saved plan for simulators and controllers (CSV, npz, JointTrajectory JSON):
+CSV and ROS JointTrajectory JSON resampled from ``result.json`` (:mod:`.formats`):
 ``python -m planner.export RESULT.json``.
 
 May import :mod:`planner.results` and the layers below.

@@ -1,9 +1,9 @@
 """Joint paths: the trajectory-family interface and the shipped families.
 
-Joint paths: the trajectory-family interface and registry (:mod:`planner.paths.family`) and
-the shipped families, the paper's sinusoid of a 7th-order polynomial (:mod:`planner.paths.paper`)
-and the clamped B-spline (:mod:`planner.paths.bspline`), with their peak bounds; and the one
-motion segment of a plan (:mod:`planner.paths.segment`), as the outcome and the export see it.
+The interface and registry (:mod:`.family`); the paper's sinusoid of a 7th-order polynomial
+(:mod:`.paper`, compiled in :mod:`.paper_kernel` and :mod:`.peak_kernel`) and the clamped
+B-spline (:mod:`.bspline`), with their peak bounds (:mod:`.bernstein`); and the one motion
+segment of a plan (:mod:`.segment`), as the outcome and the export see it.
 
 May import :mod:`planner.core`. Importing the package (as any import of its modules does)
 registers the shipped families.

@@ -1,7 +1,9 @@
 """The planning problem as a value: task, limits, objective terms, F.
 
-The planning problem as a value: the task, the joint limits, the objective's terms and the
-:class:`~planner.problem.problem.PlanningProblem` that evaluates F for many plans at once.
+The task (:mod:`.task`), the joint limits (:mod:`.limits`), the terms of F (:mod:`.objective`),
+the CoM-aware target IK (:mod:`.target_ik`), the gradients of F along the path
+(:mod:`.gradients`), and :class:`~planner.problem.problem.PlanningProblem`, which evaluates F for
+many plans at once.
 
 May import the layers below: collision, dynamics, paths, model, core. Knows no solver.
 """

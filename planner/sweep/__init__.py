@@ -1,7 +1,8 @@
 """Maps of many targets: a grid of targets and the table of their plans.
 
-Maps of many targets: the grid of a sweep, its Parquet table of rows. ``python -m
-planner.sweep`` is the command line (:mod:`planner.cli.sweep`), on Dask.
+The grid of a sweep and each point's seed (:mod:`.grid`), its Parquet table of rows
+(:mod:`.rows`). ``python -m planner.sweep`` is the command line (:mod:`planner.cli.sweep`),
+on Dask.
 
 May import :mod:`planner.api` and the layers below.
 """
