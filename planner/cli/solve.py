@@ -63,7 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--generations", help="generation budget (default: the paper's)")
     p.add_argument("--workers", help="worker processes (default: all cores)")
     p.add_argument("--no-polish", action="store_true",
-                   help="skip the final L-BFGS-B polish of the best point (the swarm alone)")
+                   help="the swarm alone: skip the L-BFGS-B polish (paper reach) and the "
+                        "SLSQP refine (exact reach) of its best point")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out/)")
     p.add_argument("--plots", action="store_true", help="also write OUT/figures/*.png")
     p.add_argument("--export", nargs="?", const=str(DEFAULT_RATE), metavar="HZ",
