@@ -21,7 +21,7 @@ from planner.cli.solve import main
 from planner.config.assemble import run_from_settings
 from planner.config.files import load_settings
 from planner.config.run import ConfiguredProblem, RunOptions
-from planner.core.errors import TaskError
+from planner.core.errors import PlannerError, TaskError
 from planner.problem.problem import PlanningProblem
 from planner.results.pipeline import PlanResult, run_plan
 from planner.solve.observer import DOCUMENT_STAGES, Callbacks, Observer
@@ -170,3 +170,17 @@ def test_plan_write_equals_the_command_line(robot, tmp_path):
     assert api["config_files"] == cli["config_files"] != []
     assert sorted(p.name for p in api_out.iterdir()) == sorted(
         p.name for p in cli_out.iterdir() if p.suffix != ".toml")
+
+
+def test_a_plan_whose_f_is_not_finite_is_not_written(tmp_path):
+    # the API refuses what the command line refuses: the write is the one both make
+    problem = planner.load_problem()
+    a = problem.trajectory.coefficients(np.full(problem.shape_dimension, 0.5))
+    result = run_plan(problem, coefficients=a)
+    diverged = dataclasses.replace(result, document=dict(result.document, fitness=float("nan")))
+    with pytest.raises(PlannerError, match="F is not finite"):
+        diverged.write(tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(PlannerError, match="F is not finite"):
+        planner.write_plan(diverged, tmp_path / "out")
+    assert result.write(tmp_path / "out").is_file()  # the finite one is

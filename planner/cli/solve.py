@@ -151,10 +151,7 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     result = run_plan(problem, options, config_files=config_files(settings),
                       coefficients=coefficients, observer=_Watch(progress, interrupts))
     doc = result.document
-    if not np.isfinite(doc["fitness"]):
-        raise PlannerError("the plan's F is not finite (the rollout diverged): check the robot's "
-                           "masses and the task; nothing written")
-    try:
+    try:  # a plan whose F is not finite is refused there, nothing written
         result.write(out, _stage_writer(write_figures, problem, settings, export_rate))
     except (ValueError, OverflowError, RuntimeError) as exc:  # matplotlib's own errors
         raise OutputError(f"cannot draw the figures: {_one_line(exc)}") from None

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.config.run import RunOptions
+from planner.core.errors import PlannerError
 from planner.core.io import atomic_write_json, atomic_write_text, check_output_dir, staged_output
 from planner.results.document import result_document
 from planner.results.outcome import Outcome, finish
@@ -97,7 +98,14 @@ class PlanResult:
 
 
 def write_document(document: dict, robot, out_dir, write_figures=None) -> Path:
-    """Write a result ``document`` of a plan of ``robot`` as :meth:`PlanResult.write` does."""
+    """Write a result ``document`` of a plan of ``robot`` as :meth:`PlanResult.write` does.
+
+    A plan whose F is not finite is refused (:class:`~planner.core.errors.PlannerError`),
+    nothing written: its rollout diverged, and no number of it can be trusted.
+    """
+    if not np.isfinite(document["fitness"]):
+        raise PlannerError("the plan's F is not finite (the rollout diverged): check the robot's "
+                           "masses and the task; nothing written")
     doc = dict(document)
     out = Path(out_dir)
     urdf_name = Path(robot.urdf_path).name
