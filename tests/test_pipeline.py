@@ -148,6 +148,14 @@ def test_api_writes_the_command_lines_document_for_given_coefficients(tmp_path):
     _documents_equal(cli, api, tmp_path / "cli", tmp_path / "api")
     assert api["workers"] == resolved_workers(None)
     assert api["ee_frame"] == problem.robot.ee_frame == load_settings(None, "ur5").ee_frame
+    # the same files: the composed URDF and its companion config, which plans it by its path
+    assert sorted(p.name for p in (tmp_path / "cli").iterdir()) == sorted(
+        p.name for p in (tmp_path / "api").iterdir()) == [
+        "result.json", "ur5_on_satellite.toml", "ur5_on_satellite.urdf"]
+    for name in ("ur5_on_satellite.toml", "ur5_on_satellite.urdf"):
+        assert (tmp_path / "cli" / name).read_text() == (tmp_path / "api" / name).read_text()
+    again = planner.load_problem(robot=str(tmp_path / "api" / "ur5_on_satellite.urdf"))
+    np.testing.assert_equal(dataclasses.asdict(again.task), dataclasses.asdict(problem.task))
 
 
 @pytest.mark.slow
@@ -168,8 +176,8 @@ def test_plan_write_equals_the_command_line(robot, tmp_path):
     # the fields the API's document used to miss, and the run's own record of its workers
     assert api["ee_frame"] == cli["ee_frame"] and api["workers"] == cli["workers"]
     assert api["config_files"] == cli["config_files"] != []
-    assert sorted(p.name for p in api_out.iterdir()) == sorted(
-        p.name for p in cli_out.iterdir() if p.suffix != ".toml")
+    # the same files, the composed arm's companion config included
+    assert sorted(p.name for p in api_out.iterdir()) == sorted(p.name for p in cli_out.iterdir())
 
 
 def test_a_plan_whose_f_is_not_finite_is_not_written(tmp_path):

@@ -25,13 +25,13 @@ from planner.config.assemble import config_files, run_options
 from planner.config.files import (
     STANDARD_ROBOTS,
     companion_config,
-    companion_config_text,
     load_settings,
 )
 from planner.config.run import check_optimizer
 from planner.core.errors import OutputError, PlannerError
-from planner.core.io import atomic_write_text, check_output_dir
+from planner.core.io import check_output_dir
 from planner.export.formats import DEFAULT_RATE, EXPORT_NAMES, sample_times, write_exports
+from planner.model.mount import composed_urdf_name
 from planner.optimizers import OPTIMIZERS
 from planner.results.pipeline import run_plan
 from planner.results.summary import summary
@@ -113,7 +113,8 @@ def _output_names(settings, plots: bool, export: bool = False) -> list[str]:
     """Files of the output folder a run replaces (checked before the search)."""
     names = ["result.json"]
     if settings.robot in STANDARD_ROBOTS:
-        names += [f"{settings.robot}_on_satellite.urdf", f"{settings.robot}_on_satellite.toml"]
+        urdf = composed_urdf_name(settings.robot)
+        names += [urdf, companion_config(urdf).name]
     names += list(EXPORT_NAMES.values()) if export else []
     return names + (["figures/"] if plots else [])
 
@@ -152,7 +153,7 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
                       coefficients=coefficients, observer=_Watch(progress, interrupts))
     doc = result.document
     try:  # a plan whose F is not finite is refused there, nothing written
-        result.write(out, _stage_writer(write_figures, problem, settings, export_rate))
+        result.write(out, _stage_writer(write_figures, problem, export_rate))
     except (ValueError, OverflowError, RuntimeError) as exc:  # matplotlib's own errors
         raise OutputError(f"cannot draw the figures: {_one_line(exc)}") from None
     return _report(doc, out, args.quiet, interrupts)
@@ -230,24 +231,19 @@ def _coefficients(values):
         raise PlannerError(f"--coefficients must be numbers, got '{bad}'") from None
 
 
-def _stage_writer(write_figures, problem, settings, export_rate):
-    """``write_plan``'s hook into the staged output, so that every file is all or nothing.
+def _stage_writer(write_figures, problem, export_rate):
+    """The write's hook into the staged output, so that every file is all or nothing.
 
-    The figures if asked, then the companion config of a composed URDF and the ``--export``
-    files, written into the staging folder beside the figures' folder.
+    The figures if asked, then the ``--export`` files, written into the staging folder beside
+    the figures' folder (the composed URDF and its companion config are the write's own).
     """
-    composed = problem.robot.urdf_text is not None
-    if write_figures is None and not composed and export_rate is None:
+    if write_figures is None and export_rate is None:
         return None
 
     def write(docs, figures):
         if write_figures is not None:
             write_figures(docs, figures)
         stage, doc = Path(figures).parent, docs[0]
-        if composed:
-            urdf = Path(doc["robot"]).name
-            atomic_write_text(stage / companion_config(urdf).name,
-                              companion_config_text(settings.robot, urdf))
         if export_rate is not None:
             write_exports(doc, stage, export_rate, robot=problem.robot)
     return write

@@ -36,6 +36,7 @@ from planner.config.files import STANDARD_ROBOTS, load_settings
 from planner.config.run import check_optimizer
 from planner.core.errors import OutputError, PlannerError, UnreachableTargetError
 from planner.core.io import atomic_write_text
+from planner.model.mount import composed_urdf_name
 from planner.optimizers import OPTIMIZERS
 from planner.results.pipeline import run_plan
 from planner.solve.parallel import default_workers, signals_ignored
@@ -186,7 +187,7 @@ def _urdf_path(settings, out: Path) -> str:
     """The URDF the pictures draw: the configured file, or a standard arm composed into OUT."""
     if settings.robot not in STANDARD_ROBOTS:
         return settings.robot
-    return str((out / f"{settings.robot}_on_satellite.urdf").resolve())
+    return str((out / composed_urdf_name(settings.robot)).resolve())
 
 
 def _write_robot(settings, urdf: str) -> None:

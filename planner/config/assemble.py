@@ -20,7 +20,7 @@ from planner.config.settings import Settings, SolverSettings
 from planner.core.errors import TaskError
 from planner.dynamics.rollout import Discretization
 from planner.model.ik import solve_ik
-from planner.model.mount import compose_urdf
+from planner.model.mount import compose_urdf, composed_urdf_name
 from planner.model.robot import FreeFlyingRobot, load_robot
 from planner.paths.family import build_family
 from planner.problem.objective import Weights
@@ -92,7 +92,7 @@ def robot_from_settings(settings: Settings) -> FreeFlyingRobot:
         return load_robot(settings.robot, settings.ee_frame)
     text = compose_urdf(settings.robot)
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / f"{settings.robot}_on_satellite.urdf"
+        path = Path(tmp) / composed_urdf_name(settings.robot)
         path.write_text(text)
         robot = load_robot(path, settings.ee_frame)
     return replace(robot, urdf_text=text)

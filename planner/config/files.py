@@ -28,6 +28,7 @@ from planner.core.io import read_bytes
 from planner.core.ranges import DURATION_RANGE, MAX_STEPS, SEARCH_BOUND_RANGE, WEIGHT_RANGE
 from planner.dynamics.rollout import Discretization
 from planner.model.arms import STANDARD_ARMS
+from planner.model.mount import composed_arm
 from planner.problem.objective import Weights
 from planner.problem.task import DEFAULT_DURATION, Task
 
@@ -184,6 +185,19 @@ def _resolve_robot(value: str, source: Path) -> str:
 def companion_config(urdf) -> Path:
     """The config that goes with a URDF: the ``.toml`` file of the same name beside it."""
     return Path(urdf).with_suffix(".toml")
+
+
+def composed_companion(urdf_name: str) -> tuple[str, str] | None:
+    """``(file name, text)`` of the companion config of a composed arm's URDF ``urdf_name``.
+
+    None for a URDF that is not a standard arm's composition. The command line and
+    :meth:`planner.results.pipeline.PlanResult.write` save it beside the composed URDF, so that
+    planning that URDF by its path plans the same task.
+    """
+    name = composed_arm(urdf_name)
+    if name is None:
+        return None
+    return companion_config(urdf_name).name, companion_config_text(name, urdf_name)
 
 
 def companion_config_text(name: str, urdf_name: str) -> str:

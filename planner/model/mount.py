@@ -77,8 +77,18 @@ def compose_urdf(name: str) -> str:
     return header + ET.tostring(arm, encoding="unicode") + "\n"
 
 
+def composed_urdf_name(name: str) -> str:
+    """The file name of arm ``name`` mounted on the satellite: ``<name>_on_satellite.urdf``."""
+    return f"{name}_on_satellite.urdf"
+
+
+def composed_arm(urdf_name: str) -> str | None:
+    """The standard arm whose composed URDF is called ``urdf_name``; None for any other name."""
+    return next((name for name in STANDARD_ARMS if composed_urdf_name(name) == urdf_name), None)
+
+
 def mount_arm(name: str, out_dir) -> Path:
     """Write ``OUT_DIR/<name>_on_satellite.urdf`` and return its path."""
-    path = Path(out_dir) / f"{name}_on_satellite.urdf"
+    path = Path(out_dir) / composed_urdf_name(name)
     atomic_write_text(path, compose_urdf(name))
     return path

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.config.files import composed_companion
 from planner.config.run import RunOptions
 from planner.core.errors import PlannerError
 from planner.core.io import atomic_write_json, atomic_write_text, check_output_dir, staged_output
@@ -109,12 +110,17 @@ def write_document(document: dict, robot, out_dir, write_figures=None) -> Path:
     doc = dict(document)
     out = Path(out_dir)
     urdf_name = Path(robot.urdf_path).name
-    names = ["result.json"] + ([urdf_name] if robot.urdf_text is not None else []) + (
+    # a composed arm's URDF, and its companion config: that URDF planned by its path is this task
+    beside = [] if robot.urdf_text is None else [(urdf_name, robot.urdf_text)]
+    companion = None if robot.urdf_text is None else composed_companion(urdf_name)
+    beside += [] if companion is None else [companion]
+    names = ["result.json"] + [name for name, _ in beside] + (
         ["figures/"] if write_figures is not None else [])
     check_output_dir(out, names)
     with staged_output(out) as stage:
-        if robot.urdf_text is not None:
-            atomic_write_text(stage / urdf_name, robot.urdf_text)
+        for name, text in beside:
+            atomic_write_text(stage / name, text)
+        if beside:
             doc["robot"] = str((out / urdf_name).resolve())
         atomic_write_json(stage / "result.json", ordered(doc))
         if write_figures is not None:
