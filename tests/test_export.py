@@ -51,7 +51,7 @@ def test_csv_round_trip_is_the_trajectory_at_its_times(result, tmp_path, rate):
     header, table = read_csv(out)
     n = len(doc["joint_names"])
     assert header == export.csv_columns(doc["joint_names"])
-    assert header[1] == f"{doc['joint_names'][0]}.position"
+    assert header[1] == f"{doc['joint_names'][0]}.position [rad]"
     t = table[:, 0]
     assert t[0] == 0.0 and t[-1] == doc["duration"]
     assert np.all(np.diff(t) > 0) and np.diff(t).max() <= 1.0 / float(rate) + 1e-9

@@ -30,7 +30,14 @@ from planner.config.files import (
 from planner.config.run import check_optimizer
 from planner.core.errors import OutputError, PlannerError
 from planner.core.io import check_output_dir
-from planner.export.formats import DEFAULT_RATE, EXPORT_NAMES, sample_times, write_exports
+from planner.export.formats import (
+    DEFAULT_RATE,
+    EXPORT_NAMES,
+    export_outputs,
+    sample_times,
+    write_exports,
+)
+from planner.export.rosbag import check_bag_folder
 from planner.model.mount import composed_urdf_name
 from planner.optimizers import OPTIMIZERS
 from planner.results.pipeline import run_plan
@@ -68,8 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out/)")
     p.add_argument("--plots", action="store_true", help="also write OUT/figures/*.png")
     p.add_argument("--export", nargs="?", const=str(DEFAULT_RATE), metavar="HZ",
-                   help=f"also write OUT/{EXPORT_NAMES['csv']} and OUT/{EXPORT_NAMES['jtraj']} "
-                   f"sampled at HZ (default {DEFAULT_RATE:g}); see python -m planner.export")
+                   help=f"also write OUT/{EXPORT_NAMES['csv']}, OUT/{EXPORT_NAMES['jtraj']} "
+                   f"and the ROS 2 bag OUT/{EXPORT_NAMES['rosbag2']}/ sampled at HZ (default "
+                   f"{DEFAULT_RATE:g}); see python -m planner.export")
     p.add_argument("--quiet", action="store_true", help="no progress or summary")
     return p
 
@@ -115,7 +123,7 @@ def _output_names(settings, plots: bool, export: bool = False) -> list[str]:
     if settings.robot in STANDARD_ROBOTS:
         urdf = composed_urdf_name(settings.robot)
         names += [urdf, companion_config(urdf).name]
-    names += list(EXPORT_NAMES.values()) if export else []
+    names += export_outputs() if export else []
     return names + (["figures/"] if plots else [])
 
 
@@ -141,6 +149,8 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     check_output_dir(args.out)
     settings = load_settings(args.config, args.robot)
     check_output_dir(out, _output_names(settings, args.plots, args.export is not None))
+    if args.export is not None:  # only an old bag is replaced
+        check_bag_folder(out / EXPORT_NAMES["rosbag2"])
     options = _run_options(args, settings)
     coefficients = _coefficients(args.coefficients)
     write_figures = _figure_writer() if args.plots else None

@@ -7,7 +7,9 @@ Output is atomic: one file is written to a temporary file beside it, then rename
 (``result.json``, figures, the composed URDF) is built in a staging folder (:func:`staged_output`)
 and moved into place only when all of it exists. A reader (or a run that is interrupted or fails
 midway) sees either the old files or the whole new set. Only regular files are replaced: a
-symlink, FIFO or device in the way is refused before any work (:func:`check_output_file`).
+symlink, FIFO or device in the way is refused before any work (:func:`check_output_file`). A
+folder that is one unit (a ROS 2 bag) is built beside its place and replaces its predecessor
+whole (:func:`replaced_folder`).
 """
 
 from __future__ import annotations
@@ -229,6 +231,52 @@ def staged_output(target):
         if isinstance(exc, OutputError):  # name the file as the user knows it
             raise OutputError(str(exc).replace(str(stage), str(target))) from None
         raise
+
+
+@contextlib.contextmanager
+def replaced_folder(target):
+    """Build a folder that replaces ``target`` whole (a ROS 2 bag: one unit, never merged).
+
+    Yields a path that does not exist yet, in a hidden folder beside ``target``: create the new
+    folder there. When the block ends without an exception it is renamed to ``target``; an
+    existing ``target`` folder is first renamed away and then removed, so a reader sees the old
+    folder, for an instant none, then the whole new one, never a mixture. On any exception,
+    ``KeyboardInterrupt`` included, everything written is removed and ``target`` is unchanged.
+    Checking that ``target`` may be replaced is the caller's.
+
+    Raises
+    ------
+    OutputError
+        If the hidden folder cannot be created, nothing was created at the yielded path, or the
+        renames fail.
+    """
+    target = Path(target)
+    try:
+        holder = Path(tempfile.mkdtemp(dir=target.absolute().parent, prefix=f".{target.name}-",
+                                       suffix=".tmp"))
+    except OSError as exc:
+        raise OutputError(f"cannot write {target}: {exc.strerror or exc}") from None
+    new = holder / target.name
+    try:
+        yield new
+        if not new.is_dir():
+            raise OutputError(f"cannot write {target}: nothing was written")
+        if target.is_dir() and not target.is_symlink():
+            old = Path(tempfile.mkdtemp(dir=holder, prefix="old-"))
+            os.rename(target, old)  # replaces the empty folder old
+            try:
+                os.rename(new, target)
+            except BaseException:
+                os.rename(old, target)
+                raise
+        else:
+            os.rename(new, target)
+    except BaseException as exc:
+        shutil.rmtree(holder, ignore_errors=True)
+        if isinstance(exc, OSError):
+            raise OutputError(f"cannot write {target}: {exc.strerror or exc}") from None
+        raise
+    shutil.rmtree(holder, ignore_errors=True)  # the replaced folder, if any
 
 
 def prepare_output_dir(path) -> Path:

@@ -1,7 +1,8 @@
 """Export of a saved plan for simulators and controllers.
 
-CSV and ROS JointTrajectory JSON resampled from ``result.json`` (:mod:`.formats`):
-``python -m planner.export RESULT.json``.
+CSV and ROS JointTrajectory JSON resampled from ``result.json`` (:mod:`.formats`, the command
+line ``python -m planner.export RESULT.json``), and ROS 2 bags of the joint and base
+trajectories written with ``rosbags`` (:mod:`.rosbag`).
 
 May import :mod:`planner.results` and the layers below.
 """

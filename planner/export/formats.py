@@ -2,15 +2,19 @@
 
 The joint trajectory is resampled at a fixed rate by evaluating the trajectory family itself
 (rebuilt from ``result.json`` by :func:`trajectory_from_result`, segment after segment when the
-plan has several), never by interpolating the samples stored in the file. Two formats:
+plan has several), never by interpolating the samples stored in the file. Three formats:
 
-- ``csv``: one row per time, columns ``t``, ``<joint>.position``, ``<joint>.velocity``,
-  ``<joint>.acceleration`` for every joint, then the base pose ``base.x``, ``base.y``,
-  ``base.z`` [m] and ``base.qw``, ``base.qx``, ``base.qy``, ``base.qz`` (inertial frame);
+- ``csv``: one row per time, columns ``t [s]``, ``<joint>.position [rad]``,
+  ``<joint>.velocity [rad/s]``, ``<joint>.acceleration [rad/s^2]`` for every joint ([m], [m/s],
+  [m/s^2] for a prismatic one), then the base pose ``base.x [m]``, ``base.y [m]``,
+  ``base.z [m]`` and ``base.qw [1]``, ``base.qx [1]``, ``base.qy [1]``, ``base.qz [1]``
+  (inertial frame): every header is a name, a space and its unit in brackets (:func:`csv_columns`);
   numbers written with 17 significant digits, so they read back exactly.
 - ``jtraj``: the JSON of ROS ``trajectory_msgs/JointTrajectory`` (``header``, ``joint_names``,
   ``points`` with ``positions``, ``velocities``, ``accelerations``, ``effort`` and
   ``time_from_start`` {``sec``, ``nanosec``}). The joints only: the base is not actuated.
+- ``rosbag2``: a ROS 2 bag (a folder) with that JointTrajectory and the base pose as a
+  ``trajectory_msgs/msg/MultiDOFJointTrajectory`` at the same times (:mod:`.rosbag`).
 
 The times are ``k / rate`` rounded to whole nanoseconds (plus t_f if it is not on that grid), and
 the trajectory is evaluated at exactly those times, so ``time_from_start`` is exact.
@@ -41,15 +45,21 @@ from planner.core.errors import OutputError, PlannerError
 from planner.core.io import atomic_write_text, read_bytes
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from planner.dynamics.rollout import Discretization, rollout
+from planner.export.rosbag import check_bag_folder, replace_rosbag2, write_rosbag2
+from planner.model.chain import joint_axis
 from planner.model.robot import DEFAULT_EE_FRAME, load_robot
 from planner.paths.family import family_from_description
 from planner.paths.segment import PLAN, Segment
 
-FORMATS = ("csv", "jtraj")
+FORMATS = ("csv", "jtraj", "rosbag2")
+#: The formats whose output is a folder (``--out DIR``), not a file.
+FOLDER_FORMATS = ("rosbag2",)
 #: Sampling rate of ``python -m planner.solve --export`` [Hz].
 DEFAULT_RATE = 100.0
-#: File names ``python -m planner.solve --export`` writes next to result.json, by format.
-EXPORT_NAMES = {"csv": "trajectory.csv", "jtraj": "trajectory.jtraj.json"}
+#: File (or, for a bag, folder) names ``python -m planner.solve --export`` writes next to
+#: result.json, by format.
+EXPORT_NAMES = {"csv": "trajectory.csv", "jtraj": "trajectory.jtraj.json",
+                "rosbag2": "trajectory.rosbag2"}
 
 
 class ExportError(PlannerError):
@@ -73,6 +83,10 @@ class Samples:
         Base position [m] (inertial frame).
     base_quaternion_wxyz : ndarray, shape (T, 4)
         Base attitude, scalar first.
+    prismatic : ndarray of bool, shape (n,)
+        Per joint, True for a prismatic joint (positions in m), False for a revolute one (rad).
+    base_joint : str
+        Name of the free-flyer joint that carries the base (Pinocchio's ``root_joint``).
     """
 
     joint_names: list
@@ -83,6 +97,8 @@ class Samples:
     accelerations: np.ndarray
     base_position: np.ndarray
     base_quaternion_wxyz: np.ndarray
+    prismatic: np.ndarray
+    base_joint: str
 
 
 def _field(doc: dict, key: str):
@@ -193,25 +209,42 @@ def resample(doc: dict, rate: float, robot=None) -> Samples:
             segment.shape, local, derivatives=2))
         base_rot[sel], base_pos[sel], rot, pos = _segment_poses(robot, segment, rot, pos,
                                                                 local, rate, order)
-    return Samples(joint_names=list(_field(doc, "joint_names")), nanoseconds=ns, t=ns / 1e9,
+    names = list(_field(doc, "joint_names"))
+    return Samples(joint_names=names, nanoseconds=ns, t=ns / 1e9,
                    positions=theta, velocities=rates, accelerations=acc,
                    base_position=base_pos,
-                   base_quaternion_wxyz=rotation_to_quaternion_wxyz(base_rot))
+                   base_quaternion_wxyz=rotation_to_quaternion_wxyz(base_rot),
+                   prismatic=_prismatic(robot.model, names), base_joint=robot.model.names[1])
 
 
-def csv_columns(joint_names) -> list:
-    """Header of the CSV export."""
-    joints = [f"{name}.{kind}" for kind in ("position", "velocity", "acceleration")
-              for name in joint_names]
-    return ["t", *joints, "base.x", "base.y", "base.z", "base.qw", "base.qx", "base.qy",
-            "base.qz"]
+def _prismatic(model, names) -> np.ndarray:
+    """Per joint name, whether ``model`` has it as a prismatic joint."""
+    kinds = [model.existJointName(name)
+             and (joint_axis(model.joints[model.getJointId(name)]) or "R")[0] == "P"
+             for name in names]
+    return np.array(kinds, dtype=bool)
+
+
+def csv_columns(joint_names, prismatic=None) -> list:
+    """Header of the CSV export: ``name [unit]`` per column.
+
+    ``prismatic`` (one bool per joint, all False when not given) gives a joint lengths [m]
+    instead of angles [rad]. The name before the space is the column's name without the unit.
+    """
+    prismatic = [False] * len(joint_names) if prismatic is None else list(prismatic)
+    units = {False: ("rad", "rad/s", "rad/s^2"), True: ("m", "m/s", "m/s^2")}
+    joints = [f"{name}.{kind} [{units[bool(p)][k]}]"
+              for k, kind in enumerate(("position", "velocity", "acceleration"))
+              for name, p in zip(joint_names, prismatic)]
+    return ["t [s]", *joints, "base.x [m]", "base.y [m]", "base.z [m]", "base.qw [1]",
+            "base.qx [1]", "base.qy [1]", "base.qz [1]"]
 
 
 def to_csv(samples: Samples) -> str:
     """The CSV text of resampled points (see the module docstring)."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(csv_columns(samples.joint_names))
+    writer.writerow(csv_columns(samples.joint_names, samples.prismatic))
     table = np.column_stack([samples.t, samples.positions, samples.velocities,
                              samples.accelerations, samples.base_position,
                              samples.base_quaternion_wxyz])
@@ -236,17 +269,30 @@ def export_text(samples: Samples, fmt: str) -> str:
         return to_csv(samples)
     if fmt == "jtraj":
         return json.dumps(to_joint_trajectory(samples), indent=1) + "\n"
+    if fmt in FOLDER_FORMATS:
+        raise ExportError(f"format '{fmt}' is a folder, not a file's text: write it with "
+                          "planner.export.rosbag.write_rosbag2")
     raise ExportError(f"unknown format '{fmt}'; choose one of {', '.join(FORMATS)}")
 
 
 def write_exports(doc: dict, folder, rate: float = DEFAULT_RATE, robot=None) -> list:
-    """Write both formats next to result.json (``python -m planner.solve --export``).
+    """Write every format next to result.json (``python -m planner.solve --export``).
 
+    ``folder`` is the run's staging folder: the bag is written as a new folder in it.
     Returns the paths written.
     """
     samples = resample(doc, rate, robot)
-    return [atomic_write_text(Path(folder) / name, export_text(samples, fmt))
-            for fmt, name in EXPORT_NAMES.items()]
+    paths = [atomic_write_text(Path(folder) / name, export_text(samples, fmt))
+             for fmt, name in EXPORT_NAMES.items() if fmt not in FOLDER_FORMATS]
+    return paths + [write_rosbag2(samples, Path(folder) / EXPORT_NAMES["rosbag2"])]
+
+
+def export_outputs() -> list:
+    """What ``--export`` writes in the output folder, for its check before the search.
+
+    Names as :func:`planner.core.io.check_output_dir` takes them (a folder's ends in ``/``).
+    """
+    return [name + "/" if fmt in FOLDER_FORMATS else name for fmt, name in EXPORT_NAMES.items()]
 
 
 def read_result(path) -> dict:
@@ -270,22 +316,30 @@ def run(argv=None) -> int:
     """Run the command line; returns the exit code."""
     p = _Parser(prog="python -m planner.export", description=__doc__.splitlines()[0])
     p.add_argument("result", metavar="RESULT.json")
-    p.add_argument("--format", choices=FORMATS, default="csv", help="csv (default) or jtraj")
+    p.add_argument("--format", choices=FORMATS, default="csv",
+                   help="csv (default), jtraj or rosbag2 (a ROS 2 bag: a folder)")
     p.add_argument("--rate", default=str(DEFAULT_RATE), metavar="HZ",
                    help=f"sampling rate [Hz] (default {DEFAULT_RATE:g})")
-    p.add_argument("--out", required=True, metavar="FILE", help="file to write")
+    p.add_argument("--out", required=True, metavar="FILE|DIR",
+                   help="file to write; for rosbag2 the bag's folder (a new one, or an old bag "
+                        "that it replaces)")
     args = p.parse_args(argv)
     try:
         rate = float(args.rate)
     except ValueError:
         raise ExportError(f"--rate must be a number [Hz], got '{args.rate}'") from None
     out = Path(args.out)
-    if out.is_dir():
+    if args.format in FOLDER_FORMATS:
+        check_bag_folder(out, "--out")
+    elif out.is_dir():
         raise OutputError(f"--out {out} is a folder; give a file name")
     if not out.absolute().parent.is_dir():
         raise OutputError(f"--out {out}: folder {out.absolute().parent} does not exist")
     samples = resample(read_result(args.result), rate)
-    atomic_write_text(out, export_text(samples, args.format))
+    if args.format in FOLDER_FORMATS:
+        replace_rosbag2(samples, out)
+    else:
+        atomic_write_text(out, export_text(samples, args.format))
     return 0
 
 
