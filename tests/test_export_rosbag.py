@@ -16,14 +16,19 @@ from planner.model.robot import load_robot
 TOL = 1e-12
 
 
-@pytest.fixture(scope="module")
-def result(tmp_path_factory):
-    """A real result.json of coefficients that move every joint (evaluated, not optimized)."""
-    out = tmp_path_factory.mktemp("plan")
+def evaluate(out, *extra):
+    """python -m planner.solve of coefficients that move every joint (evaluated, not optimized)."""
     x = np.random.default_rng(17).uniform(-2.0, 2.0, 12)
     a = x * np.tile([8.0 ** -6, 8.0 ** -7], 6)
-    assert solve.main(["--coefficients", *map(repr, a.tolist()), "--out", str(out), "--quiet",
-                       "--export", "7"]) == 0
+    return solve.main(["--coefficients", *map(repr, a.tolist()), "--out", str(out), "--quiet",
+                       *extra])
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    """A real result.json, with its --export files at 7 Hz."""
+    out = tmp_path_factory.mktemp("plan")
+    assert evaluate(out, "--export", "7") == 0
     return out
 
 
@@ -113,6 +118,14 @@ def test_solve_export_writes_the_bag_next_to_result(result):
     names = export.EXPORT_NAMES
     check_bag_against_exports(result / names["rosbag2"], result / names["csv"],
                               result / names["jtraj"], doc)
+
+
+def test_solve_export_again_replaces_the_bag_in_out(tmp_path):
+    assert evaluate(tmp_path, "--export", "2") == 0
+    assert evaluate(tmp_path, "--export", "5") == 0
+    bag = tmp_path / export.EXPORT_NAMES["rosbag2"]
+    assert [len(m.points) for *_, m in read_bag(bag)[0]] == [41, 41]
+    assert sorted(os.listdir(bag)) == ["metadata.yaml", "trajectory.rosbag2.db3"]
 
 
 def test_an_old_bag_is_replaced_whole(result, tmp_path):

@@ -149,7 +149,7 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     check_output_dir(args.out)
     settings = load_settings(args.config, args.robot)
     check_output_dir(out, _output_names(settings, args.plots, args.export is not None))
-    if args.export is not None:  # only an old bag is replaced
+    if args.export is not None:  # a file or a folder of other files there is not a bag: refused
         check_bag_folder(out / EXPORT_NAMES["rosbag2"])
     options = _run_options(args, settings)
     coefficients = _coefficients(args.coefficients)
