@@ -1,15 +1,17 @@
-"""Figures of a plan as PNG files: the counterparts of the paper's Figs. 3-10.
+"""Figures of a plan as PNG, PDF or SVG files: the counterparts of the paper's Figs. 3-10.
 
 :func:`write_figures` takes result dicts (the content of ``result.json``) and writes
-``fitness-per-swarm.png`` (Fig. 3), ``base-position.png`` (4), ``base-attitude.png`` (5, in
-degrees), ``joint-angles.png`` (6), ``joint-rates.png`` (7), ``joint-accelerations.png`` (8),
-``ee-path.png`` (9) and, for several results, ``optimizer-comparison.png`` (10); docs/viz.md
-lists what each shows. Titles and legends name the robot and the mode (optimizer and seed, or
-given coefficients; "swarm only" without the polish). With several results the per-result files
-are prefixed ``r1-<optimizer>-``, ``r2-...``; ``fitness-per-swarm.png`` needs a history.
+``fitness-per-swarm`` (Fig. 3), ``base-position`` (4), ``base-attitude`` (5, in degrees),
+``joint-angles`` (6), ``joint-rates`` (7), ``joint-accelerations`` (8), ``ee-path`` (9) and, for
+several results, ``optimizer-comparison`` (10), each with the extension of its format (``.png`` by
+default); docs/viz.md lists what each shows. Titles and legends name the robot and the mode
+(optimizer and seed, or given coefficients; "swarm only" without the polish). With several
+results the per-result files are prefixed ``r1-<optimizer>-``, ``r2-...``;
+``fitness-per-swarm`` needs a history.
 
 Matplotlib is used through its object API with the Agg canvas (no pyplot, no global backend),
-and each file is written to a temporary name in the output folder, then renamed.
+and each file is written to a temporary name in the output folder, then renamed. PDF and SVG
+files carry no creation date, so the same results give the same bytes.
 """
 
 from __future__ import annotations
@@ -20,22 +22,32 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 
-from planner.core.errors import OutputError
+from planner.core.errors import OutputError, PlannerError
 from planner.core.io import atomic_write_bytes
 from planner.core.lie import rotation_from_first_deg
 
 from . import labels
 
-#: Resolution of the PNG files [dots per inch].
+#: File formats :func:`write_figures` writes (the files' extensions).
+FORMATS = ("png", "pdf", "svg")
+
+#: Default resolution [dots per inch] of the PNG files (and of any raster part of a PDF or SVG).
 DPI = 120
+
+#: Least and greatest resolution accepted [dots per inch]: below, text is unreadable; above,
+#: one PNG of the comparison figure passes 100 megapixels.
+DPI_RANGE = (10, 1200)
+
+#: Metadata that would make two writes of the same figure differ (matplotlib's keys per format).
+_NO_DATE = {"pdf": {"CreationDate": None}, "svg": {"Date": None}, "png": None}
 
 _SIZE = (7.0, 4.3)  # [in]
 _AXES = ("x", "y", "z")
 
 
-def write_figures(results: list, out_dir) -> list[Path]:
+def write_figures(results: list, out_dir, *, format: str = "png", dpi: int = DPI) -> list[Path]:
     """Write the figures of one or several results; return the written files.
 
     Parameters
@@ -43,13 +55,22 @@ def write_figures(results: list, out_dir) -> list[Path]:
     results : list of dict
         Results as written to ``result.json`` by ``python -m planner.solve``.
     out_dir : str or Path
-        Folder for the PNG files; created if missing.
+        Folder for the figure files; created if missing.
+    format : {"png", "pdf", "svg"}
+        File format, also the files' extension (:data:`FORMATS`).
+    dpi : int
+        Resolution [dots per inch] within :data:`DPI_RANGE`: the PNG's pixels per inch of the
+        figure (a 7 x 4.3 in figure is 840 x 516 pixels at 120); PDF and SVG are vector files
+        whose size does not depend on it.
 
     Raises
     ------
+    PlannerError
+        If ``format`` or ``dpi`` is not one of those (before anything is drawn).
     OutputError
         If ``out_dir`` cannot be created or written.
     """
+    check_options(format, dpi)
     if not results:
         return []
     out_dir = Path(out_dir)
@@ -64,12 +85,27 @@ def write_figures(results: list, out_dir) -> list[Path]:
         for name, draw in _PER_RESULT:
             fig = draw(result)
             if fig is not None:
-                written.append(_save(fig, out_dir / f"{prefix}{name}.png"))
+                written.append(_save(fig, out_dir / f"{prefix}{name}.{format}", format, dpi))
     if several:
         fig = comparison_figure(results)
         if fig is not None:
-            written.append(_save(fig, out_dir / "optimizer-comparison.png"))
+            written.append(_save(fig, out_dir / f"optimizer-comparison.{format}", format, dpi))
     return written
+
+
+def check_options(format, dpi) -> None:
+    """Check a figure format and resolution (see :func:`write_figures`).
+
+    Raises
+    ------
+    PlannerError
+        Naming the bad value and the accepted ones.
+    """
+    if format not in FORMATS:
+        raise PlannerError(f"figure format must be one of {', '.join(FORMATS)}, got '{format}'")
+    low, high = DPI_RANGE
+    if isinstance(dpi, bool) or not isinstance(dpi, int) or not low <= dpi <= high:
+        raise PlannerError(f"figure dpi must be an integer from {low} to {high}, got '{dpi}'")
 
 
 def fitness_figure(result: dict) -> Figure | None:
@@ -82,12 +118,11 @@ def fitness_figure(result: dict) -> Figure | None:
     fig, ax = _figure()
     for j in range(history.shape[1]):
         ax.plot(generations, history[:, j], lw=1.3, label=str(names[j]))
-    polish = labels.polish(result)
     shown = [history.ravel()]
-    if polish is not None:
-        ax.plot([generations[-1]], [polish["fitness"]], "k*", ms=11,
-                label=f"polished (+{polish['evaluations']} ev.)")
-        shown.append([polish["fitness"]])
+    for name, fitness, evaluations in labels.stages(result):  # the polish or the refine
+        ax.plot([generations[-1]], [fitness], "k*" if name == "polish" else "kP", ms=11,
+                label=f"{'polished' if name == 'polish' else 'refined'} (+{evaluations} ev.)")
+        shown.append([fitness])
     ax.plot(generations, labels.best_so_far(history), "k--", lw=1.6,
             label="best so far")
     _log_y(ax, np.concatenate(shown))
@@ -192,8 +227,13 @@ def ee_path_figure(result: dict) -> Figure:
 def comparison_figure(results: list) -> Figure | None:
     """Best F so far against generations and against evaluations, one line per result (Fig. 10).
 
-    The evaluations of a result are taken as evenly spread over its generations. Results
-    without history are left out; None if none has one.
+    Each legend entry ends with the plan's F as result.json records it (``fitness``, six
+    significant digits); a star marks that F after the last generation (left) and after all the
+    evaluations (right). On the right the swarm's own evaluations (``evaluations`` less the
+    polish's and the refine's, :func:`labels.swarm_evaluations`) are taken as evenly spread over
+    its generations, and the polish or refine that followed is a dotted step over its own
+    evaluations (the refine's are its rollouts). Results without history are left out; None if
+    none has one.
     """
     curves = []
     for result in results:
@@ -207,28 +247,30 @@ def comparison_figure(results: list) -> Figure | None:
     by_generation, by_evaluation = fig.subplots(1, 2, sharey=True)
     shown = []
     for result, best in curves:
-        polish = labels.polish(result)
-        final = best[-1] if polish is None else min(best[-1], polish["fitness"])
-        label = labels.label(result) + f", F = {final:.4g}"
+        stages = labels.stages(result)
+        final = labels.fitness(result, stages[-1][1] if stages else best[-1])
+        label = labels.label(result) + f", F = {labels.number(final)}"
         generations = labels.generations(result, best.size)
         line, = by_generation.plot(generations, best, lw=1.6, label=label)
         color = line.get_color()
-        if polish is not None:
-            by_generation.plot([generations[-1]], [polish["fitness"]], "*", ms=10, color=color)
-        evaluations = result.get("evaluations")
-        if isinstance(evaluations, (int, float)) and evaluations > 0:
-            swarm = evaluations - (0 if polish is None else polish["evaluations"])
+        by_generation.plot([generations[-1]], [final], "*", ms=10, color=color)
+        swarm = labels.swarm_evaluations(result)
+        if swarm is not None:
             spent = swarm * np.arange(1, best.size + 1) / best.size
             by_evaluation.plot(spent, best, lw=1.6, color=color, label=label)
-            if polish is not None:  # the polish, drawn as a step after the swarm's budget
-                by_evaluation.plot([swarm, evaluations], [best[-1], polish["fitness"]], ":*",
-                                   ms=10, markevery=[1], color=color)
-        shown += [best] + ([] if polish is None else [[polish["fitness"]]])
+            steps = np.cumsum([swarm] + [evaluations for _, _, evaluations in stages])
+            if stages:  # the polish / refine, drawn as a step after the swarm's budget
+                by_evaluation.plot(steps, [best[-1]] + [f for _, f, _ in stages], ":",
+                                   lw=1.4, color=color)
+            by_evaluation.plot([steps[-1]], [final], "*", ms=10, color=color)
+        shown += [best, [final] + [f for _, f, _ in stages]]
     _log_y(by_generation, np.concatenate(shown))
     by_generation.set_xlabel("generation")
+    by_generation.xaxis.set_major_locator(MaxNLocator(integer=True))
     by_generation.set_ylabel("best fitness so far F [-]")
-    by_evaluation.set_xlabel("objective evaluations\n(spread evenly over the generations; "
-                             "stars: after the polish)")
+    by_evaluation.set_xlabel("objective evaluations (the swarm's spread evenly over its "
+                             "generations,\ndotted: the polish's or refine's; stars: the plan's "
+                             "F in result.json)")
     by_generation.legend(fontsize=8)
     for ax in (by_generation, by_evaluation):
         ax.grid(alpha=0.3, which="both")
@@ -279,22 +321,14 @@ def _figure():
     return fig, ax
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def _save(fig: Figure, path: Path, format: str = "png", dpi: int = DPI) -> Path:
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=DPI)
+    fig.savefig(buffer, format=format, dpi=dpi, metadata=_NO_DATE[format])
     return atomic_write_bytes(path, buffer.getvalue())
 
 
 def _traj(result, key) -> np.ndarray:
     return np.asarray(result["trajectory"][key], dtype=float)
-
-
-
-
-
-
-
-
 
 
 def _log_y(ax, values):

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.api import problem_from_settings
-from planner.cli.hooks import figure_writer
+from planner.cli.hooks import FIGURE_DPI, FIGURE_FORMATS, check_figure_options, figure_writer
 from planner.cli.interrupts import STARTUP_SIGNALS, Interrupts
 from planner.cli.progress import Progress
 from planner.config.assemble import config_files, run_options
@@ -66,7 +66,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the swarm alone: skip the L-BFGS-B polish (paper reach) and the "
                         "SLSQP refine (exact reach) of its best point")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out/)")
-    p.add_argument("--plots", action="store_true", help="also write OUT/figures/*.png")
+    p.add_argument("--plots", action="store_true",
+                   help="also write the figures OUT/figures/*.png (or --format's)")
+    p.add_argument("--format", metavar="png|pdf|svg",
+                   help=f"file format of --plots's figures, one of {', '.join(FIGURE_FORMATS)} "
+                        "(default: png)")
+    p.add_argument("--dpi", metavar="N",
+                   help=f"resolution of --plots's PNG figures [dots per inch], {FIGURE_DPI[0]} "
+                        f"to {FIGURE_DPI[1]} (default: 120)")
     p.add_argument("--export", nargs="?", const=str(DEFAULT_RATE), metavar="HZ",
                    help=f"also write OUT/{EXPORT_NAMES['csv']} and OUT/{EXPORT_NAMES['jtraj']} "
                    f"sampled at HZ (default {DEFAULT_RATE:g}); see python -m planner.export")
@@ -137,13 +144,14 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     argv, target_args = _split_target(argv)
     args = build_parser().parse_args(argv)
     args.coefficients, args.target = coefficient_args, target_args
+    figure_options = _figure_options(args)
     out = Path(args.out)
     check_output_dir(args.out)
     settings = load_settings(args.config, args.robot)
     check_output_dir(out, _output_names(settings, args.plots, args.export is not None))
     options = _run_options(args, settings)
     coefficients = _coefficients(args.coefficients)
-    write_figures = _figure_writer() if args.plots else None
+    write_figures = _figure_writer(figure_options) if args.plots else None
     export_rate = _export_rate(args.export)
     progress = Progress(enabled=not args.quiet)
     target = {} if args.target is None else {
@@ -261,13 +269,26 @@ def _export_rate(value):
     return rate
 
 
-def _figure_writer():
+def _figure_options(args) -> dict:
+    """``--format`` and ``--dpi`` checked, as the writer's keywords (only those given).
+
+    Without ``--plots`` they would draw nothing, so they are refused.
+    """
+    given = [flag for flag, value in (("--format", args.format), ("--dpi", args.dpi))
+             if value is not None]
+    if given and not args.plots:
+        raise PlannerError(f"{' and '.join(given)}: only for the figures of --plots; add --plots")
+    return check_figure_options(args.format, args.dpi)
+
+
+def _figure_writer(options: dict):
     """The plan's figure writer (:func:`planner.cli.hooks.figure_writer`), loaded up front.
 
-    Loaded before the search, so that a missing one fails early (exit 2, nothing written).
+    Loaded before the search, so that a missing one fails early (exit 2, nothing written);
+    ``options`` (``--format``, ``--dpi``) are bound to it.
     """
     try:
-        return figure_writer("plan")
+        return figure_writer("plan", **options)
     except PlannerError as exc:
         raise PlannerError(f"--plots is not available ({exc}); run without --plots") from None
 
