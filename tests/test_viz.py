@@ -441,6 +441,7 @@ def test_the_polish_is_drawn_after_the_swarms(paper_result):
     result["polish"] = {"evaluations": 91, "start_fitness": final, "fitness": final - 1.0,
                         "iterations": 6, "status": "converged", "message": "converged"}
     result["evaluations"] = swarm_evaluations + 91
+    result["fitness"] = final - 1.0  # the plan's F is the polished one
     ax = plots.fitness_figure(result).axes[0]
     star = [line for line in ax.get_lines() if line.get_marker() == "*"]
     assert len(star) == 1
@@ -448,10 +449,12 @@ def test_the_polish_is_drawn_after_the_swarms(paper_result):
     assert star[0].get_ydata()[0] == final - 1.0
     assert "+91" in star[0].get_label()
     _, by_evaluation = plots.comparison_figure([result]).axes
-    swarm, step = by_evaluation.get_lines()
+    swarm, step, plan = by_evaluation.get_lines()
     assert swarm.get_xdata()[-1] == pytest.approx(swarm_evaluations)  # not spread over the polish
     np.testing.assert_allclose(step.get_xdata(), [swarm_evaluations, swarm_evaluations + 91])
     np.testing.assert_allclose(step.get_ydata(), [final, final - 1.0])
+    assert plan.get_marker() == "*"  # the star after the polish
+    np.testing.assert_allclose(plan.get_xydata(), [[swarm_evaluations + 91, final - 1.0]])
     result["polish"] = {"fitness": None}  # an unusable record is ignored, not an error
     assert not [line for line in plots.fitness_figure(result).axes[0].get_lines()
                 if line.get_marker() == "*"]

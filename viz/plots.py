@@ -11,7 +11,8 @@ results the per-result files are prefixed ``r1-<optimizer>-``, ``r2-...``;
 
 Matplotlib is used through its object API with the Agg canvas (no pyplot, no global backend),
 and each file is written to a temporary name in the output folder, then renamed. PDF and SVG
-files carry no creation date, so the same results give the same bytes.
+files carry no creation date and SVG ids come from the content, so the same results give the
+same bytes.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import io
 from pathlib import Path
 
 import numpy as np
+from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, MaxNLocator
@@ -323,7 +325,8 @@ def _figure():
 
 def _save(fig: Figure, path: Path, format: str = "png", dpi: int = DPI) -> Path:
     buffer = io.BytesIO()
-    fig.savefig(buffer, format=format, dpi=dpi, metadata=_NO_DATE[format])
+    with rc_context({"svg.hashsalt": "ffplanner"}):  # SVG ids from the content, not a random salt
+        fig.savefig(buffer, format=format, dpi=dpi, metadata=_NO_DATE[format])
     return atomic_write_bytes(path, buffer.getvalue())
 
 
