@@ -89,7 +89,7 @@ def test_hostile_result_is_one_line_and_writes_nothing(cli, case, result_path, t
 
 
 def test_a_figure_failure_writes_no_figure(result_path, tmp_path, capfd, monkeypatch):
-    def half(results, out_dir):
+    def half(results, out_dir, **options):
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         (Path(out_dir) / "fig3_fitness.png").write_bytes(b"half")
         raise ValueError("Image size of 1e9x480 pixels is too large")
