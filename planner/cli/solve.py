@@ -67,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "SLSQP refine (exact reach) of its best point")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out/)")
     p.add_argument("--plots", action="store_true",
-                   help="also write the figures OUT/figures/*.png (or --format's)")
+                   help="also write the figures OUT/figures/*.png (*.pdf, *.svg: --format)")
     p.add_argument("--format", metavar="png|pdf|svg",
                    help=f"file format of --plots's figures, one of {', '.join(FIGURE_FORMATS)} "
                         "(default: png)")
