@@ -38,8 +38,9 @@ FORMATS = ("png", "pdf", "svg")
 #: Default resolution [dots per inch] of the PNG files (and of any raster part of a PDF or SVG).
 DPI = 120
 
-#: Least and greatest resolution accepted [dots per inch]: below, text is unreadable; above,
-#: one PNG of the comparison figure passes 100 megapixels.
+#: Least and greatest resolution accepted [dots per inch]: below 10 the text is a few pixels
+#: high; at 1200 the comparison figure (11.2 x 4.3 in) is already 69 megapixels as a PNG, where
+#: print needs 300-600 dpi and a PDF or SVG serves better.
 DPI_RANGE = (10, 1200)
 
 #: Metadata that would make two writes of the same figure differ (matplotlib's keys per format).
