@@ -12,10 +12,11 @@ from __future__ import annotations
 import numpy as np
 
 from planner.core.ranges import resolution_warning
+from planner.core.version import package_version
 from planner.model.momentum import base_offset
 from planner.problem.objective import TERMS
 from planner.results.outcome import REACHED_TOLERANCE, TRAJECTORY_INTERVALS, Outcome, finish
-from planner.results.schema import ordered
+from planner.results.schema import SCHEMA_VERSION, ordered
 from planner.solve.plan import Plan
 
 #: Fields that change from run to run of the same seed (everything else is reproducible).
@@ -142,6 +143,8 @@ def result_document(plan: Plan, outcome: Outcome | None = None, *, workers: int 
     theta_d = out.segments[0].theta_final
     ee_end = samples["ee_position"][-1]
     doc = {
+        "schema_version": SCHEMA_VERSION,
+        "ffplanner": package_version(),
         "robot": str(robot.urdf_path),
         "ee_frame": robot.ee_frame,
         "optimizer": plan.optimizer,

@@ -9,8 +9,18 @@ interface other tools read: add freely, never rename one.
 
 from __future__ import annotations
 
+#: The version of the document's layout, ``"MAJOR.MINOR"`` (the ``schema_version`` field): MINOR
+#: grows when a field, or a key of an object field, is added; MAJOR when one is removed, renamed or
+#: changes meaning, which this interface never does (a reader of 1.x reads every 1.y). Documents
+#: written before the field existed have none; read them as ``"1.0"`` without these two fields.
+#: tests/test_result_schema.py pins the fields of each version: adding one fails it until this
+#: grows.
+SCHEMA_VERSION = "1.0"
+
 #: Every top-level field of result.json, grouped as docs/results.md lists them.
 RESULT_FIELDS = (
+    # what wrote it
+    "schema_version", "ffplanner",
     # what was planned
     "robot", "ee_frame", "optimizer", "seed", "duration", "reach", "reached",
     # the joints and the path
