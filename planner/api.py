@@ -13,30 +13,95 @@ standard arm names;
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from planner.config.assemble import problem_from_settings
-from planner.config.files import load_settings
+from planner.config.files import SCHEMA, load_settings, sections_of
+from planner.core.errors import ConfigError
+
+if TYPE_CHECKING:  # the types of the hints only: importing planner.api stays light
+    from planner.config.run import ConfiguredProblem
+    from planner.optimizers import GenerationInfo
+    from planner.problem.problem import PlanningProblem
+    from planner.results.pipeline import PlanResult
+    from planner.solve.observer import Observer
+    from planner.solve.plan import Plan
+
+__all__ = ["load_problem", "problem_from_settings", "solve_problem", "write_plan"]
+
+#: What the overrides of :func:`load_problem` are called in messages (the TOML's file name).
+OVERRIDES = "load_problem()"
 
 
-def load_problem(config=None, robot=None, **task):
-    """The planning problem of a config file layered over the paper's case.
+def _plain(value: Any) -> Any:
+    """``value`` as TOML would give it: tuples and arrays as lists, numpy scalars as numbers."""
+    if hasattr(value, "tolist"):  # numpy arrays and scalars
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+def load_problem(config: str | os.PathLike | None = None,
+                 robot: str | os.PathLike | Mapping[str, Any] | None = None, *,
+                 objective: Mapping[str, Any] | None = None,
+                 search: Mapping[str, Any] | None = None,
+                 rollout: Mapping[str, Any] | None = None,
+                 trajectory: Mapping[str, Any] | None = None,
+                 optimizer: Mapping[str, Any] | None = None,
+                 **task: Any) -> ConfiguredProblem:
+    """The planning problem of a config file layered over the paper's case, then the overrides.
+
+    Every override is a config section as a dict, layered over the files as one more TOML file
+    and checked as one (:func:`planner.config.files.load_settings`): a wrong section, key or
+    value is a :class:`~planner.core.errors.ConfigError` naming it, from ``load_problem()``.
+    ``load_problem(objective={"K_q": 0.004}, search={"bound": 4.0}, target_ik="nearest")``.
 
     Parameters
     ----------
     config : path, optional
         TOML file with the keys to change (docs/config.md); with a standard ``robot`` and
         no config, ``configs/<robot>.toml``.
-    robot : str, optional
-        A URDF path or a standard arm name (``ur5``, ``panda``).
+    robot : str, path or dict, optional
+        A URDF path or a standard arm name (``ur5``, ``panda``); or the ``[robot]`` section's
+        keys (``{"urdf": ..., "ee_frame": ...}``; a relative ``urdf`` is from the working folder).
+    objective, search, rollout, trajectory, optimizer : dict, optional
+        Keys of the ``[objective]``, ``[search]``, ``[rollout]``, ``[trajectory]`` and
+        ``[optimizer]`` sections that replace the config's.
     **task
-        ``[task]`` keys that replace the config's.
+        ``[task]`` keys that replace the config's (``target_position`` drops a configured
+        ``target_joints`` and vice versa); arrays and tuples are taken as lists.
+
+    Returns
+    -------
+    ConfiguredProblem
+        The problem, with the config's ``[optimizer]`` run and files beside it
+        (:class:`planner.config.run.ConfiguredProblem`).
     """
-    return problem_from_settings(load_settings(config, robot), **task)
+    for key in task:
+        home = [] if key in SCHEMA["task"] else sections_of(key)
+        if home:
+            raise ConfigError(f"{OVERRIDES}: '{key}' is a key of [{home[0]}], not [task]: "
+                              f"pass {home[0]}={{'{key}': ...}}")
+    sections = {"robot": robot if isinstance(robot, Mapping) else None, "task": task or None,
+                "objective": objective, "search": search, "rollout": rollout,
+                "trajectory": trajectory, "optimizer": optimizer}
+    overrides = {name: _plain(dict(values)) for name, values in sections.items()
+                 if values is not None}
+    robot_arg = None if isinstance(robot, Mapping) or robot is None else os.fspath(robot)
+    return problem_from_settings(load_settings(config, robot_arg, overrides, OVERRIDES))
 
 
-def solve_problem(problem, optimizer=None, seed=None, workers=None, generations=None,
-                  polish_evaluations=None, callback=None, refine=None, observer=None):
+def solve_problem(problem: PlanningProblem, optimizer: str | None = None,
+                  seed: int | None = None, workers: int | None = None,
+                  generations: int | None = None, polish_evaluations: int | None = None,
+                  callback: Callable[[GenerationInfo], Any] | None = None,
+                  refine: bool | None = None, observer: Observer | None = None) -> PlanResult:
     """Plan: run the optimizer (the configured one by default) and finish the plan.
 
     The same call the command line makes (:func:`planner.results.pipeline.run_plan`): for the
@@ -79,7 +144,8 @@ def solve_problem(problem, optimizer=None, seed=None, workers=None, generations=
     return run_plan(problem, options, config_files=files, observer=observer)
 
 
-def write_plan(plan, out_dir, document: dict | None = None, write_figures=None) -> Path:
+def write_plan(plan: PlanResult | Plan, out_dir: str | os.PathLike, document: dict | None = None,
+               write_figures: Callable[[list, Path], Any] | None = None) -> Path:
     """Write ``OUT_DIR/result.json`` (and a composed robot's URDF, the figures) all or nothing.
 
     The files are built in a staging folder beside ``OUT_DIR`` and moved into place together

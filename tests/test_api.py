@@ -44,3 +44,48 @@ def test_load_problem_standard_arm_and_write(tmp_path):
     assert doc["robot"].endswith("ur5_on_satellite.urdf")
     assert (tmp_path / "out" / "ur5_on_satellite.urdf").read_text() == problem.robot.urdf_text
     assert doc["config_files"][-1].endswith("ur5.toml")
+
+
+def test_load_problem_takes_every_section_as_overrides():
+    from planner.core.errors import ConfigError
+
+    problem = planner.load_problem(objective={"K_q": 0.004}, search={"bound": 4.0},
+                                   rollout={"steps": 20}, optimizer={"name": "sapso", "seed": 3},
+                                   trajectory={"kind": "bspline", "control_points": 4},
+                                   reach="paper", target_position=np.array([0.7, 1.1, 0.2]))
+    assert problem.weights.attitude == 0.004 and problem.search_bound == 4.0
+    assert problem.discretization.steps == 20
+    assert (problem.options.optimizer, problem.options.seed) == ("sapso", 3)
+    assert problem.trajectory.describe()["kind"] == "bspline"
+    assert problem.task.reach == "paper"
+    assert list(problem.task.target_position) == [0.7, 1.1, 0.2]
+    assert problem.config_files[-1].endswith("paper.toml")  # overrides are no file
+    arm = planner.load_problem(robot="ur5", objective={"K_p": 0.5})  # over configs/ur5.toml
+    assert arm.robot.urdf_text is not None and arm.weights.position == 0.5
+    assert arm.config_files[-1].endswith("ur5.toml")
+    from planner.core.data import ROBOT_DIR
+
+    section = planner.load_problem(robot={"urdf": str(ROBOT_DIR / "paper_6dof.urdf"),
+                                          "ee_frame": "end_effector"})
+    assert section.robot.ee_frame == "end_effector"
+    minimum = planner.load_problem(duration="min")  # the TOML's value, checked as the TOML's
+    assert minimum.minimum_time
+    for kwargs, message in [
+            ({"K_q": 0.004}, r"'K_q' is a key of \[objective\], not \[task\]"),
+            ({"objective": {"K_qq": 1.0}}, r"unknown key 'K_qq' in \[objective\].*'K_q'"),
+            ({"rollout": {"steps": "20"}}, r"\[rollout\] steps must be an integer"),
+            ({"search": {"bound": -1.0}}, r"\[search\] bound"),
+            ({"trajectory": {"height": 1.0}}, r"height"),
+            ({"duraton": 5.0}, r"unknown key 'duraton' in \[task\].*'duration'"),
+            ({"robot": {"ee": "tool0"}}, r"unknown key 'ee' in \[robot\]")]:
+        with pytest.raises(ConfigError, match=message) as err:
+            planner.load_problem(**kwargs)
+        assert str(err.value).startswith("load_problem(): ")
+
+
+def test_dir_lists_the_api():
+    names = dir(planner)
+    assert {"load_problem", "solve_problem", "write_plan", "problem_from_settings",
+            "__version__", "results", "config"} <= set(names)
+    assert not [n for n in names if n.startswith("_") and not n.startswith("__")]
+    assert all(hasattr(planner, n) for n in planner.__all__)

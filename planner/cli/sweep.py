@@ -103,15 +103,24 @@ def plan_point(settings, point: int, target, seed: int, generations) -> dict:
     start = time.perf_counter()
     ids = {"point": point, "target": target, "seed": seed}
     try:
-        problem, options, files = run_from_settings(
-            settings, target_position=[float(v) for v in target])
+        result = point_result(settings, target, seed, generations)
     except UnreachableTargetError as exc:
         return unreachable_row(**ids, wall_s=time.perf_counter() - start,
                                worker=_worker_address(), error=str(exc))
-    result = run_plan(problem, options.overridden(seed=seed, generations=generations, workers=1),
-                      config_files=files)
     return row_from_document(result.document, **ids, wall_s=time.perf_counter() - start,
                              worker=_worker_address())
+
+
+def point_result(settings, target, seed: int, generations):
+    """The plan of one point (:class:`planner.results.pipeline.PlanResult`), as a row's.
+
+    Its document is the ``result.json`` that ``python -m planner.solve --config C --target X Y
+    Z --seed S`` writes; raises :class:`UnreachableTargetError` if no joint angles reach it.
+    """
+    problem, options, files = run_from_settings(
+        settings, target_position=[float(v) for v in target])
+    return run_plan(problem, options.overridden(seed=seed, generations=generations, workers=1),
+                    config_files=files)
 
 
 def _ignore_sigint(dask_worker=None) -> None:

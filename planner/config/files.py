@@ -116,6 +116,11 @@ def _section(name: str) -> dict:
     return _trajectory_keys() if name == "trajectory" else SCHEMA[name]
 
 
+def sections_of(key: str) -> list:
+    """The sections that have a key named ``key`` (for a message that says where it goes)."""
+    return [name for name in SCHEMA if key in _section(name)]
+
+
 def _check_trajectory(section: dict, source) -> None:
     """The kind is registered and every option given is one of its own."""
     from planner.core.errors import TaskError
@@ -176,10 +181,10 @@ def validate(raw: dict, source) -> dict:
     return out
 
 
-def _resolve_robot(value: str, source: Path) -> str:
+def _resolve_robot(value: str, folder: Path) -> str:
     if value in STANDARD_ROBOTS:
         return value
-    return str((source.parent / value).resolve())
+    return str((folder / value).resolve())
 
 
 def companion_config(urdf) -> Path:
@@ -214,8 +219,9 @@ def companion_config_text(name: str, urdf_name: str) -> str:
             f"# `--robot {urdf_name}` uses it when no --config is given.\n\n" + text)
 
 
-def load_settings(config=None, robot=None) -> Settings:
-    """Layer ``config`` (a TOML path) over the paper's case study.
+def load_settings(config=None, robot=None, overrides: dict | None = None,
+                  source: str = "overrides") -> Settings:
+    """Layer ``config`` (a TOML path) over the paper's case study, then ``overrides``.
 
     Parameters
     ----------
@@ -225,6 +231,11 @@ def load_settings(config=None, robot=None) -> Settings:
         (``planner.cli.solve`` writes one beside every composed URDF).
     robot : str, optional
         A URDF path or standard arm name that replaces the config's ``[robot] urdf``.
+    overrides : dict, optional
+        ``{section: {key: value}}`` as a TOML file would hold them, layered last with the same
+        checks (a wrong section or key is a :class:`ConfigError` naming it, from ``source``); a
+        relative ``[robot] urdf`` is relative to the working folder. Not a config file: not in
+        ``Settings.sources``.
     """
     layers = [PAPER_CONFIG]
     if config is not None:
@@ -235,8 +246,12 @@ def load_settings(config=None, robot=None) -> Settings:
         layers.append(companion_config(robot))
     merged: dict = {section: {} for section in SCHEMA}
     robot_value = None
-    for path in layers:
-        values = validate(read_toml(path), path)
+    # (values, where they come from, the folder a relative [robot] urdf is in)
+    tables = [(read_toml(path), path, path.parent) for path in layers]
+    if overrides:
+        tables.append((overrides, source, Path.cwd()))
+    for raw, label, folder in tables:
+        values = validate(raw, label)
         task = values.get("task", {})
         if "target_joints" in task:
             merged["task"].pop("target_position", None)
@@ -245,10 +260,10 @@ def load_settings(config=None, robot=None) -> Settings:
         for section, entries in values.items():
             merged[section].update(entries)
         if "urdf" in values.get("robot", {}):
-            robot_value = _resolve_robot(values["robot"]["urdf"], path)
+            robot_value = _resolve_robot(values["robot"]["urdf"], folder)
     if robot is not None:
         robot_value = robot if robot in STANDARD_ROBOTS else str(Path(robot).resolve())
-    _check_trajectory(merged["trajectory"], layers[-1])
+    _check_trajectory(merged["trajectory"], tables[-1][1])
     return Settings(robot=robot_value, ee_frame=merged["robot"].get("ee_frame", "end_effector"),
                     task=_task(merged["task"]), weights=Weights.from_config(merged["objective"]),
                     attitude_tolerance_deg=merged["objective"].get("attitude_tolerance_deg"),

@@ -16,8 +16,9 @@ during the motion [deg], the peak None when the plan does not report it),
 ``base_position_error_m``, ``ee_miss_m`` (end effector to target at the end of the plan, after
 the correction of eqs. (6.8)-(6.9) if the paper's reach made one [m]; ``reached`` is this within
 :data:`planner.results.outcome.REACHED_TOLERANCE`),
-``evaluations``, ``wall_s`` (on the worker [s]), ``seed``, ``worker`` and ``error`` (why an
-unreachable point has no plan).
+``evaluations``, ``wall_s`` (on the worker [s]), ``seed``, ``worker``, ``error`` (why an
+unreachable point has no plan) and ``ffplanner`` (the version that planned it: a resumed sweep
+may mix them). The manifest records the version that started the sweep as ``ffplanner``.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import pyarrow.parquet as pq
 
 from planner.core.errors import OutputError
 from planner.core.io import atomic_write_bytes, atomic_write_json, json_text
+from planner.core.version import package_version
 
 #: Types of the fixed columns; ``term_<name>`` columns are float64.
 COLUMNS = {
@@ -41,7 +43,7 @@ COLUMNS = {
     "attitude_final_deg": pa.float64(), "attitude_peak_deg": pa.float64(),
     "base_position_error_m": pa.float64(), "ee_miss_m": pa.float64(),
     "evaluations": pa.int64(), "wall_s": pa.float64(), "seed": pa.int64(),
-    "worker": pa.string(), "error": pa.string(),
+    "worker": pa.string(), "error": pa.string(), "ffplanner": pa.string(),
 }
 #: Manifest fields that must match for a folder to be resumed, with what they mean.
 MANIFEST_KEYS = {"targets_sha256": "grid", "config_sha256": "config", "robot": "robot",
@@ -71,7 +73,7 @@ def row_from_document(doc: dict, *, point: int, target, seed: int, wall_s: float
         "base_position_error_m": _norm(doc["base_error"]["position"]),
         "ee_miss_m": float(doc["ee_miss"]) if "ee_miss" in doc else _norm(doc["ee_final_error"]),
         "evaluations": int(doc["evaluations"]), "wall_s": float(wall_s), "seed": int(seed),
-        "worker": worker, "error": None,
+        "worker": worker, "error": None, "ffplanner": doc.get("ffplanner"),
     }
     row.update({f"term_{name}": float(value) for name, value in doc["terms"].items()})
     return row
@@ -83,7 +85,7 @@ def unreachable_row(*, point: int, target, seed: int, wall_s: float, worker: str
     row = dict.fromkeys(COLUMNS)
     row.update(point=point, x=float(target[0]), y=float(target[1]), z=float(target[2]),
                reached=False, F=float("nan"), wall_s=float(wall_s), seed=int(seed),
-               worker=worker, error=error)
+               worker=worker, error=error, ffplanner=package_version())
     return row
 
 
@@ -111,6 +113,7 @@ def sweep_manifest(grid, settings, generations, seed: int) -> dict:
         "config_sha256": hashlib.sha256(json_text(record).encode()).hexdigest(),
         "robot": settings.robot, "generations": generations, "seed": int(seed),
         "config_files": list(settings.sources), "settings": record,
+        "ffplanner": package_version(),
     }
 
 

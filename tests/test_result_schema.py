@@ -1,0 +1,105 @@
+"""result.json's version, its JSON Schema, and real results validated against the shipped file."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import jsonschema
+import numpy as np
+import pytest
+
+import planner
+from planner.results import json_schema as js
+from planner.results.schema import RESULT_FIELDS, SCHEMA_VERSION
+from planner.solve.plan import evaluate_coefficients
+
+#: A digest of the fields (and keys of object fields) of each schema version: adding a field
+#: without growing SCHEMA_VERSION's MINOR fails test_a_new_field_grows_the_schema_version.
+PINNED = {"1.0": "5abd5672344d454d1cd5c7b5182fecb8f6da8753cfef91e7f710c99ec43b3b73"}
+
+
+def layout() -> str:
+    """The names a schema version fixes: every field and the listed keys of object fields."""
+    keys = {}
+    for name in RESULT_FIELDS:
+        schema = js.FIELD_TYPES[name]
+        schema = schema.get("anyOf", [schema])[0]
+        keys[name] = sorted(schema.get("properties", {}))
+    return hashlib.sha256(json.dumps(keys).encode()).hexdigest()
+
+
+def validate(document: dict) -> None:
+    jsonschema.validate(document, js.shipped_schema(), cls=jsonschema.Draft202012Validator)
+
+
+def test_the_shipped_schema_is_the_one_built_from_the_field_list():
+    shipped = js.shipped_schema()
+    jsonschema.Draft202012Validator.check_schema(shipped)
+    assert shipped == js.json_schema(), ("planner/results/result.schema.json is stale: python -m "
+                                         "planner.results.json_schema > "
+                                         "planner/results/result.schema.json")
+    assert list(shipped["properties"]) == list(RESULT_FIELDS)
+    assert set(js.FIELD_TYPES) == set(RESULT_FIELDS)
+    assert shipped["properties"]["schema_version"]["pattern"]
+    assert SCHEMA_VERSION in shipped["$id"]
+
+
+def test_a_field_without_a_type_fails_the_build(monkeypatch):
+    monkeypatch.setattr(js, "RESULT_FIELDS", (*RESULT_FIELDS, "new_field"))
+    with pytest.raises(KeyError, match="new_field"):
+        js.json_schema()
+
+
+def test_a_new_field_grows_the_schema_version():
+    assert PINNED.get(SCHEMA_VERSION) == layout(), (
+        "the fields of result.json changed: grow planner.results.schema.SCHEMA_VERSION (MINOR "
+        f"for an added field) and pin {SCHEMA_VERSION!r}'s new digest {layout()} here")
+
+
+def test_the_schema_rejects_what_is_not_a_result(tmp_path):
+    plan = evaluate_coefficients(planner.load_problem(), np.zeros(12))
+    doc = json.loads(planner.write_plan(plan, tmp_path / "out").read_text())
+    validate(doc)
+    for broken in ({k: v for k, v in doc.items() if k != "fitness"},  # a field missing
+                   {**doc, "schema_version": 1},                       # not "MAJOR.MINOR"
+                   {**doc, "ee_target": [0.0, 1.0]},                   # not a 3-vector
+                   {**doc, "reach": "somewhere"},
+                   {**doc, "base_final": {"position": [0, 0, 0]}}):    # no quaternion
+        with pytest.raises(jsonschema.ValidationError):
+            validate(broken)
+
+
+def test_a_result_records_its_version_and_schema(tmp_path):
+    plan = evaluate_coefficients(planner.load_problem(), np.zeros(12))
+    doc = json.loads(planner.write_plan(plan, tmp_path / "out").read_text())
+    assert doc["schema_version"] == SCHEMA_VERSION
+    assert doc["ffplanner"] == planner.__version__
+    assert list(doc)[:2] == ["schema_version", "ffplanner"]
+
+
+def test_a_ur5_result_matches_the_schema(tmp_path):
+    problem = planner.load_problem(robot="ur5")
+    plan = evaluate_coefficients(problem, np.zeros(problem.shape_dimension))
+    validate(json.loads(planner.write_plan(plan, tmp_path / "out").read_text()))
+
+
+@pytest.mark.slow
+def test_a_planned_ur5_result_matches_the_schema(tmp_path):
+    plan = planner.solve_problem(planner.load_problem(robot="ur5"), seed=0, workers=1,
+                                 generations=1)
+    validate(json.loads(plan.write(tmp_path / "out").read_text()))
+
+
+@pytest.mark.slow
+def test_a_sweep_points_result_matches_the_schema():
+    from planner.cli.sweep import point_result
+    from planner.config.files import load_settings
+    from planner.sweep.grid import parse_grid, point_seed
+
+    grid = parse_grid("box:0.6,0.7,1.1,1.2,0.17,0.17:2")
+    target = grid.targets[1]
+    result = point_result(load_settings(), target, point_seed(0, target), 1)
+    document = json.loads(json.dumps(result.document))
+    validate(document)
+    assert document["ee_target"] == pytest.approx(list(target))
