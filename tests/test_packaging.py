@@ -18,6 +18,7 @@ import pytest
 pytestmark = pytest.mark.slow  # a wheel build and an install
 
 ROOT = Path(__file__).resolve().parent.parent
+PROJECT_VERSION = (ROOT / "pyproject.toml").read_text().split('version = "', 1)[1].split('"')[0]
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +44,18 @@ def test_the_wheel_holds_the_configs_and_the_robots(installed):
     shipped = {f"planner/_data/configs/{p.name}" for p in (ROOT / "configs").glob("*.toml")}
     shipped |= {f"planner/_data/robots/{p.name}" for p in (ROOT / "robots").glob("*.urdf")}
     assert len(shipped) >= 4 and shipped <= names
+    assert {"planner/py.typed", "planner/results/result.schema.json", "ffplanner_cli.py"} <= names
+    entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
+    text = zipfile.ZipFile(wheel).read(entry_points).decode()
+    assert "[console_scripts]\nffplanner = ffplanner_cli:main" in text
+
+
+def test_the_installed_console_script_says_the_installed_version(installed, tmp_path):
+    _, target = installed
+    env = dict(os.environ, PYTHONPATH=str(target))
+    run = subprocess.run([str(target / "bin" / "ffplanner"), "--version"], capture_output=True,
+                         text=True, cwd=tmp_path, env=env, timeout=60)
+    assert run.returncode == 0 and run.stdout == f"ffplanner {PROJECT_VERSION}\n", run.stderr
 
 
 def test_the_installed_planner_runs_from_another_folder(installed, tmp_path):
@@ -57,3 +70,5 @@ def test_the_installed_planner_runs_from_another_folder(installed, tmp_path):
     assert run.returncode == 0, run.stderr
     doc = json.loads((tmp_path / "plan" / "result.json").read_text())
     assert Path(doc["robot"]).is_relative_to(target) and doc["reached"]
+    # no pyproject.toml beside an installed package: the version is the distribution's metadata
+    assert doc["ffplanner"] == PROJECT_VERSION
