@@ -40,6 +40,7 @@ def test_every_command_is_a_python_m_module(command):
     assert main is not None, module
 
 
+@pytest.mark.filterwarnings("ignore:.*found in sys.modules:RuntimeWarning")  # imported here before
 @pytest.mark.parametrize("command, option", [("solve", "--coefficients"),
                                              ("replay", "--html"), ("export", "--rate"),
                                              ("sweep", "--grid"), ("figures", "--out")])

@@ -103,3 +103,29 @@ def test_a_sweep_points_result_matches_the_schema():
     document = json.loads(json.dumps(result.document))
     validate(document)
     assert document["ee_target"] == pytest.approx(list(target))
+
+
+def test_the_readers_refuse_a_newer_major_and_read_a_newer_minor(tmp_path, capsys):
+    from planner.export.formats import main as export
+    from viz.result import ResultFileError, load_result
+
+    plan = evaluate_coefficients(planner.load_problem(), np.zeros(12))
+    doc = json.loads(planner.write_plan(plan, tmp_path / "out").read_text())
+    major = int(SCHEMA_VERSION.split(".")[0])
+    for version, readable in ((f"{major}.99", True), (f"{major + 1}.0", False)):
+        path = tmp_path / f"{version}.json"
+        path.write_text(json.dumps({**doc, "schema_version": version, "a_new_field": 1}))
+        out = tmp_path / f"{version}.csv"
+        code = export([str(path), "--format", "csv", "--out", str(out)])
+        err = capsys.readouterr().err
+        assert (code, out.exists()) == ((0, True) if readable else (2, False)), err
+        if readable:
+            assert load_result(path)["schema_version"] == version
+        else:
+            assert f"schema_version {version} is newer" in err
+            with pytest.raises(ResultFileError, match="upgrade ffplanner"):
+                load_result(path)
+    old = tmp_path / "old.json"  # written before the field existed
+    old.write_text(json.dumps({k: v for k, v in doc.items()
+                               if k not in ("schema_version", "ffplanner")}))
+    assert load_result(old)["fitness"] == doc["fitness"]

@@ -1,4 +1,4 @@
-"""Signals sent to a real ``python -m planner.solve`` (issue 18).
+"""Signals sent to a real ``python -m planner.solve`` (issue 18) and ``ffplanner solve``.
 
 Double SIGINT 20 ms apart keeps the plan; SIGTERM saves it with exit 143; SIGINT during the
 imports exits quietly; SIGKILL of the main process leaves no worker alive 5 s later.
@@ -151,3 +151,18 @@ def test_sigkill_of_the_main_process_leaves_no_worker_alive(tmp_path):
     assert not survivors, "workers outlived the main process by 5 s"
     # the caller's pipes are closed once the last process of the run has exited
     assert proc.stdout.read() == "" and proc.stderr.read() == ""
+
+
+def test_the_console_scripts_solve_holds_signals_during_the_imports(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "ffplanner_cli", "solve", "--out", str(out),
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    deadline = time.monotonic() + SLACK
+    while not _maps_mention(proc.pid, "numpy") and time.monotonic() < deadline:
+        time.sleep(0.002)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = _finish(proc)
+    assert proc.returncode == 130, stderr
+    assert stderr.splitlines() == ["interrupted before a plan existed; result.json not written"]
+    assert stdout == "" and not out.exists()

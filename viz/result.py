@@ -16,7 +16,7 @@ import numpy as np
 from planner.core.errors import PlannerError
 from planner.core.io import read_bytes
 from planner.core.ranges import LIMIT_RANGE
-from planner.results.schema import REPLAY_FIELDS
+from planner.results.schema import REPLAY_FIELDS, unreadable_version
 
 #: Longest integer literal accepted in a result file (digits): every one converts to a float.
 MAX_INTEGER_DIGITS = 300
@@ -91,6 +91,9 @@ def check_result(result: dict, fields=REPLAY_FIELDS, source: str = "result") -> 
     ResultFileError
         Naming ``source`` and the first offending field.
     """
+    unreadable = unreadable_version(result)
+    if unreadable is not None:
+        raise ResultFileError(f"{source}: {unreadable}")
     for field in fields:
         head, _, tail = field.partition(".")
         if head not in result:

@@ -44,6 +44,7 @@ from planner.dynamics.rollout import Discretization, rollout
 from planner.model.robot import DEFAULT_EE_FRAME, load_robot
 from planner.paths.family import family_from_description
 from planner.paths.segment import PLAN, Segment
+from planner.results.schema import unreadable_version
 
 FORMATS = ("csv", "jtraj")
 #: Sampling rate of ``python -m planner.solve --export`` [Hz].
@@ -258,6 +259,9 @@ def read_result(path) -> dict:
         raise ExportError(f"result file {path} is not valid JSON: {exc}") from None
     if not isinstance(doc, dict):
         raise ExportError(f"result file {path} is not a JSON object")
+    unreadable = unreadable_version(doc)
+    if unreadable is not None:
+        raise ExportError(f"result file {path}: {unreadable}")
     return doc
 
 

@@ -71,3 +71,20 @@ def ordered(document: dict) -> dict:
         raise KeyError(f"result.json field(s) {unknown} are not in "
                        "planner.results.schema.RESULT_FIELDS")
     return {name: document[name] for name in RESULT_FIELDS if name in document}
+
+
+def unreadable_version(document: dict) -> str | None:
+    """Why this ffplanner cannot read ``document``: a MAJOR newer than its own; else None.
+
+    The readers (``planner.export``, ``viz.replay``, ``viz.figures``) refuse such a file with
+    this message; a newer MINOR only adds fields, which they ignore. A document without
+    ``schema_version`` was written before the field existed (1.0 without it).
+    """
+    version = document.get("schema_version", SCHEMA_VERSION)
+    major, dot, minor = str(version).partition(".")
+    if not (isinstance(version, str) and dot and major.isdigit() and minor.isdigit()):
+        return f"schema_version {version!r} is not \"MAJOR.MINOR\""
+    if int(major) > int(SCHEMA_VERSION.split(".")[0]):
+        return (f"schema_version {version} is newer than this ffplanner reads ({SCHEMA_VERSION}):"
+                " upgrade ffplanner")
+    return None
