@@ -2,8 +2,9 @@
 
 Errors (:mod:`.errors`), bounded input and atomic output (:mod:`.io`), rotations and every
 quaternion convention (:mod:`.lie`), ranges (:mod:`.ranges`), numerical differentiation and the
-last-point cache (:mod:`.numdiff`), the shipped-data folders (:mod:`.data`) and the settings of
-the compiled kernels with their twin convention (:mod:`.compiled`).
+last-point cache (:mod:`.numdiff`), the shipped-data folders (:mod:`.data`), the package's
+version (:mod:`.version`) and the settings of the compiled kernels with their twin convention
+(:mod:`.compiled`).
 
 Imports nothing from the rest of ``planner``; everything else may import it.
 """
