@@ -92,6 +92,21 @@ def test_row_builder_reads_fields_a_plan_may_not_have_yet():
     row = row_from_document(doc, point=3, target=(1, 2, 3), seed=9, wall_s=0.1, worker=None)
     assert (row["reached"], row["collision_free"], row["attitude_peak_deg"]) == (False, False, 4.0)
     assert row["ee_miss_m"] == 0.25
+    assert row["ffplanner"] is None  # a document written before the field existed
+    assert row_from_document({**doc, "ffplanner": "9.9"}, point=3, target=(1, 2, 3), seed=9,
+                             wall_s=0.1, worker=None)["ffplanner"] == "9.9"
+
+
+def test_rows_and_manifest_record_the_version():
+    import planner
+    from planner.config.files import load_settings
+    from planner.sweep.rows import COLUMNS, row_table, sweep_manifest, unreachable_row
+
+    row = unreachable_row(point=0, target=(9, 9, 9), seed=1, wall_s=0.0, worker=None, error="x")
+    assert row["ffplanner"] == planner.__version__ and set(row) == set(COLUMNS)
+    assert row_table(row).column("ffplanner").to_pylist() == [planner.__version__]
+    manifest = sweep_manifest(parse_grid(BOX), load_settings(), 1, 0)
+    assert manifest["ffplanner"] == planner.__version__
 
 
 def test_nine_rows_each_reruns_alone_with_planner_solve(swept, tiny_config, tmp_path):
