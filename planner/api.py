@@ -7,7 +7,8 @@
 
 :func:`load_problem` honours every section of the config (``[robot]``, ``[task]``,
 ``[objective]``, ``[search]``, ``[rollout]``, ``[trajectory]``, ``[optimizer]``) and the
-standard arm names;
+standard arm names, and takes any of them as overrides checked as the TOML's
+(``load_problem(objective={"K_q": 0.004})``);
 :func:`solve_problem` runs the configured optimizer unless told otherwise.
 """
 
