@@ -50,6 +50,7 @@ from planner.model.chain import joint_axis
 from planner.model.robot import DEFAULT_EE_FRAME, load_robot
 from planner.paths.family import family_from_description
 from planner.paths.segment import PLAN, Segment
+from planner.results.schema import unreadable_version
 
 FORMATS = ("csv", "jtraj", "rosbag2")
 #: The formats whose output is a folder (``--out DIR``), not a file.
@@ -304,6 +305,9 @@ def read_result(path) -> dict:
         raise ExportError(f"result file {path} is not valid JSON: {exc}") from None
     if not isinstance(doc, dict):
         raise ExportError(f"result file {path} is not a JSON object")
+    unreadable = unreadable_version(doc)
+    if unreadable is not None:
+        raise ExportError(f"result file {path}: {unreadable}")
     return doc
 
 
