@@ -10,7 +10,6 @@ from conftest import PAPER_URDF
 
 from planner.collision.distances import primitive_distances
 from planner.collision.geometry import (
-    DISABLED_PAIRS,
     SATELLITE_JOINT,
     CollisionModelError,
     build_collision_model,
@@ -18,6 +17,7 @@ from planner.collision.geometry import (
     link_name,
 )
 from planner.collision.proxy import build_proxy
+from planner.config.files import shipped_srdf
 from planner.model.mount import mount_arm
 from planner.model.robot import load_robot
 
@@ -33,7 +33,7 @@ def collision(request, tmp_path_factory):
         urdf = PAPER_URDF
     else:
         urdf = mount_arm(request.param, tmp_path_factory.mktemp(request.param))
-    model = build_collision_model(load_robot(urdf))
+    model = build_collision_model(load_robot(urdf, srdf=shipped_srdf(request.param)))
     return request.param, model, build_proxy(model)
 
 
@@ -60,7 +60,7 @@ def test_pairs_skip_same_and_adjacent_bodies_and_cover_the_satellite(collision):
     robot, objects = model.robot, model.geometry.geometryObjects
     parents = robot.model.parents
     chosen = {frozenset(p) for p in model.pairs}
-    off = {frozenset(names) for names in DISABLED_PAIRS}
+    off = {frozenset(names) for names in robot.disabled_pairs}
     satellite = [g for g, o in enumerate(objects) if o.parentJoint == SATELLITE_JOINT]
     assert any(link_name(objects[g]) in ("base", "satellite") for g in satellite)
     for i, j in itertools.combinations(range(len(objects)), 2):

@@ -20,6 +20,7 @@ import pytest
 
 from planner.cli.solve import main
 from planner.collision.geometry import build_collision_model
+from planner.config.files import load_settings
 from planner.export.formats import resample
 from planner.model.robot import load_robot
 
@@ -47,7 +48,7 @@ def plan(request, tmp_path_factory):
     out = folder / "out"
     assert main([*args, "--workers", "2", "--out", str(out), "--quiet"]) == 0
     doc = json.loads((out / "result.json").read_text())
-    robot = load_robot(doc["robot"])
+    robot = load_robot(doc["robot"], srdf=load_settings(robot=doc["robot"]).srdf)
     dense = resample(doc, (SAMPLES - 1) / doc["duration"], robot)
     assert dense.t.size >= SAMPLES
     return request.param, doc, robot, dense, build_collision_model(robot)

@@ -19,6 +19,8 @@ import numpy as np
 import scipy.spatial
 
 from planner.collision.geometry import SATELLITE_JOINT, build_collision_model, link_name
+from planner.config.files import load_settings
+from planner.core.errors import PlannerError
 from planner.model.robot import load_robot
 
 from .result import trajectory_array
@@ -86,9 +88,21 @@ def closest_approach(collision, result: dict) -> ClosestApproach:
     return ClosestApproach(t=float(t[k] - t[0]), distance=distance, pair=pair, points=points)
 
 
+def plan_srdf(urdf_path):
+    """The SRDF a URDF is planned with by its path (its companion config's, a standard arm's).
+
+    A composed arm's URDF in a plan's folder has its companion config beside it, which names
+    the shipped SRDF; None when nothing names one (or the config cannot be read).
+    """
+    try:
+        return load_settings(robot=str(urdf_path)).srdf
+    except PlannerError:
+        return None
+
+
 def add_collision(vis, result: dict, urdf_path) -> ClosestApproach:
     """Draw the collision objects at the plan's closest approach; return that approach."""
-    collision = build_collision_model(load_robot(urdf_path))
+    collision = build_collision_model(load_robot(urdf_path, srdf=plan_srdf(urdf_path)))
     approach = closest_approach(collision, result)
     t = trajectory_array(result, "t")
     k = int(np.argmin(np.abs(t - t[0] - approach.t)))

@@ -13,10 +13,14 @@ it, e.g. an arm's base link). Pairs of geometry objects are checked unless
 - both are on the same body (rigidly fixed to each other), or
 - their bodies are adjacent, i.e. one joint connects them (the SRDF "Adjacent" rule): links
   that touch at their common joint by construction, such as the first arm link on its mount;
-- they are in :data:`DISABLED_PAIRS` (an SRDF-style list with a reason for each entry).
+- the robot's SRDF disables them (``[robot] srdf``: its ``<disable_collisions>`` entries,
+  removed by Pinocchio's SRDF reader ``pin.removeCollisionPairs``; the standard arms' shipped
+  files are ``robots/<arm>.srdf``), or a caller's ``disabled`` list names them.
 
 So every arm link is checked against the satellite except the first one, mounted on it, and every
-pair of arm links is checked except neighbours. ``docs/collision.md`` has the lists per robot.
+pair of arm links is checked except neighbours and what the SRDF disables. The capsule proxy
+(:mod:`planner.collision.proxy`) covers exactly :attr:`CollisionModel.pairs`, so the search and
+the exact check see the same pairs. ``docs/collision.md`` has the lists per robot.
 """
 
 from __future__ import annotations
@@ -29,15 +33,10 @@ import pinocchio as pin
 from planner.core.errors import PlannerError, RobotDescriptionError
 from planner.core.lie import IDENTITY_WXYZ
 from planner.model.robot import FreeFlyingRobot, package_dirs
+from planner.model.srdf import read_disabled_pairs
 
 #: Default clearance ``[task] clearance``: pairs closer than this are penalized [m].
 DEFAULT_CLEARANCE = 0.02
-#: Link pairs never checked, with the reason (URDF link names, either order).
-DISABLED_PAIRS: dict = {
-    ("wrist_1_link", "wrist_3_link"): "UR5, Never: the two wrist links sit 13-14 mm apart "
-    "(as hulls) in every one of 20000 random states and never touch; kept, the pair would "
-    "count as a clearance shortfall along every path",
-}
 #: Index of Pinocchio's free-flyer joint: the satellite body.
 SATELLITE_JOINT = 1
 
@@ -111,9 +110,12 @@ def _adjacent(model: pin.Model, a: int, b: int) -> bool:
     return a == b or model.parents[a] == b or model.parents[b] == a
 
 
-def collision_pairs(model: pin.Model, geometry: pin.GeometryModel,
-                    disabled: dict = DISABLED_PAIRS) -> tuple:
-    """Pairs ``(i, j)``, ``i < j``, of geometry objects to check (rule: module docstring)."""
+def collision_pairs(model: pin.Model, geometry: pin.GeometryModel, disabled=()) -> tuple:
+    """Pairs ``(i, j)``, ``i < j``, of geometry objects to check (rule: module docstring).
+
+    The SRDF is applied by :func:`build_collision_model`; ``disabled`` is an iterable of link
+    name pairs (either order) also left out.
+    """
     off = {frozenset(names) for names in disabled}
     objects = geometry.geometryObjects
     pairs = []
@@ -208,16 +210,26 @@ class CollisionModel:
                               distances=distances)
 
 
-def build_collision_model(robot: FreeFlyingRobot, urdf_path=None,
-                          disabled: dict = DISABLED_PAIRS) -> CollisionModel:
-    """Load the collision geometry of ``robot`` (its URDF by default) and choose the pairs."""
+def build_collision_model(robot: FreeFlyingRobot, urdf_path=None, disabled=(),
+                          srdf_path=None) -> CollisionModel:
+    """Load the collision geometry of ``robot`` (its URDF by default) and choose the pairs.
+
+    The pairs of :func:`collision_pairs`, less those the SRDF disables (``srdf_path``, by
+    default the robot's own ``robot.srdf_path``), through Pinocchio's SRDF reader.
+    """
     geometry = load_geometry(robot, urdf_path)
     pairs = collision_pairs(robot.model, geometry, disabled)
-    if not pairs:
-        raise CollisionModelError(f"{robot.urdf_path}: no pair of collision objects to check")
     geometry.removeAllCollisionPairs()
     for i, j in pairs:
         geometry.addCollisionPair(pin.CollisionPair(i, j))
+    srdf = robot.srdf_path if srdf_path is None else srdf_path
+    if srdf is not None:
+        if srdf_path is not None:  # the robot's own was checked when it was loaded
+            read_disabled_pairs(srdf, robot.model)
+        pin.removeCollisionPairs(robot.model, geometry, str(srdf))
+        pairs = tuple((pair.first, pair.second) for pair in geometry.collisionPairs)
+    if not pairs:
+        raise CollisionModelError(f"{robot.urdf_path}: no pair of collision objects to check")
     return CollisionModel(robot=robot, geometry=geometry, pairs=pairs)
 
 

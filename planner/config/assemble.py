@@ -89,12 +89,12 @@ def robot_from_settings(settings: Settings) -> FreeFlyingRobot:
     :meth:`planner.results.pipeline.PlanResult.write` can save it beside the result.
     """
     if settings.robot not in STANDARD_ROBOTS:
-        return load_robot(settings.robot, settings.ee_frame)
+        return load_robot(settings.robot, settings.ee_frame, settings.srdf)
     text = compose_urdf(settings.robot)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / composed_urdf_name(settings.robot)
         path.write_text(text)
-        robot = load_robot(path, settings.ee_frame)
+        robot = load_robot(path, settings.ee_frame, settings.srdf)
     return replace(robot, urdf_text=text)
 
 

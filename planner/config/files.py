@@ -39,6 +39,8 @@ else:  # pragma: no cover
 
 #: Folder of the shipped configs (see :mod:`planner.core.data`).
 CONFIG_DIR = data_dir("configs")
+#: Folder of the shipped robots and their SRDFs.
+ROBOT_DIR = data_dir("robots")
 #: The paper's case study: defaults for every key.
 PAPER_CONFIG = CONFIG_DIR / "paper.toml"
 #: Names accepted for ``[robot] urdf`` / ``--robot`` besides URDF paths
@@ -47,7 +49,7 @@ STANDARD_ROBOTS = tuple(STANDARD_ARMS)
 
 
 SCHEMA = {
-    "robot": {"urdf": _string, "ee_frame": _string},
+    "robot": {"urdf": _string, "ee_frame": _string, "srdf": _string},
     "task": {
         "base_position": _vector(3), "base_quaternion_wxyz": _vector(4),
         "joint_initial": _vector(), "target_position": _vector(3), "target_joints": _vector(),
@@ -182,6 +184,12 @@ def _resolve_robot(value: str, source: Path) -> str:
     return str((source.parent / value).resolve())
 
 
+def shipped_srdf(name: str) -> Path | None:
+    """The SRDF shipped for standard arm ``name`` (``robots/<name>.srdf``), or None."""
+    path = ROBOT_DIR / f"{name}.srdf"
+    return path if path.is_file() else None
+
+
 def companion_config(urdf) -> Path:
     """The config that goes with a URDF: the ``.toml`` file of the same name beside it."""
     return Path(urdf).with_suffix(".toml")
@@ -204,12 +212,16 @@ def companion_config_text(name: str, urdf_name: str) -> str:
     """The companion config of a composed URDF: ``configs/<name>.toml`` pointing at it.
 
     ``[robot] urdf`` names the composed file relative to the config, so the pair can move
-    together; the shipped file's leading comment is replaced by one saying where it came from.
+    together; ``[robot] srdf`` names the shipped SRDF by its absolute path; the shipped file's
+    leading comment is replaced by one saying where it came from.
     """
     text = (CONFIG_DIR / f"{name}.toml").read_text().lstrip()
     while text.startswith("#"):
         text = text.split("\n", 1)[1].lstrip() if "\n" in text else ""
     text = re.sub(r'(?m)^urdf\s*=.*$', f"urdf = {json.dumps(urdf_name)}", text, count=1)
+    srdf = shipped_srdf(name)
+    if srdf is not None:
+        text = re.sub(r'(?m)^srdf\s*=.*$', f"srdf = {json.dumps(str(srdf))}", text, count=1)
     return (f"# Written by `python -m planner.solve --robot {name}`: the config of {urdf_name}.\n"
             f"# `--robot {urdf_name}` uses it when no --config is given.\n\n" + text)
 
@@ -225,6 +237,10 @@ def load_settings(config=None, robot=None) -> Settings:
         (``planner.cli.solve`` writes one beside every composed URDF).
     robot : str, optional
         A URDF path or standard arm name that replaces the config's ``[robot] urdf``.
+
+    ``[robot] srdf`` (a path relative to its config file) goes with the ``urdf`` of the same
+    or an earlier layer: a later layer's (or ``robot``'s) other URDF drops it. A standard arm
+    without one has its shipped :func:`shipped_srdf`.
     """
     layers = [PAPER_CONFIG]
     if config is not None:
@@ -234,7 +250,7 @@ def load_settings(config=None, robot=None) -> Settings:
     elif robot is not None and robot not in STANDARD_ROBOTS and companion_config(robot).is_file():
         layers.append(companion_config(robot))
     merged: dict = {section: {} for section in SCHEMA}
-    robot_value = None
+    robot_value = srdf_value = None
     for path in layers:
         values = validate(read_toml(path), path)
         task = values.get("task", {})
@@ -244,12 +260,25 @@ def load_settings(config=None, robot=None) -> Settings:
             merged["task"].pop("target_joints", None)
         for section, entries in values.items():
             merged[section].update(entries)
-        if "urdf" in values.get("robot", {}):
-            robot_value = _resolve_robot(values["robot"]["urdf"], path)
+        section = values.get("robot", {})
+        if "urdf" in section:
+            urdf = _resolve_robot(section["urdf"], path)
+            if urdf != robot_value:
+                srdf_value = None
+            robot_value = urdf
+        if "srdf" in section:
+            srdf_value = str((path.parent / section["srdf"]).resolve())
     if robot is not None:
-        robot_value = robot if robot in STANDARD_ROBOTS else str(Path(robot).resolve())
+        urdf = robot if robot in STANDARD_ROBOTS else str(Path(robot).resolve())
+        if urdf != robot_value:
+            srdf_value = None
+        robot_value = urdf
+    if srdf_value is None and robot_value in STANDARD_ROBOTS:
+        srdf = shipped_srdf(robot_value)
+        srdf_value = None if srdf is None else str(srdf)
     _check_trajectory(merged["trajectory"], layers[-1])
-    return Settings(robot=robot_value, ee_frame=merged["robot"].get("ee_frame", "end_effector"),
+    return Settings(robot=robot_value, srdf=srdf_value,
+                    ee_frame=merged["robot"].get("ee_frame", "end_effector"),
                     task=_task(merged["task"]), weights=Weights.from_config(merged["objective"]),
                     attitude_tolerance_deg=merged["objective"].get("attitude_tolerance_deg"),
                     minimum_time=merged["task"].get("duration") == MINIMUM_DURATION,

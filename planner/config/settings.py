@@ -92,6 +92,9 @@ class Settings:
     minimum_time : bool
         ``[task] duration = "min"``: ``task`` has the nominal duration the search runs at; the
         plan is then retimed to the least t_f within the limits (planner.solve.mintime).
+    srdf : str or None
+        ``[robot] srdf``, resolved (absolute): the collision pairs its ``<disable_collisions>``
+        lists are not checked; None for none.
     """
 
     robot: str
@@ -105,6 +108,7 @@ class Settings:
     trajectory: TrajectorySettings = TrajectorySettings()
     attitude_tolerance_deg: float | None = None
     minimum_time: bool = False
+    srdf: str | None = None
 
     def record(self) -> dict:
         """The settings as JSON values (lists, numbers, strings), ``sources`` left out."""

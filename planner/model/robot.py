@@ -23,6 +23,7 @@ from planner.core.errors import RobotDescriptionError
 from planner.core.io import read_bytes
 from planner.core.lie import wxyz_to_xyzw
 from planner.core.ranges import MAX_JOINT_LIMIT
+from planner.model.srdf import read_disabled_pairs
 from planner.model.validation import check_physics
 
 #: Name of the end-effector frame every planner robot must have.
@@ -83,6 +84,11 @@ class FreeFlyingRobot:
     velocity_limit : ndarray, shape (n,)
         Joint rate limits from the URDF ``<limit velocity>`` [rad/s] (or [m/s]); what
         ``rate_limit = "urdf"`` uses (:meth:`planner.problem.task.Task.with_robot_limits`).
+    srdf_path : Path or None
+        The SRDF whose ``<disable_collisions>`` pairs the collision check skips
+        (``[robot] srdf``, :mod:`planner.model.srdf`); None for none.
+    disabled_pairs : tuple of (str, str)
+        Those pairs (URDF link names), as read and checked at load time.
     """
 
     model: pin.Model
@@ -95,6 +101,8 @@ class FreeFlyingRobot:
     base_link: str
     urdf_text: str | None = None
     velocity_limit: np.ndarray | None = None
+    srdf_path: Path | None = None
+    disabled_pairs: tuple = ()
 
     @property
     def n_joints(self) -> int:
@@ -222,7 +230,7 @@ def build_failure_reason(console: list, failure: Exception) -> str:
                                        else type(failure).__name__)
 
 
-def load_robot(urdf_path, ee_frame: str = DEFAULT_EE_FRAME) -> FreeFlyingRobot:
+def load_robot(urdf_path, ee_frame: str = DEFAULT_EE_FRAME, srdf=None) -> FreeFlyingRobot:
     """Load a free-floating manipulator whose root link is the base.
 
     Parameters
@@ -232,13 +240,16 @@ def load_robot(urdf_path, ee_frame: str = DEFAULT_EE_FRAME) -> FreeFlyingRobot:
         :func:`package_dirs` (only the replay needs them).
     ee_frame : str
         Name of the end-effector link or frame.
+    srdf : str or Path, optional
+        An SRDF whose ``<disable_collisions>`` pairs the collision check skips (checked now:
+        :func:`planner.model.srdf.read_disabled_pairs`).
 
     Raises
     ------
     RobotDescriptionError
         If the file is missing or malformed, has no movable joint, has a joint without finite
         limits, is physically meaningless (:mod:`planner.model.validation`), or has no frame named
-        ``ee_frame``.
+        ``ee_frame``; or if ``srdf`` is missing, malformed or names a link the URDF lacks.
     """
     path = Path(urdf_path)
     root = _parse_urdf(path)
@@ -269,7 +280,10 @@ def load_robot(urdf_path, ee_frame: str = DEFAULT_EE_FRAME) -> FreeFlyingRobot:
         arr.flags.writeable = False
     base_link = next(f.name for f in model.frames
                      if f.parentJoint == 1 and f.type == pin.FrameType.BODY)
+    srdf_path = None if srdf is None else Path(srdf).resolve()
+    disabled = () if srdf is None else read_disabled_pairs(srdf_path, model)
     return FreeFlyingRobot(model=model, urdf_path=path.resolve(), ee_frame=ee_frame,
                            ee_frame_id=model.getFrameId(ee_frame), joint_names=joint_names,
                            lower=lower, upper=upper, base_link=base_link,
-                           velocity_limit=velocity)
+                           velocity_limit=velocity, srdf_path=srdf_path,
+                           disabled_pairs=disabled)
