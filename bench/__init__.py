@@ -1,5 +1,6 @@
 """Benchmarks: ``python -m bench.rollout``, ``bench.plan``, ``bench.quality``, ``bench.compare``.
 
 Each prints markdown tables (the measured ones are in docs/benchmarks.md). Benchmark-only
-dependencies (PySwarms, pycma) are the ``bench`` extra: ``pip install -e .[bench]``.
+dependencies (PySwarms) are the ``bench`` extra: ``pip install -e .[bench]``; pycma is a
+runtime dependency (the optimizer ``cma``).
 """

@@ -3,8 +3,9 @@
 For each reach mode (``paper``: section 6, Theta_d by IK at the initial base then the
 eqs. (6.8)-(6.9) correction; ``exact``: Theta_d planned with the path, the default) and each of
 ``mspso`` (5 x 40 children, 40 elite, 40 generations), ``sapso`` (40 particles, 100
-generations), ``pso`` (40 particles, 245 generations) and pycma's CMA-ES (the multi-swarm's
-budget; needs the ``bench`` extra), over several seeds, through the planner's own path
+generations), ``pso`` (40 particles, 245 generations) and ``cma`` (CMA-ES through pycma, 40 per
+generation, 245 generations: :mod:`planner.optimizers.cmaes`), every registered optimizer, over
+several seeds, through the planner's own path
 (:func:`planner.solve.plan.optimize`, then :func:`planner.results.outcome.finish`: the numbers
 ``result.json`` reports, at the end of everything the user executes): F, the final and peak base
 attitude, the base position error, the end-effector miss and the wall time. Exact reach is
@@ -18,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 
 import numpy as np
 
@@ -26,61 +26,19 @@ from planner.model.momentum import base_offset
 from planner.optimizers import OPTIMIZERS
 from planner.problem.target_ik import solve_ik_min_base_offset
 from planner.results.outcome import finish
-from planner.solve.parallel import ParallelObjective
-from planner.solve.plan import Plan, optimize
-from planner.solve.refine import refine
+from planner.solve.plan import optimize
 
 from .common import machine, paper_problem, table
 
 #: The paper's reported F for each optimizer (section 6), where it gives one.
 PAPER_F = {"mspso": 4.83, "sapso": 20.82}
-#: Evaluations CMA-ES may use: about the multi-swarm's budget.
-CMA_BUDGET = 9800
-
-
-def plan_cma(problem, seed: int, workers: int, generations: int | None):
-    """Pycma's CMA-ES on the same objective, then (exact reach) the same refine stage.
-
-    Returns the :class:`~planner.solve.plan.Plan` and the point the search ended on.
-    """
-    import cma
-
-    budget = CMA_BUDGET if generations is None else 40 * (generations + 1)
-    rng = np.random.default_rng(seed)
-    start = time.perf_counter()
-    with ParallelObjective(problem, workers) as objective:
-        lower, upper = problem.box_lower, problem.box_upper
-        x0 = rng.uniform(lower, upper)
-        es = cma.CMAEvolutionStrategy(x0, 0.3 * float(np.min(upper - lower)),
-                                      {"bounds": [list(lower), list(upper)],
-                                       "seed": seed + 1, "maxfevals": budget, "verbose": -9})
-        while not es.stop():
-            xs = es.ask()
-            es.tell(xs, list(objective(np.array(xs))))
-    x = found = np.asarray(es.result.xbest, dtype=float)
-    theta, refinement = None, None
-    if problem.exact_reach:
-        ev = problem.evaluate(x[None])
-        with ParallelObjective(problem.ranking_problem.path_values, workers) as values:
-            refinement = refine(problem, x[:problem.shape_dimension], ev.theta_final[0],
-                                float(ev.fitness[0]), values)
-        theta = refinement.theta_final
-        x = np.concatenate([refinement.shape, theta])
-    return Plan(problem=problem, x=x, optimizer="cma", seed=seed, optimization=None,
-                wall_time_s=time.perf_counter() - start, theta_final=theta,
-                refinement=refinement), found
-
-
 def run(problem, name: str, seeds, workers: int, generations: int | None) -> dict:
     """Plan with optimizer ``name`` for each seed; what the outcome of each plan reports."""
     out = {k: [] for k in ("F", "att", "peak", "pos", "miss", "wall", "theta", "swarm_F",
                            "swarm_theta", "start")}
     for seed in seeds:
-        if name == "cma":
-            plan, found = plan_cma(problem, seed, workers, generations)
-        else:
-            plan = optimize(problem, name, seed=seed, workers=workers, generations=generations)
-            found = plan.optimization.x
+        plan = optimize(problem, name, seed=seed, workers=workers, generations=generations)
+        found = plan.optimization.x
         outcome = finish(plan)
         out["F"].append(outcome.fitness)
         out["att"].append(outcome.attitude_deg)
@@ -119,17 +77,11 @@ def main(argv=None) -> int:
     parser.add_argument("--seeds", type=int, default=10, help="seeds per optimizer (10)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (2)")
     parser.add_argument("--quick", action="store_true",
-                        help="1 seed, 2 generations, no CMA-ES: checks that it runs")
+                        help="1 seed, 2 generations: checks that it runs")
     args = parser.parse_args(argv)
     seeds = range(1 if args.quick else args.seeds)
     generations = 2 if args.quick else None
     names = list(OPTIMIZERS)
-    try:
-        import cma  # noqa: F401
-        if not args.quick:
-            names.append("cma")
-    except ImportError:
-        print("(pycma not installed: pip install -e '.[bench]' for the CMA-ES rows)")
     print(f"Machine: {machine()}\n")
     rows, walls, results = [], {}, {}
     med = statistics.median

@@ -735,13 +735,15 @@ def imported_modules(path):
 
 def test_optimizers_import_only_numpy_and_each_other():
     """The optimizers see arrays only: numpy, each other, scipy's L-BFGS-B in the polish and
-    the numerical differentiation of planner.core (itself numpy only)."""
+    the numerical differentiation of planner.core (itself numpy only), pycma in cmaes.py, the
+    entry points and the planner's error base class in the registry."""
     allowed = {"__future__", "dataclasses", "typing", "numpy"}
+    extra = {"polish.py": ("scipy.optimize", "planner.core.numdiff"), "cmaes.py": ("cma",),
+             "registry.py": ("importlib.metadata", "planner.core.errors")}
     for path in pathlib.Path(mspso_module.__file__).parent.glob("*.py"):
         for name in imported_modules(path):
             ok = name.split(".")[0] in allowed or name.startswith("planner.optimizers")
-            ok = ok or (path.name == "polish.py" and name in ("scipy.optimize",
-                                                               "planner.core.numdiff"))
+            ok = ok or name in extra.get(path.name, ())
             assert ok, f"{path.name} imports {name}"
     numdiff = pathlib.Path(mspso_module.__file__).parent.parent / "core" / "numdiff.py"
     assert {name.split(".")[0] for name in imported_modules(numdiff)} <= allowed

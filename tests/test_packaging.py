@@ -42,7 +42,8 @@ def test_the_wheel_holds_the_configs_and_the_robots(installed):
     names = set(zipfile.ZipFile(wheel).namelist())
     shipped = {f"planner/_data/configs/{p.name}" for p in (ROOT / "configs").glob("*.toml")}
     shipped |= {f"planner/_data/robots/{p.name}" for p in (ROOT / "robots").glob("*.urdf")}
-    assert len(shipped) >= 4 and shipped <= names
+    shipped |= {f"planner/_data/robots/{p.name}" for p in (ROOT / "robots").glob("*.srdf")}
+    assert len(shipped) >= 6 and shipped <= names
 
 
 def test_the_installed_planner_runs_from_another_folder(installed, tmp_path):

@@ -89,7 +89,8 @@ def check_optimizer(name, given: str | None = None) -> str:
     try:
         if name in OPTIMIZERS:
             return name
-    except TypeError:  # not hashable: not a name
+        OPTIMIZERS[name]  # a plug-in of that name that failed to load: its PluginError
+    except (TypeError, KeyError):  # not hashable: not a name; or unknown
         pass
     where = "" if given is None else f" ({given})"
     raise TaskError(f"unknown optimizer '{name}'{where}; choose one of {', '.join(OPTIMIZERS)}")

@@ -8,15 +8,24 @@ and the start point once, runs the state machine through the shared generation l
 (:mod:`planner.optimizers.polish`). A new optimizer is one module: its parameters, its
 ``initialise``/``step`` and one :func:`register_optimizer` call; the contract tests
 (tests/test_optimizers.py) then run over it automatically.
+
+Another package adds one without an edit here: an entry point of the group
+:data:`ENTRY_POINT_GROUP` (``ffplanner.optimizers``) whose name is the optimizer's name and
+whose object is either its :class:`OptimizerSpec` or a module that calls
+:func:`register_optimizer` when imported. :data:`OPTIMIZERS` loads them at its first lookup
+(not when :mod:`planner.optimizers` is imported); a plug-in that fails to load, or loads
+without registering its name, is a :class:`PluginError` naming it when that name is asked for.
 """
 
 from __future__ import annotations
 
+import importlib.metadata
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
+from planner.core.errors import PlannerError
 from planner.optimizers.checks import check_params, check_start, validate_problem
 from planner.optimizers.loop import run_generations
 from planner.optimizers.polish import polish_result
@@ -53,8 +62,102 @@ class OptimizerSpec:
                         polish_callback, polish_objective)
 
 
-#: Registered optimizers by name, in registration order.
-OPTIMIZERS: dict[str, OptimizerSpec] = {}
+#: Entry-point group of the optimizer plug-ins of other packages.
+ENTRY_POINT_GROUP = "ffplanner.optimizers"
+
+
+class PluginError(PlannerError):
+    """An optimizer plug-in (entry point of :data:`ENTRY_POINT_GROUP`) cannot be used."""
+
+
+class _Registry(dict):
+    """The optimizers by name; the entry points of :data:`ENTRY_POINT_GROUP` load at first lookup.
+
+    A plain ``dict`` for its users (``OPTIMIZERS[name]``, ``name in OPTIMIZERS``, iteration);
+    every read first loads the plug-ins, once. Looking up a plug-in that failed to load raises
+    its :class:`PluginError`.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.loaded = False
+        self.broken: dict[str, str] = {}
+
+    def load_plugins(self) -> None:
+        """Load the entry points of :data:`ENTRY_POINT_GROUP` (once; again after ``reset``)."""
+        if self.loaded:
+            return
+        self.loaded = True
+        for entry in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+            self.broken.pop(entry.name, None)
+            problem = _load_plugin(entry)
+            if problem is not None:
+                self.broken[entry.name] = problem
+
+    def reset(self) -> None:
+        """Forget which plug-ins were loaded (the next lookup loads the entry points again)."""
+        self.loaded = False
+        self.broken.clear()
+
+    def __getitem__(self, name):
+        self.load_plugins()
+        if name in self.broken and not dict.__contains__(self, name):
+            raise PluginError(self.broken[name])
+        return super().__getitem__(name)
+
+    def __contains__(self, name):
+        self.load_plugins()
+        return super().__contains__(name)
+
+    def __iter__(self):
+        self.load_plugins()
+        return super().__iter__()
+
+    def __len__(self):
+        self.load_plugins()
+        return super().__len__()
+
+    def get(self, name, default=None):
+        """``self[name]`` if registered, else ``default``."""
+        self.load_plugins()
+        return super().get(name, default)
+
+    def keys(self):
+        """The names."""
+        self.load_plugins()
+        return super().keys()
+
+    def values(self):
+        """The specs."""
+        self.load_plugins()
+        return super().values()
+
+    def items(self):
+        """``(name, spec)`` pairs."""
+        self.load_plugins()
+        return super().items()
+
+
+def _load_plugin(entry) -> str | None:
+    """Import one entry point and register what it names; None, or why it cannot be used."""
+    where = f"optimizer plug-in '{entry.name}' ({entry.value}, entry point group " \
+            f"{ENTRY_POINT_GROUP})"
+    try:
+        loaded = entry.load()
+    except Exception as exc:  # any failure of a third party's import is reported, not raised
+        return f"{where} cannot be loaded: {type(exc).__name__}: {exc}"
+    if isinstance(loaded, OptimizerSpec):
+        if loaded.name != entry.name:
+            return f"{where} names the optimizer '{loaded.name}', not '{entry.name}'"
+        dict.__setitem__(OPTIMIZERS, entry.name, loaded)
+    elif not dict.__contains__(OPTIMIZERS, entry.name):
+        return (f"{where} registered no optimizer '{entry.name}' (its module must call "
+                "planner.optimizers.register_optimizer, or the entry point name an OptimizerSpec)")
+    return None
+
+
+#: Registered optimizers by name, in registration order (plug-ins after the built-in ones).
+OPTIMIZERS: dict[str, OptimizerSpec] = _Registry()
 
 
 def register_optimizer(name: str, params: type, search: Callable,
@@ -70,7 +173,10 @@ def register_optimizer(name: str, params: type, search: Callable,
 
 
 def optimizer_spec(name: str) -> OptimizerSpec:
-    """The registered optimizer ``name``; a ``ValueError`` naming the choices otherwise."""
+    """The registered optimizer ``name``; a ``ValueError`` naming the choices otherwise.
+
+    A plug-in of that name that cannot be loaded raises its :class:`PluginError`.
+    """
     try:
         return OPTIMIZERS[name]
     except (KeyError, TypeError):
