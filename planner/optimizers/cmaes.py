@@ -105,20 +105,21 @@ class CMAESSearch:
         return self.rng.standard_normal(shape)
 
     def initialise(self) -> Snapshot:
-        """Start the strategy at ``x0`` (or a uniform draw in the box); one generation."""
+        """Start the strategy at a uniform draw in the box; one generation.
+
+        A start point ``x0`` replaces the first point of that generation (it is evaluated and
+        told to pycma; the draws are those of a run without it, like the swarms' ``x0``).
+        """
         cma = _pycma()
-        d = self.lower.size
-        start = (self.rng.random(d) if self.x0 is None
-                 else (self.x0 - self.lower) / self.width)
+        start = self.rng.random(self.lower.size)
         options = {"bounds": [0.0, 1.0], "popsize": self.p.population, "randn": self._randn,
                    "seed": np.nan, "verbose": -9, "verb_log": 0, "verb_disp": 0,
                    "maxiter": np.inf, "maxfevals": np.inf, "tolfun": 0.0, "tolfunhist": 0.0}
-        self.es = cma.CMAEvolutionStrategy(np.clip(start, 0.0, 1.0), self.p.sigma0, options)
+        self.es = cma.CMAEvolutionStrategy(start, self.p.sigma0, options)
         self.best_x, self.best_f = self.lower + start * self.width, np.inf
         self.spread = 1.0
-        if self.x0 is not None:  # evaluated with the first generation, like the swarms' x0
-            return self._generation(extra=self.x0[None])
-        return self._generation()
+        first = None if self.x0 is None else (self.x0 - self.lower) / self.width
+        return self._generation(first)
 
     def step(self) -> Snapshot:
         """One generation: ask, evaluate, tell ranks; nothing once pycma has stopped."""
@@ -127,18 +128,21 @@ class CMAESSearch:
             return self._snapshot()
         return self._generation()
 
-    def _generation(self, extra=None) -> Snapshot:
+    def _generation(self, first=None) -> Snapshot:
         asked = np.array(self.es.ask(), dtype=float)
+        if first is not None:
+            asked[0] = first
         x = self.lower + np.clip(asked, 0.0, 1.0) * self.width
-        rows = x if extra is None else np.vstack([x, extra])
-        f = evaluate(self.objective, rows)
-        self.evaluations += len(rows)
-        ranks = np.empty(len(asked))
-        ranks[np.argsort(f[:len(asked)], kind="stable")] = np.arange(len(asked))
+        if first is not None:
+            x[0] = self.x0  # exactly, not through the normalization
+        f = evaluate(self.objective, x)
+        self.evaluations += len(x)
+        ranks = np.empty(len(x))
+        ranks[np.argsort(f, kind="stable")] = np.arange(len(x))
         self.es.tell(list(asked), list(ranks))
         k = int(np.argmin(f))
         if f[k] < self.best_f:
-            self.best_x, self.best_f = rows[k].copy(), float(f[k])
+            self.best_x, self.best_f = x[k].copy(), float(f[k])
         self.spread = swarm_spread(x, self.lower, self.lower + self.width)
         return self._snapshot()
 
