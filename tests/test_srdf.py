@@ -12,8 +12,15 @@ from planner.cli.solve import main
 from planner.collision.clearance import build_clearance_term
 from planner.collision.geometry import build_collision_model, collision_pairs, load_geometry
 from planner.config.assemble import robot_from_settings
-from planner.config.files import CONFIG_DIR, companion_config_text, load_settings, shipped_srdf
+from planner.config.files import (
+    CONFIG_DIR,
+    companion_config_text,
+    composed_companion,
+    load_settings,
+    shipped_srdf,
+)
 from planner.core.errors import RobotDescriptionError
+from planner.model.mount import mount_arm
 from planner.model.robot import load_robot
 from planner.model.srdf import read_disabled_pairs
 
@@ -77,6 +84,7 @@ def test_a_config_srdf_is_relative_to_the_config_and_follows_its_urdf(tmp_path):
     assert f'srdf = "{shipped_srdf("ur5")}"' in text
 
 
+@pytest.mark.slow  # a plan (of given coefficients)
 def test_a_plan_reports_only_checked_pairs(tmp_path):
     robot = load_robot(PAPER_URDF)
     every = names(build_collision_model(robot))
@@ -117,3 +125,13 @@ def test_bad_srdf_is_one_error_line(case, tmp_path, capfd):
     word = {"missing": "not found", "malformed": "not valid XML",
             "unknown-link": "forearm_link"}[case]
     assert_bad_input(capfd, ["--config", str(config)], tmp_path / "out", "SRDF", word)
+
+
+def test_the_replay_finds_a_composed_arms_srdf_through_its_companion(tmp_path):
+    from viz.collision import plan_srdf
+    urdf = mount_arm("ur5", tmp_path)
+    assert plan_srdf(urdf) is None  # no companion config: nothing names an SRDF
+    name, text = composed_companion(urdf.name)
+    (tmp_path / name).write_text(text)
+    assert plan_srdf(urdf) == str(shipped_srdf("ur5"))
+    assert plan_srdf(PAPER_URDF) is None
