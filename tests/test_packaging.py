@@ -43,7 +43,8 @@ def test_the_wheel_holds_the_configs_and_the_robots(installed):
     names = set(zipfile.ZipFile(wheel).namelist())
     shipped = {f"planner/_data/configs/{p.name}" for p in (ROOT / "configs").glob("*.toml")}
     shipped |= {f"planner/_data/robots/{p.name}" for p in (ROOT / "robots").glob("*.urdf")}
-    assert len(shipped) >= 4 and shipped <= names
+    shipped |= {f"planner/_data/robots/{p.name}" for p in (ROOT / "robots").glob("*.srdf")}
+    assert len(shipped) >= 6 and shipped <= names
     assert {"planner/py.typed", "planner/results/result.schema.json", "ffplanner_cli.py"} <= names
     entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
     text = zipfile.ZipFile(wheel).read(entry_points).decode()

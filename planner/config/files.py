@@ -39,6 +39,8 @@ else:  # pragma: no cover
 
 #: Folder of the shipped configs (see :mod:`planner.core.data`).
 CONFIG_DIR = data_dir("configs")
+#: Folder of the shipped robots and their SRDFs.
+ROBOT_DIR = data_dir("robots")
 #: The paper's case study: defaults for every key.
 PAPER_CONFIG = CONFIG_DIR / "paper.toml"
 #: Names accepted for ``[robot] urdf`` / ``--robot`` besides URDF paths
@@ -47,7 +49,7 @@ STANDARD_ROBOTS = tuple(STANDARD_ARMS)
 
 
 SCHEMA = {
-    "robot": {"urdf": _string, "ee_frame": _string},
+    "robot": {"urdf": _string, "ee_frame": _string, "srdf": _string},
     "task": {
         "base_position": _vector(3), "base_quaternion_wxyz": _vector(4),
         "joint_initial": _vector(), "target_position": _vector(3), "target_joints": _vector(),
@@ -187,6 +189,12 @@ def _resolve_robot(value: str, folder: Path) -> str:
     return str((folder / value).resolve())
 
 
+def shipped_srdf(name: str) -> Path | None:
+    """The SRDF shipped for standard arm ``name`` (``robots/<name>.srdf``), or None."""
+    path = ROBOT_DIR / f"{name}.srdf"
+    return path if path.is_file() else None
+
+
 def companion_config(urdf) -> Path:
     """The config that goes with a URDF: the ``.toml`` file of the same name beside it."""
     return Path(urdf).with_suffix(".toml")
@@ -209,12 +217,16 @@ def companion_config_text(name: str, urdf_name: str) -> str:
     """The companion config of a composed URDF: ``configs/<name>.toml`` pointing at it.
 
     ``[robot] urdf`` names the composed file relative to the config, so the pair can move
-    together; the shipped file's leading comment is replaced by one saying where it came from.
+    together; ``[robot] srdf`` names the shipped SRDF by its absolute path; the shipped file's
+    leading comment is replaced by one saying where it came from.
     """
     text = (CONFIG_DIR / f"{name}.toml").read_text().lstrip()
     while text.startswith("#"):
         text = text.split("\n", 1)[1].lstrip() if "\n" in text else ""
     text = re.sub(r'(?m)^urdf\s*=.*$', f"urdf = {json.dumps(urdf_name)}", text, count=1)
+    srdf = shipped_srdf(name)
+    if srdf is not None:
+        text = re.sub(r'(?m)^srdf\s*=.*$', f"srdf = {json.dumps(str(srdf))}", text, count=1)
     return (f"# Written by `python -m planner.solve --robot {name}`: the config of {urdf_name}.\n"
             f"# `--robot {urdf_name}` uses it when no --config is given.\n\n" + text)
 
@@ -236,6 +248,10 @@ def load_settings(config=None, robot=None, overrides: dict | None = None,
         checks (a wrong section or key is a :class:`ConfigError` naming it, from ``source``); a
         relative ``[robot] urdf`` is relative to the working folder. Not a config file: not in
         ``Settings.sources``.
+
+    ``[robot] srdf`` (a path relative to its config file) goes with the ``urdf`` of the same
+    or an earlier layer: a later layer's (or ``robot``'s) other URDF drops it. A standard arm
+    without one has its shipped :func:`shipped_srdf`.
     """
     layers = [PAPER_CONFIG]
     if config is not None:
@@ -245,8 +261,8 @@ def load_settings(config=None, robot=None, overrides: dict | None = None,
     elif robot is not None and robot not in STANDARD_ROBOTS and companion_config(robot).is_file():
         layers.append(companion_config(robot))
     merged: dict = {section: {} for section in SCHEMA}
-    robot_value = None
-    # (values, where they come from, the folder a relative [robot] urdf is in)
+    robot_value = srdf_value = None
+    # (values, where they come from, the folder a relative [robot] urdf or srdf is in)
     tables = [(read_toml(path), path, path.parent) for path in layers]
     if overrides:
         tables.append((overrides, source, Path.cwd()))
@@ -259,12 +275,25 @@ def load_settings(config=None, robot=None, overrides: dict | None = None,
             merged["task"].pop("target_joints", None)
         for section, entries in values.items():
             merged[section].update(entries)
-        if "urdf" in values.get("robot", {}):
-            robot_value = _resolve_robot(values["robot"]["urdf"], folder)
+        section = values.get("robot", {})
+        if "urdf" in section:
+            urdf = _resolve_robot(section["urdf"], folder)
+            if urdf != robot_value:
+                srdf_value = None
+            robot_value = urdf
+        if "srdf" in section:
+            srdf_value = str((folder / section["srdf"]).resolve())
     if robot is not None:
-        robot_value = robot if robot in STANDARD_ROBOTS else str(Path(robot).resolve())
+        urdf = robot if robot in STANDARD_ROBOTS else str(Path(robot).resolve())
+        if urdf != robot_value:
+            srdf_value = None
+        robot_value = urdf
+    if srdf_value is None and robot_value in STANDARD_ROBOTS:
+        srdf = shipped_srdf(robot_value)
+        srdf_value = None if srdf is None else str(srdf)
     _check_trajectory(merged["trajectory"], tables[-1][1])
-    return Settings(robot=robot_value, ee_frame=merged["robot"].get("ee_frame", "end_effector"),
+    return Settings(robot=robot_value, srdf=srdf_value,
+                    ee_frame=merged["robot"].get("ee_frame", "end_effector"),
                     task=_task(merged["task"]), weights=Weights.from_config(merged["objective"]),
                     attitude_tolerance_deg=merged["objective"].get("attitude_tolerance_deg"),
                     minimum_time=merged["task"].get("duration") == MINIMUM_DURATION,
