@@ -30,7 +30,7 @@ from planner.dynamics.rollout import Discretization
 from planner.model.arms import STANDARD_ARMS
 from planner.model.mount import composed_arm
 from planner.problem.objective import Weights
-from planner.problem.task import DEFAULT_DURATION, Task
+from planner.problem.task import DEFAULT_DURATION, MINIMUM_TIME, TIME_OPTIMAL, Task
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -51,8 +51,8 @@ SCHEMA = {
     "task": {
         "base_position": _vector(3), "base_quaternion_wxyz": _vector(4),
         "joint_initial": _vector(), "target_position": _vector(3), "target_joints": _vector(),
-        "duration": lambda k, v: v if v == MINIMUM_DURATION else _ranged(DURATION_RANGE,
-                                                                         " s")(k, v),
+        "duration": lambda k, v: v if isinstance(v, str) and v in MINIMUM_TIME
+        else _ranged(DURATION_RANGE, " s")(k, v),
         "rate_limit": _limit(urdf=True),
         "acceleration_limit": _limit(urdf=False), "clearance": _nonnegative,
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
@@ -70,8 +70,9 @@ SCHEMA = {
 }
 
 
-#: ``[task] duration`` meaning "the least t_f within the limits" (planner.solve.mintime).
-MINIMUM_DURATION = "min"
+#: ``[task] duration`` meaning "the least t_f within the limits" (planner.solve.mintime); the
+#: values are :data:`planner.problem.task.MINIMUM_TIME`.
+MINIMUM_DURATION = TIME_OPTIMAL
 
 
 def _objective_keys() -> dict:
@@ -252,7 +253,7 @@ def load_settings(config=None, robot=None) -> Settings:
     return Settings(robot=robot_value, ee_frame=merged["robot"].get("ee_frame", "end_effector"),
                     task=_task(merged["task"]), weights=Weights.from_config(merged["objective"]),
                     attitude_tolerance_deg=merged["objective"].get("attitude_tolerance_deg"),
-                    minimum_time=merged["task"].get("duration") == MINIMUM_DURATION,
+                    minimum_time=_minimum_time(merged["task"]),
                     search_bound=merged["search"]["bound"],
                     rollout=_discretization(merged["rollout"]),
                     optimizer=SolverSettings(**merged["optimizer"]),
@@ -260,8 +261,14 @@ def load_settings(config=None, robot=None) -> Settings:
                     trajectory=_trajectory(merged["trajectory"]))
 
 
+def _minimum_time(values: dict) -> str | None:
+    """``[task] duration`` as a minimum-time mode (None: a number of seconds)."""
+    duration = values.get("duration")
+    return duration if isinstance(duration, str) else None
+
+
 def _task(values: dict) -> Task:
-    if values.get("duration") == MINIMUM_DURATION:  # searched at the nominal duration
+    if _minimum_time(values) is not None:  # searched at the nominal duration
         values = {**values, "duration": DEFAULT_DURATION}
     try:
         return Task(**values)

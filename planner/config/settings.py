@@ -89,9 +89,11 @@ class Settings:
     attitude_tolerance_deg : float or None
         ``[objective] attitude_tolerance_deg``: the final attitude as a constraint
         (planner.solve.attitude) [deg].
-    minimum_time : bool
-        ``[task] duration = "min"``: ``task`` has the nominal duration the search runs at; the
-        plan is then retimed to the least t_f within the limits (planner.solve.mintime).
+    minimum_time : str or None
+        ``[task] duration = "min"`` or ``"min-uniform"``
+        (:data:`planner.problem.task.MINIMUM_TIME`): ``task`` has the nominal duration the
+        search runs at; the plan is then retimed to the least t_f within the limits
+        (planner.solve.mintime). None: the task's duration.
     """
 
     robot: str
@@ -104,7 +106,7 @@ class Settings:
     sources: tuple
     trajectory: TrajectorySettings = TrajectorySettings()
     attitude_tolerance_deg: float | None = None
-    minimum_time: bool = False
+    minimum_time: str | None = None
 
     def record(self) -> dict:
         """The settings as JSON values (lists, numbers, strings), ``sources`` left out."""

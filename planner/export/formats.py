@@ -43,6 +43,7 @@ from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion
 from planner.dynamics.rollout import Discretization, rollout
 from planner.model.robot import DEFAULT_EE_FRAME, load_robot
 from planner.paths.family import family_from_description
+from planner.paths.retiming import Retiming
 from planner.paths.segment import PLAN, Segment
 
 FORMATS = ("csv", "jtraj")
@@ -100,8 +101,9 @@ def trajectory_from_result(doc: dict) -> list:
     ``joint_lower``, ``joint_upper``
     and, per segment of ``segments`` (when the result has them: the plan, then e.g. the paper's
     end-effector correction), ``joint_initial``, ``joint_final``, ``duration``,
-    ``coefficients_normalized``, ``start_time`` and ``kind``; without ``segments``, from the
-    top-level fields of the same names (one segment from t = 0).
+    ``coefficients_normalized``, ``start_time``, ``kind`` and ``retiming`` (the time law of
+    ``duration = "min"``, :class:`~planner.paths.retiming.Retiming`); without ``segments``,
+    from the top-level fields of the same names (one segment from t = 0).
     """
     segments = doc.get("segments") or [dict(doc, start_time=0.0)]
     try:
@@ -118,11 +120,13 @@ def trajectory_from_result(doc: dict) -> list:
             if x.size != family.dimension or not np.all(np.isfinite(x)):
                 raise ExportError(f"coefficients_normalized must be {family.dimension} finite "
                                   "numbers")
+            law = seg.get("retiming")
             motions.append(Segment(family, x, family.theta_final,
-                                   float(seg.get("start_time", 0.0)), seg.get("kind", PLAN)))
+                                   float(seg.get("start_time", 0.0)), seg.get("kind", PLAN),
+                                   None if law is None else Retiming.from_dict(law)))
     except ExportError:
         raise
-    except (TypeError, ValueError, AttributeError, PlannerError) as exc:
+    except (TypeError, ValueError, AttributeError, KeyError, PlannerError) as exc:
         raise ExportError(f"result file has malformed trajectory fields: {exc}") from None
     return motions
 
@@ -146,13 +150,16 @@ def _segment_poses(robot, segment: Segment, rot0, pos0, local: np.ndarray, rate:
     """Base rotations (T, 3, 3) and positions (T, 3) along one segment at local times [s].
 
     A rollout on ``ceil(duration * rate)`` steps, then SE(3) geodesics between step boundaries.
+    A retimed segment's path is rolled out on its family's own time, and each local time taken
+    to the family time at which the path is there (the base pose depends on the path only).
     """
     family = segment.trajectory
-    steps = max(int(math.ceil(family.duration * rate - 1e-9)), 1)
+    steps = max(int(math.ceil(segment.duration * rate - 1e-9)), 1)
     motion = rollout(robot, family, segment.shape[None], rot0, pos0,
                      Discretization(steps, order), record=True)
     rot, pos = motion.rotation[0], motion.position[0]
     h = family.duration / steps
+    local = segment.family_time(local)  # a retimed segment: where its path is at those times
     out_rot, out_pos = np.empty((local.size, 3, 3)), np.empty((local.size, 3))
     for i, ti in enumerate(local):
         k = min(int(ti / h), steps - 1)
@@ -174,7 +181,7 @@ def resample(doc: dict, rate: float, robot=None) -> Samples:
     """
     rate = float(rate)
     motions = trajectory_from_result(doc)
-    ns = sample_times(motions[-1].start_time + motions[-1].trajectory.duration, rate)
+    ns = sample_times(motions[-1].start_time + motions[-1].duration, rate)
     starts = np.array([round(segment.start_time * 1e9) for segment in motions], dtype=np.int64)
     which = np.searchsorted(starts, ns, side="right") - 1
     if robot is None:
@@ -189,8 +196,7 @@ def resample(doc: dict, rate: float, robot=None) -> Samples:
     for k, segment in enumerate(motions):
         sel = which == k
         local = (ns[sel] - starts[k]) / 1e9
-        theta[sel], rates[sel], acc[sel] = (a[0] for a in segment.trajectory.evaluate(
-            segment.shape, local, derivatives=2))
+        theta[sel], rates[sel], acc[sel] = segment.evaluate(local)
         base_rot[sel], base_pos[sel], rot, pos = _segment_poses(robot, segment, rot, pos,
                                                                 local, rate, order)
     return Samples(joint_names=list(_field(doc, "joint_names")), nanoseconds=ns, t=ns / 1e9,

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.paths.family import TrajectoryFamily
+from planner.paths.retiming import Retiming, path_states
 
 #: :attr:`Segment.kind` of the planned motion.
 PLAN = "plan"
@@ -39,6 +40,10 @@ class Segment:
         When the segment starts [s].
     kind : str
         ``"plan"`` or ``"correction"``.
+    retiming : Retiming or None
+        The time law along the path (``[task] duration = "min"``,
+        :mod:`planner.paths.retiming`): the joint state at time t is the member's path at
+        ``s(t)``; None: the member's own timing, ``s = t / t_f``.
     """
 
     trajectory: TrajectoryFamily
@@ -46,3 +51,36 @@ class Segment:
     theta_final: np.ndarray
     start_time: float
     kind: str = PLAN
+    retiming: Retiming | None = None
+
+    @property
+    def duration(self) -> float:
+        """How long the segment lasts [s] (its retiming's, or its family's)."""
+        return self.trajectory.duration if self.retiming is None else self.retiming.duration
+
+    def evaluate(self, t, derivatives: int = 2) -> tuple:
+        """The first ``derivatives + 1`` of angles, rates, accelerations (T, n) at times ``t``.
+
+        ``t`` is local to the segment [s].
+        """
+        t = np.asarray(t, dtype=float)
+        if self.retiming is None:
+            return tuple(a[0] for a in self.trajectory.evaluate(
+                self.shape, t, derivatives=derivatives, theta_final=self.theta_final[None]))
+        s, sdot, sddot = self.retiming.evaluate(t)
+        return path_states(self.trajectory, self.shape, self.theta_final, s, sdot,
+                           sddot)[:derivatives + 1]
+
+    def family_time(self, t) -> np.ndarray:
+        """The family's own time [s] at which its member is where the segment is at ``t``."""
+        t = np.asarray(t, dtype=float)
+        if self.retiming is None:
+            return t
+        return self.retiming.evaluate(t)[0] * self.trajectory.duration
+
+    def local_time(self, family_t) -> np.ndarray:
+        """Inverse of :meth:`family_time`: the segment's time [s] at a family time [s]."""
+        family_t = np.asarray(family_t, dtype=float)
+        if self.retiming is None:
+            return family_t
+        return self.retiming.time_at(family_t / self.trajectory.duration)

@@ -22,6 +22,7 @@ import numpy as np
 from planner.core.errors import TaskError
 from planner.core.ranges import LIMIT_RANGE, check_range
 from planner.model.robot import FreeFlyingRobot
+from planner.paths.retiming import path_states
 
 #: ``rate_limit`` value meaning "each joint's URDF ``<limit velocity>``".
 URDF_LIMIT = "urdf"
@@ -240,16 +241,36 @@ class LimitCheck:
         return {**out, "samples": self.samples, "within": self.within, "proved": self.proved}
 
 
+def _retimed_peaks(seg, peaks, bounds):
+    """The peaks of a retimed segment on its dense grid (both sides of each grid time).
+
+    A time law has no provable bound: its bound is its dense peak.
+    """
+    t, s, sdot, sddot = seg.retiming.dense()
+    _, rate, acc = path_states(seg.trajectory, seg.shape, seg.theta_final, s, sdot, sddot)
+    cols = np.arange(rate.shape[1])
+    for name, values in (("rate", np.abs(rate)), ("acceleration", np.abs(acc))):
+        j = np.argmax(values, axis=0)
+        peaks[name].append((values[j, cols], t[j] + seg.start_time))
+        bounds[name].append(values[j, cols])
+
+
 def check_limits(segments, rate_limit, acceleration_limit,
                  samples: int = PEAK_SAMPLES) -> LimitCheck:
     """Peaks of the motion ``segments`` (:class:`planner.paths.segment.Segment`) vs. the limits.
 
     Each segment's family is re-evaluated at ``samples`` uniform times and each joint's grid
-    maximum is refined between samples; the bounds are the segments' provable peak bounds.
+    maximum is refined between samples; the bounds are the segments' provable peak bounds. A
+    retimed segment (:attr:`~planner.paths.segment.Segment.retiming`) is checked on its
+    retiming's dense grid (:meth:`~planner.paths.retiming.Retiming.dense`), its bound being
+    that peak.
     """
     peaks = {"rate": [], "acceleration": []}
     bounds = {"rate": [], "acceleration": []}
     for seg in segments:
+        if seg.retiming is not None:
+            _retimed_peaks(seg, peaks, bounds)
+            continue
         traj, x, end = seg.trajectory, np.asarray(seg.shape, float), np.asarray(seg.theta_final)
         t = np.linspace(0.0, traj.duration, samples)
         _, rate, acc = traj.evaluate(x[None], t, derivatives=2, theta_final=end[None])

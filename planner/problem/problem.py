@@ -34,7 +34,7 @@ from planner.problem.objective import (
     combine,
     quaternion_error,
 )
-from planner.problem.task import Task
+from planner.problem.task import Task, minimum_time_mode
 
 #: Default half-width of the search box of each normalized coefficient b_i6, b_i7 [rad].
 DEFAULT_SEARCH_BOUND = 5.0
@@ -89,9 +89,12 @@ class PlanningProblem:
     attitude_tolerance_deg : float or None
         ``[objective] attitude_tolerance_deg``: with exact reach, the swarm's plan is finished
         with the final attitude change as a constraint (:mod:`planner.solve.attitude`) [deg].
-    minimum_time : bool
-        ``[task] duration = "min"``: the search runs at the task's (nominal) duration, the
-        plan is then retimed to the least t_f within the limits (:mod:`planner.solve.mintime`).
+    minimum_time : str or None
+        ``[task] duration = "min"`` or ``"min-uniform"``
+        (:data:`planner.problem.task.MINIMUM_TIME`; ``True`` is read as ``"min"``): the search
+        runs at the task's (nominal) duration, the plan is then retimed to the least t_f within
+        the limits, time-optimally along its path or by one uniform scale
+        (:mod:`planner.solve.mintime`). None: the task's duration.
     """
 
     robot: FreeFlyingRobot
@@ -104,9 +107,10 @@ class PlanningProblem:
     reach_tolerance: float = REACH_TOLERANCE
     ranking_steps: int | None = RANKING_STEPS
     attitude_tolerance_deg: float | None = None
-    minimum_time: bool = False
+    minimum_time: str | None = None
 
     def __post_init__(self):
+        object.__setattr__(self, "minimum_time", minimum_time_mode(self.minimum_time))
         if not (np.isfinite(self.search_bound) and self.search_bound > 0):
             raise TaskError(f"search_bound must be > 0, got {self.search_bound}")
         tol = self.attitude_tolerance_deg

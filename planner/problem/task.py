@@ -31,6 +31,29 @@ from planner.problem.limits import checked_limit, joint_limits, positive_number
 
 #: Default motion duration t_f [s]; see docs/paper-notes.md ("Section 4 and 6", duration t_f).
 DEFAULT_DURATION = 8.0
+#: ``[task] duration`` asking for the time-optimal law along the planned path (TOPP-RA).
+TIME_OPTIMAL = "min"
+#: ``[task] duration`` asking for the least uniform scale of the planned path.
+UNIFORM_MINIMUM = "min-uniform"
+#: The ``[task] duration`` values asking for the least t_f; the search then runs at
+#: :data:`DEFAULT_DURATION` and the plan is retimed after it (planner.solve.mintime).
+MINIMUM_TIME = (TIME_OPTIMAL, UNIFORM_MINIMUM)
+
+
+def minimum_time_mode(value) -> str | None:
+    """A ``minimum_time`` setting as one of :data:`MINIMUM_TIME`, or None (the task's t_f).
+
+    ``True`` is :data:`TIME_OPTIMAL` and ``False`` None (the setting was a bool before the
+    uniform scale became ``"min-uniform"``).
+    """
+    if value is None or value is False:
+        return None
+    if value is True:
+        return TIME_OPTIMAL
+    if isinstance(value, str) and value in MINIMUM_TIME:
+        return value
+    raise TaskError(f"minimum_time must be one of {', '.join(map(repr, MINIMUM_TIME))} or None, "
+                    f"got {value!r}")
 #: Joint-rate and acceleration bounds of the paper eq. (6.1) [rad/s], [rad/s^2].
 PAPER_RATE_LIMIT = np.deg2rad(60.0)
 PAPER_ACCELERATION_LIMIT = np.deg2rad(60.0)

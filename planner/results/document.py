@@ -16,6 +16,7 @@ from planner.model.momentum import base_offset
 from planner.problem.objective import TERMS
 from planner.results.outcome import REACHED_TOLERANCE, TRAJECTORY_INTERVALS, Outcome, finish
 from planner.results.schema import ordered
+from planner.solve.mintime import minimum_duration
 from planner.solve.plan import Plan
 
 #: Fields that change from run to run of the same seed (everything else is reproducible).
@@ -109,12 +110,30 @@ def _executed(out, ee_end) -> dict:
         "correction": out.correction,
         "collision": None if out.collision is None else out.collision.as_dict(),
         "collision_free": out.collision_free,
-        "segments": [{"kind": s.kind, "start_time": s.start_time,
-                      "duration": s.trajectory.duration,
-                      "joint_initial": _list(s.trajectory.theta_initial),
-                      "joint_final": _list(s.theta_final),
-                      "coefficients_normalized": _list(s.shape)} for s in out.segments],
+        "segments": [_segment(s) for s in out.segments],
     }
+
+
+def _segment(seg) -> dict:
+    """One entry of ``segments``; ``retiming`` only when the segment runs on a time law."""
+    entry = {"kind": seg.kind, "start_time": seg.start_time, "duration": seg.duration,
+             "joint_initial": _list(seg.trajectory.theta_initial),
+             "joint_final": _list(seg.theta_final),
+             "coefficients_normalized": _list(seg.shape)}
+    if seg.retiming is not None:
+        entry["retiming"] = seg.retiming.as_dict()
+    return entry
+
+
+def _retiming(plan: Plan, out) -> dict | None:
+    """The ``retiming`` field: what the time-optimal law gained (None without one)."""
+    if plan.retiming is None:
+        return None
+    problem, seg = plan.problem, out.segments[0]
+    uniform = minimum_duration(problem.trajectory, seg.shape, problem.task.rate_limit,
+                               problem.task.acceleration_limit, seg.theta_final)
+    return {"method": "toppra", "duration": seg.duration, "uniform_duration": uniform,
+            "nominal_duration": problem.task.duration, "intervals": plan.retiming.intervals}
 
 
 def result_document(plan: Plan, outcome: Outcome | None = None, *, workers: int | None = None,
@@ -146,7 +165,7 @@ def result_document(plan: Plan, outcome: Outcome | None = None, *, workers: int 
         "ee_frame": robot.ee_frame,
         "optimizer": plan.optimizer,
         "seed": plan.seed,
-        "duration": task.duration,
+        "duration": out.segments[0].duration,
         "reach": task.reach if task.target_position is not None else "joints",
         "reached": out.reached,
         "joint_names": list(robot.joint_names),
@@ -182,7 +201,8 @@ def result_document(plan: Plan, outcome: Outcome | None = None, *, workers: int 
         "clearance": task.clearance,
         "search_bound": problem.search_bound,
         "attitude_tolerance_deg": problem.attitude_tolerance_deg,
-        "minimum_time": problem.minimum_time,
+        "minimum_time": problem.minimum_time is not None,
+        "retiming": _retiming(plan, out),
         "rollout": {"steps": problem.discretization.steps,
                     "order": problem.discretization.order,
                     "nodes": problem.discretization.nodes},

@@ -23,6 +23,7 @@ from planner.paths.segment import CORRECTION, PLAN, Segment
 from planner.problem.limits import check_limits
 from planner.problem.objective import attitude_degrees, combine, quaternion_error
 from planner.solve.correction import correct_end_effector
+from planner.solve.mintime import time_optimal
 
 #: Intervals per segment of the sampled trajectory in result.json.
 TRAJECTORY_INTERVALS = 200
@@ -113,6 +114,9 @@ class Outcome:
 def plan_segments(plan, ev=None) -> tuple:
     """The segments the user executes, and the correction record (paper reach) or None.
 
+    With a time law (:attr:`Plan.retiming`, ``duration = "min"``) the planned segment runs on
+    it, and the correction on its own time-optimal law.
+
     ``ev`` is :meth:`Plan.evaluation` if the caller has it already.
     """
     problem = plan.problem
@@ -120,7 +124,7 @@ def plan_segments(plan, ev=None) -> tuple:
     shape = plan.x[:problem.shape_dimension]
     ev = plan.evaluation() if ev is None else ev
     theta_d = np.array(ev.theta_final[0])
-    first = Segment(problem.trajectory, shape, theta_d, 0.0, PLAN)
+    first = Segment(problem.trajectory, shape, theta_d, 0.0, PLAN, plan.retiming)
     if problem.exact_reach:
         return (first,), None
     try:
@@ -130,7 +134,9 @@ def plan_segments(plan, ev=None) -> tuple:
         # a plan that throws the base far away (e.g. absurd --coefficients): no correction
         return (first,), {"failed": str(exc)}
     move = problem.trajectory.with_endpoints(theta_d, corr.joints)
-    second = Segment(move, move.neutral_shape(), corr.joints, task.duration, CORRECTION)
+    law = None if plan.retiming is None else time_optimal(
+        move, move.neutral_shape(), task.rate_limit, task.acceleration_limit, corr.joints)
+    second = Segment(move, move.neutral_shape(), corr.joints, first.duration, CORRECTION, law)
     return (first, second), {"joints": corr.joints.tolist(), "iterations": corr.iterations}
 
 
@@ -144,7 +150,12 @@ def _target(problem, theta_d) -> np.ndarray:
 
 
 def sample_segments(problem, segments, intervals: int = TRAJECTORY_INTERVALS) -> dict:
-    """Joint and base states at ``intervals + 1`` uniform times per segment, end to end."""
+    """Joint and base states at ``intervals + 1`` times per segment, end to end.
+
+    The times are uniform, or for a retimed segment (:attr:`Segment.retiming`) those at which
+    the path parameter is uniform: the base pose depends on the path only, so it is the path's
+    own rollout, at the times the retimed motion passes there.
+    """
     robot, task = problem.robot, problem.task
     rot, pos = problem.initial_rotation, np.asarray(task.base_position, dtype=float)
     parts = []
@@ -153,9 +164,9 @@ def sample_segments(problem, segments, intervals: int = TRAJECTORY_INTERVALS) ->
         end = seg.theta_final[None]
         motion = rollout(robot, seg.trajectory, seg.shape[None], rot, pos, fine, record=True,
                          theta_final=end)
-        t = motion.times
-        theta, rate, acc = (a[0] for a in seg.trajectory.evaluate(seg.shape, t, derivatives=2,
-                                                                   theta_final=end))
+        # a retimed segment is sampled where the path's rollout has its steps (uniform in s)
+        t = seg.local_time(motion.times)
+        theta, rate, acc = seg.evaluate(t)
         part = {"t": seg.start_time + t, "joints": theta, "joint_rates": rate,
                 "joint_accelerations": acc, "base_position": motion.position[0],
                 "base_quaternion_wxyz": rotation_to_quaternion_wxyz(motion.rotation[0]),
@@ -195,7 +206,7 @@ def check_collisions(problem, segments):
     worst = None
     for seg in segments:
         found = term.check_path(seg.trajectory, seg.shape, theta_final=seg.theta_final)
-        found = dataclasses.replace(found, t=found.t + seg.start_time)
+        found = dataclasses.replace(found, t=float(seg.local_time(found.t)) + seg.start_time)
         if worst is None or found.min_distance < worst.min_distance:
             worst = found
     return worst
@@ -214,19 +225,21 @@ def finish(plan) -> Outcome:
     dpos = pos_f - task.desired_base_position
     miss = float(np.linalg.norm(samples["ee_position"][-1] - target))
     limits = check_limits(segments, task.rate_limit, task.acceleration_limit)
+    terms = {k: float(v[0]) for k, v in ev.terms.items()}
     if len(segments) == 1:
-        terms = {k: float(v[0]) for k, v in ev.terms.items()}
-        # the objective's own final pose (its rollout resolution), so F is the optimizer's F
+        # the objective's own final pose (its rollout resolution), so F is the optimizer's F;
+        # a time law does not move it (the base motion depends on the path only)
         dquat, dpos = ev.quaternion_error[0], ev.position_error[0]
         quat_f = rotation_to_quaternion_wxyz(ev.base_rotation[0])
         pos_f = ev.base_position[0]
     else:
         # the terms the whole motion defines are measured on it; any other (clearance, a
         # plug-in's) is the first motion's, the one the optimizer shaped
-        terms = {k: float(v[0]) for k, v in ev.terms.items()}
         terms["attitude"] = float(np.linalg.norm(dquat[1:]))
         terms["position"] = float(np.linalg.norm(dpos))
-        # the objective's own terms: the excess of the segments' provable peak bounds
+    if len(segments) > 1 or any(seg.retiming is not None for seg in segments):
+        # the objective's own terms: the excess of the segments' provable peak bounds (of a
+        # time law: its dense peaks)
         terms["rate"] = float(np.maximum(limits.rate_bound - limits.rate_limit, 0).sum())
         terms["acceleration"] = float(np.maximum(
             limits.acceleration_bound - limits.acceleration_limit, 0).sum())

@@ -24,7 +24,7 @@ RESULT_FIELDS = (
     # limits and clearance
     "rate_limit", "acceleration_limit", "limits", "clearance", "collision", "collision_free",
     # the search
-    "search_bound", "attitude_tolerance_deg", "minimum_time", "rollout", "evaluations",
+    "search_bound", "attitude_tolerance_deg", "minimum_time", "retiming", "rollout", "evaluations",
     "generations", "status", "wall_time_s", "workers",
     "history", "swarm_names", "polish", "refine", "interrupted",
     # the end effector

@@ -22,7 +22,8 @@ import dataclasses
 
 import numpy as np
 
-from planner.problem.task import DEFAULT_DURATION
+from planner.core.errors import TaskError
+from planner.problem.task import DEFAULT_DURATION, UNIFORM_MINIMUM
 
 #: Duration the search runs at when ``duration = "min"`` [s]
 #: (planner.config.files.MINIMUM_DURATION).
@@ -70,3 +71,108 @@ def at_minimum_time(problem, x, theta_final=None):
     t_min = minimum_duration(problem.trajectory, shape, problem.task.rate_limit,
                              problem.task.acceleration_limit, theta_final)
     return retimed(problem, t_min), t_min
+
+
+#: Grid intervals of the TOPP-RA retiming (uniform in the path parameter s).
+TOPPRA_INTERVALS = 1000
+#: Relative margin TOPP-RA keeps inside every limit: its constraints hold at the grid points,
+#: and between them the peaks rise by O(1 / N^2); what remains over after the margin is taken
+#: out by a uniform slow-down of the law (:func:`time_optimal`).
+TOPPRA_MARGIN = 1e-4
+
+
+class _Path:
+    """The path of ``shape`` as a TOPP-RA geometric path on s in [0, 1] (duck-typed)."""
+
+    def __init__(self, family, shape, theta_final):
+        self.unit = family.with_endpoints(family.theta_initial, family.theta_final, 1.0)
+        self.shape = np.reshape(shape, (1, -1))
+        self.end = None if theta_final is None else np.reshape(theta_final, (1, -1))
+
+    @property
+    def dof(self) -> int:
+        return self.unit.n_joints
+
+    @property
+    def path_interval(self):
+        return np.array([0.0, 1.0])
+
+    def __call__(self, s, order: int = 0):
+        scalar = np.ndim(s) == 0
+        out = self.unit.evaluate(self.shape, np.atleast_1d(np.asarray(s, float)),
+                                 derivatives=order, theta_final=self.end)[order][0]
+        return out[0] if scalar else out
+
+
+def dense_peak_ratio(family, shape, theta_final, retiming, rate_limit, acceleration_limit):
+    """Largest |rate| / limit and |acceleration| / limit of the retimed path on the dense grid."""
+    from planner.paths.retiming import path_states
+
+    _, s, sd, sdd = retiming.dense()
+    _, rate, acc = path_states(family, shape, theta_final, s, sd, sdd)
+    return (float(np.max(np.abs(rate) / np.asarray(rate_limit, float))),
+            float(np.max(np.abs(acc) / np.asarray(acceleration_limit, float))))
+
+
+def time_optimal(family, shape, rate_limit, acceleration_limit, theta_final=None,
+                 intervals: int = TOPPRA_INTERVALS):
+    """The time-optimal law (:class:`~planner.paths.retiming.Retiming`) of the path ``shape``.
+
+    TOPP-RA (Pham and Pham 2018, PyPI ``toppra``) on ``intervals`` uniform intervals of s,
+    with the per-joint rate and acceleration limits times ``1 - TOPPRA_MARGIN`` (acceleration
+    constraints by interpolation), rest to rest. The law is then checked on the dense grid of
+    :meth:`~planner.paths.retiming.Retiming.dense`; if a peak between grid points is over its
+    limit it is slowed down uniformly (every time times
+    ``max(rate ratio, sqrt(acceleration ratio))``), so that none is.
+    """
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+
+    from planner.paths.retiming import Retiming
+
+    n = family.n_joints
+    keep = 1.0 - TOPPRA_MARGIN
+    vlim = np.broadcast_to(np.asarray(rate_limit, float), (n,)) * keep
+    alim = np.broadcast_to(np.asarray(acceleration_limit, float), (n,)) * keep
+    toppra.setup_logging("WARNING")
+    constraints = [toppra.constraint.JointVelocityConstraint(np.column_stack([-vlim, vlim])),
+                   toppra.constraint.JointAccelerationConstraint(
+                       np.column_stack([-alim, alim]),
+                       discretization_scheme=toppra.constraint.DiscretizationType.Interpolation)]
+    grid = np.linspace(0.0, 1.0, intervals + 1)
+    algo = toppra.algorithm.TOPPRA(constraints, _Path(family, shape, theta_final),
+                                   gridpoints=grid, solver_wrapper="seidel")
+    _, sd, _ = algo.compute_parameterization(0.0, 0.0)[:3]
+    if sd is None or not np.all(np.isfinite(sd)):
+        raise TaskError("TOPP-RA found no time law of the path within the limits "
+                        f"({algo.problem_data.return_code})")
+    sd = np.asarray(sd, dtype=float)
+    law = Retiming(grid, np.maximum(sd, 0.0))
+    rate, acc = dense_peak_ratio(family, shape, theta_final, law, rate_limit,
+                                 acceleration_limit)
+    factor = max(rate, np.sqrt(acc))
+    return law.scaled(factor * (1.0 + 1e-12)) if factor > 1.0 else law
+
+
+def retime(problem, x, theta_final=None) -> tuple:
+    """``(problem, retiming)``: the plan ``x`` at its least t_f, as its minimum-time mode asks.
+
+    The one place ``[task] duration = "min"`` / ``"min-uniform"`` is acted on
+    (``problem.minimum_time``, :data:`planner.problem.task.MINIMUM_TIME`):
+
+    - ``"min"``: the problem unchanged (the nominal duration, F as searched) and the
+      time-optimal law along the path (:func:`time_optimal`);
+    - ``"min-uniform"``: the problem at the uniform t_min (:func:`at_minimum_time`), no law;
+    - None: both unchanged, no law.
+    """
+    mode = problem.minimum_time
+    if mode is None:
+        return problem, None
+    if mode == UNIFORM_MINIMUM:
+        return at_minimum_time(problem, x, theta_final)[0], None
+    if theta_final is None:
+        theta_final = problem.evaluate(np.reshape(x, (1, -1))).theta_final[0]
+    shape = np.asarray(x, dtype=float)[:problem.shape_dimension]
+    return problem, time_optimal(problem.trajectory, shape, problem.task.rate_limit,
+                                 problem.task.acceleration_limit, theta_final)

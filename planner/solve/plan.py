@@ -18,9 +18,10 @@ import numpy as np
 from planner.config.run import check_optimizer
 from planner.core.errors import TaskError
 from planner.optimizers import OPTIMIZERS, OptimizeResult, minimize
+from planner.paths.retiming import Retiming
 from planner.problem.problem import PlanningProblem
 from planner.solve.background import BackgroundCall
-from planner.solve.mintime import at_minimum_time
+from planner.solve.mintime import retime
 from planner.solve.observer import Callbacks, Observer
 from planner.solve.parallel import ParallelObjective, max_workers
 from planner.solve.refine import Refinement, paper_start
@@ -48,6 +49,9 @@ class Plan:
         decision vector's own (its seed resolved by :meth:`PlanningProblem.resolve`).
     refinement : Refinement or None
         The refine stage's record (exact reach), if it ran.
+    retiming : Retiming or None
+        ``[task] duration = "min"``: the time-optimal law along the planned path
+        (:func:`planner.solve.mintime.retime`); the problem keeps the nominal duration.
 
     What the plan does when executed is :func:`planner.results.outcome.finish` of it; the
     plan with its outcome and result document is :class:`planner.results.pipeline.PlanResult`.
@@ -68,6 +72,7 @@ class Plan:
     wall_time_s: float
     theta_final: np.ndarray | None = None
     refinement: Refinement | None = None
+    retiming: Retiming | None = None
 
     @property
     def coefficients(self) -> np.ndarray:
@@ -147,10 +152,10 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
             if result is None:
                 raise
             pool.close(terminate=True)  # Ctrl-C while the workers stopped: the search had ended
-        x, theta, refinement = np.asarray(result.x, dtype=float), None, None
+        x, theta, refinement, retiming = np.asarray(result.x, dtype=float), None, None, None
         try:
-            problem, x, theta, refinement = _local_stages(problem, x, result, refine, workers,
-                                                          observer, background)
+            problem, x, theta, refinement, retiming = _local_stages(
+                problem, x, result, refine, workers, observer, background)
         except KeyboardInterrupt:  # a signal in the local stages: the search's plan is kept
             result = dataclasses.replace(
                 result, status="interrupted",
@@ -158,7 +163,7 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
                         "search's best")
     return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
                 wall_time_s=time.perf_counter() - start, theta_final=theta,
-                refinement=refinement)
+                refinement=refinement, retiming=retiming)
 
 
 def _local_stages(problem, x, result, refine: bool, workers: int, observer: Observer,
@@ -167,7 +172,7 @@ def _local_stages(problem, x, result, refine: bool, workers: int, observer: Obse
 
     ``background``: the :class:`BackgroundCall` computing the refine's paper start, if any.
     Returns the (possibly retimed) problem, the decision vector, Theta_d (None: the decision
-    vector's own) and the local stage's record.
+    vector's own), the local stage's record and the time law (``duration = "min"``) or None.
     """
     theta, refinement = None, None
     if problem.exact_reach and refine and not result.interrupted:
@@ -184,9 +189,8 @@ def _local_stages(problem, x, result, refine: bool, workers: int, observer: Obse
         refinement = _attitude_stage(problem, x, theta, observer)
         theta, x = refinement.theta_final, np.concatenate([refinement.shape,
                                                            refinement.theta_final])
-    if problem.minimum_time:
-        problem, _ = at_minimum_time(problem, x, theta)
-    return problem, x, theta, refinement
+    problem, retiming = retime(problem, x, theta)
+    return problem, x, theta, refinement, retiming
 
 
 def _attitude_stage(problem, x, theta, observer: Observer) -> Refinement:
