@@ -16,7 +16,9 @@ from planner.solve.plan import evaluate_coefficients
 
 #: A digest of the fields (and keys of object fields) of each schema version: adding a field
 #: without growing SCHEMA_VERSION's MINOR fails test_a_new_field_grows_the_schema_version.
-PINNED = {"1.0": "5abd5672344d454d1cd5c7b5182fecb8f6da8753cfef91e7f710c99ec43b3b73"}
+#: 1.1 added retiming and segments[k].retiming.
+PINNED = {"1.0": "5abd5672344d454d1cd5c7b5182fecb8f6da8753cfef91e7f710c99ec43b3b73",
+          "1.1": "48e4f1c9ce57f622c60cfb8f5d7a031579fccc238682128500ce4f91d93355ed"}
 
 
 def layout() -> str:

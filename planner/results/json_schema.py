@@ -57,7 +57,8 @@ POSE = record({"position": VECTOR3, "quaternion_wxyz": QUATERNION})
 TERMS = mapping(NUMBER)
 SEGMENT = record({"kind": {"enum": ["plan", "correction"]}, "start_time": NUMBER,
                   "duration": NUMBER, "joint_initial": VECTOR, "joint_final": VECTOR,
-                  "coefficients_normalized": VECTOR})
+                  "coefficients_normalized": VECTOR},
+                 {"retiming": record({"method": STRING, "s": VECTOR, "sdot": VECTOR})})
 
 #: The JSON type of every field of RESULT_FIELDS (tests/test_result_schema.py checks the keys).
 FIELD_TYPES = {
@@ -101,6 +102,8 @@ FIELD_TYPES = {
     "search_bound": NUMBER,
     "attitude_tolerance_deg": NUMBER,
     "minimum_time": BOOLEAN,
+    "retiming": nullable(record({"method": STRING, "duration": NUMBER, "uniform_duration": NUMBER,
+                                 "nominal_duration": NUMBER, "intervals": INTEGER})),
     "rollout": record({"steps": INTEGER, "order": INTEGER, "nodes": INTEGER}),
     "evaluations": INTEGER, "generations": INTEGER, "status": STRING,
     "wall_time_s": NUMBER, "workers": INTEGER,
