@@ -149,9 +149,9 @@ BAD = {
     "no-joint_final": ("no-joint_final", [], "'joint_final'"),
     "no-duration": ("no-duration", [], "'duration'"),
     "short-coefficients": ("short", [], "12 finite numbers"),
-    "rate-zero": (None, ["--rate", "0"], "> 0 Hz"),
-    "rate-negative": (None, ["--rate", "-5"], "> 0 Hz"),
-    "rate-nan": (None, ["--rate", "nan"], "> 0 Hz"),
+    "rate-zero": (None, ["--rate", "0"], "[0.001, 1e+06] Hz"),
+    "rate-negative": (None, ["--rate", "-5"], "[0.001, 1e+06] Hz"),
+    "rate-nan": (None, ["--rate", "nan"], "[0.001, 1e+06] Hz"),
     "rate-text": (None, ["--rate", "fast"], "'fast'"),
     "format": (None, ["--format", "bag"], "bag"),
 }

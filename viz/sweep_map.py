@@ -16,12 +16,13 @@ canvas (no pyplot, no global backend); the file is written beside, then renamed.
 from __future__ import annotations
 
 import io
+import os
 from pathlib import Path
 
 import numpy as np
 
 from planner.core.errors import OutputError, PlannerError
-from planner.core.io import atomic_write_bytes
+from planner.core.io import atomic_write_bytes, check_output_file
 from planner.sweep.rows import SweepStore
 
 #: Most panels drawn; more heights are subsampled evenly.
@@ -135,6 +136,8 @@ def draw_map(manifest: dict, rows):
 def write_map(out, path=None) -> Path:
     """Draw the map of the sweep folder ``out`` into ``path`` (default ``OUT/map.png``).
 
+    ``path`` is checked (:func:`check_map_file`) before the rows are read.
+
     Raises
     ------
     PlannerError
@@ -142,15 +145,40 @@ def write_map(out, path=None) -> Path:
     OutputError
         If the file cannot be written.
     """
+    target = Path(out) / "map.png" if path is None else Path(path)
+    if path is not None or Path(out).is_dir():
+        check_map_file(target)
     manifest, rows = load_sweep(out)
-    return save_map(manifest, rows, Path(out) / "map.png" if path is None else path)
+    return save_map(manifest, rows, target)
+
+
+def check_map_file(path) -> Path:
+    """Check that the image ``path`` may be written; return it.
+
+    The rules of ``python -m planner.solve``'s output: only a regular file is replaced (a
+    symlink, FIFO, device or folder in the way is refused), names fit NAME_MAX, and the folder
+    exists and is writable.
+
+    Raises
+    ------
+    OutputError
+        One line naming ``path`` and the problem.
+    """
+    path = check_output_file(path)
+    folder = path.absolute().parent
+    if not folder.is_dir():
+        raise OutputError(f"cannot write {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write {path}: folder {folder} is not writable")
+    return path
 
 
 def save_map(manifest: dict, rows, path) -> Path:
-    """Write the map of ``rows`` (at least one) to the PNG file ``path``, atomically."""
-    path = Path(path)
-    if not path.resolve().parent.is_dir():
-        raise OutputError(f"cannot write {path}: folder {path.resolve().parent} does not exist")
+    """Write the map of ``rows`` (at least one) to the PNG file ``path``, atomically.
+
+    ``path`` is checked (:func:`check_map_file`) before the figure is drawn.
+    """
+    path = check_map_file(path)
     buffer = io.BytesIO()
     draw_map(manifest, rows).savefig(buffer, format="png", dpi=DPI)
     return atomic_write_bytes(path, buffer.getvalue())

@@ -33,8 +33,9 @@ from planner.core.io import check_output_dir
 from planner.export.formats import (
     DEFAULT_RATE,
     EXPORT_NAMES,
+    check_rate,
+    check_sample_count,
     export_outputs,
-    sample_times,
     write_exports,
 )
 from planner.export.rosbag import check_bag_folder
@@ -162,7 +163,7 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     options = _run_options(args, settings)
     coefficients = _coefficients(args.coefficients)
     write_figures = _figure_writer(figure_options) if args.plots else None
-    export_rate = _export_rate(args.export)
+    export_rate = _export_rate(args.export, settings)
     progress = Progress(enabled=not args.quiet)
     target = {} if args.target is None else {
         "target_position": [_float_arg("target", v) for v in args.target]}
@@ -267,15 +268,18 @@ def _stage_writer(write_figures, problem, export_rate):
     return write
 
 
-def _export_rate(value):
-    """The ``--export`` rate [Hz], checked before the search (None without ``--export``)."""
+def _export_rate(value, settings):
+    """The ``--export`` rate [Hz], checked before the search (None without ``--export``).
+
+    The rate must lie in :data:`planner.export.formats.RATE_RANGE`; the samples of the task's
+    duration are counted against :data:`~planner.export.formats.MAX_SAMPLES` (a minimum-time
+    plan's duration, or a correction's, is known only once planned: checked when written).
+    """
     if value is None:
         return None
-    try:
-        rate = float(value)
-    except ValueError:
-        raise PlannerError(f"--export must be a rate in Hz, got '{value}'") from None
-    sample_times(1.0, rate)  # raises on a rate <= 0 or not finite
+    rate = check_rate(value, "--export")
+    if settings.minimum_time is None:
+        check_sample_count(settings.task.duration, rate, "--export")
     return rate
 
 

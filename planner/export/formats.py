@@ -20,9 +20,15 @@ The times are ``k / rate`` rounded to whole nanoseconds (plus t_f if it is not o
 the trajectory is evaluated at exactly those times, so ``time_from_start`` is exact.
 
 The base pose comes from a rollout (:func:`planner.dynamics.rollout.rollout` with ``record``) of
-each segment on ``ceil(duration * rate)`` Magnus steps of the plan's order, from where the segment
-before left the base; when the rate does not divide the duration, the pose between two step
-boundaries is interpolated on SE(3) (geodesic, ``exp6``/``log6``).
+each segment on ``ceil(duration * rate)`` Magnus steps of the plan's order (at most
+:data:`~planner.core.ranges.MAX_STEPS` per segment), from where the segment before left the
+base; when the rate does not divide the duration (or asks more samples than steps), the pose
+between two step boundaries is interpolated on SE(3) (geodesic, ``exp6``/``log6``).
+
+Input is checked before any work: the result file is read bounded and its fields checked
+(:mod:`.reading`), the rate must lie in :data:`RATE_RANGE` and give at most :data:`MAX_SAMPLES`
+samples, and ``--out`` must be a new or regular file (:func:`planner.core.io.check_output_file`)
+in a writable folder. No file is written with a value that is not finite.
 
 Exit codes: 0 written, 2 bad input (one ``error:`` line on stderr, nothing written).
 """
@@ -34,6 +40,7 @@ import csv
 import io
 import json
 import math
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,30 +49,32 @@ import numpy as np
 import pinocchio as pin
 
 from planner.core.errors import OutputError, PlannerError
-from planner.core.io import atomic_write_text, read_bytes
+from planner.core.io import atomic_write_text, check_output_file
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
+from planner.core.ranges import MAX_STEPS
 from planner.dynamics.rollout import Discretization, rollout
+from planner.export.reading import ExportError, check_result, read_result
 from planner.export.rosbag import check_bag_folder, replace_rosbag2, write_rosbag2
 from planner.model.chain import joint_axis
 from planner.model.robot import DEFAULT_EE_FRAME, load_robot
 from planner.paths.family import family_from_description
 from planner.paths.retiming import Retiming
 from planner.paths.segment import PLAN, Segment
-from planner.results.schema import unreadable_version
 
 FORMATS = ("csv", "jtraj", "rosbag2")
 #: The formats whose output is a folder (``--out DIR``), not a file.
 FOLDER_FORMATS = ("rosbag2",)
 #: Sampling rate of ``python -m planner.solve --export`` [Hz].
 DEFAULT_RATE = 100.0
+#: Sampling rates accepted [Hz]: a controller's few kHz and far beyond, down to one sample in
+#: 1000 s; the times are whole nanoseconds, so far above 1 MHz neighbours would coincide.
+RATE_RANGE = (1e-3, 1e6)
+#: Most samples written (per file): 1e6 rows of a 6-joint CSV are about 0.5 GB.
+MAX_SAMPLES = 1_000_000
 #: File (or, for a bag, folder) names ``python -m planner.solve --export`` writes next to
 #: result.json, by format.
 EXPORT_NAMES = {"csv": "trajectory.csv", "jtraj": "trajectory.jtraj.json",
                 "rosbag2": "trajectory.rosbag2"}
-
-
-class ExportError(PlannerError):
-    """A result file cannot be exported (missing fields, bad rate, ...)."""
 
 
 @dataclass(frozen=True)
@@ -148,15 +157,35 @@ def trajectory_from_result(doc: dict) -> list:
     return motions
 
 
+def check_rate(rate, what: str = "--rate") -> float:
+    """``rate`` [Hz] as a float if it lies in :data:`RATE_RANGE`, else :class:`ExportError`."""
+    try:
+        value = float(rate)
+    except (TypeError, ValueError):
+        raise ExportError(f"{what} must be a number [Hz], got '{rate}'") from None
+    low, high = RATE_RANGE
+    if not (math.isfinite(value) and low <= value <= high):
+        raise ExportError(f"{what} must be a sampling rate in [{low:g}, {high:g}] Hz, got "
+                          f"{value:g}")
+    return value
+
+
+def check_sample_count(duration: float, rate: float, what: str = "--rate") -> int:
+    """The number of samples of ``duration`` [s] at ``rate`` [Hz]; at most :data:`MAX_SAMPLES`."""
+    rate = check_rate(rate, what)
+    count = math.floor(duration * rate + 1e-9) + 2
+    if count > MAX_SAMPLES:
+        raise ExportError(f"{what} {rate:g} Hz gives {count} samples over {duration:g} s; at "
+                          f"most {MAX_SAMPLES} are written: choose a rate of at most "
+                          f"{math.floor(MAX_SAMPLES / duration * 0.999):g} Hz")
+    return count
+
+
 def sample_times(duration: float, rate: float) -> np.ndarray:
     """Whole-nanosecond times ``k / rate`` in [0, t_f], plus t_f: int array [ns]."""
-    if not (math.isfinite(rate) and rate > 0):
-        raise ExportError(f"the sampling rate must be a finite number > 0 Hz, got {rate}")
+    check_sample_count(duration, rate)
     end = round(duration * 1e9)
     count = math.floor(duration * rate + 1e-9)
-    if count > 10_000_000:
-        raise ExportError(f"--rate {rate:g} Hz gives {count} samples over {duration:g} s; "
-                          "choose a lower rate")
     ns = np.round(np.arange(count + 1) * (1e9 / rate)).astype(np.int64)
     ns = ns[ns <= end]
     return ns if ns[-1] == end else np.append(ns, end)
@@ -166,12 +195,13 @@ def _segment_poses(robot, segment: Segment, rot0, pos0, local: np.ndarray, rate:
                    order: int):
     """Base rotations (T, 3, 3) and positions (T, 3) along one segment at local times [s].
 
-    A rollout on ``ceil(duration * rate)`` steps, then SE(3) geodesics between step boundaries.
+    A rollout on ``ceil(duration * rate)`` steps (at most :data:`~planner.core.ranges.MAX_STEPS`,
+    the rollout's memory bound), then SE(3) geodesics between step boundaries.
     A retimed segment's path is rolled out on its family's own time, and each local time taken
     to the family time at which the path is there (the base pose depends on the path only).
     """
     family = segment.trajectory
-    steps = max(int(math.ceil(segment.duration * rate - 1e-9)), 1)
+    steps = min(max(int(math.ceil(segment.duration * rate - 1e-9)), 1), MAX_STEPS)
     motion = rollout(robot, family, segment.shape[None], rot0, pos0,
                      Discretization(steps, order), record=True)
     rot, pos = motion.rotation[0], motion.position[0]
@@ -194,9 +224,10 @@ def resample(doc: dict, rate: float, robot=None) -> Samples:
     """Evaluate the plan of a ``result.json`` document at ``rate`` [Hz].
 
     ``robot`` (a :class:`planner.model.robot.FreeFlyingRobot`) is loaded from ``doc["robot"]`` when
-    not given.
+    not given. The document's fields are checked first (:func:`.reading.check_result`).
     """
-    rate = float(rate)
+    rate = check_rate(rate, "the sampling rate")
+    check_result(doc)
     motions = trajectory_from_result(doc)
     ns = sample_times(motions[-1].start_time + motions[-1].duration, rate)
     starts = np.array([round(segment.start_time * 1e9) for segment in motions], dtype=np.int64)
@@ -247,20 +278,46 @@ def csv_columns(joint_names, prismatic=None) -> list:
             "base.qx [1]", "base.qy [1]", "base.qz [1]"]
 
 
+def check_finite(samples: Samples) -> Samples:
+    """``samples`` if every value is finite and has the rows and columns its names call for.
+
+    One row per time; a column per joint name (and 3 + 4 for the base pose): else
+    :class:`ExportError`, and nothing is written.
+    """
+    n, count = len(samples.joint_names), samples.t.size
+    shapes = {"positions": (count, n), "velocities": (count, n), "accelerations": (count, n),
+              "base_position": (count, 3), "base_quaternion_wxyz": (count, 4)}
+    for name, shape in shapes.items():
+        values = getattr(samples, name)
+        if values.shape != shape:
+            raise ExportError(f"the resampled {name} have shape {values.shape}, not {shape}: "
+                              "the result file's fields disagree")
+        if not np.all(np.isfinite(values)):
+            k = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
+            raise ExportError(f"the resampled {name} are not finite at t = {samples.t[k]:.9g} s "
+                              "(the result file's coefficients overflow); nothing written")
+    return samples
+
+
 def to_csv(samples: Samples) -> str:
     """The CSV text of resampled points (see the module docstring)."""
+    check_finite(samples)
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(csv_columns(samples.joint_names, samples.prismatic))
+    header = csv_columns(samples.joint_names, samples.prismatic)
+    writer.writerow(header)
     table = np.column_stack([samples.t, samples.positions, samples.velocities,
                              samples.accelerations, samples.base_position,
                              samples.base_quaternion_wxyz])
+    if table.shape[1] != len(header):  # check_finite checked the shapes: a guard for edits
+        raise ExportError(f"{table.shape[1]} columns for a header of {len(header)}")
     writer.writerows([[f"{v:.17g}" for v in row] for row in table])
     return buffer.getvalue()
 
 
 def to_joint_trajectory(samples: Samples) -> dict:
     """The ``trajectory_msgs/JointTrajectory`` message of resampled points, as a dict."""
+    check_finite(samples)
     points = [{"positions": p.tolist(), "velocities": v.tolist(), "accelerations": a.tolist(),
                "effort": [], "time_from_start": {"sec": int(ns // 10**9),
                                                  "nanosec": int(ns % 10**9)}}
@@ -275,7 +332,7 @@ def export_text(samples: Samples, fmt: str) -> str:
     if fmt == "csv":
         return to_csv(samples)
     if fmt == "jtraj":
-        return json.dumps(to_joint_trajectory(samples), indent=1) + "\n"
+        return json.dumps(to_joint_trajectory(samples), indent=1, allow_nan=False) + "\n"
     if fmt in FOLDER_FORMATS:
         raise ExportError(f"format '{fmt}' is a folder, not a file's text: write it with "
                           "planner.export.rosbag.write_rosbag2")
@@ -302,21 +359,6 @@ def export_outputs() -> list:
     return [name + "/" if fmt in FOLDER_FORMATS else name for fmt, name in EXPORT_NAMES.items()]
 
 
-def read_result(path) -> dict:
-    """Read a ``result.json``; errors name the file and the problem."""
-    data = read_bytes(path, "result file", ExportError)
-    try:
-        doc = json.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ExportError(f"result file {path} is not valid JSON: {exc}") from None
-    if not isinstance(doc, dict):
-        raise ExportError(f"result file {path} is not a JSON object")
-    unreadable = unreadable_version(doc)
-    if unreadable is not None:
-        raise ExportError(f"result file {path}: {unreadable}")
-    return doc
-
-
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2
         raise ExportError(f"{message} (see --help)")
@@ -334,23 +376,49 @@ def run(argv=None) -> int:
                    help="file to write; for rosbag2 the bag's folder (a new one, or an old bag "
                         "that it replaces)")
     args = p.parse_args(argv)
-    try:
-        rate = float(args.rate)
-    except ValueError:
-        raise ExportError(f"--rate must be a number [Hz], got '{args.rate}'") from None
-    out = Path(args.out)
-    if args.format in FOLDER_FORMATS:
-        check_bag_folder(out, "--out")
-    elif out.is_dir():
-        raise OutputError(f"--out {out} is a folder; give a file name")
-    if not out.absolute().parent.is_dir():
-        raise OutputError(f"--out {out}: folder {out.absolute().parent} does not exist")
-    samples = resample(read_result(args.result), rate)
+    rate = check_rate(args.rate)
+    out = check_output(args.out, args.format)
+    doc = read_result(args.result)
+    motions = trajectory_from_result(doc)
+    check_sample_count(motions[-1].start_time + motions[-1].duration, rate)
+    samples = resample(doc, rate)
     if args.format in FOLDER_FORMATS:
         replace_rosbag2(samples, out)
     else:
+        check_output_file(out)  # still a regular file (or none) after the work
         atomic_write_text(out, export_text(samples, args.format))
     return 0
+
+
+def check_output(path, fmt: str) -> Path:
+    """Check, before any work, that ``--out`` can receive the export of format ``fmt``.
+
+    A file format replaces only a regular file (never a symlink, FIFO, device or folder:
+    :func:`planner.core.io.check_output_file`), a bag only an old bag or an empty folder; the
+    names must fit NAME_MAX and the folder must exist and be writable.
+
+    Raises
+    ------
+    OutputError
+        One line naming ``--out`` and the problem.
+    """
+    out = Path(path)
+    try:
+        if fmt in FOLDER_FORMATS:
+            check_bag_folder(out, "--out")
+        elif out.is_dir() and not out.is_symlink():
+            raise OutputError(f"{out} is a folder; give a file name")
+        else:
+            check_output_file(out)
+    except OutputError as exc:
+        text = str(exc)
+        raise OutputError(text if text.startswith("--out") else f"--out {text}") from None
+    folder = out.absolute().parent
+    if not folder.is_dir():
+        raise OutputError(f"--out {out}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"--out {out}: folder {folder} is not writable")
+    return out
 
 
 def main(argv=None) -> int:
