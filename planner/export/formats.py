@@ -49,7 +49,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner.core.errors import OutputError, PlannerError
-from planner.core.io import atomic_write_text, check_output_file
+from planner.core.io import atomic_write_text, check_output_file, check_path_names
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from planner.core.ranges import MAX_STEPS
 from planner.dynamics.rollout import Discretization, rollout
@@ -404,6 +404,7 @@ def check_output(path, fmt: str) -> Path:
     """
     out = Path(path)
     try:
+        check_path_names(out, "output file")
         if fmt in FOLDER_FORMATS:
             check_bag_folder(out, "--out")
         elif out.is_dir() and not out.is_symlink():

@@ -132,7 +132,10 @@ def check_result(doc: dict) -> None:
         raise ExportError("'joint_names' must be a non-empty list of strings")
     n = len(names)
     for key in ("joint_lower", "joint_upper"):
-        _vector(_get(doc, key, key), key, n, MAX_JOINT_LIMIT)
+        value = _get(doc, key, key)
+        if isinstance(value, list) and len(value) != n:  # the CSV header would not fit the rows
+            raise ExportError(f"'joint_names' has {n} names but '{key}' {len(value)} numbers")
+        _vector(value, key, n, MAX_JOINT_LIMIT)
     _string(_get(doc, "robot", "robot"), "robot")
     if "ee_frame" in doc:
         _string(doc["ee_frame"], "ee_frame")
