@@ -2,7 +2,8 @@
 
 CSV and ROS JointTrajectory JSON resampled from ``result.json`` (:mod:`.formats`, the command
 line ``python -m planner.export RESULT.json``), and ROS 2 bags of the joint and base
-trajectories written with ``rosbags`` (:mod:`.rosbag`).
+trajectories written with ``rosbags`` (:mod:`.rosbag`). A result file is read bounded and its
+fields checked before any work (:mod:`.reading`).
 
 May import :mod:`planner.results` and the layers below.
 """
