@@ -181,6 +181,14 @@ def test_the_real_result_passes_the_check(result):
     reading.check_result(json.loads(result.read_text()))
 
 
+def test_the_checked_fields_are_fields_of_the_result_schema():
+    """The reader names fields of result.json's JSON Schema, not fields of its own."""
+    from planner.results.json_schema import FIELD_TYPES, SEGMENT
+
+    assert set(reading.FIELDS) <= set(FIELD_TYPES)
+    assert set(reading.SEGMENT_FIELDS) <= set(SEGMENT["properties"])
+
+
 @pytest.mark.parametrize("rate, words", [
     ("1e-300", "[0.001, 1e+06] Hz"), ("0", "[0.001, 1e+06] Hz"), ("-1", "[0.001, 1e+06] Hz"),
     ("inf", "[0.001, 1e+06] Hz"), ("nan", "[0.001, 1e+06] Hz"), ("1e7", "[0.001, 1e+06] Hz"),

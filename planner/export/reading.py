@@ -32,6 +32,14 @@ from planner.results.schema import unreadable_version
 TIME_RANGE = (0.0, DURATION_RANGE[1])
 
 
+#: The top-level fields of result.json the export reads (``segments`` entries: SEGMENT_FIELDS).
+FIELDS = ("joint_names", "joint_lower", "joint_upper", "robot", "ee_frame", "base_initial",
+          "rollout", "trajectory_family", "segments")
+#: The fields of one ``segments`` entry the export reads.
+SEGMENT_FIELDS = ("joint_initial", "joint_final", "duration", "start_time",
+                  "coefficients_normalized", "kind", "retiming")
+
+
 class ExportError(PlannerError):
     """A result file cannot be exported (missing fields, bad rate, ...)."""
 
