@@ -144,3 +144,90 @@ def test_mounted_arms_load(tmp_path, name, joints):
     assert len(meshes) >= joints
     for mesh in meshes:
         assert Path(mesh).is_file(), mesh
+
+
+_LINK1_COLLISION = ('<collision>\n      <origin xyz="0 0 -0.1" rpy="0 0 0"/>\n'
+                    '      <geometry><cylinder radius="0.05" length="0.2"/></geometry>\n'
+                    '    </collision>')
+
+
+def _paper_with_link1_collision(tmp_path, replacement: str) -> Path:
+    from conftest import PAPER_URDF
+    text = PAPER_URDF.read_text()
+    assert text.count(_LINK1_COLLISION) == 1
+    path = tmp_path / "hostile.urdf"
+    path.write_text(text.replace(_LINK1_COLLISION, replacement))
+    return path
+
+
+HOSTILE_COLLISIONS = [
+    ('<collision><geometry><cylinder radius="nan" length="0.2"/></geometry></collision>',
+     "cylinder radius=\"nan\""),
+    ("<collision></collision>", "0 <geometry>"),
+    ("<collision><geometry></geometry></collision>", "0 shapes"),
+    ('<collision><geometry><box size="-0.1 0.1 0.2"/></geometry></collision>',
+     "box size=\"-0.1 0.1 0.2\""),
+    ('<collision><geometry><box size="0.1 0.1"/></geometry></collision>', "need 3 numbers"),
+    ('<collision><geometry><sphere radius="0"/></geometry></collision>', "sphere radius"),
+    ('<collision><geometry><cylinder radius="0.05"/></geometry></collision>',
+     "cylinder length=\"None\""),
+    ('<collision><geometry><capsule radius="0.05" length="0.2"/></geometry></collision>',
+     "<capsule>"),
+    ('<collision><geometry><mesh filename=""/></geometry></collision>', "without a filename"),
+    ('<collision><geometry><sphere radius="0.1"/><sphere radius="0.1"/></geometry></collision>',
+     "2 shapes"),
+    ('<collision><origin xyz="0 0 inf"/><geometry><sphere radius="0.1"/></geometry></collision>',
+     "origin xyz"),
+]
+
+
+@pytest.mark.parametrize("collision, match", HOSTILE_COLLISIONS)
+def test_a_collision_urdfdom_would_drop_or_keep_degenerate_is_refused(tmp_path, capfd,
+                                                                       collision, match):
+    path = _paper_with_link1_collision(tmp_path, collision)
+    with pytest.raises(RobotDescriptionError, match="link 'link1'") as info:
+        load_robot(path)
+    assert match in str(info.value)
+    assert capfd.readouterr().err == ""  # urdfdom never saw it
+
+
+def test_a_visual_urdfdom_cannot_parse_is_refused(tmp_path, capfd):
+    """urdfdom drops the link's collisions with a visual it cannot parse."""
+    from conftest import PAPER_URDF
+    path = tmp_path / "visual.urdf"
+    path.write_text(PAPER_URDF.read_text().replace('radius="0.05" length="0.2"',
+                                                   'radius="nan" length="0.2"', 1))
+    with pytest.raises(RobotDescriptionError, match="<visual> 1 of link 'link1'"):
+        load_robot(path)
+    assert capfd.readouterr().err == ""
+
+
+def test_a_collision_urdfdom_did_not_read_is_an_error_not_an_unchecked_link(
+        tmp_path, capfd, monkeypatch):
+    """The count check behind the XML checks: what urdfdom lost is named, its C++ lines kept."""
+    from conftest import PAPER_URDF
+
+    from planner.collision.geometry import build_collision_model
+    from planner.model import validation
+    monkeypatch.setattr(validation, "check_collisions", lambda link, path: None)
+    path = tmp_path / "visual.urdf"
+    path.write_text(PAPER_URDF.read_text().replace('radius="0.05" length="0.2"',
+                                                   'radius="nan" length="0.2"', 1))
+    robot = load_robot(path)
+    capfd.readouterr()
+    with pytest.raises(RobotDescriptionError,
+                       match=r"link 'link1' .* 1 <collision> elements but 0 were read "
+                             r"\(radius \[nan\] is not a valid float\)"):
+        build_collision_model(robot)
+    assert capfd.readouterr().err == ""
+
+
+def test_the_cli_refuses_a_degenerate_collision_in_one_line(tmp_path, capfd):
+    from planner.cli.solve import main
+    path = _paper_with_link1_collision(tmp_path, HOSTILE_COLLISIONS[0][0])
+    out = tmp_path / "out"
+    code = main(["--robot", str(path), "--out", str(out), "--quiet", "--generations", "0"])
+    err = capfd.readouterr().err
+    assert code == 2
+    assert err.startswith("error: ") and err.count("\n") == 1 and "link1" in err
+    assert not out.exists()

@@ -25,14 +25,17 @@ the exact check see the same pairs. ``docs/collision.md`` has the lists per robo
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from planner.core.errors import PlannerError, RobotDescriptionError
+from planner.core.io import read_bytes
 from planner.core.lie import IDENTITY_WXYZ
-from planner.model.robot import FreeFlyingRobot, package_dirs
+from planner.model.robot import FreeFlyingRobot, build_failure_reason, console_output, package_dirs
 from planner.model.srdf import read_disabled_pairs
 
 #: Default clearance ``[task] clearance``: pairs closer than this are penalized [m].
@@ -80,17 +83,24 @@ def link_name(geometry: pin.GeometryObject) -> str:
 def load_geometry(robot: FreeFlyingRobot, urdf_path=None) -> pin.GeometryModel:
     """The URDF's collision geometry for ``robot``, meshes replaced by their convex hulls."""
     path = str(urdf_path if urdf_path is not None else robot.urdf_path)
-    try:
-        if urdf_path is None and robot.urdf_text is not None:  # composed: its file is gone
-            geometry = pin.buildGeomFromUrdfString(robot.model, robot.urdf_text,
-                                                   pin.GeometryType.COLLISION,
-                                                   package_dirs=package_dirs())
-        else:
-            geometry = pin.buildGeomFromUrdf(robot.model, path, pin.GeometryType.COLLISION,
-                                             package_dirs=package_dirs())
-    except (RuntimeError, ValueError) as exc:
+    composed = urdf_path is None and robot.urdf_text is not None  # its file is gone
+    failure = None
+    with console_output() as console:  # urdfdom's C++ lines: into the error, not the terminal
+        try:
+            if composed:
+                geometry = pin.buildGeomFromUrdfString(robot.model, robot.urdf_text,
+                                                       pin.GeometryType.COLLISION,
+                                                       package_dirs=package_dirs())
+            else:
+                geometry = pin.buildGeomFromUrdf(robot.model, path, pin.GeometryType.COLLISION,
+                                                 package_dirs=package_dirs())
+        except (RuntimeError, ValueError) as exc:
+            failure = exc
+    if failure is not None:
         raise RobotDescriptionError(f"cannot load the collision geometry of {path}: "
-                                    f"{str(exc).strip().splitlines()[0]}") from None
+                                    f"{build_failure_reason(console, failure)}") from None
+    _check_all_read(geometry, robot.urdf_text if composed else read_bytes(
+        path, "URDF", RobotDescriptionError), path, console)
     if geometry.ngeoms == 0:
         raise CollisionModelError(f"URDF {path} has no <collision> element: add collision "
                                   "geometry to check clearance")
@@ -104,6 +114,29 @@ def load_geometry(robot: FreeFlyingRobot, urdf_path=None) -> pin.GeometryModel:
             shape.buildConvexHull(True, "Qt")
             obj.geometry = shape.convex
     return geometry
+
+
+def _check_all_read(geometry: pin.GeometryModel, text, path: str, console: list) -> None:
+    """Refuse a URDF whose ``<collision>`` elements urdfdom did not all read.
+
+    :mod:`planner.model.validation` refuses the elements urdfdom is known to drop; this compares
+    the counts per link, so whatever else urdfdom loses is an error too, not a link left out of
+    the check.
+    """
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise RobotDescriptionError(f"URDF {path} is not valid XML ({exc})") from None
+    read = Counter(link_name(obj) for obj in geometry.geometryObjects)
+    for link in root.iter("link"):
+        name, written = link.get("name"), len(link.findall("collision"))
+        if read.get(name, 0) != written:
+            reasons = [line.strip()[len("Error:"):].strip() for line in console
+                       if line.strip().startswith("Error:")]
+            why = f" ({reasons[0]})" if reasons else ""
+            raise RobotDescriptionError(
+                f"link '{name}' in {path} has {written} <collision> elements but "
+                f"{read.get(name, 0)} were read{why}: fix the URDF so that every one is checked")
 
 
 def _adjacent(model: pin.Model, a: int, b: int) -> bool:

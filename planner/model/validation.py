@@ -15,7 +15,13 @@ What is accepted:
   ``I_1 + I_2 >= I_3`` (any real body does);
 - joint axes are finite and non-zero, every ``origin`` is finite;
 - ``<mimic>`` joints are rejected: the planner gives every joint its own trajectory, so honouring a
-  mimic would silently change the task.
+  mimic would silently change the task;
+- every ``<collision>`` has exactly one ``<geometry>`` holding exactly one shape: a ``<box>`` whose
+  three sizes, a ``<cylinder>`` whose radius and length, a ``<sphere>`` whose radius are finite
+  and > 0, or a ``<mesh>`` with a file name (and a finite scale > 0), and so does every
+  ``<visual>``. urdfdom drops a ``<collision>`` it cannot parse (and the link's collisions with a
+  ``<visual>`` it cannot parse) with a C++ message and no error, and keeps a negative box size: the
+  link would then be left out of the clearance check in silence.
 """
 
 from __future__ import annotations
@@ -137,6 +143,56 @@ def check_joint(joint: ET.Element, path: Path) -> None:
             "direction it moves about")
 
 
+#: The attributes each URDF shape needs, every one finite and > 0 ([m]).
+SHAPE_SIZES = {"box": (("size", 3),), "cylinder": (("radius", 1), ("length", 1)),
+               "sphere": (("radius", 1),)}
+
+
+def _check_shape(shape: ET.Element, where: str, path: Path) -> None:
+    if shape.tag == "mesh":
+        if not (shape.get("filename") or "").strip():
+            raise RobotDescriptionError(f"{where} in {path} has a <mesh> without a filename")
+        needs = (("scale", 3),) if shape.get("scale") is not None else ()
+    elif shape.tag in SHAPE_SIZES:
+        needs = SHAPE_SIZES[shape.tag]
+    else:
+        raise RobotDescriptionError(
+            f"{where} in {path} has a <{shape.tag}> shape; need one of <box>, <cylinder>, "
+            "<sphere> or <mesh>")
+    for attribute, count in needs:
+        text = shape.get(attribute)
+        values = None if text is None else _numbers(text, count, "")
+        if values is None or not all(math.isfinite(v) and v > 0 for v in values):
+            numbers = "a number" if count == 1 else f"{count} numbers"
+            raise RobotDescriptionError(
+                f"{where} in {path} has <{shape.tag} {attribute}=\"{text}\">; need {numbers}, "
+                "finite and > 0 [m]")
+
+
+def check_collisions(link: ET.Element, path: Path) -> None:
+    """Check that every ``<collision>`` and ``<visual>`` of a link holds one shape of finite size.
+
+    Visuals too: urdfdom drops a link's ``<collision>`` elements along with a visual it cannot
+    parse.
+    """
+    name = link.get("name")
+    elements = [(tag, k, element) for tag in ("collision", "visual")
+                for k, element in enumerate(link.findall(tag))]
+    for tag, k, collision in elements:
+        where = f"<{tag}> {k + 1} of link '{name}'"
+        _check_origin(collision, where, path)
+        geometries = collision.findall("geometry")
+        if len(geometries) != 1:
+            raise RobotDescriptionError(
+                f"{where} in {path} has {len(geometries)} <geometry> elements; need exactly one")
+        shapes = list(geometries[0])
+        if len(shapes) != 1:
+            raise RobotDescriptionError(
+                f"{where} in {path} has {len(shapes)} shapes in its <geometry>; need exactly one "
+                "(<box>, <cylinder>, <sphere> or <mesh>)")
+        _check_shape(shapes[0], where, path)
+
+
 def root_link(root: ET.Element) -> ET.Element | None:
     """The link that is no joint's child (the free-floating base); None if not exactly one.
 
@@ -159,5 +215,6 @@ def check_physics(root: ET.Element, path: Path) -> None:
     base = root_link(root)
     for link in root.iter("link"):
         check_inertial(link, path, is_base=link is base)
+        check_collisions(link, path)
     for joint in root.iter("joint"):
         check_joint(joint, path)
