@@ -114,3 +114,27 @@ def test_the_paper_family_stage_keeps_reach_limits_and_clearance_on_its_bounds()
         start_ev.terms["attitude"][0])
     over, clearance = dense_check(problem, found.shape, found.theta_final)
     assert over <= 1.0 and clearance.collision_free
+
+
+def test_an_interrupt_in_the_attitude_stage_keeps_the_refines_plan(monkeypatch, tmp_path):
+    """The refine had finished: its plan is saved, not the swarm's (whose F is higher)."""
+    import planner
+    from planner.solve import attitude
+
+    problem = load_problem()
+    refined = planner.solve_problem(problem, seed=0, generations=1, workers=1)
+    assert refined.plan.refinement is not None and not refined.document["interrupted"]
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(attitude, "attitude_first", interrupted)
+    kept = planner.solve_problem(dataclasses.replace(problem, attitude_tolerance_deg=TOLERANCE),
+                                 seed=0, generations=1, workers=1)
+    doc = kept.document
+    assert doc["interrupted"] is True
+    assert "the plan is the refine's" in kept.plan.optimization.message
+    np.testing.assert_array_equal(kept.plan.x, refined.plan.x)
+    assert doc["fitness"] == pytest.approx(refined.document["fitness"], rel=1e-12)
+    assert doc["fitness"] < kept.plan.optimization.fun  # the swarm's best was worse
+    assert kept.write(tmp_path / "out").is_file()

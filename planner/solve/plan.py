@@ -153,28 +153,46 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
                 raise
             pool.close(terminate=True)  # Ctrl-C while the workers stopped: the search had ended
         x, theta, refinement, retiming = np.asarray(result.x, dtype=float), None, None, None
+        finished = _Finished(x)
         try:
             problem, x, theta, refinement, retiming = _local_stages(
-                problem, x, result, refine, workers, observer, background)
-        except KeyboardInterrupt:  # a signal in the local stages: the search's plan is kept
-            result = dataclasses.replace(
-                result, status="interrupted",
-                message="interrupted after the search, in its local stages: the plan is the "
-                        "search's best")
+                problem, finished, result, refine, workers, observer, background)
+        except KeyboardInterrupt:  # a signal in the local stages: the last finished plan is kept
+            x, theta, refinement = finished.x, finished.theta, finished.refinement
+            message = ("interrupted after the search, in its local stages: the plan is the "
+                       "search's best" if finished.stage == "search" else
+                       f"interrupted after the {finished.stage} stage, in the next: the plan is "
+                       f"the {finished.stage}'s")
+            result = dataclasses.replace(result, status="interrupted", message=message)
     return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
                 wall_time_s=time.perf_counter() - start, theta_final=theta,
                 refinement=refinement, retiming=retiming)
 
 
-def _local_stages(problem, x, result, refine: bool, workers: int, observer: Observer,
-                  background=None):
+@dataclasses.dataclass
+class _Finished:
+    """The plan of the last local stage that finished (mutable: filled as the stages end).
+
+    A signal in a later stage keeps it: an interrupt in the attitude stage saves the refine's
+    plan, not the search's.
+    """
+
+    x: np.ndarray
+    theta: np.ndarray | None = None
+    refinement: Refinement | None = None
+    stage: str = "search"
+
+
+def _local_stages(problem, finished: _Finished, result, refine: bool, workers: int,
+                  observer: Observer, background=None):
     """After the search: the refine (exact reach), the attitude stage, the retiming.
 
+    ``finished`` starts with the search's decision vector and is updated as each stage ends.
     ``background``: the :class:`BackgroundCall` computing the refine's paper start, if any.
     Returns the (possibly retimed) problem, the decision vector, Theta_d (None: the decision
     vector's own), the local stage's record and the time law (``duration = "min"``) or None.
     """
-    theta, refinement = None, None
+    x, theta, refinement = finished.x, None, None
     if problem.exact_reach and refine and not result.interrupted:
         observer.on_stage("refine")
         ev = problem.evaluate(x[None])
@@ -184,11 +202,15 @@ def _local_stages(problem, x, result, refine: bool, workers: int, observer: Obse
                                      paper=None if background is None else background.result)
         theta = refinement.theta_final
         x = np.concatenate([refinement.shape, theta])
+        finished.x, finished.theta, finished.refinement, finished.stage = (
+            x, theta, refinement, "refine")
     if problem.exact_reach and problem.attitude_tolerance_deg is not None \
             and not result.interrupted:
         refinement = _attitude_stage(problem, x, theta, observer)
         theta, x = refinement.theta_final, np.concatenate([refinement.shape,
                                                            refinement.theta_final])
+        finished.x, finished.theta, finished.refinement, finished.stage = (
+            x, theta, refinement, "attitude")
     problem, retiming = retime(problem, x, theta)
     return problem, x, theta, refinement, retiming
 
