@@ -343,6 +343,26 @@ ARG_CASES = {
     "unknown-flag": (["--generatoins", "3"], ["unrecognized arguments", "--generatoins"]),
     "missing-value": (["--generations"], ["--generations", "expected one argument"]),
     "stray-positional": (["paper.toml"], ["unrecognized arguments", "paper.toml"]),
+    # a single-value option given twice: refused, not the last one kept in silence
+    "seed-twice": (["--seed", "1", "--seed", "2"], ["--seed given twice"]),
+    "seed-abbreviated-twice": (["--se", "1", "--seed", "2"], ["--seed given twice"]),
+    "seed-equals-twice": (["--seed=1", "--seed", "2"], ["--seed given twice"]),
+    "generations-twice": (["--generations", "1", "--generations", "2"],
+                          ["--generations given twice"]),
+    "workers-twice": (["--workers", "1", "--workers", "1"], ["--workers given twice"]),
+    "optimizer-twice": (["--optimizer", "pso", "--optimizer", "cma"],
+                        ["--optimizer given twice"]),
+    "config-twice": (["--config", "a.toml", "--config", "b.toml"], ["--config given twice"]),
+    "robot-twice": (["--robot", "ur5", "--robot", "panda"], ["--robot given twice"]),
+    "out-twice": (["--out", "elsewhere"], ["--out given twice"]),
+    "export-twice": (["--export", "10", "--export", "20"], ["--export given twice"]),
+    "format-twice": (["--plots", "--format", "png", "--format", "svg"],
+                     ["--format given twice"]),
+    "target-twice": (["--target", "1", "2", "3", "--target", "1", "2", "3"],
+                     ["--target given twice"]),
+    "coefficients-twice": (["--coefficients", *["0"] * 12, "--coefficients", *["0"] * 12],
+                           ["--coefficients given twice"]),
+    "empty-optimizer": (["--optimizer", ""], ["unknown optimizer ''", "--optimizer", "mspso"]),
 }
 
 

@@ -50,9 +50,38 @@ EXIT_FLAGGED = 3
 EXIT_INTERRUPTED = 130
 
 
+class _Once(argparse.Action):
+    """Store an option's value, refusing a second one (argparse keeps the last in silence)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_given", set())
+        if self.dest in given:
+            parser.error(f"{'/'.join(self.option_strings)} given twice; give it once")
+        given.add(self.dest)
+        setattr(namespace, self.dest, values)
+
+
 class _Parser(argparse.ArgumentParser):
+    """One error line and exit 2; every single-value option given at most once."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.register("action", None, _Once)
+        self.register("action", "store", _Once)
+
     def error(self, message):  # one line, exit 2
         raise PlannerError(f"{message} (see --help)")
+
+
+#: The options whose values run-time code takes out of argv itself (negative numbers).
+_SPLIT_OPTIONS = ("--coefficients", "--target")
+
+
+def _check_given_once(argv) -> None:
+    """Refuse a second ``--coefficients`` or ``--target`` (taken out of argv before argparse)."""
+    for option in _SPLIT_OPTIONS:
+        if argv.count(option) > 1:
+            raise PlannerError(f"{option} given twice; give it once (see --help)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -148,9 +177,12 @@ def _split_target(argv):
 def run(argv=None, interrupts: Interrupts | None = None) -> int:
     """Run the command line; returns the exit code."""
     interrupts = Interrupts() if interrupts is None else interrupts
+    argv = list(sys.argv[1:] if argv is None else argv)
+    _check_given_once(argv)
     argv, coefficient_args = _split_coefficients(argv)
     argv, target_args = _split_target(argv)
     args = build_parser().parse_args(argv)
+    vars(args).pop("_given", None)
     args.coefficients, args.target = coefficient_args, target_args
     figure_options = _figure_options(args)
     out = Path(args.out)
@@ -180,8 +212,9 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
 def _run_options(args, settings):
     """The config's run options with the command line's over them, each flag checked."""
     options = run_options(settings)
-    optimizer = check_optimizer(args.optimizer or options.optimizer,
-                                "--optimizer" if args.optimizer else "[optimizer] name")
+    given = args.optimizer is not None  # an empty --optimizer '' is refused, not the default
+    optimizer = check_optimizer(args.optimizer if given else options.optimizer,
+                                "--optimizer" if given else "[optimizer] name")
     seed = None if args.seed is None else int_arg("seed", args.seed, 0)
     generations = (None if args.generations is None
                    else int_arg("generations", args.generations, 0))
