@@ -79,3 +79,26 @@ def test_a_toy_optimizer_plans_by_its_name(tmp_path):
         "random",)
     # what random search found is the best of its draws, re-evaluated by the problem
     assert plan.optimization.fun == pytest.approx(problem.objective(plan.x[None])[0], rel=1e-12)
+
+
+def test_a_plug_in_cannot_replace_a_built_in_term_in_silence():
+    import dataclasses
+
+    from planner.problem.objective import register_term
+
+    built_in = TERMS["attitude"]
+    names = list(TERMS)
+    impostor = dataclasses.replace(built_in, function=lambda ctx: 0 * ctx.reach_miss)
+    with pytest.raises(ValueError, match="'attitude' is already registered.*replace=True"):
+        register_term(impostor)
+    assert TERMS["attitude"] is built_in
+    with pytest.raises(ValueError, match="config key 'K_q'"):
+        register_term(dataclasses.replace(built_in, name="attitude2"))
+    assert list(TERMS) == names
+    assert register_term(built_in) is built_in  # the same term again: a module imported twice
+    try:
+        assert register_term(impostor, replace=True) is impostor
+        assert list(TERMS) == names  # replaced in its place in F's sum
+    finally:
+        register_term(built_in, replace=True)
+    assert TERMS["attitude"] is built_in

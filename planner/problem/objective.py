@@ -130,10 +130,29 @@ class Term:
 TERMS: dict[str, Term] = {}
 
 
-def register_term(term: Term) -> Term:
-    """Add ``term`` to :data:`TERMS` (replacing one of the same name); returns it."""
+def register_term(term: Term, replace: bool = False) -> Term:
+    """Add ``term`` to :data:`TERMS`; returns it.
+
+    Parameters
+    ----------
+    term : Term
+        The term; its ``name`` and ``config_key`` must not be another registered term's.
+    replace : bool
+        Replace the registered term of the same name (in its place in F's sum). Without it a
+        name already registered is a ``ValueError``: a plug-in that replaced a built-in term
+        (``attitude``, ``clearance``, ...) would change every plan's F in silence. Registering
+        the very same term again is allowed (a module imported twice).
+    """
     if not isinstance(term, Term):
         raise TypeError(f"register_term expects a Term, got {type(term).__name__}")
+    known = TERMS.get(term.name)
+    if known is not None and known is not term and not replace:
+        raise ValueError(f"an objective term named {term.name!r} is already registered "
+                         f"({known.meaning}); pass replace=True to replace it")
+    for other in TERMS.values():
+        if other.name != term.name and other.config_key == term.config_key:
+            raise ValueError(f"objective term {term.name!r} has the config key "
+                             f"{term.config_key!r} of the term {other.name!r}; choose another")
     TERMS[term.name] = term
     return term
 
