@@ -169,3 +169,14 @@ def test_invalid_target_ik(kwargs, match):
     args.update(kwargs)
     with pytest.raises(TaskError, match=match):
         Task(**args)
+
+
+@pytest.mark.parametrize("clearance", [10.0, 1.0 + 1e-9, 20, -1e-3, float("nan"), True])
+def test_an_implausible_clearance_is_refused(paper_task, clearance):
+    with pytest.raises(TaskError, match="clearance must"):
+        dataclasses.replace(paper_task, clearance=clearance)
+
+
+def test_the_clearance_range_is_inclusive(paper_task):
+    assert dataclasses.replace(paper_task, clearance=1).clearance == 1.0
+    assert dataclasses.replace(paper_task, clearance=0).clearance == 0.0

@@ -25,7 +25,14 @@ from planner.config.values import vector as _vector
 from planner.core.data import data_dir
 from planner.core.errors import ConfigError
 from planner.core.io import read_bytes
-from planner.core.ranges import DURATION_RANGE, MAX_STEPS, SEARCH_BOUND_RANGE, WEIGHT_RANGE
+from planner.core.ranges import (
+    CLEARANCE_RANGE,
+    DURATION_RANGE,
+    MAX_STEPS,
+    SEARCH_BOUND_RANGE,
+    WEIGHT_RANGE,
+    check_range,
+)
 from planner.dynamics.rollout import Discretization
 from planner.model.arms import STANDARD_ARMS
 from planner.model.mount import composed_arm
@@ -48,6 +55,11 @@ PAPER_CONFIG = CONFIG_DIR / "paper.toml"
 STANDARD_ROBOTS = tuple(STANDARD_ARMS)
 
 
+def _clearance(key, v):
+    """A clearance [m]: a number >= 0 within :data:`planner.core.ranges.CLEARANCE_RANGE`."""
+    return check_range(key, _nonnegative(key, v), CLEARANCE_RANGE, ConfigError, " m")
+
+
 SCHEMA = {
     "robot": {"urdf": _string, "ee_frame": _string, "srdf": _string},
     "task": {
@@ -56,7 +68,7 @@ SCHEMA = {
         "duration": lambda k, v: v if isinstance(v, str) and v in MINIMUM_TIME
         else _ranged(DURATION_RANGE, " s")(k, v),
         "rate_limit": _limit(urdf=True),
-        "acceleration_limit": _limit(urdf=False), "clearance": _nonnegative,
+        "acceleration_limit": _limit(urdf=False), "clearance": _clearance,
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
         "target_ik": _string, "reach": _string,
     },

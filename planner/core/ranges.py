@@ -25,6 +25,11 @@ WEIGHT_RANGE = (1e-12, 1e12)
 #: Half-width of the search box [rad, normalized]: past a few hundred radians inside the
 #: sinusoid, every trajectory breaks the rate limits anyway.
 SEARCH_BOUND_RANGE = (1e-9, 1e3)
+#: ``[task] clearance`` [m]. The clearance is a margin for model and tracking errors (20 mm by
+#: default); above 1 m it is no distance any pair keeps: every checked pair of the UR5 and the
+#: Panda is closer than that at its start pose, so the rule would only say "no pair closer than
+#: at the start", and a clearance of 10 or 20 is most likely millimetres written as metres.
+CLEARANCE_RANGE = (0.0, 1.0)
 #: Magnitude of normalized coefficients a_ik t_f^k [rad] accepted by --coefficients.
 MAX_NORMALIZED_COEFFICIENT = 1e4
 #: Magnitude of positions in the inertial frame [m] (base, target): 1000 km.

@@ -25,7 +25,7 @@ import numpy as np
 
 from planner.collision.geometry import DEFAULT_CLEARANCE
 from planner.core.errors import TaskError
-from planner.core.ranges import DURATION_RANGE, MAX_POSITION, check_range
+from planner.core.ranges import CLEARANCE_RANGE, DURATION_RANGE, MAX_POSITION, check_range
 from planner.model.robot import FreeFlyingRobot
 from planner.problem.limits import checked_limit, joint_limits, positive_number
 
@@ -154,7 +154,8 @@ class Task:
                 and not isinstance(self.clearance, bool)
                 and np.isfinite(self.clearance) and self.clearance >= 0):
             raise TaskError(f"clearance must be a finite number >= 0 m, got {self.clearance!r}")
-        set_("clearance", float(self.clearance))
+        set_("clearance", check_range("clearance", self.clearance, CLEARANCE_RANGE, TaskError,
+                                      " m"))
         for name in ("rate_limit", "acceleration_limit"):
             set_(name, checked_limit(name, getattr(self, name), urdf=name == "rate_limit"))
         set_("desired_base_position", self.base_position if self.desired_base_position is None
