@@ -12,6 +12,7 @@ import dataclasses
 import errno
 import json
 import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -430,7 +431,9 @@ def test_a_signal_while_workers_start_is_delivered_after_not_lost(monkeypatch):
     start = multiprocessing.context.ForkProcess.start
 
     def start_during_a_signal(self):
-        os.kill(os.getpid(), signal.SIGTERM)
+        # to the main thread, whose mask holds it: a process-directed signal may be taken by
+        # another thread of the test process (whose mask does not), and run the handler at once
+        signal.pthread_kill(threading.main_thread().ident, signal.SIGTERM)
         assert received == []  # held back while the worker starts
         start(self)
 
