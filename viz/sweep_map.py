@@ -22,6 +22,7 @@ import numpy as np
 
 from planner.core.errors import OutputError, PlannerError
 from planner.core.io import atomic_write_bytes
+from planner.sweep.grid import parse_grid
 from planner.sweep.rows import SweepStore
 
 #: Most panels drawn; more heights are subsampled evenly.
@@ -45,10 +46,29 @@ def load_sweep(out) -> tuple:
     if manifest is None:
         raise PlannerError(f"{out} is not a sweep folder (no manifest.json): run "
                            "python -m planner.sweep --out there first")
-    rows = store.read()
+    rows = store.read(**_grid_of(manifest, store.manifest_path))
     if rows.empty:
         raise PlannerError(f"{out} has no finished point yet")
     return manifest, rows
+
+
+def _grid_of(manifest: dict, path) -> dict:
+    """``points`` (and the ``targets`` of a box grid) of a manifest, to check the rows against."""
+    points = manifest.get("points")
+    if type(points) is not int or points < 1:
+        raise PlannerError(f"{path}: field points must be a positive integer, got "
+                           f"{str(points)[:40]!r}")
+    spec = manifest.get("grid")
+    if isinstance(spec, str) and spec.startswith("box:"):  # a CSV list may have moved away
+        try:
+            targets = parse_grid(spec).targets
+        except PlannerError as exc:
+            raise PlannerError(f"{path}: field grid: {exc}") from None
+        if len(targets) != points:
+            raise PlannerError(f"{path}: field grid has {len(targets)} points, field points "
+                               f"says {points}")
+        return {"targets": targets}
+    return {"points": points}
 
 
 def _edges(values: np.ndarray) -> np.ndarray:

@@ -222,13 +222,13 @@ def _summary(rows, out, total: int) -> str:
     return "\n".join(lines)
 
 
-def _finish(store, manifest: dict, total: int) -> str | None:
+def _finish(store, manifest: dict, targets) -> str | None:
     """Print the summary and write ``OUT/map.png`` of the finished rows (if any).
 
     Returns the reason the map is missing (the rows are kept), or None.
     """
-    rows = store.read()
-    print(_summary(rows, store.out, total))
+    rows = store.read(targets=targets)
+    print(_summary(rows, store.out, len(targets)))
     if rows.empty:
         return None
     try:
@@ -260,10 +260,11 @@ def run(argv=None) -> int:
     manifest = sweep_manifest(grid, settings, _resolved_generations(settings, generations), seed)
     manifest.update(urdf=_urdf_path(settings, store.out), joint_names=joint_names)
     store.check(manifest)
+    done = set(store.read(targets=grid.targets)["point"])  # tampered rows refused before work
     seeds = [point_seed(seed, t) for t in grid.targets]
-    pending = [i for i in range(len(grid)) if i not in store.finished()]
+    pending = [i for i in range(len(grid)) if i not in done]
     if not pending:
-        return _flag(_finish(store, manifest, len(grid)), [], len(grid))
+        return _flag(_finish(store, manifest, grid.targets), [], len(grid))
     from tqdm import tqdm
 
     with dask_client(args.scheduler, workers) as client:
@@ -273,7 +274,7 @@ def run(argv=None) -> int:
                   desc="sweep", smoothing=0.1) as progress:
             failures = run_points(client, settings, grid, pending, seeds, generations, store,
                                   progress)
-    return _flag(_finish(store, manifest, len(grid)), failures, len(grid))
+    return _flag(_finish(store, manifest, grid.targets), failures, len(grid))
 
 
 def _flag(no_map: str | None, failures: list, total: int) -> int:

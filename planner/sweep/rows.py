@@ -26,14 +26,15 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from planner.core.errors import OutputError
-from planner.core.io import atomic_write_bytes, atomic_write_json, json_text
+from planner.core.errors import OutputError, PlannerError
+from planner.core.io import atomic_write_bytes, atomic_write_json, json_text, read_bytes
 from planner.core.version import package_version
 
 #: Types of the fixed columns; ``term_<name>`` columns are float64.
@@ -48,6 +49,14 @@ COLUMNS = {
 #: Manifest fields that must match for a folder to be resumed, with what they mean.
 MANIFEST_KEYS = {"targets_sha256": "grid", "config_sha256": "config", "robot": "robot",
                  "generations": "--generations", "seed": "--seed"}
+#: Columns every row file must hold (older versions wrote fewer of the others).
+REQUIRED = ("point", "x", "y", "z", "reached", "F", "attitude_final_deg", "seed")
+#: The name of a row file; ``rows/`` holds only these (and hidden files, e.g. a write's temporary).
+ROW_NAME = re.compile(r"point-(\d{6})\.parquet")
+
+
+class SweepFolderError(PlannerError):
+    """A sweep folder was tampered with: a row file or ``rows/`` itself is not the sweep's."""
 
 
 def _norm(vector) -> float:
@@ -127,13 +136,18 @@ class SweepStore:
 
     def manifest(self) -> dict | None:
         """The stored manifest, or None for a folder without a sweep."""
-        if not self.manifest_path.is_file():
+        if not self.manifest_path.exists() and not self.manifest_path.is_symlink():
             return None
+        data = read_bytes(self.manifest_path, "sweep manifest", OutputError)
         try:
-            return json.loads(self.manifest_path.read_text())
-        except (OSError, ValueError) as exc:
+            manifest = json.loads(data.decode("utf-8"))
+        except (ValueError, RecursionError) as exc:
             raise OutputError(f"{self.manifest_path} is not a sweep manifest ({exc}); choose "
                               "another --out") from None
+        if not isinstance(manifest, dict):
+            raise OutputError(f"{self.manifest_path} is not a sweep manifest (not a JSON "
+                              "object); choose another --out")
+        return manifest
 
     def check(self, manifest: dict) -> None:
         """Raise :class:`OutputError` naming what differs from the folder's sweep, if any."""
@@ -153,7 +167,11 @@ class SweepStore:
 
     def create(self, manifest: dict) -> None:
         """Create the folder and write the manifest (kept if it is already there)."""
-        self.rows_dir.mkdir(parents=True, exist_ok=True)
+        self._check_rows_dir()
+        try:
+            self.rows_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"cannot create {self.rows_dir}: {exc.strerror or exc}") from None
         if not self.manifest_path.is_file():
             atomic_write_json(self.manifest_path, manifest)
 
@@ -161,11 +179,38 @@ class SweepStore:
         """The file of a point's row."""
         return self.rows_dir / f"point-{point:06d}.parquet"
 
-    def finished(self) -> set:
-        """Indices of the points whose row is written."""
+    def _check_rows_dir(self) -> None:
+        if self.rows_dir.is_symlink() or (self.rows_dir.exists() and not self.rows_dir.is_dir()):
+            raise SweepFolderError(f"{self.rows_dir} is not a folder of rows (a file or a "
+                                   "symlink): move it away, or choose another --out")
+
+    def row_files(self) -> dict:
+        """``{point: path}`` of the row files; anything else in ``rows/`` is refused.
+
+        Hidden files (a temporary left by a write that was killed) are skipped.
+
+        Raises
+        ------
+        SweepFolderError
+            If ``rows/`` is not a folder, or holds a name other than ``point-NNNNNN.parquet``.
+        """
+        self._check_rows_dir()
         if not self.rows_dir.is_dir():
-            return set()
-        return {int(p.stem.split("-")[1]) for p in self.rows_dir.glob("point-*.parquet")}
+            return {}
+        files = {}
+        for path in sorted(self.rows_dir.iterdir()):
+            if path.name.startswith("."):
+                continue
+            match = ROW_NAME.fullmatch(path.name)
+            if match is None:
+                raise SweepFolderError(f"{path} is not a row file of a sweep (they are named "
+                                       "point-NNNNNN.parquet): move it away")
+            files[int(match.group(1))] = path
+        return files
+
+    def finished(self) -> set:
+        """Indices of the points whose row is written (:meth:`row_files`)."""
+        return set(self.row_files())
 
     def write(self, row: dict) -> Path:
         """Write one row atomically (a reader sees the whole file or none)."""
@@ -173,13 +218,64 @@ class SweepStore:
         pq.write_table(row_table(row), buffer)
         return atomic_write_bytes(self.path(row["point"]), buffer.getvalue())
 
-    def read(self):
-        """All finished rows as a ``pandas.DataFrame`` ordered by ``point``."""
-        files = sorted(self.rows_dir.glob("point-*.parquet")) if self.rows_dir.is_dir() else []
-        if not files:
+    def read(self, points: int | None = None, targets=None):
+        """All finished rows as a ``pandas.DataFrame`` ordered by ``point``.
+
+        Each file is read bounded and checked: one row of the sweep's columns whose ``point``
+        is its file's, below ``points`` and at its grid target (``targets``, shape (N, 3) [m])
+        when these are given.
+
+        Raises
+        ------
+        SweepFolderError
+            Naming the first file that is not such a row (truncated, empty, another table, a
+            point from another grid).
+        """
+        if targets is not None:
+            targets = np.asarray(targets, dtype=float)
+            points = len(targets)
+        tables = [_row_file(path, point, points, targets)
+                  for point, path in self.row_files().items()]
+        if not tables:
             return pa.schema(list(COLUMNS.items())).empty_table().to_pandas()
-        table = pa.concat_tables([pq.read_table(f) for f in files], promote_options="default")
+        table = pa.concat_tables(tables, promote_options="default")
         return table.to_pandas().sort_values("point", ignore_index=True)
+
+
+def _row_file(path: Path, point: int, points: int | None, targets) -> pa.Table:
+    """The one-row table of ``path``, checked (:meth:`SweepStore.read`)."""
+    def refuse(why: str):
+        return SweepFolderError(f"{path} is not a row of this sweep ({why}): move it away, or "
+                                "rerun the sweep into another --out")
+
+    data = read_bytes(path, "sweep row file", SweepFolderError)
+    try:
+        table = pq.read_table(pa.BufferReader(data))
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        raise refuse(f"not a Parquet table: {' '.join(str(exc).split()).split('. ')[0]}") \
+            from None
+    names = set(table.column_names)
+    missing = [name for name in REQUIRED if name not in names]
+    if missing:
+        raise refuse(f"no column {', '.join(missing)}")
+    for field in table.schema:
+        want = COLUMNS.get(field.name, pa.float64() if field.name.startswith("term_") else None)
+        if want is not None and field.type != want and field.type != pa.null():
+            raise refuse(f"column {field.name} is {field.type}, not {want}")
+    if table.num_rows != 1:
+        raise refuse(f"{table.num_rows} rows, not 1")
+    row = table.slice(0, 1).to_pylist()[0]
+    if row["point"] != point:
+        raise refuse(f"it holds point {row['point']}")
+    if points is not None and point >= points:
+        raise refuse(f"point {point} of a grid of {points} points")
+    if row["reached"] is None:
+        raise refuse("reached is null")
+    if targets is not None:
+        xyz = [row["x"], row["y"], row["z"]]
+        if None in xyz or not np.array_equal(np.asarray(xyz, float), targets[point]):
+            raise refuse(f"target {xyz} is not point {point} of the grid")
+    return table
 
 
 def read_rows(out):

@@ -1,0 +1,134 @@
+"""A tampered sweep folder is refused with one line naming the file, by the sweep (before any
+plan), ``viz.map`` and ``viz.replay``; no Dask cluster is started."""
+
+from __future__ import annotations
+
+import io
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from planner.cli.sweep import main as sweep_main
+from planner.config.files import load_settings
+from planner.sweep.grid import parse_grid
+from planner.sweep.rows import SweepStore, sweep_manifest, unreachable_row
+from viz import map as viz_map
+from viz import replay as viz_replay
+
+BOX = "box:0.4,0.8,0.9,1.3,0.1714,0.1714:2"  # 4 points
+
+
+@pytest.fixture
+def folder(tmp_path):
+    """A sweep folder of the 4-point grid with the rows of points 0 and 1 (unreachable rows)."""
+    out = tmp_path / "sweep"
+    grid = parse_grid(BOX)
+    store = SweepStore(out)
+    store.create(sweep_manifest(grid, load_settings(), 1, 0))
+    for i in (0, 1):
+        store.write(unreachable_row(point=i, target=grid.targets[i], seed=1, wall_s=0.0,
+                                    worker=None, error="test"))
+    return out
+
+
+def _parquet(table) -> bytes:
+    buffer = io.BytesIO()
+    pq.write_table(table, buffer)
+    return buffer.getvalue()
+
+
+def _foreign_row(folder) -> bytes:
+    """Point 7 of another grid, a valid row otherwise."""
+    row = pq.read_table(folder / "rows" / "point-000001.parquet").to_pylist()[0]
+    row["point"] = 7
+    return _parquet(pa.Table.from_pylist([row], schema=pq.read_schema(
+        folder / "rows" / "point-000001.parquet")))
+
+
+def _tamper(folder, case):
+    rows = folder / "rows"
+    good = rows / "point-000001.parquet"
+    if case == "truncated":
+        good.write_bytes(good.read_bytes()[:40])
+        return good
+    if case == "empty":
+        good.write_bytes(b"")
+        return good
+    if case == "other schema":
+        good.write_bytes(_parquet(pa.table({"a": [1, 2]})))
+        return good
+    if case == "wrong type":
+        table = pq.read_table(good)
+        good.write_bytes(_parquet(table.set_column(
+            table.schema.get_field_index("x"), "x", pa.array(["far"]))))
+        return good
+    if case == "stray name":
+        stray = rows / "point-x.parquet"
+        stray.write_bytes(good.read_bytes())
+        return stray
+    if case == "rows is a file":
+        for path in rows.iterdir():
+            path.unlink()
+        rows.rmdir()
+        rows.write_text("not a folder")
+        return rows
+    if case == "outside the grid":
+        foreign = rows / "point-000007.parquet"
+        foreign.write_bytes(_foreign_row(folder))
+        return foreign
+    if case == "moved point":
+        moved = rows / "point-000002.parquet"
+        good.rename(moved)
+        return moved
+    raise AssertionError(case)
+
+
+CASES = ["truncated", "empty", "other schema", "wrong type", "stray name", "rows is a file",
+         "outside the grid", "moved point"]
+
+
+def _one_error(err: str, path) -> None:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "error:" in lines[0] and str(path) in lines[0], lines[0]
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_viz_map_and_replay_refuse_a_tampered_folder(folder, case, capsys, tmp_path):
+    bad = _tamper(folder, case)
+    png = tmp_path / "map.png"
+    assert viz_map.main([str(folder), "--out", str(png)]) == 2
+    _one_error(capsys.readouterr().err, bad)
+    assert not png.exists()
+    html = tmp_path / "scene.html"
+    assert viz_replay.main([str(folder), "--html", str(html)]) == 2
+    _one_error(capsys.readouterr().err, bad)
+    assert not html.exists()
+
+
+@pytest.mark.parametrize("case", ["truncated", "stray name", "rows is a file",
+                                  "outside the grid"])
+def test_the_sweep_refuses_a_tampered_folder_before_any_plan(folder, case, capsys,
+                                                             monkeypatch):
+    bad = _tamper(folder, case)
+    import planner.cli.sweep as cli
+
+    def no_cluster(*args, **kwargs):
+        raise AssertionError("a cluster was started")
+
+    monkeypatch.setattr(cli, "dask_client", no_cluster)
+    before = sorted(p.name for p in folder.rglob("*"))
+    assert sweep_main(["--grid", BOX, "--out", str(folder), "--generations", "1",
+                       "--seed", "0"]) == 2
+    _one_error(capsys.readouterr().err, bad)
+    assert sorted(p.name for p in folder.rglob("*")) == before
+
+
+def test_an_untampered_folder_resumes_its_pending_points(folder):
+    store = SweepStore(folder)
+    (folder / "rows" / ".point-000003.parquet.abc.tmp").write_bytes(b"killed mid-write")
+    assert store.finished() == {0, 1}
+    rows = store.read(targets=parse_grid(BOX).targets)
+    assert list(rows["point"]) == [0, 1]
