@@ -132,3 +132,44 @@ def test_an_untampered_folder_resumes_its_pending_points(folder):
     assert store.finished() == {0, 1}
     rows = store.read(targets=parse_grid(BOX).targets)
     assert list(rows["point"]) == [0, 1]
+
+
+def _refused(argv, capsys, monkeypatch, needle):
+    """The sweep exits 2 with one error line holding ``needle``, with no cluster started."""
+    import planner.cli.sweep as cli
+
+    def no_cluster(*args, **kwargs):
+        raise AssertionError("a cluster was started")
+
+    monkeypatch.setattr(cli, "dask_client", no_cluster)
+    assert sweep_main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and err.startswith("error:"), err
+    assert needle in err, err
+
+
+def test_workers_are_capped_as_in_planner_solve(tmp_path, capsys, monkeypatch):
+    from planner.solve.parallel import max_workers
+
+    out = tmp_path / "sweep"
+    _refused(["--grid", BOX, "--out", str(out), "--workers", str(max_workers() + 1)], capsys,
+             monkeypatch, f"at most {max_workers()}")
+    assert not out.exists()
+
+
+def test_a_long_out_name_is_one_error_line(tmp_path, capsys, monkeypatch):
+    out = tmp_path / ("x" * 300)
+    _refused(["--grid", BOX, "--out", str(out)], capsys, monkeypatch, "300 bytes")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_read_only_out_is_one_error_line(tmp_path, capsys, monkeypatch):
+    import planner.core.io as io_module
+
+    out = tmp_path / "sweep"
+    out.mkdir()
+    real = io_module.os.access
+    monkeypatch.setattr(io_module.os, "access",  # we may be root: os.access would say yes
+                        lambda path, mode: False if str(path) == str(out) else real(path, mode))
+    _refused(["--grid", BOX, "--out", str(out)], capsys, monkeypatch, "not writable")
+    assert list(out.iterdir()) == []

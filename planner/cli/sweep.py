@@ -35,11 +35,11 @@ from planner.config.assemble import robot_from_settings, run_from_settings
 from planner.config.files import STANDARD_ROBOTS, load_settings
 from planner.config.run import check_optimizer
 from planner.core.errors import OutputError, PlannerError, UnreachableTargetError
-from planner.core.io import atomic_write_text
+from planner.core.io import atomic_write_text, check_output_dir, check_path_names
 from planner.model.mount import composed_urdf_name
 from planner.optimizers import OPTIMIZERS
 from planner.results.pipeline import run_plan
-from planner.solve.parallel import default_workers, signals_ignored
+from planner.solve.parallel import max_workers, resolved_workers, signals_ignored
 from planner.sweep.grid import GRID_SYNTAX, parse_grid, point_seed
 from planner.sweep.rows import SweepStore, row_from_document, sweep_manifest, unreachable_row
 
@@ -251,8 +251,12 @@ def run(argv=None) -> int:
     if args.scheduler is not None and args.workers is not None:
         raise PlannerError("--workers sets up a local cluster; with --scheduler the cluster's "
                            "own workers run the points")
-    workers = (int_arg("workers", args.workers, 1) if args.workers is not None
-               else default_workers())
+    workers = resolved_workers(None if args.workers is None
+                               else int_arg("workers", args.workers, 1))
+    if workers > max_workers():  # as planner.solve: a few per core, within the open-file limit
+        raise PlannerError(f"--workers {workers} is more than this machine can run: at most "
+                           f"{max_workers()} (4 per core, within the open-file limit)")
+    check_path_names(args.out, "--out folder")  # a name too long is one line, not OSError
     joint_names = _validate(settings, grid)
     store = SweepStore(args.out)
     if store.out.exists() and not store.out.is_dir():
@@ -265,6 +269,7 @@ def run(argv=None) -> int:
     pending = [i for i in range(len(grid)) if i not in done]
     if not pending:
         return _flag(_finish(store, manifest, grid.targets), [], len(grid))
+    check_output_dir(store.out, ["rows/"])  # writable, before the cluster starts
     from tqdm import tqdm
 
     with dask_client(args.scheduler, workers) as client:
