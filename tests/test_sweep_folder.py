@@ -4,6 +4,9 @@ plan), ``viz.map`` and ``viz.replay``; no Dask cluster is started."""
 from __future__ import annotations
 
 import io
+import json
+import os
+import stat
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -25,7 +28,10 @@ def folder(tmp_path):
     out = tmp_path / "sweep"
     grid = parse_grid(BOX)
     store = SweepStore(out)
-    store.create(sweep_manifest(grid, load_settings(), 1, 0))
+    settings = load_settings()
+    manifest = sweep_manifest(grid, settings, 1, 0)
+    manifest.update(urdf=settings.robot, joint_names=[f"joint{i}" for i in range(1, 7)])
+    store.create(manifest)
     for i in (0, 1):
         store.write(unreachable_row(point=i, target=grid.targets[i], seed=1, wall_s=0.0,
                                     worker=None, error="test"))
@@ -173,3 +179,63 @@ def test_a_read_only_out_is_one_error_line(tmp_path, capsys, monkeypatch):
                         lambda path, mode: False if str(path) == str(out) else real(path, mode))
     _refused(["--grid", BOX, "--out", str(out)], capsys, monkeypatch, "not writable")
     assert list(out.iterdir()) == []
+
+
+def _manifest_with(folder, **fields):
+    path = folder / "manifest.json"
+    manifest = json.loads(path.read_text())
+    manifest.update(fields)
+    path.write_text(json.dumps(manifest))
+    return path
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo"])
+def test_replay_of_a_sweep_whose_urdf_is_unbounded_refuses_it(folder, kind, tmp_path, capsys):
+    node = tmp_path / f"urdf-{kind}"
+    if kind == "device":  # the zero device, but our own node in tmp_path
+        os.mknod(node, stat.S_IFCHR | 0o600, os.makedev(1, 5))
+    else:
+        os.mkfifo(node)
+    try:
+        _manifest_with(folder, urdf=str(node))
+        html = tmp_path / "scene.html"
+        assert viz_replay.main([str(folder), "--html", str(html)]) == 2
+        err = capsys.readouterr().err
+        _one_error(err, node)
+        assert "not a regular file" in err
+        assert not html.exists()
+    finally:
+        node.unlink()
+
+
+@pytest.mark.parametrize("fields, named", [
+    ({"joint_names": None}, "joint_names"), ({"urdf": 7}, "urdf"),
+    ({"settings": {"task": {"base_position": [0, 0]}}}, "base_position"),
+    ({"points": "4"}, "points"), ({"grid": "box:nonsense"}, "grid"),
+])
+def test_replay_of_a_sweep_names_a_bad_manifest_field(folder, fields, named, tmp_path, capsys):
+    manifest = _manifest_with(folder, **fields)
+    html = tmp_path / "scene.html"
+    assert viz_replay.main([str(folder), "--html", str(html)]) == 2
+    err = capsys.readouterr().err
+    _one_error(err, manifest)
+    assert named in err
+    assert not html.exists()
+
+
+def test_an_unbounded_manifest_is_refused(folder, tmp_path, capsys):
+    manifest = folder / "manifest.json"
+    manifest.unlink()
+    os.mkfifo(manifest)
+    try:
+        assert viz_map.main([str(folder), "--out", str(tmp_path / "m.png")]) == 2
+        _one_error(capsys.readouterr().err, manifest)
+    finally:
+        manifest.unlink()
+
+
+def test_an_untampered_folder_is_drawn(folder, tmp_path):
+    html, png = tmp_path / "scene.html", tmp_path / "map.png"
+    assert viz_replay.main([str(folder), "--html", str(html)]) == 0
+    assert viz_map.main([str(folder), "--out", str(png)]) == 0
+    assert html.stat().st_size > 0 and png.stat().st_size > 0

@@ -22,6 +22,7 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
 from planner.core.errors import RobotDescriptionError
+from planner.core.io import read_bytes
 from planner.core.lie import wxyz_to_xyzw
 from planner.model.robot import build_failure_reason, console_output, package_dirs
 
@@ -97,13 +98,15 @@ class RobotVisuals:
     Raises
     ------
     RobotDescriptionError
-        If Pinocchio cannot build the models.
+        If the URDF cannot be read (missing, not a regular file, over
+        :data:`planner.core.io.MAX_INPUT_BYTES`) or Pinocchio cannot build the models.
     ResultFileError
         If a joint of ``joint_names`` is not a one-DoF joint of the URDF.
     """
 
     def __init__(self, urdf_path, joint_names):
         self.urdf_path = Path(urdf_path)
+        read_bytes(self.urdf_path, "URDF", RobotDescriptionError)  # a device or FIFO refused
         failure = None
         with console_output() as console:  # urdfdom's C++ messages must not leak
             try:

@@ -19,9 +19,10 @@ import pinocchio as pin
 from pinocchio.visualize import MeshcatVisualizer
 
 from planner.core.errors import OutputError
-from planner.core.io import atomic_write_bytes
+from planner.core.io import atomic_write_bytes, check_output_file
 
 from .live import live_visualizer, wait_for_ctrl_c
+from .result import ResultFileError, _array
 from .scene import ROOT, RobotVisuals, _bounds, _set_look, _sphere, _translation
 from .static_html import RecordingWindow
 from .sweep_map import LABEL, VALUE, load_sweep
@@ -50,12 +51,43 @@ def _points(node, positions, colors, size):
                                   np.asarray(colors, np.float32).T, size=float(size)))
 
 
-def add_sweep(vis, manifest: dict, rows) -> str:
-    """Draw the sweep into a meshcat visualizer; return the legend text."""
-    task = manifest["settings"]["task"]
-    robot = RobotVisuals(manifest["urdf"], manifest["joint_names"])
-    q = robot.configuration(task["base_position"], task["base_quaternion_wxyz"],
-                            task["joint_initial"])
+def scene_fields(manifest: dict, source="manifest.json") -> tuple:
+    """``(urdf, joint_names, base_position, base_quaternion_wxyz, joint_initial)`` of a manifest.
+
+    Raises
+    ------
+    ResultFileError
+        Naming the first field that is missing or of the wrong type or size.
+    """
+    urdf, names = manifest.get("urdf"), manifest.get("joint_names")
+    if not isinstance(urdf, str) or not urdf:
+        raise ResultFileError(f"{source}: field urdf must be the path of a URDF")
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise ResultFileError(f"{source}: field joint_names must be a list of joint names")
+    settings = manifest.get("settings")
+    task = settings.get("task") if isinstance(settings, dict) else None
+    if not isinstance(task, dict):
+        raise ResultFileError(f"{source}: field settings.task must be an object")
+    fields = [_array(task.get(key), shape, f"{source}: field settings.task.{key}")
+              for key, shape in (("base_position", (3,)), ("base_quaternion_wxyz", (4,)),
+                                 ("joint_initial", (len(names),)))]
+    if not np.linalg.norm(fields[1]) > 0:
+        raise ResultFileError(f"{source}: field settings.task.base_quaternion_wxyz is zero")
+    return (urdf, names, *fields)
+
+
+def add_sweep(vis, manifest: dict, rows, source="manifest.json") -> str:
+    """Draw the sweep into a meshcat visualizer; return the legend text.
+
+    Raises
+    ------
+    PlannerError
+        If the manifest lacks a field the scene needs (:func:`scene_fields`) or its URDF cannot
+        be read (a bounded read: a device or FIFO is refused) or built.
+    """
+    urdf, names, base_position, base_quaternion, joints = scene_fields(manifest, source)
+    robot = RobotVisuals(urdf, names)
+    q = robot.configuration(base_position, base_quaternion, joints)
     poses = robot.placements(q)
     targets = rows[["x", "y", "z"]].to_numpy(dtype=float)
     boxes = [b for b, on_arm in zip(robot.local_boxes(), robot.on_arm) if on_arm]
@@ -96,6 +128,7 @@ def add_sweep(vis, manifest: dict, rows) -> str:
 
 def write_sweep_html(out_dir, html: Path) -> int:
     """Write the sweep's scene as one self-contained HTML file; return its size."""
+    check_output_file(html)  # only a regular file is replaced (not a FIFO, symlink, device)
     manifest, rows = load_sweep(out_dir)
     folder = html.resolve().parent
     if not folder.is_dir():
@@ -104,7 +137,7 @@ def write_sweep_html(out_dir, html: Path) -> int:
         raise OutputError(f"cannot write {html}: it is a folder; give a file name")
     window = RecordingWindow(title=f"{Path(out_dir).name}: disturbance map")
     vis = meshcat.Visualizer(window=window)
-    window.info = add_sweep(vis, manifest, rows)
+    window.info = add_sweep(vis, manifest, rows, Path(out_dir) / "manifest.json")
     page = vis.static_html().encode("utf-8")
     atomic_write_bytes(html, page)
     return len(page)
@@ -114,7 +147,7 @@ def serve_sweep(out_dir, open_browser: bool = False) -> None:
     """Start a meshcat server, draw the sweep, print the URL and wait (until Ctrl-C)."""
     manifest, rows = load_sweep(out_dir)
     with live_visualizer() as vis:
-        print(add_sweep(vis, manifest, rows), flush=True)
+        print(add_sweep(vis, manifest, rows, Path(out_dir) / "manifest.json"), flush=True)
         wait_for_ctrl_c(vis, open_browser)
 
 
