@@ -62,3 +62,30 @@ class Interrupts:
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def signals_deferred():
+    """Record SIGINT and SIGTERM in this block instead of acting on them; yield the record.
+
+    For starting something a ``KeyboardInterrupt`` must not tear in half (a Dask cluster: a
+    signal inside its start was lost or left an atexit traceback). SIGINT is also blocked in this
+    thread, so the processes and threads started here begin with it blocked (a Ctrl-C reaches the
+    whole process group) and a Ctrl-C meanwhile waits for the end of the block, where it is
+    recorded too. The caller acts on the signals in the list once the block is done.
+    """
+    received: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield received
+        return
+    previous = {sig: signal.signal(sig, lambda signum, frame: received.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    mask = (signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            if hasattr(signal, "pthread_sigmask") else None)
+    try:
+        yield received
+    finally:
+        if mask is not None:  # a held Ctrl-C is delivered here, to the recording handler
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

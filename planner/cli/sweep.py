@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 from planner.cli.hooks import figure_writer
+from planner.cli.interrupts import signals_deferred
 from planner.cli.solve import int_arg
 from planner.config.assemble import robot_from_settings, run_from_settings
 from planner.config.files import STANDARD_ROBOTS, load_settings
@@ -39,7 +40,7 @@ from planner.core.io import atomic_write_text, check_output_dir, check_path_name
 from planner.model.mount import composed_urdf_name
 from planner.optimizers import OPTIMIZERS
 from planner.results.pipeline import run_plan
-from planner.solve.parallel import max_workers, resolved_workers, signals_ignored
+from planner.solve.parallel import max_workers, resolved_workers
 from planner.sweep.grid import GRID_SYNTAX, parse_grid, point_seed
 from planner.sweep.rows import SweepStore, row_from_document, sweep_manifest, unreachable_row
 
@@ -143,12 +144,19 @@ def dask_client(scheduler: str | None, workers: int):
         with client:
             yield client
         return
-    with signals_ignored(signal.SIGINT):  # inherited by the worker processes it starts
+    with signals_deferred() as received:  # a signal here is acted on once the cluster is up
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=":0", silence_logs=logging.CRITICAL)
-    try:
-        with Client(cluster) as client:
+        try:
+            client = Client(cluster)
             client.register_worker_callbacks(_ignore_sigint)  # also for restarted workers
+        except BaseException:
+            cluster.close(timeout=10)
+            raise
+    try:
+        with client:
+            if received:
+                raise _Terminated if signal.SIGTERM in received else KeyboardInterrupt
             yield client
     finally:
         cluster.close(timeout=10)
