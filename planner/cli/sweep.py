@@ -47,6 +47,8 @@ from planner.sweep.rows import SweepStore, row_from_document, sweep_manifest, un
 EXIT_BAD_INPUT, EXIT_FLAGGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 143
 #: Times Dask reruns a point whose plan raised (a dead worker is Dask's allowed-failures).
 RETRIES = 2
+#: Longest wait for a ``--scheduler`` to answer [s].
+SCHEDULER_TIMEOUT = 5.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -130,15 +132,74 @@ def _ignore_sigint(dask_worker=None) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def check_scheduler(address: str, timeout: float | None = None) -> None:
+    """Check that ``address`` is a Dask scheduler answering within ``timeout`` [s].
+
+    The scheduler is asked its identity over Dask's own protocol, the whole exchange bounded in
+    time: a server that never answers, answers garbage (Dask would read a frame length of
+    exabytes from it) or is not a scheduler is one :class:`PlannerError`, not a hang, a
+    ``MemoryError`` or a traceback. ``tls://`` needs the TLS settings of Dask's configuration
+    (``distributed.comm.tls``).
+    """
+    import asyncio
+
+    from distributed.comm import connect
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.security import Security
+
+    timeout = SCHEDULER_TIMEOUT if timeout is None else timeout
+
+    def refuse(why: str):
+        return PlannerError(f"cannot connect to the Dask scheduler {address}: {why}")
+
+    try:
+        scheme, location = parse_address(address)
+        parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise refuse(f"not an address tcp://HOST:PORT ({' '.join(str(exc).split())})") \
+            from None
+    if scheme not in ("tcp", "tls"):
+        raise refuse(f"{scheme}:// is not supported; give tcp://HOST:PORT or tls://HOST:PORT")
+    try:
+        arguments = Security().get_connection_args("client")
+    except (OSError, TypeError, ValueError) as exc:
+        raise refuse(f"Dask's TLS settings cannot be read ({exc})") from None
+    if scheme == "tls" and arguments.get("ssl_context") is None:
+        raise refuse("tls:// needs the certificates of Dask's configuration "
+                     "(distributed.comm.tls.client.cert, ...); none is set")
+
+    async def identity():
+        comm = await connect(address, timeout=timeout, deserialize=False, **arguments)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    async def bounded():
+        return await asyncio.wait_for(identity(), timeout)
+
+    try:
+        reply = asyncio.run(bounded())
+    except (TimeoutError, asyncio.TimeoutError):
+        raise refuse(f"no Dask answer within {timeout:g} s") from None
+    except Exception as exc:  # noqa: BLE001 - garbage on the wire: Dask raises anything
+        detail = " ".join(str(exc).split())[:160] or type(exc).__name__
+        raise refuse(f"{detail} (is it a Dask scheduler?)") from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise refuse("the server there is not a Dask scheduler")
+
+
 @contextlib.contextmanager
 def dask_client(scheduler: str | None, workers: int):
     """A ``distributed.Client`` on ``scheduler`` or on a new local cluster (closed on exit)."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
+        check_scheduler(scheduler)
         try:
-            client = Client(scheduler, timeout="5s")
-        except (OSError, TimeoutError, ValueError) as exc:
+            client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT:g}s")
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
             raise PlannerError(f"cannot connect to the Dask scheduler {scheduler}: "
                                f"{' '.join(str(exc).split())}") from None
         with client:
