@@ -434,6 +434,31 @@ def test_live_replay_prints_the_url_and_exits_130_on_ctrl_c(paper_result):
         socket.create_connection((url.hostname, url.port), timeout=2).close()
 
 
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_the_live_server_dies_with_a_sigkilled_replay(paper_result):
+    import psutil
+
+    process = subprocess.Popen([sys.executable, "-m", "viz.replay", str(paper_result)],
+                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                               text=True)
+    try:
+        first = process.stdout.readline()
+        assert first.startswith("meshcat viewer: http://127.0.0.1:"), first
+        servers = psutil.Process(process.pid).children(recursive=True)
+        assert servers  # meshcat's server
+        process.kill()  # no cleanup runs in the replay
+        process.wait()
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    gone, alive = psutil.wait_procs(servers, timeout=10)
+    for proc in alive:  # do not leave it running if the test fails
+        proc.kill()
+    assert not alive, "the meshcat server outlived its SIGKILLed replay"
+
+
 def test_the_polish_is_drawn_after_the_swarms(paper_result):
     result = load(paper_result)
     swarm_evaluations = result["evaluations"]
