@@ -112,6 +112,19 @@ def test_sigterm_saves_the_best_plan_and_exits_143(tmp_path):
     assert not [pid for pid in workers if _alive(pid)]
 
 
+def test_sighup_to_the_process_group_saves_the_best_plan_and_exits_129(tmp_path):
+    out = tmp_path / "out"  # a closed terminal: SIGHUP to every process of the group
+    proc = _solve("--workers", "3", "--generations", "1000", "--out", str(out), "--quiet")
+    workers = _searching(proc)
+    os.killpg(proc.pid, signal.SIGHUP)
+    _, stderr = _finish(proc)
+    assert proc.returncode == 129, stderr
+    assert "Traceback" not in stderr and "SIGHUP" in stderr
+    _saved_plan(out)
+    time.sleep(0.5)
+    assert not [pid for pid in workers if _alive(pid)]
+
+
 def _maps_mention(pid: int, name: str) -> bool:
     try:
         with open(f"/proc/{pid}/maps") as fh:

@@ -29,7 +29,8 @@ def test_signals_deferred_records_and_restores():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143),
+                                          (signal.SIGHUP, 129)])
 def test_a_signal_during_the_cluster_start_stops_the_sweep(tmp_path, signum, code):
     config = tmp_path / "tiny.toml"
     config.write_text(TINY)

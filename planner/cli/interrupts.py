@@ -1,9 +1,10 @@
-"""SIGINT and SIGTERM in the command line: stop the search once, never lose the plan.
+"""SIGINT, SIGTERM and SIGHUP in the command line: stop the search once, never lose the plan.
 
 The first signal stops the search (the optimizers turn the ``KeyboardInterrupt`` it raises into
 an "interrupted" result with the best plan so far); once the plan is being saved, and after the
 first signal, signals are only recorded, so a second Ctrl-C 20 ms after the first cannot lose a
-plan. The command line exits with ``128 + signum`` (130 for SIGINT, 143 for SIGTERM).
+plan. SIGHUP (the terminal closed) is handled as SIGTERM. The command line exits with
+``128 + signum`` (130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP).
 """
 
 from __future__ import annotations
@@ -17,16 +18,18 @@ import threading
 #: numpy's import turns into an ImportError traceback. The command acts on them once the imports
 #: are done.
 STARTUP_SIGNALS: list[int] = []
+#: The signals a command handles: Ctrl-C, kill, and the terminal closing (where it exists).
+SIGNALS = (signal.SIGINT, signal.SIGTERM, *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else []))
 
 
 def hold_startup_signals() -> None:
-    """Record SIGINT and SIGTERM in :data:`STARTUP_SIGNALS` until a command installs its own."""
-    for signum in (signal.SIGINT, signal.SIGTERM):
+    """Record :data:`SIGNALS` in :data:`STARTUP_SIGNALS` until a command installs its own."""
+    for signum in SIGNALS:
         signal.signal(signum, lambda signum, frame: STARTUP_SIGNALS.append(signum))
 
 
 class Interrupts:
-    """SIGINT and SIGTERM handler: the first signal stops the search, later ones are recorded.
+    """Handler of :data:`SIGNALS`: the first signal stops the search, later ones are recorded.
 
     While ``armed`` the first signal raises ``KeyboardInterrupt`` (which the optimizers turn into
     an "interrupted" result with the best plan so far); once the plan is being saved, or after
@@ -52,11 +55,11 @@ class Interrupts:
 
     @contextlib.contextmanager
     def installed(self):
-        """Handle SIGINT and SIGTERM in this block (main thread only)."""
+        """Handle :data:`SIGNALS` in this block (main thread only)."""
         if threading.current_thread() is not threading.main_thread():
             yield self
             return
-        previous = {sig: signal.signal(sig, self) for sig in (signal.SIGINT, signal.SIGTERM)}
+        previous = {sig: signal.signal(sig, self) for sig in SIGNALS}
         try:
             yield self
         finally:
@@ -66,7 +69,7 @@ class Interrupts:
 
 @contextlib.contextmanager
 def signals_deferred():
-    """Record SIGINT and SIGTERM in this block instead of acting on them; yield the record.
+    """Record :data:`SIGNALS` in this block instead of acting on them; yield the record.
 
     For starting something a ``KeyboardInterrupt`` must not tear in half (a Dask cluster: a
     signal inside its start was lost or left an atexit traceback). SIGINT is also blocked in this
@@ -79,7 +82,7 @@ def signals_deferred():
         yield received
         return
     previous = {sig: signal.signal(sig, lambda signum, frame: received.append(signum))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+                for sig in SIGNALS}
     mask = (signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
             if hasattr(signal, "pthread_sigmask") else None)
     try:

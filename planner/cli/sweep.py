@@ -14,8 +14,9 @@ resumes, and a tqdm bar shows the points done and the time left. When every poin
 when the same command finds them all done) it draws ``OUT/map.png`` (:mod:`viz.sweep_map`,
 found by entry point: :mod:`planner.cli.hooks`).
 Exit codes: 0 done, 2 bad input (one ``error:`` line, nothing written), 3 some points failed or
-the map could not be written (one ``warning:`` line; rerun to retry), 130/143 interrupted
-(finished rows kept, no map: ``python -m viz.map OUT`` draws the rows there).
+the map could not be written (one ``warning:`` line; rerun to retry), 130/143/129 interrupted
+by SIGINT/SIGTERM/SIGHUP (finished rows kept, no map: ``python -m viz.map OUT`` draws the
+rows there).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import time
 from pathlib import Path
 
 from planner.cli.hooks import figure_writer
-from planner.cli.interrupts import signals_deferred
+from planner.cli.interrupts import SIGNALS, signals_deferred
 from planner.cli.solve import int_arg
 from planner.config.assemble import robot_from_settings, run_from_settings
 from planner.config.files import STANDARD_ROBOTS, load_settings
@@ -57,7 +58,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 class _Terminated(KeyboardInterrupt):
-    """SIGTERM, handled as Ctrl-C (exit 143)."""
+    """SIGTERM or SIGHUP (its number the argument), handled as Ctrl-C (exit 128 + signum)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -127,9 +128,11 @@ def point_result(settings, target, seed: int, generations):
 
 
 def _ignore_sigint(dask_worker=None) -> None:
-    """Ctrl-C is for the sweep process: a local worker ignores SIGINT (the cluster stops it)."""
+    """A local worker ignores SIGINT and SIGHUP: they are for the sweep (which stops it)."""
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        for signum in SIGNALS:
+            if signum != signal.SIGTERM:
+                signal.signal(signum, signal.SIG_IGN)
 
 
 def check_scheduler(address: str, timeout: float | None = None) -> None:
@@ -217,7 +220,8 @@ def dask_client(scheduler: str | None, workers: int):
     try:
         with client:
             if received:
-                raise _Terminated if signal.SIGTERM in received else KeyboardInterrupt
+                other = [sig for sig in received if sig != signal.SIGINT]
+                raise _Terminated(other[0]) if other else KeyboardInterrupt
             yield client
     finally:
         cluster.close(timeout=10)
@@ -365,9 +369,12 @@ def _flag(no_map: str | None, failures: list, total: int) -> int:
 
 
 def main(argv=None) -> int:
-    """Entry point: bad input is one ``error:`` line and exit 2; Ctrl-C/SIGTERM keep the rows."""
-    previous = signal.getsignal(signal.SIGTERM)
-    signal.signal(signal.SIGTERM, _raise_terminated)
+    """Entry point: bad input is one ``error:`` line and exit 2; a signal keeps the rows.
+
+    Ctrl-C exits 130, SIGTERM 143 and SIGHUP (the terminal closed) 129.
+    """
+    others = [sig for sig in SIGNALS if sig != signal.SIGINT]
+    previous = {sig: signal.signal(sig, _raise_terminated) for sig in others}
     try:
         return run(argv)
     except PlannerError as exc:
@@ -376,13 +383,16 @@ def main(argv=None) -> int:
     except KeyboardInterrupt as exc:
         print("interrupted: finished rows are kept; rerun the same command to resume",
               file=sys.stderr)
-        return EXIT_TERMINATED if isinstance(exc, _Terminated) else EXIT_INTERRUPTED
+        if isinstance(exc, _Terminated):
+            return 128 + (exc.args[0] if exc.args else signal.SIGTERM)
+        return EXIT_INTERRUPTED
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _raise_terminated(signum, frame):
-    raise _Terminated
+    raise _Terminated(signum)
 
 
 if __name__ == "__main__":

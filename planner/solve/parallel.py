@@ -107,8 +107,10 @@ def _worker(conn, objective, parent: int, inherited=()) -> None:
                 return
 
 
-#: The signals the main process handles and its children ignore.
-HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: The signals the main process handles and its children ignore (SIGHUP: a closed terminal
+#: reaches the whole process group).
+HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM,
+                   *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else []))
 
 
 @contextlib.contextmanager
