@@ -5,7 +5,8 @@ given as a URDF fails at once instead of filling memory or hanging.
 
 Output is atomic: one file is written to a temporary file beside it, then renamed; a set of files
 (``result.json``, figures, the composed URDF) is built in a staging folder (:func:`staged_output`)
-and moved into place only when all of it exists. A reader (or a run that is interrupted or fails
+and moved into place only when all of it exists (a staging folder a killed run left behind is
+removed by the next: :func:`remove_stale_stages`). A reader (or a run that is interrupted or fails
 midway) sees either the old files or the whole new set. Only regular files are replaced: a
 symlink, FIFO or device in the way is refused before any work (:func:`check_output_file`). A
 folder that is one unit (a ROS 2 bag) is built beside its place and replaces its predecessor
@@ -18,9 +19,11 @@ import contextlib
 import json
 import math
 import os
+import re
 import shutil
 import stat
 import tempfile
+import time
 from pathlib import Path
 
 from planner.core.errors import OutputError, PlannerError
@@ -29,6 +32,10 @@ from planner.core.errors import OutputError, PlannerError
 MAX_INPUT_BYTES = 256 * 2 ** 20
 #: Longest file name component [bytes] (Linux NAME_MAX).
 NAME_MAX = 255
+#: Characters of the target's name in its staging folder's (which adds the PID and a suffix).
+STAGE_NAME = 60
+#: Age [s] after which a staging folder whose process is gone is removed by the next run.
+STALE_STAGE_S = 600.0
 
 
 def read_bytes(path, what: str, error: type = PlannerError) -> bytes:
@@ -179,6 +186,45 @@ def _merge(source: Path, target: Path) -> None:
             os.replace(entry, dest)
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):  # another user's, or not a pid
+        return pid > 0
+    return True
+
+
+def remove_stale_stages(folder, prefix: str) -> list:
+    """Remove the staging folders of :func:`staged_output` a killed run left in ``folder``.
+
+    A stage is named ``{prefix}{pid}-{random}.tmp``; it is stale when no process ``pid`` runs and
+    it was last changed over :data:`STALE_STAGE_S` ago (a live run's stage, even one of another
+    PID namespace sharing the folder, is recent). Returns the folders removed. Errors are
+    ignored: the run goes on, and a later one retries.
+    """
+    pattern = re.compile(re.escape(prefix) + r"(\d+)-[A-Za-z0-9_]+\.tmp")
+    removed = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    now = time.time()
+    for entry in entries:
+        match = pattern.fullmatch(entry.name)
+        if match is None or not entry.is_dir(follow_symlinks=False):
+            continue
+        try:
+            old = now - entry.stat(follow_symlinks=False).st_mtime > STALE_STAGE_S
+        except OSError:
+            continue
+        if old and not _pid_alive(int(match.group(1))):
+            shutil.rmtree(entry.path, ignore_errors=True)
+            removed.append(Path(entry.path))
+    return removed
+
+
 @contextlib.contextmanager
 def staged_output(target):
     """Build a set of output files in a staging folder, moved into ``target`` on success.
@@ -199,14 +245,16 @@ def staged_output(target):
     merge = target.is_dir()
     try:
         if merge:
-            stage = Path(tempfile.mkdtemp(dir=target, prefix=".staging-", suffix=".tmp"))
+            folder, prefix = target, ".staging-"
         else:
             for parent in reversed(target.absolute().parents):
                 if not parent.exists():
                     parent.mkdir()
                     created.append(parent)
-            stage = Path(tempfile.mkdtemp(dir=target.absolute().parent,
-                                          prefix=f".{target.name}-", suffix=".tmp"))
+            folder, prefix = target.absolute().parent, f".{target.name[:STAGE_NAME]}-"
+        remove_stale_stages(folder, prefix)
+        stage = Path(tempfile.mkdtemp(dir=folder, prefix=f"{prefix}{os.getpid()}-",
+                                      suffix=".tmp"))
     except OSError as exc:
         for folder in reversed(created):
             folder.rmdir()
