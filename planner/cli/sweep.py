@@ -14,8 +14,9 @@ resumes, and a tqdm bar shows the points done and the time left. When every poin
 when the same command finds them all done) it draws ``OUT/map.png`` (:mod:`viz.sweep_map`,
 found by entry point: :mod:`planner.cli.hooks`).
 Exit codes: 0 done, 2 bad input (one ``error:`` line, nothing written), 3 some points failed or
-the map could not be written (one ``warning:`` line; rerun to retry), 130/143 interrupted
-(finished rows kept, no map: ``python -m viz.map OUT`` draws the rows there).
+the map could not be written (one ``warning:`` line; rerun to retry), 130/143/129 interrupted
+by SIGINT/SIGTERM/SIGHUP (finished rows kept, no map: ``python -m viz.map OUT`` draws the
+rows there).
 """
 
 from __future__ import annotations
@@ -30,22 +31,25 @@ import time
 from pathlib import Path
 
 from planner.cli.hooks import figure_writer
+from planner.cli.interrupts import SIGNALS, signals_deferred
 from planner.cli.solve import int_arg
 from planner.config.assemble import robot_from_settings, run_from_settings
 from planner.config.files import STANDARD_ROBOTS, load_settings
 from planner.config.run import check_optimizer
 from planner.core.errors import OutputError, PlannerError, UnreachableTargetError
-from planner.core.io import atomic_write_text
+from planner.core.io import atomic_write_text, check_output_dir, check_path_names
 from planner.model.mount import composed_urdf_name
 from planner.optimizers import OPTIMIZERS
 from planner.results.pipeline import run_plan
-from planner.solve.parallel import default_workers, signals_ignored
+from planner.solve.parallel import max_workers, resolved_workers
 from planner.sweep.grid import GRID_SYNTAX, parse_grid, point_seed
 from planner.sweep.rows import SweepStore, row_from_document, sweep_manifest, unreachable_row
 
 EXIT_BAD_INPUT, EXIT_FLAGGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 143
 #: Times Dask reruns a point whose plan raised (a dead worker is Dask's allowed-failures).
 RETRIES = 2
+#: Longest wait for a ``--scheduler`` to answer [s].
+SCHEDULER_TIMEOUT = 5.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -54,7 +58,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 class _Terminated(KeyboardInterrupt):
-    """SIGTERM, handled as Ctrl-C (exit 143)."""
+    """SIGTERM or SIGHUP (its number the argument), handled as Ctrl-C (exit 128 + signum)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -124,9 +128,69 @@ def point_result(settings, target, seed: int, generations):
 
 
 def _ignore_sigint(dask_worker=None) -> None:
-    """Ctrl-C is for the sweep process: a local worker ignores SIGINT (the cluster stops it)."""
+    """A local worker ignores SIGINT and SIGHUP: they are for the sweep (which stops it)."""
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        for signum in SIGNALS:
+            if signum != signal.SIGTERM:
+                signal.signal(signum, signal.SIG_IGN)
+
+
+def check_scheduler(address: str, timeout: float | None = None) -> None:
+    """Check that ``address`` is a Dask scheduler answering within ``timeout`` [s].
+
+    The scheduler is asked its identity over Dask's own protocol, the whole exchange bounded in
+    time: a server that never answers, answers garbage (Dask would read a frame length of
+    exabytes from it) or is not a scheduler is one :class:`PlannerError`, not a hang, a
+    ``MemoryError`` or a traceback. ``tls://`` needs the TLS settings of Dask's configuration
+    (``distributed.comm.tls``).
+    """
+    import asyncio
+
+    from distributed.comm import connect
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.security import Security
+
+    timeout = SCHEDULER_TIMEOUT if timeout is None else timeout
+
+    def refuse(why: str):
+        return PlannerError(f"cannot connect to the Dask scheduler {address}: {why}")
+
+    try:
+        scheme, location = parse_address(address)
+        parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise refuse(f"not an address tcp://HOST:PORT ({' '.join(str(exc).split())})") \
+            from None
+    if scheme not in ("tcp", "tls"):
+        raise refuse(f"{scheme}:// is not supported; give tcp://HOST:PORT or tls://HOST:PORT")
+    try:
+        arguments = Security().get_connection_args("client")
+    except (OSError, TypeError, ValueError) as exc:
+        raise refuse(f"Dask's TLS settings cannot be read ({exc})") from None
+    if scheme == "tls" and arguments.get("ssl_context") is None:
+        raise refuse("tls:// needs the certificates of Dask's configuration "
+                     "(distributed.comm.tls.client.cert, ...); none is set")
+
+    async def identity():
+        comm = await connect(address, timeout=timeout, deserialize=False, **arguments)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    async def bounded():
+        return await asyncio.wait_for(identity(), timeout)
+
+    try:
+        reply = asyncio.run(bounded())
+    except (TimeoutError, asyncio.TimeoutError):
+        raise refuse(f"no Dask answer within {timeout:g} s") from None
+    except Exception as exc:  # noqa: BLE001 - garbage on the wire: Dask raises anything
+        detail = " ".join(str(exc).split())[:160] or type(exc).__name__
+        raise refuse(f"{detail} (is it a Dask scheduler?)") from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise refuse("the server there is not a Dask scheduler")
 
 
 @contextlib.contextmanager
@@ -135,20 +199,29 @@ def dask_client(scheduler: str | None, workers: int):
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
+        check_scheduler(scheduler)
         try:
-            client = Client(scheduler, timeout="5s")
-        except (OSError, TimeoutError, ValueError) as exc:
+            client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT:g}s")
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
             raise PlannerError(f"cannot connect to the Dask scheduler {scheduler}: "
                                f"{' '.join(str(exc).split())}") from None
         with client:
             yield client
         return
-    with signals_ignored(signal.SIGINT):  # inherited by the worker processes it starts
+    with signals_deferred() as received:  # a signal here is acted on once the cluster is up
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=":0", silence_logs=logging.CRITICAL)
-    try:
-        with Client(cluster) as client:
+        try:
+            client = Client(cluster)
             client.register_worker_callbacks(_ignore_sigint)  # also for restarted workers
+        except BaseException:
+            cluster.close(timeout=10)
+            raise
+    try:
+        with client:
+            if received:
+                other = [sig for sig in received if sig != signal.SIGINT]
+                raise _Terminated(other[0]) if other else KeyboardInterrupt
             yield client
     finally:
         cluster.close(timeout=10)
@@ -222,13 +295,13 @@ def _summary(rows, out, total: int) -> str:
     return "\n".join(lines)
 
 
-def _finish(store, manifest: dict, total: int) -> str | None:
+def _finish(store, manifest: dict, targets) -> str | None:
     """Print the summary and write ``OUT/map.png`` of the finished rows (if any).
 
     Returns the reason the map is missing (the rows are kept), or None.
     """
-    rows = store.read()
-    print(_summary(rows, store.out, total))
+    rows = store.read(targets=targets)
+    print(_summary(rows, store.out, len(targets)))
     if rows.empty:
         return None
     try:
@@ -251,8 +324,12 @@ def run(argv=None) -> int:
     if args.scheduler is not None and args.workers is not None:
         raise PlannerError("--workers sets up a local cluster; with --scheduler the cluster's "
                            "own workers run the points")
-    workers = (int_arg("workers", args.workers, 1) if args.workers is not None
-               else default_workers())
+    workers = resolved_workers(None if args.workers is None
+                               else int_arg("workers", args.workers, 1))
+    if workers > max_workers():  # as planner.solve: a few per core, within the open-file limit
+        raise PlannerError(f"--workers {workers} is more than this machine can run: at most "
+                           f"{max_workers()} (4 per core, within the open-file limit)")
+    check_path_names(args.out, "--out folder")  # a name too long is one line, not OSError
     joint_names = _validate(settings, grid)
     store = SweepStore(args.out)
     if store.out.exists() and not store.out.is_dir():
@@ -260,10 +337,12 @@ def run(argv=None) -> int:
     manifest = sweep_manifest(grid, settings, _resolved_generations(settings, generations), seed)
     manifest.update(urdf=_urdf_path(settings, store.out), joint_names=joint_names)
     store.check(manifest)
+    done = set(store.read(targets=grid.targets)["point"])  # tampered rows refused before work
     seeds = [point_seed(seed, t) for t in grid.targets]
-    pending = [i for i in range(len(grid)) if i not in store.finished()]
+    pending = [i for i in range(len(grid)) if i not in done]
     if not pending:
-        return _flag(_finish(store, manifest, len(grid)), [], len(grid))
+        return _flag(_finish(store, manifest, grid.targets), [], len(grid))
+    check_output_dir(store.out, ["rows/"])  # writable, before the cluster starts
     from tqdm import tqdm
 
     with dask_client(args.scheduler, workers) as client:
@@ -273,7 +352,7 @@ def run(argv=None) -> int:
                   desc="sweep", smoothing=0.1) as progress:
             failures = run_points(client, settings, grid, pending, seeds, generations, store,
                                   progress)
-    return _flag(_finish(store, manifest, len(grid)), failures, len(grid))
+    return _flag(_finish(store, manifest, grid.targets), failures, len(grid))
 
 
 def _flag(no_map: str | None, failures: list, total: int) -> int:
@@ -290,9 +369,12 @@ def _flag(no_map: str | None, failures: list, total: int) -> int:
 
 
 def main(argv=None) -> int:
-    """Entry point: bad input is one ``error:`` line and exit 2; Ctrl-C/SIGTERM keep the rows."""
-    previous = signal.getsignal(signal.SIGTERM)
-    signal.signal(signal.SIGTERM, _raise_terminated)
+    """Entry point: bad input is one ``error:`` line and exit 2; a signal keeps the rows.
+
+    Ctrl-C exits 130, SIGTERM 143 and SIGHUP (the terminal closed) 129.
+    """
+    others = [sig for sig in SIGNALS if sig != signal.SIGINT]
+    previous = {sig: signal.signal(sig, _raise_terminated) for sig in others}
     try:
         return run(argv)
     except PlannerError as exc:
@@ -301,13 +383,16 @@ def main(argv=None) -> int:
     except KeyboardInterrupt as exc:
         print("interrupted: finished rows are kept; rerun the same command to resume",
               file=sys.stderr)
-        return EXIT_TERMINATED if isinstance(exc, _Terminated) else EXIT_INTERRUPTED
+        if isinstance(exc, _Terminated):
+            return 128 + (exc.args[0] if exc.args else signal.SIGTERM)
+        return EXIT_INTERRUPTED
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _raise_terminated(signum, frame):
-    raise _Terminated
+    raise _Terminated(signum)
 
 
 if __name__ == "__main__":
