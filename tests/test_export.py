@@ -38,8 +38,9 @@ def expected(doc, t):
 
 
 def read_csv(path):
+    """Header and table of a CSV export (a flagged plan's ``#`` comment lines skipped)."""
     with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
+        rows = list(csv.reader(line for line in fh if not line.startswith("#")))
     return rows[0], np.array(rows[1:], dtype=float)
 
 

@@ -9,12 +9,15 @@ plan has several), never by interpolating the samples stored in the file. Three 
   [m/s^2] for a prismatic one), then the base pose ``base.x [m]``, ``base.y [m]``,
   ``base.z [m]`` and ``base.qw [1]``, ``base.qx [1]``, ``base.qy [1]``, ``base.qz [1]``
   (inertial frame): every header is a name, a space and its unit in brackets (:func:`csv_columns`);
-  numbers written with 17 significant digits, so they read back exactly.
+  numbers written with 17 significant digits, so they read back exactly. A flagged plan (its
+  ``warnings``) starts with one comment line ``# warning: ...`` per flag, before the header.
 - ``jtraj``: the JSON of ROS ``trajectory_msgs/JointTrajectory`` (``header``, ``joint_names``,
   ``points`` with ``positions``, ``velocities``, ``accelerations``, ``effort`` and
-  ``time_from_start`` {``sec``, ``nanosec``}). The joints only: the base is not actuated.
+  ``time_from_start`` {``sec``, ``nanosec``}). The joints only: the base is not actuated. A
+  flagged plan's message has one more top-level key, ``warnings`` (a list of str).
 - ``rosbag2``: a ROS 2 bag (a folder) with that JointTrajectory and the base pose as a
-  ``trajectory_msgs/msg/MultiDOFJointTrajectory`` at the same times (:mod:`.rosbag`).
+  ``trajectory_msgs/msg/MultiDOFJointTrajectory`` at the same times (:mod:`.rosbag`); a flagged
+  plan's warnings are in its metadata's ``custom_data``.
 
 The times are ``k / rate`` rounded to whole nanoseconds (plus t_f if it is not on that grid), and
 the trajectory is evaluated at exactly those times, so ``time_from_start`` is exact.
@@ -24,7 +27,9 @@ each segment on ``ceil(duration * rate)`` Magnus steps of the plan's order, from
 before left the base; when the rate does not divide the duration, the pose between two step
 boundaries is interpolated on SE(3) (geodesic, ``exp6``/``log6``).
 
-Exit codes: 0 written, 2 bad input (one ``error:`` line on stderr, nothing written).
+Exit codes: 0 written, 3 written but flagged (the plan's ``warnings``, each repeated on stderr
+as a ``warning:`` line and carried in the file), 2 bad input (one ``error:`` line on stderr,
+nothing written).
 """
 
 from __future__ import annotations
@@ -54,6 +59,8 @@ from planner.paths.segment import PLAN, Segment
 from planner.results.schema import unreadable_version
 
 FORMATS = ("csv", "jtraj", "rosbag2")
+#: Exit code of an export of a flagged plan (as ``python -m planner.solve``'s).
+EXIT_FLAGGED = 3
 #: The formats whose output is a folder (``--out DIR``), not a file.
 FOLDER_FORMATS = ("rosbag2",)
 #: Sampling rate of ``python -m planner.solve --export`` [Hz].
@@ -89,6 +96,9 @@ class Samples:
         Per joint, True for a prismatic joint (positions in m), False for a revolute one (rad).
     base_joint : str
         Name of the free-flyer joint that carries the base (Pinocchio's ``root_joint``).
+    warnings : tuple of str
+        The plan's flags (result.json ``warnings``), one line each: every format carries them,
+        so a flagged plan does not leave flagless.
     """
 
     joint_names: list
@@ -101,6 +111,15 @@ class Samples:
     base_quaternion_wxyz: np.ndarray
     prismatic: np.ndarray
     base_joint: str
+    warnings: tuple = ()
+
+
+def plan_flags(doc: dict) -> tuple:
+    """The ``warnings`` of a result document, each on one line (none when it has no field)."""
+    flags = doc.get("warnings", [])
+    if not isinstance(flags, list) or not all(isinstance(w, str) for w in flags):
+        raise ExportError("result file field 'warnings' must be a list of strings")
+    return tuple(" ".join(w.split()) for w in flags)
 
 
 def _field(doc: dict, key: str):
@@ -221,7 +240,8 @@ def resample(doc: dict, rate: float, robot=None) -> Samples:
                    positions=theta, velocities=rates, accelerations=acc,
                    base_position=base_pos,
                    base_quaternion_wxyz=rotation_to_quaternion_wxyz(base_rot),
-                   prismatic=_prismatic(robot.model, names), base_joint=robot.model.names[1])
+                   prismatic=_prismatic(robot.model, names), base_joint=robot.model.names[1],
+                   warnings=plan_flags(doc))
 
 
 def _prismatic(model, names) -> np.ndarray:
@@ -248,8 +268,14 @@ def csv_columns(joint_names, prismatic=None) -> list:
 
 
 def to_csv(samples: Samples) -> str:
-    """The CSV text of resampled points (see the module docstring)."""
+    """The CSV text of resampled points (see the module docstring).
+
+    A flagged plan's warnings come first, one ``# warning: ...`` comment line each, double
+    quotes written as single ones (a CSV reader never sees a quoted field there).
+    """
     buffer = io.StringIO()
+    for warning in samples.warnings:
+        buffer.write(f"# warning: {warning.replace(chr(34), chr(39))}\n")
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(csv_columns(samples.joint_names, samples.prismatic))
     table = np.column_stack([samples.t, samples.positions, samples.velocities,
@@ -266,8 +292,11 @@ def to_joint_trajectory(samples: Samples) -> dict:
                                                  "nanosec": int(ns % 10**9)}}
               for p, v, a, ns in zip(samples.positions, samples.velocities,
                                      samples.accelerations, samples.nanoseconds)]
-    return {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
-            "joint_names": list(samples.joint_names), "points": points}
+    message = {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+               "joint_names": list(samples.joint_names), "points": points}
+    if samples.warnings:  # a flagged plan: the message's one key beyond ROS's
+        message["warnings"] = list(samples.warnings)
+    return message
 
 
 def export_text(samples: Samples, fmt: str) -> str:
@@ -350,7 +379,9 @@ def run(argv=None) -> int:
         replace_rosbag2(samples, out)
     else:
         atomic_write_text(out, export_text(samples, args.format))
-    return 0
+    for warning in samples.warnings:  # the plan's flags travel with it
+        print(f"warning: {warning}", file=sys.stderr)
+    return EXIT_FLAGGED if samples.warnings else 0
 
 
 def main(argv=None) -> int:

@@ -18,10 +18,14 @@ robot is a floating joint, and MoveIt describes such a motion as the pair JointT
 MultiDOFJointTrajectory (``moveit_msgs/msg/RobotTrajectory``) on one ``time_from_start`` axis;
 per-sample PoseStamped messages would put the base on a second time axis (the bag's stamps)
 and split one plan into hundreds of messages.
+
+A flagged plan's warnings are in the bag's metadata (``metadata.yaml`` ``custom_data``, the
+rosbag2 map of strings for what the recorder knows): :data:`WARNINGS_KEY`, a JSON list.
 """
 
 from __future__ import annotations
 
+import json
 import sqlite3
 from pathlib import Path
 
@@ -37,6 +41,8 @@ TOPICS = {"/joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
 INERTIAL_FRAME = "world"
 #: The rosbag2 format version written (rosbags writes 8 or 9; 8 keeps the QoS as a YAML string).
 BAG_VERSION = 8
+#: Key of the plan's warnings (a JSON list of str) in the metadata's ``custom_data``.
+WARNINGS_KEY = "ffplanner.warnings"
 #: What a rosbag2 folder holds: its metadata and storage files.
 _BAG_FILES = (".db3", ".mcap", ".db3.zstd", ".mcap.zstd")
 
@@ -129,6 +135,8 @@ def write_rosbag2(samples, path) -> Path:
     store = typestore()
     try:
         with Writer(path, version=BAG_VERSION) as writer:
+            if samples.warnings:
+                writer.set_custom_data(WARNINGS_KEY, json.dumps(list(samples.warnings)))
             for topic, message in messages(samples, store).items():
                 connection = writer.add_connection(topic, TOPICS[topic], typestore=store)
                 writer.write(connection, 0, store.serialize_cdr(message, TOPICS[topic]))

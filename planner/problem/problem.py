@@ -118,18 +118,33 @@ class PlanningProblem:
             raise TaskError(f"attitude_tolerance_deg must be a number in (0, 180], got {tol!r}")
 
     @functools.cached_property
+    def _clearance(self) -> tuple:
+        """The clearance model or None, and why there is none (None: by choice or built)."""
+        if self.task.clearance <= 0:
+            return None, None
+        try:
+            return build_clearance_term(self.robot, self.task.clearance), None
+        except CollisionModelError as exc:
+            return None, " ".join(str(exc).split())
+
+    @functools.cached_property
     def clearance_term(self):
         """The clearance model (:class:`planner.collision.clearance.ClearanceTerm`), or None.
 
         None when ``[task] clearance`` is 0 or the robot's URDF has no collision geometry.
         Built on first use (a worker pool forked after that shares it).
         """
-        if self.task.clearance <= 0:
-            return None
-        try:
-            return build_clearance_term(self.robot, self.task.clearance)
-        except CollisionModelError:
-            return None
+        return self._clearance[0]
+
+    @property
+    def collision_unchecked(self) -> str | None:
+        """Why the plans of this problem are not checked for collision, or None if they are.
+
+        A reason only when a clearance is asked (``[task] clearance`` > 0) but the robot gives
+        nothing to check (no ``<collision>`` element, or no pair left to check): the plan is
+        then flagged, never silently unchecked. ``clearance = 0`` turns the check off by choice.
+        """
+        return None if self.clearance_term is not None else self._clearance[1]
 
     @functools.cached_property
     def clearance_thresholds(self):

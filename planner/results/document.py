@@ -79,6 +79,8 @@ def plan_warnings(plan: Plan, outcome: Outcome | None = None) -> list:
         c = out.collision
         warnings.append(f"the plan collides: {c.pair[0]} and {c.pair[1]} are "
                         f"{-c.min_distance * 1e3:.3g} mm inside each other at t = {c.t:.2f} s")
+    if out.collision is None and problem.collision_unchecked is not None:
+        warnings.append(f"collision was not checked: {problem.collision_unchecked}")
     limits = out.limits.warning(problem.robot.joint_names)
     if limits is not None:
         warnings.append(limits)
@@ -111,6 +113,7 @@ def _executed(out, ee_end) -> dict:
         "correction": out.correction,
         "collision": None if out.collision is None else out.collision.as_dict(),
         "collision_free": out.collision_free,
+        "collision_checked": out.collision is not None,
         "segments": [_segment(s) for s in out.segments],
     }
 

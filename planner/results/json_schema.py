@@ -99,6 +99,7 @@ FIELD_TYPES = {
     "collision": nullable(record({"min_distance": NUMBER, "pair": NAMES, "t": NUMBER,
                                   "clearance": NUMBER, "samples": INTEGER})),
     "collision_free": nullable(BOOLEAN),
+    "collision_checked": BOOLEAN,
     "search_bound": NUMBER,
     "attitude_tolerance_deg": NUMBER,
     "minimum_time": BOOLEAN,

@@ -39,6 +39,10 @@ def summary(doc: dict) -> str:
         lines.append(f"closest approach {c['min_distance'] * 1e3:.1f} mm ({c['pair'][0]} - "
                      f"{c['pair'][1]} at t = {c['t']:.2f} s): "
                      f"{'collision-free' if doc['collision_free'] else 'COLLIDES'}")
+    elif doc.get("collision_checked") is False:
+        why = ("[task] clearance = 0 turns it off" if not doc.get("clearance")
+               else "no collision geometry to check")
+        lines.append(f"collision NOT checked ({why})")
     if doc["reach"] == "paper" and doc.get("first_motion"):
         first = doc["first_motion"]
         lines.append(f"  before the correction: {first['ee_miss'] * 1e3:.2f} mm from the target, "
