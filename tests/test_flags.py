@@ -9,12 +9,15 @@ import contextlib
 import csv
 import io
 import json
+import os
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 import yaml
-from conftest import PAPER_URDF
+from conftest import PAPER_URDF, ROOT
 from rosbags.rosbag2 import Reader
 
 from planner import export, solve
@@ -160,3 +163,26 @@ def test_clearance_zero_turns_the_check_off_by_choice(tmp_path, capfd):
     assert warning_lines(capfd.readouterr().err) == []
     doc = json.loads((tmp_path / "out" / "result.json").read_text())
     assert doc["collision_checked"] is False and doc["collision"] is None
+
+
+@pytest.mark.slow
+def test_the_searched_one_second_plan_stays_flagged_through_both_commands(tmp_path):
+    """``python -m planner.solve --export`` of the 1 s paper case (2 generations), then
+    ``python -m planner.export`` of its result.json, as processes: exit 3 both, the warnings."""
+    (tmp_path / "one.toml").write_text(ONE_SECOND)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    solved = subprocess.run([sys.executable, "-m", "planner.solve", "--config", "one.toml",
+                             "--generations", "2", "--workers", "1", "--export", "--quiet",
+                             "--out", "out"], cwd=tmp_path, env=env, capture_output=True,
+                            text=True, timeout=300)
+    doc = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert solved.returncode == 3 and doc["warnings"], solved.stderr
+    assert warning_lines(solved.stderr) == [f"warning: {w}" for w in doc["warnings"]]
+    assert read_csv(tmp_path / "out" / export.EXPORT_NAMES["csv"])[0] == [
+        f"# warning: {w}" for w in doc["warnings"]]
+    exported = subprocess.run([sys.executable, "-m", "planner.export", "out/result.json",
+                               "--format", "jtraj", "--out", "plan.json"], cwd=tmp_path,
+                              env=env, capture_output=True, text=True, timeout=300)
+    assert exported.returncode == 3, exported.stderr
+    assert exported.stderr.splitlines() == [f"warning: {w}" for w in doc["warnings"]]
+    assert json.loads((tmp_path / "plan.json").read_text())["warnings"] == doc["warnings"]
