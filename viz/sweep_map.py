@@ -16,13 +16,12 @@ canvas (no pyplot, no global backend); the file is written beside, then renamed.
 from __future__ import annotations
 
 import io
-import os
 from pathlib import Path
 
 import numpy as np
 
-from planner.core.errors import OutputError, PlannerError
-from planner.core.io import atomic_write_bytes, check_output_file
+from planner.core.errors import PlannerError
+from planner.core.io import atomic_write_bytes, check_output_file, check_parent_folder
 from planner.sweep.grid import parse_grid
 from planner.sweep.rows import SweepStore
 
@@ -185,12 +184,7 @@ def check_map_file(path) -> Path:
         One line naming ``path`` and the problem.
     """
     path = check_output_file(path)
-    folder = path.absolute().parent
-    if not folder.is_dir():
-        raise OutputError(f"cannot write {path}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputError(f"cannot write {path}: folder {folder} is not writable")
-    return path
+    return check_parent_folder(path, f"cannot write {path}")
 
 
 def save_map(manifest: dict, rows, path) -> Path:

@@ -119,6 +119,19 @@ def check_output_file(path) -> Path:
     return path
 
 
+def check_parent_folder(path, what: str) -> Path:
+    """Check that the folder ``path`` goes into exists and is writable; return ``path``.
+
+    ``what`` starts the message (``"--out out.csv"``, ``"cannot write map.png"``).
+    """
+    folder = Path(path).absolute().parent
+    if not folder.is_dir():
+        raise OutputError(f"{what}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{what}: folder {folder} is not writable")
+    return Path(path)
+
+
 def check_output_dir(path, files=()) -> Path:
     """Fail early, without creating anything, if ``path`` cannot become the output folder.
 

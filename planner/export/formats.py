@@ -45,7 +45,6 @@ import csv
 import io
 import json
 import math
-import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,7 +53,12 @@ import numpy as np
 import pinocchio as pin
 
 from planner.core.errors import OutputError, PlannerError
-from planner.core.io import atomic_write_text, check_output_file, check_path_names
+from planner.core.io import (
+    atomic_write_text,
+    check_output_file,
+    check_parent_folder,
+    check_path_names,
+)
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from planner.core.ranges import MAX_STEPS
 from planner.dynamics.rollout import Discretization, rollout
@@ -445,12 +449,7 @@ def check_output(path, fmt: str) -> Path:
     except OutputError as exc:
         text = str(exc)
         raise OutputError(text if text.startswith("--out") else f"--out {text}") from None
-    folder = out.absolute().parent
-    if not folder.is_dir():
-        raise OutputError(f"--out {out}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputError(f"--out {out}: folder {folder} is not writable")
-    return out
+    return check_parent_folder(out, f"--out {out}")
 
 
 def main(argv=None) -> int:
