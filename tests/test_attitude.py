@@ -116,6 +116,7 @@ def test_the_paper_family_stage_keeps_reach_limits_and_clearance_on_its_bounds()
     assert over <= 1.0 and clearance.collision_free
 
 
+@pytest.mark.slow
 def test_an_interrupt_in_the_attitude_stage_keeps_the_refines_plan(monkeypatch, tmp_path):
     """The refine had finished: its plan is saved, not the swarm's (whose F is higher)."""
     import planner

@@ -201,6 +201,7 @@ def test_a_rate_out_of_range_is_refused_before_any_work(result, tmp_path, capfd,
     assert [p.name for p in tmp_path.iterdir()] == ["x.csv"]
 
 
+@pytest.mark.slow
 def test_a_controller_rate_is_exported(result, tmp_path):
     """2 kHz on the 8 s plan (16 001 samples, more than the rollout's 10 000 steps) is written:
     the joints are the family's, and the base pose agrees with the 1 kHz export (every step
@@ -219,6 +220,7 @@ def test_a_controller_rate_is_exported(result, tmp_path):
     np.testing.assert_allclose(fast_t[::2], slow_t, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_solve_exports_at_a_controller_rate(tmp_path):
     """``planner.solve --export 2000`` writes every export (it once ran the search, then
     refused with "cannot draw the figures")."""

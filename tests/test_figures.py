@@ -36,6 +36,7 @@ def _refined(result, swarm=640, rollouts=2445, polish=None):
 # Formats and resolution
 
 
+@pytest.mark.slow
 def test_pdf_and_svg_are_real_vector_files_and_reproducible(paper_result, tmp_path):
     result = load(paper_result)
     for format in ("pdf", "svg"):
@@ -57,6 +58,7 @@ def test_pdf_and_svg_are_real_vector_files_and_reproducible(paper_result, tmp_pa
         assert [p.read_bytes() for p in again] == [p.read_bytes() for p in written]
 
 
+@pytest.mark.slow
 def test_dpi_sets_the_png_size(paper_result, tmp_path, capsys):
     sizes = {}
     for dpi in (60, 120, 300):
