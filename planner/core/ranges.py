@@ -36,6 +36,15 @@ MAX_NORMALIZED_COEFFICIENT = 1e4
 MAX_POSITION = 1e6
 #: Magnitude of URDF joint limits [rad or m].
 MAX_JOINT_LIMIT = 1e4
+#: ``[task] base_twist``: the base's initial linear speed [m/s] and angular speed [rad/s] at
+#: most. A servicer that starts a capture drifts at centimetres per second and turns at a few
+#: degrees per second (a detumbled spacecraft, attitude control just switched off); 10 m/s is
+#: 80 m over the default 8 s (no arm reaches a target it passes that fast) and 1 rad/s (57 deg/s)
+#: turns the base more than once over t_f, faster than any spacecraft that has been detumbled.
+#: Above these, a twist is most likely a unit mistake (mm/s or deg/s written as m/s, rad/s); the
+#: integrator's step (order 6, 28 steps over 8 s) also stays accurate to 1e-10 rad inside them.
+MAX_BASE_SPEED = 10.0
+MAX_BASE_ANGULAR_SPEED = 1.0
 #: Magnus steps: a 40-row generation needs about 14 KB per step and row (134 GiB measured at
 #: 1e7 steps), so 10 000 steps stay near 140 MB.
 MAX_STEPS = 10_000

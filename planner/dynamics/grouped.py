@@ -169,14 +169,19 @@ def trajectory_twists(robot: FreeFlyingRobot, theta, theta_dot) -> np.ndarray:
     return xi.reshape(6, n_traj, padded)[:, :, :n_states]
 
 
-def grouped_twists(raw: np.ndarray, rates: np.ndarray, mass: float) -> np.ndarray:
-    """The base twists (6, N) of every state of :func:`grouped_maps`' ``(maps, rates)``."""
+def grouped_twists(raw: np.ndarray, rates: np.ndarray, mass: float,
+                   momentum: np.ndarray | None = None) -> np.ndarray:
+    """The base twists (6, N) of every state of :func:`grouped_maps`' ``(maps, rates)``.
+
+    ``momentum`` (6, N), optional: each state's system momentum ``[P; L]`` (linear, angular
+    about its own centre of mass) in base-frame axes; zero momentum by default.
+    """
     g, n = raw.shape[2], rates.shape[1]
     # A_m theta_dot, (6, groups, g) -> (6, N); operands of a fixed layout (see twists_from_maps).
     h = np.einsum("gikj,gkj->igk", raw[..., 6:], rates.reshape(-1, g, n)).reshape(6, -1)
     entry_rows, entry_cols = _GROUPED_ENTRIES
     entries = raw[:, entry_rows, :, entry_cols].reshape(len(entry_rows), -1)  # (27, N)
-    return _twists_about_group_com(h, entries, mass)
+    return _twists_about_group_com(h, entries, mass, momentum)
 
 
 #: Entries (row, column) of the base block gathered by :func:`trajectory_twists`:
@@ -187,11 +192,21 @@ _GROUPED_ENTRIES = tuple(np.array(a) for a in zip(
       + [(3 + i, 3 + j) for i in range(3) for j in range(3)])))
 
 
-def _twists_about_group_com(h: np.ndarray, entries: np.ndarray, mass: float) -> np.ndarray:
-    """The solve of :func:`trajectory_twists` on rows: h (6, N), entries (27, N) -> (6, N)."""
+def _twists_about_group_com(h: np.ndarray, entries: np.ndarray, mass: float,
+                            momentum: np.ndarray | None = None) -> np.ndarray:
+    """The solve of :func:`trajectory_twists` on rows: h (6, N), entries (27, N) -> (6, N).
+
+    With a ``momentum`` (6, N) ``[P; L]`` about each copy's own CoM (base axes), the map's
+    momentum must equal it taken about the group's CoM, ``[P; L + (M / m) P]``: it is moved to
+    the left side, ``h <- h - [P; L + (M / m) P]`` (the momentum ``A_g v = h_sys``, not zero).
+    """
     n_nodes = h.shape[1]
     lin = entries[:9].reshape(3, 3, n_nodes)           # L
     cross = entries[9:18].reshape(3, 3, n_nodes) / mass  # M / m
+    if momentum is not None:
+        momentum = np.asarray(momentum, dtype=float)
+        h = np.concatenate([h[:3] - momentum[:3],
+                            h[3:] - momentum[3:] - (cross * momentum[None, :3]).sum(axis=1)])
     inertia = entries[18:].reshape(3, 3, n_nodes)      # I'
     schur = inertia - (cross[:, :, None] * lin[None]).sum(axis=1)
     rhs = h[3:] - (cross * h[None, :3]).sum(axis=1)

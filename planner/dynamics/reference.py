@@ -22,21 +22,29 @@ from planner.paths.family import TrajectoryFamily
 
 
 def reference_final_pose(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
-                         initial_rotation, initial_position, rtol: float = 1e-11):
+                         initial_rotation, initial_position, rtol: float = 1e-11,
+                         momentum=None, theta_final=None):
     """Final base pose ``(rotation (3, 3), position (3,))`` of path ``x`` by DOP853.
 
     ``dQ/dt = Omega(omega) Q / 2`` for the attitude quaternion (``omega`` the body angular
     velocity) and ``dp/dt = R(Q) v`` for the position, with the body twist ``[v, omega]`` of
-    eq. (2.15) from the centroidal map; the quaternion is renormalized where it is read.
+    eq. (2.15) from the centroidal map; the quaternion is renormalized where it is read. With a
+    ``momentum`` ``[P; L]`` (6,) in the inertial frame the twist solves
+    ``A_b xi = R^T h - A_m theta_dot`` at the attitude of each call.
     """
+    momentum = None if momentum is None else np.asarray(momentum, dtype=float)
+
     def rhs(t, y):
-        theta, theta_dot = trajectory.evaluate(x, [t], derivatives=1)
-        xi = base_twists(robot, theta[0], theta_dot[0])[0]
+        theta, theta_dot = trajectory.evaluate(x, [t], derivatives=1, theta_final=theta_final)
+        quat = y[:4] / np.linalg.norm(y[:4])
+        rot = quaternion_wxyz_to_rotation(quat)
+        body = None if momentum is None else np.concatenate([rot.T @ momentum[:3],
+                                                             rot.T @ momentum[3:]])
+        xi = base_twists(robot, theta[0], theta_dot[0], momentum=body)[0]
         ox, oy, oz = xi[3:]
         omega = np.array([[0, -ox, -oy, -oz], [ox, 0, oz, -oy], [oy, -oz, 0, ox],
                           [oz, oy, -ox, 0]])
-        quat = y[:4] / np.linalg.norm(y[:4])
-        return np.concatenate([0.5 * omega @ y[:4], quaternion_wxyz_to_rotation(quat) @ xi[:3]])
+        return np.concatenate([0.5 * omega @ y[:4], rot @ xi[:3]])
 
     y0 = np.concatenate([rotation_to_quaternion_wxyz(np.asarray(initial_rotation, float)),
                          np.asarray(initial_position, float)])

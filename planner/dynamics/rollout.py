@@ -30,8 +30,9 @@ import numpy as np
 
 from planner.core.lie import bracket_components, exp_se3_components
 from planner.core.ranges import MAX_STEPS
-from planner.dynamics.grouped import grouped_maps, trajectory_twists
-from planner.dynamics.rollout_kernel import integrate
+from planner.dynamics.grouped import grouped_maps, grouped_twists, trajectory_twists
+from planner.dynamics.rollout_kernel import (COLLOCATION_ITERATIONS, COLLOCATION_TOLERANCE,
+                                             GAUSS_TABLEAU, integrate, integrate_momentum)
 from planner.model.robot import FreeFlyingRobot
 from planner.paths.family import TrajectoryFamily
 
@@ -139,7 +140,7 @@ class BaseMotion:
 def rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
             base_rotation=None, base_position=None,
             discretization: Discretization = Discretization(), record: bool = False,
-            theta_final=None) -> BaseMotion:
+            theta_final=None, momentum=None) -> BaseMotion:
     """Integrate the base pose along the joint trajectories of many coefficient vectors at once.
 
     Parameters
@@ -160,27 +161,139 @@ def rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
         Keep the pose at every step boundary, not only the final one.
     theta_final : array_like (P, n), optional
         Per-row final joint angles Theta_d (the trajectory's own by default).
+    momentum : array_like (6,), optional
+        The system momentum ``[P; L]`` in the inertial frame, L about the system centre of mass
+        [kg m/s], [kg m^2/s] (:func:`planner.model.momentum.system_momentum`); zero by default.
+        Non-zero, the steps are the Gauss collocation of
+        :func:`planner.dynamics.rollout_kernel.integrate_momentum` (same nodes and order).
     """
     x = np.atleast_2d(np.asarray(x, dtype=float))
-    n_part = x.shape[0]
     disc = discretization
-    duration = trajectory.duration
-    theta, theta_dot = trajectory.evaluate_by_joint(x, disc.node_times(duration), derivatives=1,
-                                                    theta_final=theta_final)
-    theta, theta_dot = theta.transpose(0, 2, 1), theta_dot.transpose(0, 2, 1)
+    theta, theta_dot = trajectory.evaluate_by_joint(x, disc.node_times(trajectory.duration),
+                                                    derivatives=1, theta_final=theta_final)
+    return rollout_states(robot, theta.transpose(0, 2, 1), theta_dot.transpose(0, 2, 1),
+                          trajectory.duration, base_rotation, base_position, disc, record,
+                          momentum)
+
+
+def free_drift(robot: FreeFlyingRobot, joints, momentum, duration: float, base_rotation=None,
+               base_position=None, discretization: Discretization = Discretization(),
+               record: bool = True) -> BaseMotion:
+    """The base of the system drifting freely with the arm locked at ``joints`` (n,).
+
+    A torque-free rigid body: the composite body of the locked arm keeps its momentum, its CoM
+    moves uniformly and it tumbles as Euler's equations say. The same integration as
+    :func:`rollout`, with the joints still (zero momentum: the base stays where it is).
+    Returns the :class:`BaseMotion` of one row over ``duration`` [s].
+    """
+    joints = np.asarray(joints, dtype=float).reshape(1, 1, -1)
+    theta = np.broadcast_to(joints, (1, discretization.nodes, joints.shape[-1]))
+    return rollout_states(robot, theta, np.zeros(theta.shape), duration, base_rotation,
+                          base_position, discretization, record, momentum)
+
+
+def rollout_states(robot: FreeFlyingRobot, theta, theta_dot, duration: float,
+                   base_rotation=None, base_position=None,
+                   discretization: Discretization = Discretization(), record: bool = False,
+                   momentum=None) -> BaseMotion:
+    """:func:`rollout` from the joint states at the quadrature nodes, (P, nodes, n) each."""
+    disc = discretization
+    n_part = theta.shape[0]
+    momentum = nonzero_momentum(momentum)
     pose = np.empty((3, 4))
     pose[:, :3] = np.eye(3) if base_rotation is None else np.asarray(base_rotation, float)
     pose[:, 3] = np.zeros(3) if base_position is None else np.asarray(base_position, float)
     # a few trajectories at a time: their maps (0.6 kB per joint state) stay in the cache
     # between the Pinocchio calls that write them and the loop that reads them
     chunk = max(1, CHUNK_STATES // disc.nodes)
-    poses = [integrate(*grouped_maps(robot, theta[i:i + chunk], theta_dot[i:i + chunk]),
-                       robot.total_mass, disc.steps, disc.order, duration / disc.steps, pose,
-                       record) for i in range(0, n_part, chunk)]
+    if momentum is None:
+        poses = [integrate(*grouped_maps(robot, theta[i:i + chunk], theta_dot[i:i + chunk]),
+                           robot.total_mass, disc.steps, disc.order, duration / disc.steps,
+                           pose, record) for i in range(0, n_part, chunk)]
+    else:
+        poses = [integrate_momentum(*grouped_maps(robot, theta[i:i + chunk],
+                                                  theta_dot[i:i + chunk]),
+                                    robot.total_mass, disc.steps, disc.order,
+                                    duration / disc.steps, pose, momentum, record)
+                 for i in range(0, n_part, chunk)]
     poses = poses[0] if len(poses) == 1 else np.concatenate(poses)  # (P, K + 1 or 1, 3, 4)
     return BaseMotion(times=disc.step_times(duration),
                       rotation=np.ascontiguousarray(poses[..., :3]),
                       position=np.ascontiguousarray(poses[..., 3]))
+
+
+def nonzero_momentum(momentum) -> np.ndarray | None:
+    """``momentum`` as a float array (6,), or None if it is None or zero (the Magnus path)."""
+    if momentum is None:
+        return None
+    momentum = np.asarray(momentum, dtype=float).reshape(6)
+    return momentum if np.any(momentum != 0.0) else None
+
+
+def dexpinv_components(theta: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``x + [theta, x]/2 + [theta, [theta, x]]/12 - ad_theta^4 x / 720`` on (6, ...) twists.
+
+    The inverse derivative of the exponential for ``g' = g x``, ``g = g_k exp(theta)``:
+    ``theta' = dexpinv(theta, x)``, the series truncated past the order of the 3-stage method.
+    """
+    ad1 = bracket_components(theta, x)
+    ad2 = bracket_components(theta, ad1)
+    ad4 = bracket_components(theta, bracket_components(theta, ad2))
+    return x + 0.5 * ad1 + ad2 / 12.0 - ad4 / 720.0
+
+
+def collocation_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x, momentum,
+                        base_rotation=None, base_position=None,
+                        discretization: Discretization = Discretization(),
+                        record: bool = False, theta_final=None) -> BaseMotion:
+    """The Gauss collocation of a system with momentum in vectorized numpy: the twin of
+    :func:`planner.dynamics.rollout_kernel.integrate_momentum`.
+
+    Each step iterates the stage exponents of all rows at once
+    (:func:`planner.dynamics.grouped.grouped_twists` with the momentum in each stage's base
+    axes, :func:`dexpinv_components`) until none moves by more than the kernel's tolerance.
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    momentum = np.asarray(momentum, dtype=float).reshape(6)
+    disc = discretization
+    n_rows, m, h = x.shape[0], disc.nodes_per_step, trajectory.duration / disc.steps
+    theta, theta_dot = trajectory.evaluate_by_joint(x, disc.node_times(trajectory.duration),
+                                                    derivatives=1, theta_final=theta_final)
+    raw, rates, padded = grouped_maps(robot, theta.transpose(0, 2, 1),
+                                      theta_dot.transpose(0, 2, 1))
+    g = raw.shape[2]
+    a, b = GAUSS_TABLEAU[disc.order]
+    rot = np.broadcast_to(np.eye(3) if base_rotation is None else base_rotation,
+                          (n_rows, 3, 3)).astype(float)
+    pos = np.broadcast_to(np.zeros(3) if base_position is None else base_position,
+                          (n_rows, 3)).astype(float)
+    out_rot, out_pos = [rot], [pos]
+    for k in range(disc.steps):
+        nodes = (np.arange(n_rows)[:, None] * padded + k * m + np.arange(m)[None]).ravel()
+        maps = raw[nodes // g, :, nodes % g][:, :, None, :]  # (P m, 6, 1, nv)
+        stage = np.zeros((6, n_rows, m))
+        for _ in range(COLLOCATION_ITERATIONS):
+            d_rot = exp_se3_components(stage)[0]  # (3, 3, P, m)
+            stage_rot = np.einsum("pij,jkpm->pmik", rot, d_rot).reshape(-1, 3, 3)
+            body = np.concatenate([np.einsum("nji,j->in", stage_rot, momentum[:3]),
+                                   np.einsum("nji,j->in", stage_rot, momentum[3:])])
+            xi = grouped_twists(maps, rates[nodes], robot.total_mass, body)
+            derivative = dexpinv_components(stage, xi.reshape(6, n_rows, m))
+            new = h * np.einsum("ij,cpj->cpi", a, derivative)
+            change = np.abs(new - stage).max(axis=(0, 2))
+            scale = np.maximum(np.abs(new).max(axis=(0, 2)), 1.0)
+            stage = new
+            if np.all(change <= COLLOCATION_TOLERANCE * scale):
+                break
+        d_rot, d_pos = exp_se3_components(h * np.einsum("j,cpj->cp", b, derivative))
+        pos = pos + np.einsum("pij,jp->pi", rot, d_pos)
+        rot = np.einsum("pij,jkp->pik", rot, d_rot)
+        out_rot.append(rot)
+        out_pos.append(pos)
+    if not record:
+        out_rot, out_pos = out_rot[-1:], out_pos[-1:]
+    return BaseMotion(times=disc.step_times(trajectory.duration),
+                      rotation=np.stack(out_rot, axis=1), position=np.stack(out_pos, axis=1))
 
 
 def reference_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,

@@ -95,6 +95,132 @@ def _integrate(maps, rates, mass, padded, steps, order, h, pose0, record,
             out[p, 0] = pose
 
 
+def integrate_momentum(maps: np.ndarray, rates: np.ndarray, padded: int, mass: float,
+                       steps: int, order: int, h: float, pose: np.ndarray, momentum: np.ndarray,
+                       record: bool) -> np.ndarray:
+    """:func:`integrate` for a system of non-zero momentum: Gauss collocation on SE(3).
+
+    The base twist now depends on the attitude as well (``A_b xi = R^T h_sys - A_m theta_dot``:
+    the momentum is fixed in the inertial frame, the map in the base frame), so ``g' = g xi``
+    is no longer linear and the Magnus formula does not apply. Each step solves the s-stage
+    Gauss-Legendre collocation in the Lie algebra (Munthe-Kaas) on the same nodes, s = 2 or 3
+    for order 4 or 6: stage exponents ``Theta_i = h sum_j a_ij dexpinv(Theta_j, xi_j)``, each
+    ``xi_j`` at the attitude ``R_k exp(Theta_j)``, by fixed-point iteration to
+    :data:`COLLOCATION_TOLERANCE`; then ``g_{k+1} = g_k exp(h sum_j b_j dexpinv(Theta_j,
+    xi_j))``. Its order is 2s, that of the Magnus step. Parameters as for :func:`integrate`,
+    and ``momentum`` (6,): ``[P; L]`` in the inertial frame [kg m/s], [kg m^2/s] (L about the
+    system centre of mass). Twin: :func:`planner.dynamics.rollout.collocation_rollout`.
+    """
+    n_traj = rates.shape[0] // padded
+    out = np.empty((n_traj, steps + 1 if record else 1, 3, 4))
+    _integrate_momentum(kernel_array(maps), kernel_array(rates), float(mass), int(padded),
+                        int(steps), int(order), float(h), kernel_array(pose),
+                        kernel_array(np.asarray(momentum, dtype=float)), bool(record), out)
+    return out
+
+
+#: Fixed-point iterations of one collocation step end when no stage exponent moves by more than
+#: this times max(1, its largest entry) [rad, m] (each iteration is a pass over the step's nodes,
+#: no Pinocchio call).
+COLLOCATION_TOLERANCE = 1e-15
+#: Fixed-point iterations per step at most (the contraction factor is about h |omega| / 2).
+COLLOCATION_ITERATIONS = 100
+_S3 = math.sqrt(3.0)
+_S15 = math.sqrt(15.0)
+#: Gauss-Legendre tableaus (a_ij, b_j) of 2 and 3 stages: the nodes of the Magnus steps.
+GAUSS_TABLEAU = {
+    4: (np.array([[0.25, 0.25 - _S3 / 6.0], [0.25 + _S3 / 6.0, 0.25]]), np.array([0.5, 0.5])),
+    6: (np.array([[5.0 / 36.0, 2.0 / 9.0 - _S15 / 15.0, 5.0 / 36.0 - _S15 / 30.0],
+                  [5.0 / 36.0 + _S15 / 24.0, 2.0 / 9.0, 5.0 / 36.0 - _S15 / 24.0],
+                  [5.0 / 36.0 + _S15 / 30.0, 2.0 / 9.0 + _S15 / 15.0, 5.0 / 36.0]]),
+        np.array([5.0 / 18.0, 4.0 / 9.0, 5.0 / 18.0])),
+}
+_A4, _B4 = GAUSS_TABLEAU[4]
+_A6, _B6 = GAUSS_TABLEAU[6]
+
+
+@numba.njit(cache=CACHE)
+def _integrate_momentum(maps, rates, mass, padded, steps, order, h, pose0, momentum, record,
+                        out):  # pragma: no cover - compiled
+    g = maps.shape[2]
+    m = 2 if order == 4 else 3
+    a = _A4 if m == 2 else _A6
+    b = _B4 if m == 2 else _B6
+    xi = np.empty((m, 6))
+    stage = np.zeros((m, 6))
+    derivative = np.empty((m, 6))
+    work = np.empty((7, 6))
+    omega = np.empty(6)
+    rot = np.empty((3, 3))
+    pos = np.empty(3)
+    stage_rot = np.empty((3, 3))
+    body = np.empty(6)
+    pose = np.empty((3, 4))
+    for p in range(out.shape[0]):
+        pose[:] = pose0
+        if record:
+            out[p, 0] = pose
+        for k in range(steps):
+            for j in range(m):
+                stage[j, :] = 0.0
+            for _ in range(COLLOCATION_ITERATIONS):
+                for j in range(m):
+                    node = p * padded + k * m + j
+                    _exp_se3(stage[j], rot, pos)
+                    for r in range(3):
+                        for c in range(3):
+                            stage_rot[r, c] = (pose[r, 0] * rot[0, c] + pose[r, 1] * rot[1, c]
+                                               + pose[r, 2] * rot[2, c])
+                    for r in range(3):  # R^T P, R^T L: the momentum in the stage's base axes
+                        body[r] = (stage_rot[0, r] * momentum[0] + stage_rot[1, r] * momentum[1]
+                                   + stage_rot[2, r] * momentum[2])
+                        body[3 + r] = (stage_rot[0, r] * momentum[3]
+                                       + stage_rot[1, r] * momentum[4]
+                                       + stage_rot[2, r] * momentum[5])
+                    _twist_momentum(maps, node // g, node % g, rates, node, mass, work, xi, j,
+                                    body)
+                    _dexpinv(stage[j], xi[j], work, derivative[j])
+                change, scale = 0.0, 1.0
+                for i in range(m):
+                    for c in range(6):
+                        acc = 0.0
+                        for j in range(m):
+                            acc += a[i, j] * derivative[j, c]
+                        value = h * acc
+                        change = max(change, abs(value - stage[i, c]))
+                        scale = max(scale, abs(value))
+                        stage[i, c] = value
+                if change <= COLLOCATION_TOLERANCE * scale:
+                    break
+            for c in range(6):
+                acc = 0.0
+                for j in range(m):
+                    acc += b[j] * derivative[j, c]
+                omega[c] = h * acc
+            _exp_se3(omega, rot, pos)
+            _compose(pose, rot, pos)
+            if record:
+                out[p, k + 1] = pose
+        if not record:
+            out[p, 0] = pose
+
+
+@numba.njit(cache=CACHE)
+def _dexpinv(theta, x, work, out):  # pragma: no cover - compiled
+    """``x + [theta, x] / 2 + [theta, [theta, x]] / 12 - ad_theta^4 x / 720``, to ``out``.
+
+    The inverse derivative of the exponential for ``g' = g x`` with ``g = g_k exp(theta)``
+    (:func:`planner.dynamics.rollout.dexpinv_components`), to the order of the 3-stage method.
+    """
+    ad1, ad2, ad3, ad4 = work[1], work[2], work[3], work[4]
+    _bracket(theta, x, ad1)
+    _bracket(theta, ad1, ad2)
+    _bracket(theta, ad2, ad3)
+    _bracket(theta, ad3, ad4)
+    for i in range(6):
+        out[i] = x[i] + 0.5 * ad1[i] + ad2[i] / 12.0 - ad4[i] / 720.0
+
+
 @numba.njit(cache=CACHE)
 def _twist(maps, group, slot, rates, node, mass, work, xi, j):  # pragma: no cover - compiled
     """:func:`planner.dynamics.grouped.grouped_twists` for one state of a grouped map.
@@ -108,6 +234,35 @@ def _twist(maps, group, slot, rates, node, mass, work, xi, j):  # pragma: no cov
         for c in range(rates.shape[1]):
             acc += maps[group, i, slot, 6 + c] * rates[node, c]
         h[i] = acc
+    _solve_twist(maps, group, slot, mass, h, xi, j)
+
+
+@numba.njit(cache=CACHE)
+def _twist_momentum(maps, group, slot, rates, node, mass, work, xi, j,
+                    body_momentum):  # pragma: no cover - compiled
+    """:func:`_twist` with the system momentum ``[P; L]`` (base axes, L about the system CoM).
+
+    As :func:`planner.dynamics.grouped.grouped_twists` with ``momentum``: ``A_g v = h_sys``, so
+    ``h <- A_m theta_dot - [P; L + (M / m) P]`` (the map is about the group's CoM).
+    """
+    h = work[0]
+    for i in range(6):
+        acc = 0.0
+        for c in range(rates.shape[1]):
+            acc += maps[group, i, slot, 6 + c] * rates[node, c]
+        h[i] = acc
+    p0, p1, p2 = body_momentum[0], body_momentum[1], body_momentum[2]
+    for i in range(3):
+        h[i] -= body_momentum[i]
+        h[3 + i] -= body_momentum[3 + i] + (maps[group, 3 + i, slot, 0] * p0
+                                           + maps[group, 3 + i, slot, 1] * p1
+                                           + maps[group, 3 + i, slot, 2] * p2) / mass
+    _solve_twist(maps, group, slot, mass, h, xi, j)
+
+
+@numba.njit(cache=CACHE)
+def _solve_twist(maps, group, slot, mass, h, xi, j):  # pragma: no cover - compiled
+    """Solve ``A_b xi[j] = -h`` for one state of a grouped map (``h`` (6,) is read only)."""
     # the Schur complement S = I' - (M / m) L and the right-hand side h_ang - (M / m) h_lin
     m00 = maps[group, 3, slot, 0] / mass
     m01 = maps[group, 3, slot, 1] / mass

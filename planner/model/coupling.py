@@ -115,12 +115,15 @@ def _base_block_entries(nv: int) -> list:
     return [i * nv + j for i, j in inertia + coupling]
 
 
-def twists_from_maps(ag: np.ndarray, theta_dot: np.ndarray, mass: float) -> np.ndarray:
+def twists_from_maps(ag: np.ndarray, theta_dot: np.ndarray, mass: float,
+                     momentum: np.ndarray | None = None) -> np.ndarray:
     """Solve ``A_b xi = -A_m theta_dot`` for maps ``ag`` (N, 6, 6 + n) at the identity base pose.
 
     There ``A_b = [[m I, -m [c]x], [0, I_G]]`` (c: CoM in the base frame, I_G: the system's
     inertia about its CoM), so the angular part comes from one symmetric 3x3 solve and the linear
     part follows: ``omega = -I_G^-1 h_ang``, ``v = -(h_lin + A_b[:3, 3:] omega) / m``.
+    With ``momentum`` (N, 6), the system momentum ``[P; L]`` of each state in base-frame axes
+    (L about the system CoM), ``A_b xi = momentum - A_m theta_dot`` (``h`` less the momentum).
     Returns (N, 6).
     """
     n_nodes, _, nv = ag.shape
@@ -128,6 +131,8 @@ def twists_from_maps(ag: np.ndarray, theta_dot: np.ndarray, mass: float) -> np.n
     ag = np.ascontiguousarray(ag)
     theta_dot = np.ascontiguousarray(theta_dot, dtype=float)
     h = np.einsum("kij,kj->ki", ag[:, :, 6:], theta_dot).T  # A_m theta_dot, (6, N)
+    if momentum is not None:
+        h = h - np.asarray(momentum, dtype=float).reshape(n_nodes, 6).T
     # The entries of A_b used below, gathered once into contiguous rows: I_G (upper
     # triangle) then A_b[:3, 3:6] row by row.
     rows = ag.reshape(n_nodes, 6 * nv).T[_base_block_entries(nv)]
@@ -141,16 +146,20 @@ def twists_from_maps(ag: np.ndarray, theta_dot: np.ndarray, mass: float) -> np.n
     return out.T
 
 
-def base_twists(robot: FreeFlyingRobot, theta, theta_dot, data: pin.Data | None = None):
+def base_twists(robot: FreeFlyingRobot, theta, theta_dot, data: pin.Data | None = None,
+                momentum=None):
     """Base twists ``[v, omega]`` in the base frame for joint states (..., n); returns (..., 6).
 
     One ``computeCentroidalMap`` call per joint state, then all solves in one vectorized pass.
+    ``momentum`` (..., 6), optional: the system momentum ``[P; L]`` in base-frame axes (L about
+    the system CoM), zero by default: ``v_base = A_b^-1 (h - A_m theta_dot)``.
     """
     theta = np.asarray(theta, dtype=float)
     theta_dot = np.asarray(theta_dot, dtype=float)
     lead = theta.shape[:-1]
     ag = centroidal_maps(robot, identity_base_configurations(robot, theta), data)
-    xi = twists_from_maps(ag, theta_dot.reshape(-1, robot.n_joints), robot.total_mass)
+    xi = twists_from_maps(ag, theta_dot.reshape(-1, robot.n_joints), robot.total_mass,
+                          None if momentum is None else np.reshape(momentum, (-1, 6)))
     return xi.reshape(lead + (6,))
 
 

@@ -16,7 +16,7 @@ from planner.core.errors import UnreachableTargetError
 from planner.core.lie import quaternion_wxyz_to_rotation
 from planner.model.ik import IKSolution, inner_limits, solve_ik
 from planner.model.kinematics import arm_kinematics, ee_residual
-from planner.model.momentum import base_offset, system_com
+from planner.model.momentum import base_offset, expected_final_com
 from planner.model.robot import FreeFlyingRobot
 from planner.problem.task import Task
 
@@ -47,7 +47,7 @@ def solve_ik_min_base_offset(robot: FreeFlyingRobot, task: Task, nearest: IKSolu
     """
     target = np.asarray(task.target_position, dtype=float)
     base = (task.desired_base_position, task.desired_base_quaternion_wxyz)
-    goal = system_com(robot, task.base_position, task.base_quaternion_wxyz, task.joint_initial)
+    goal = expected_final_com(robot, task)
     lo, hi = inner_limits(robot)
     kinematics = _CoMKinematics(robot, base, target)
 
