@@ -18,13 +18,15 @@ from planner.config.files import STANDARD_ROBOTS
 from planner.config.run import ConfiguredProblem, RunOptions
 from planner.config.settings import Settings, SolverSettings
 from planner.core.errors import TaskError
+from planner.core.lie import rotation_to_quaternion_wxyz
 from planner.dynamics.rollout import Discretization
 from planner.model.ik import solve_ik
 from planner.model.mount import compose_urdf, composed_urdf_name
 from planner.model.robot import FreeFlyingRobot, load_robot
 from planner.paths.family import build_family
 from planner.problem.objective import Weights
-from planner.problem.problem import DEFAULT_SEARCH_BOUND, PlanningProblem
+from planner.problem.problem import (DEFAULT_SEARCH_BOUND, PlanningProblem,
+                                     check_momentum_task, drift_final_pose, resolve_drift)
 from planner.problem.target_ik import solve_ik_min_base_offset
 from planner.problem.task import Task
 
@@ -50,11 +52,15 @@ def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights
     """
     task.check_robot(robot)
     task = task.with_robot_limits(robot)  # per-joint arrays from here on
+    task = resolve_drift(robot, task)  # desired_base = "drift": the desired pose, now known
     if task.target_joints is not None:
         ik, theta_final = None, task.target_joints
     else:
-        ik = solve_ik(robot, task.target_position, task.base_position,
-                      task.base_quaternion_wxyz, task.joint_initial)
+        # the base where it is expected at t_f: the initial pose, or where momentum drifts it
+        rot, pos = drift_final_pose(robot, task) if task.moving else (None, task.base_position)
+        ik = solve_ik(robot, task.target_position, pos,
+                      task.base_quaternion_wxyz if rot is None
+                      else rotation_to_quaternion_wxyz(rot), task.joint_initial)
         if task.target_ik == "min_base_offset":
             ik = solve_ik_min_base_offset(robot, task, ik)
         theta_final = ik.joints
@@ -121,6 +127,7 @@ def run_from_settings(settings: Settings, robot: FreeFlyingRobot | None = None, 
     """
     robot = robot_from_settings(settings) if robot is None else robot
     task_value = _task_with(settings.task, task)
+    check_momentum_task(task_value, settings.minimum_time)
     problem = build_problem(robot, task_value, settings.weights, settings.rollout,
                             settings.search_bound, trajectory=settings.trajectory.kind,
                             trajectory_options=settings.trajectory.as_dict())

@@ -37,7 +37,18 @@ from planner.dynamics.rollout import Discretization
 from planner.model.arms import STANDARD_ARMS
 from planner.model.mount import composed_arm
 from planner.problem.objective import Weights
-from planner.problem.task import DEFAULT_DURATION, MINIMUM_TIME, TIME_OPTIMAL, Task
+from planner.problem.task import (
+    DEFAULT_DURATION,
+    DESIRED_BASE_MODES,
+    MINIMUM_TIME,
+    TIME_OPTIMAL,
+    Task,
+    checked_twist,
+)
+
+#: ``[task] desired_base`` of a config that does not set it: the pose the free drift reaches
+#: (the initial pose at rest, so every plan without a base twist is unchanged).
+DEFAULT_DESIRED_BASE = "drift"
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -60,6 +71,19 @@ def _clearance(key, v):
     return check_range(key, _nonnegative(key, v), CLEARANCE_RANGE, ConfigError, " m")
 
 
+def _twist(key, v):
+    """``[task] base_twist``: 6 finite numbers within the bounds of planner.core.ranges."""
+    return checked_twist(_vector(6)(key, v), ConfigError).tolist()
+
+
+def _desired_base(key, v):
+    """``[task] desired_base``: one of :data:`planner.problem.task.DESIRED_BASE_MODES`."""
+    if not (isinstance(v, str) and v in DESIRED_BASE_MODES):
+        raise ConfigError(f"{key} must be one of {', '.join(map(repr, DESIRED_BASE_MODES))}, "
+                          f"got {v!r}")
+    return v
+
+
 SCHEMA = {
     "robot": {"urdf": _string, "ee_frame": _string, "srdf": _string},
     "task": {
@@ -71,6 +95,7 @@ SCHEMA = {
         "acceleration_limit": _limit(urdf=False), "clearance": _clearance,
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
         "target_ik": _string, "reach": _string,
+        "base_twist": _twist, "desired_base": _desired_base,
     },
     "objective": {},  # one scale per registered term of F, see _objective_keys
     "trajectory": {},  # kind and the options of the registered families, see _trajectory_keys
@@ -326,6 +351,7 @@ def _minimum_time(values: dict) -> str | None:
 def _task(values: dict) -> Task:
     if _minimum_time(values) is not None:  # searched at the nominal duration
         values = {**values, "duration": DEFAULT_DURATION}
+    values = {"desired_base": DEFAULT_DESIRED_BASE, **values}
     try:
         return Task(**values)
     except TypeError as exc:

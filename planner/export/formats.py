@@ -215,18 +215,19 @@ def sample_times(duration: float, rate: float) -> np.ndarray:
 
 
 def _segment_poses(robot, segment: Segment, rot0, pos0, local: np.ndarray, rate: float,
-                   order: int):
+                   order: int, momentum=None):
     """Base rotations (T, 3, 3) and positions (T, 3) along one segment at local times [s].
 
     A rollout on ``ceil(duration * rate)`` steps (at most :data:`~planner.core.ranges.MAX_STEPS`,
     the rollout's memory bound), then SE(3) geodesics between step boundaries.
     A retimed segment's path is rolled out on its family's own time, and each local time taken
     to the family time at which the path is there (the base pose depends on the path only).
+    ``momentum`` ``[P; L]`` (6,): the document's ``momentum`` (None: zero, the system at rest).
     """
     family = segment.trajectory
     steps = min(max(int(math.ceil(segment.duration * rate - 1e-9)), 1), MAX_STEPS)
     motion = rollout(robot, family, segment.shape[None], rot0, pos0,
-                     Discretization(steps, order), record=True)
+                     Discretization(steps, order), record=True, momentum=momentum)
     rot, pos = motion.rotation[0], motion.position[0]
     h = family.duration / steps
     local = segment.family_time(local)  # a retimed segment: where its path is at those times
@@ -261,6 +262,10 @@ def resample(doc: dict, rate: float, robot=None) -> Samples:
     rot = quaternion_wxyz_to_rotation(np.asarray(base["quaternion_wxyz"], float))
     pos = np.asarray(base["position"], float)
     order = int(doc.get("rollout", {}).get("order", 6))
+    momentum = doc.get("momentum")
+    if momentum is not None:  # the drifting base (schema 1.3); older documents: at rest
+        momentum = np.concatenate([np.asarray(momentum["linear"], float),
+                                   np.asarray(momentum["angular"], float)])
     n = motions[0].trajectory.n_joints
     theta, rates, acc = (np.empty((ns.size, n)) for _ in range(3))
     base_rot, base_pos = np.empty((ns.size, 3, 3)), np.empty((ns.size, 3))
@@ -269,7 +274,8 @@ def resample(doc: dict, rate: float, robot=None) -> Samples:
         local = (ns[sel] - starts[k]) / 1e9
         theta[sel], rates[sel], acc[sel] = segment.evaluate(local)
         base_rot[sel], base_pos[sel], rot, pos = _segment_poses(robot, segment, rot, pos,
-                                                                local, rate, order)
+                                                                local, rate, order,
+                                                                momentum)
     names = list(_field(doc, "joint_names"))
     return Samples(joint_names=names, nanoseconds=ns, t=ns / 1e9,
                    positions=theta, velocities=rates, accelerations=acc,

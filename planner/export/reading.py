@@ -30,6 +30,9 @@ from planner.results.schema import unreadable_version
 
 #: Motion start times and total durations [s]: the plan's own range, for a plan of segments.
 TIME_RANGE = (0.0, DURATION_RANGE[1])
+#: Magnitude of a component of ``momentum`` read [kg m/s, kg m^2/s]: a 1e6 kg station at the
+#: 10 m/s of planner.core.ranges is 1e7; anything finite below this rolls out in float range.
+MAX_MOMENTUM = 1e12
 
 
 #: The top-level fields of result.json the export reads (``segments`` entries: SEGMENT_FIELDS).
@@ -133,7 +136,8 @@ def check_result(doc: dict) -> None:
     ``duration`` in :data:`~planner.core.ranges.DURATION_RANGE`, ``start_time``,
     ``coefficients_normalized`` (finite numbers; their count is the family's to check),
     ``kind`` and ``retiming`` (``s`` and ``sdot``, equally long). Segments follow one another
-    and end within :data:`TIME_RANGE`.
+    and end within :data:`TIME_RANGE`. ``momentum`` (``linear``, ``angular``: 3 finite numbers
+    each, within :data:`MAX_MOMENTUM`) if given; documents before schema 1.3 have none (zero).
     """
     names = _get(doc, "joint_names", "joint_names")
     if not isinstance(names, list) or not names or not all(isinstance(v, str) for v in names):
@@ -154,6 +158,10 @@ def check_result(doc: dict) -> None:
                          "base_initial.quaternion_wxyz", 4, 2.0)
     if abs(math.fsum(q * q for q in quaternion) - 1.0) > 1e-6:
         raise ExportError("'base_initial.quaternion_wxyz' must be a unit quaternion")
+    if doc.get("momentum") is not None:
+        momentum = _object(doc["momentum"], "momentum")
+        for key in ("linear", "angular"):
+            _vector(_get(momentum, key, f"momentum.{key}"), f"momentum.{key}", 3, MAX_MOMENTUM)
     if "rollout" in doc:
         order = _get(_object(doc["rollout"], "rollout"), "order", "rollout.order", False)
         if order is not None and (isinstance(order, bool) or order not in (4, 6)):

@@ -20,9 +20,11 @@ from planner.collision.geometry import CollisionModelError
 from planner.core.errors import TaskError
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from planner.dynamics.reach import REACH_TOLERANCE, Reach, reach_target
-from planner.dynamics.rollout import Discretization, rollout
+from planner.core.ranges import MAX_STEPS
+from planner.dynamics.rollout import BaseMotion, Discretization, free_drift, rollout
 from planner.model.ik import IKSolution
 from planner.model.kinematics import arm_kinematics, ee_residual
+from planner.model.momentum import system_momentum
 from planner.model.robot import FreeFlyingRobot
 from planner.paths.family import TrajectoryFamily
 from planner.problem.limits import bound_excess
@@ -49,6 +51,72 @@ RANKING_STEPS = 8
 #: 90 % 1.3e-4 vs 1.2e-4: the 8-step rollout's own error dominates), with 13 % fewer rollout
 #: nodes per plan (docs/paper-notes.md, "Exact reach": the ranking tolerance).
 RANKING_REACH_TOLERANCE = 1e-5
+
+#: Magnus steps per second of t_f of the free-drift reference (:func:`drift_discretization`),
+#: and the fewest: the drift is integrated once per problem, far finer than any rollout's error.
+DRIFT_STEPS_PER_SECOND = 32
+DRIFT_MIN_STEPS = 256
+
+
+def drift_discretization(duration: float) -> Discretization:
+    """The rollout of the free drift over ``duration`` [s] (order 6, at least 256 steps)."""
+    steps = max(DRIFT_MIN_STEPS, int(np.ceil(DRIFT_STEPS_PER_SECOND * duration)))
+    return Discretization(steps=min(steps, MAX_STEPS), order=6)
+
+
+def task_momentum(robot: FreeFlyingRobot, task: Task) -> np.ndarray:
+    """The system momentum ``[P; L]`` (6,) of the task's initial state, read-only (zeros at rest)."""
+    momentum = system_momentum(robot, task.base_position, task.base_quaternion_wxyz,
+                               task.joint_initial, task.base_twist if task.moving else None)
+    momentum.flags.writeable = False
+    return momentum
+
+
+def resolve_drift(robot: FreeFlyingRobot, task: Task) -> Task:
+    """The task with a desired base pose not given set to where the free drift takes it at t_f.
+
+    The drift (``desired_base = "drift"``): the system with the arm locked at Theta_0 moving
+    as a torque-free rigid body with the momentum of ``base_twist``
+    (:func:`planner.dynamics.rollout.free_drift`); at rest, the initial pose itself.
+    """
+    if not task.drift_pending:
+        return task
+    if not task.moving:
+        return task.with_drift()
+    return task.with_drift(*drift_final_pose(robot, task))
+
+
+def drift_final_pose(robot: FreeFlyingRobot, task: Task) -> tuple:
+    """Where the free drift takes the base at t_f: ``(rotation (3, 3), position (3,))``.
+
+    The initial pose itself at rest (the task's own arrays, no integration).
+    """
+    rot0 = quaternion_wxyz_to_rotation(task.base_quaternion_wxyz)
+    if not task.moving:
+        return rot0, task.base_position
+    motion = free_drift(robot, task.joint_initial, task_momentum(robot, task), task.duration,
+                        rot0, task.base_position, drift_discretization(task.duration),
+                        record=False)
+    return motion.final_rotation[0], motion.final_position[0]
+
+
+def check_momentum_task(task: Task, minimum_time) -> None:
+    """Raise :class:`TaskError` for what a system with momentum does not support (yet).
+
+    The base motion then depends on the time law, not on the path alone: a retimed plan
+    (``duration = "min"``) would end elsewhere than the plan the search scored, and the paper's
+    correction segment (``reach = "paper"``) is a second motion of the drifting system that its
+    zero-momentum J* does not describe.
+    """
+    if not task.moving:
+        return
+    if minimum_time_mode(minimum_time) is not None:
+        raise TaskError("a non-zero base_twist needs a fixed duration: the base motion then "
+                        "depends on the time law, so duration = \"min\" / \"min-uniform\" "
+                        "cannot retime the plan")
+    if task.reach == "paper" and task.target_position is not None:
+        raise TaskError("a non-zero base_twist needs reach = \"exact\": the paper's correction "
+                        "motion (eqs. (6.8)-(6.9)) assumes zero momentum")
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,6 +179,8 @@ class PlanningProblem:
 
     def __post_init__(self):
         object.__setattr__(self, "minimum_time", minimum_time_mode(self.minimum_time))
+        check_momentum_task(self.task, self.minimum_time)
+        object.__setattr__(self, "task", resolve_drift(self.robot, self.task))
         if not (np.isfinite(self.search_bound) and self.search_bound > 0):
             raise TaskError(f"search_bound must be > 0, got {self.search_bound}")
         tol = self.attitude_tolerance_deg
@@ -222,11 +292,44 @@ class PlanningProblem:
                             f"got shape {x.shape}")
         return x
 
+    @functools.cached_property
+    def momentum(self) -> np.ndarray:
+        """The system momentum ``[P; L]`` (6,) in the inertial frame, L about the system CoM.
+
+        [kg m/s], [kg m^2/s]; zeros at rest. Conserved along every plan
+        (:func:`planner.model.momentum.system_momentum` of ``task.base_twist``).
+        """
+        return task_momentum(self.robot, self.task)
+
+    @property
+    def rollout_momentum(self) -> np.ndarray | None:
+        """:attr:`momentum` for :func:`planner.dynamics.rollout.rollout`, None at rest."""
+        return self.momentum if self.task.moving else None
+
+    def drift(self, discretization: Discretization) -> BaseMotion:
+        """The free drift of the base over t_f (the arm locked at Theta_0), at the steps of
+        ``discretization``: the pose the base would have at each instant if the arm never moved.
+        """
+        return free_drift(self.robot, self.task.joint_initial, self.momentum,
+                          self.task.duration, self._initial_rotation, self.task.base_position,
+                          discretization, record=True)
+
+    @functools.cached_property
+    def predicted_base(self) -> tuple:
+        """The base pose ``(rotation (3, 3), position (3,))`` expected at t_f before planning.
+
+        Where the free drift takes it (the initial pose at rest): the base pose of exact reach's
+        kinematic start (:func:`planner.dynamics.reach.reach_target`).
+        """
+        if not self.task.moving:
+            return self._initial_rotation, self.task.base_position
+        return drift_final_pose(self.robot, self.task)
+
     def final_pose(self, shape, theta_final=None, discretization=None):
         """Base pose at t_f ``(rotation (P, 3, 3), position (P, 3))`` of paths ``shape``."""
         motion = rollout(self.robot, self.trajectory, shape, self._initial_rotation,
                          self.task.base_position, discretization or self.discretization,
-                         theta_final=theta_final)
+                         theta_final=theta_final, momentum=self.rollout_momentum)
         return motion.final_rotation, motion.final_position
 
     def resolve(self, x) -> Reach:
@@ -243,7 +346,7 @@ class PlanningProblem:
         return reach_target(
             self.robot, lambda rows, theta: self.final_pose(shape[rows], theta),
             self.task.target_position, x[:, self.shape_dimension:], lower, upper,
-            (self._initial_rotation, self.task.base_position), tol=self.reach_tolerance,
+            self.predicted_base, tol=self.reach_tolerance,
             coarse_pose=None if coarse is None else
             (lambda rows, theta: self.final_pose(shape[rows], theta, coarse)))
 
@@ -344,6 +447,8 @@ class PlanningProblem:
         # one clearance model for both (building one loads the meshes)
         ranking.__dict__["clearance_term"] = self.clearance_term
         ranking.__dict__["clearance_thresholds"] = self.clearance_thresholds
+        ranking.__dict__["momentum"] = self.momentum
+        ranking.__dict__["predicted_base"] = self.predicted_base
         return ranking
 
     def objective(self, x) -> np.ndarray:

@@ -24,8 +24,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.collision.geometry import DEFAULT_CLEARANCE
+from planner.core.lie import rotation_to_quaternion_wxyz
 from planner.core.errors import TaskError
-from planner.core.ranges import CLEARANCE_RANGE, DURATION_RANGE, MAX_POSITION, check_range
+from planner.core.ranges import (CLEARANCE_RANGE, DURATION_RANGE, MAX_BASE_ANGULAR_SPEED,
+                                 MAX_BASE_SPEED, MAX_POSITION, check_range)
 from planner.model.robot import FreeFlyingRobot
 from planner.problem.limits import checked_limit, joint_limits, positive_number
 
@@ -64,6 +66,41 @@ TARGET_IK_METHODS = ("nearest", "min_base_offset")
 #: (:mod:`planner.dynamics.reach`); ``"paper"`` is section 6: Theta_d by IK at the initial base
 #: pose, then the correction motion of eqs. (6.8)-(6.9).
 REACH_MODES = ("exact", "paper")
+#: What ``desired_base_position`` / ``desired_base_quaternion_wxyz`` default to: ``"initial"``,
+#: the initial base pose; ``"drift"``, where the free drift of the system (the arm locked at
+#: Theta_0, a torque-free rigid body with the momentum of ``base_twist``) takes the base at t_f
+#: (docs/momentum.md). At zero momentum the two are the same pose.
+DESIRED_BASE_MODES = ("initial", "drift")
+
+
+def checked_twist(value, error: type = TaskError) -> np.ndarray | None:
+    """``[task] base_twist`` as a read-only array (6,), or None for None.
+
+    Six finite numbers; the linear speed at most :data:`MAX_BASE_SPEED` m/s and the angular
+    speed at most :data:`MAX_BASE_ANGULAR_SPEED` rad/s (:mod:`planner.core.ranges` argues them).
+    """
+    if value is None:
+        return None
+    try:
+        twist = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise error(f"base_twist must be 6 numbers [vx, vy, vz, wx, wy, wz], got {value!r}"
+                    ) from None
+    if twist.shape != (6,):
+        raise error(f"base_twist must have 6 values [vx, vy, vz, wx, wy, wz] (m/s, rad/s), "
+                    f"got {twist.size}")
+    if not np.all(np.isfinite(twist)):
+        raise error(f"base_twist must be finite, got {twist.tolist()}")
+    speed, spin = float(np.linalg.norm(twist[:3])), float(np.linalg.norm(twist[3:]))
+    if speed > MAX_BASE_SPEED:
+        raise error(f"base_twist linear speed {speed:g} m/s is above {MAX_BASE_SPEED:g} m/s "
+                    "(a unit mistake? the twist is in m/s and rad/s)")
+    if spin > MAX_BASE_ANGULAR_SPEED:
+        raise error(f"base_twist angular speed {spin:g} rad/s is above "
+                    f"{MAX_BASE_ANGULAR_SPEED:g} rad/s (a unit mistake? the twist is in m/s and "
+                    "rad/s, not deg/s)")
+    twist.flags.writeable = False
+    return twist
 
 
 def _vector(name, value, size=None):
@@ -119,6 +156,15 @@ class Task:
         ``"exact"`` (default) or ``"paper"``: see :data:`REACH_MODES`.
     clearance : float
         Distance every checked pair of bodies should keep [m] (:mod:`planner.collision.geometry`).
+    base_twist : ndarray (6,) or None
+        Initial base twist ``[v, omega]`` with the arm at rest: the linear velocity of the base
+        frame's origin [m/s] and the angular velocity [rad/s], both in the inertial frame. The
+        momentum it gives is conserved along the plan (:mod:`planner.model.momentum`); None or
+        zeros: the system at rest.
+    desired_base : str
+        :data:`DESIRED_BASE_MODES`: what the desired final base pose is when it is not given.
+        With ``"drift"`` a desired pose not given stays None until :meth:`with_drift` fills it
+        (:class:`planner.problem.problem.PlanningProblem` does, knowing the robot).
     """
 
     base_position: np.ndarray
@@ -134,6 +180,8 @@ class Task:
     target_ik: str = "nearest"
     reach: str = "exact"
     clearance: float = DEFAULT_CLEARANCE
+    base_twist: np.ndarray | None = None
+    desired_base: str = "initial"
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -158,12 +206,22 @@ class Task:
                                       " m"))
         for name in ("rate_limit", "acceleration_limit"):
             set_(name, checked_limit(name, getattr(self, name), urdf=name == "rate_limit"))
-        set_("desired_base_position", self.base_position if self.desired_base_position is None
-             else _vector("desired_base_position", self.desired_base_position, 3))
-        set_("desired_base_quaternion_wxyz", self.base_quaternion_wxyz
-             if self.desired_base_quaternion_wxyz is None
-             else _unit_quaternion("desired_base_quaternion_wxyz",
-                                   self.desired_base_quaternion_wxyz))
+        set_("base_twist", checked_twist(self.base_twist))
+        if self.desired_base not in DESIRED_BASE_MODES:
+            raise TaskError(f"desired_base must be one of "
+                            f"{', '.join(map(repr, DESIRED_BASE_MODES))}, got "
+                            f"{self.desired_base!r}")
+        drift = self.desired_base == "drift"
+        if self.desired_base_position is not None:
+            set_("desired_base_position",
+                 _vector("desired_base_position", self.desired_base_position, 3))
+        elif not drift:
+            set_("desired_base_position", self.base_position)
+        if self.desired_base_quaternion_wxyz is not None:
+            set_("desired_base_quaternion_wxyz", _unit_quaternion(
+                "desired_base_quaternion_wxyz", self.desired_base_quaternion_wxyz))
+        elif not drift:
+            set_("desired_base_quaternion_wxyz", self.base_quaternion_wxyz)
         for name in ("base_position", "target_position", "desired_base_position"):
             value = getattr(self, name)
             if value is not None and np.max(np.abs(value)) > MAX_POSITION:
@@ -177,6 +235,38 @@ class Task:
         if self.target_joints is not None and self.target_ik != "nearest":
             raise TaskError(f"target_ik = '{self.target_ik}' chooses theta_d for a "
                             "target_position; with target_joints theta_d is given")
+
+    @property
+    def moving(self) -> bool:
+        """Whether the system has momentum (a non-zero ``base_twist``)."""
+        return self.base_twist is not None and bool(np.any(self.base_twist != 0.0))
+
+    @property
+    def drift_pending(self) -> bool:
+        """Whether part of the desired base pose waits for the free drift (:meth:`with_drift`)."""
+        return self.desired_base_position is None or self.desired_base_quaternion_wxyz is None
+
+    def with_drift(self, rotation=None, position=None) -> "Task":
+        """The task with each desired base quantity not given set to the drift pose at t_f.
+
+        ``rotation`` (3, 3) and ``position`` (3,) [m]: where the free drift takes the base
+        (:func:`planner.problem.problem.resolve_drift` computes them). Without momentum the
+        drift is no motion: the initial pose itself, and no pose need be given. A task whose
+        desired pose is complete is returned as it is.
+        """
+        if not self.drift_pending:
+            return self
+        if not self.moving:
+            rotation = position = None
+        changes = {}
+        if self.desired_base_position is None:
+            changes["desired_base_position"] = (self.base_position if position is None
+                                                else np.asarray(position, dtype=float))
+        if self.desired_base_quaternion_wxyz is None:
+            changes["desired_base_quaternion_wxyz"] = (
+                self.base_quaternion_wxyz if rotation is None
+                else rotation_to_quaternion_wxyz(np.asarray(rotation, dtype=float)))
+        return dataclasses.replace(self, **changes)
 
     def joint_limits(self, robot: FreeFlyingRobot):
         """The rate and acceleration limits of each joint.

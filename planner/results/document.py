@@ -201,6 +201,8 @@ def result_document(plan: Plan, outcome: Outcome | None = None, *, workers: int 
         "ik_residual": None if problem.ik is None else problem.ik.residual,
         "target_ik": None if task.target_joints is not None else task.target_ik,
         "base_offset": base_offset(robot, task, theta_d),
+        "momentum": {"linear": _list(problem.momentum[:3]),
+                     "angular": _list(problem.momentum[3:])},
         "rate_limit": _list(task.rate_limit),
         "acceleration_limit": _list(task.acceleration_limit),
         "limits": out.limits.as_dict(),

@@ -90,6 +90,7 @@ FIELD_TYPES = {
     "ik_residual": NUMBER,
     "target_ik": nullable(STRING),
     "base_offset": NUMBER,
+    "momentum": record({"linear": VECTOR3, "angular": VECTOR3}),
     "rate_limit": VECTOR, "acceleration_limit": VECTOR,
     "limits": record({"rate_peak": VECTOR, "rate_peak_t": VECTOR, "acceleration_peak": VECTOR,
                       "acceleration_peak_t": VECTOR, "rate_bound": VECTOR,

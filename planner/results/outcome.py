@@ -96,16 +96,22 @@ class Outcome:
         return float(attitude_degrees(np.linalg.norm(self.quaternion_error[1:])))
 
     def base_peak(self) -> dict:
-        """Largest base disturbance along the motion, from the initial pose.
+        """Largest base disturbance along the motion, from the initial (or drifting) pose.
 
         ``attitude_deg`` (rotation angle [deg]) and ``position`` [m], each with the time [s]
-        at which it occurs (``attitude_t``, ``position_t``), over the sampled trajectory.
+        at which it occurs (``attitude_t``, ``position_t``), over the sampled trajectory. With
+        ``desired_base = "drift"`` and momentum, the disturbance at each instant is measured
+        from where the free drift has the base then (``samples["drift_position"]``,
+        ``samples["drift_quaternion_wxyz"]``): what the arm's motion did, not the drift itself.
         """
         s = self.samples
-        q0 = s["base_quaternion_wxyz"][0]
+        if "drift_position" in s:
+            ref_quat, ref_pos = s["drift_quaternion_wxyz"], s["drift_position"]
+        else:
+            ref_quat, ref_pos = s["base_quaternion_wxyz"][0][None], s["base_position"][0]
         angle = attitude_degrees(np.linalg.norm(
-            quaternion_error(q0[None], s["base_quaternion_wxyz"])[:, 1:], axis=1))
-        dist = np.linalg.norm(s["base_position"] - s["base_position"][0], axis=1)
+            quaternion_error(ref_quat, s["base_quaternion_wxyz"])[:, 1:], axis=1))
+        dist = np.linalg.norm(s["base_position"] - ref_pos, axis=1)
         i, j = int(np.argmax(angle)), int(np.argmax(dist))
         return {"attitude_deg": float(angle[i]), "attitude_t": float(s["t"][i]),
                 "position": float(dist[j]), "position_t": float(s["t"][j])}
@@ -163,7 +169,7 @@ def sample_segments(problem, segments, intervals: int = TRAJECTORY_INTERVALS) ->
         fine = Discretization(steps=intervals, order=problem.discretization.order)
         end = seg.theta_final[None]
         motion = rollout(robot, seg.trajectory, seg.shape[None], rot, pos, fine, record=True,
-                         theta_final=end)
+                         theta_final=end, momentum=problem.rollout_momentum)
         # a retimed segment is sampled where the path's rollout has its steps (uniform in s)
         t = seg.local_time(motion.times)
         theta, rate, acc = seg.evaluate(t)
@@ -174,6 +180,12 @@ def sample_segments(problem, segments, intervals: int = TRAJECTORY_INTERVALS) ->
         parts.append({key: v[1:] for key, v in part.items()} if k else part)
         rot, pos = motion.rotation[0, -1], motion.position[0, -1]
     samples = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    if task.moving and task.desired_base == "drift":
+        # the reference of base_peak: the free drift at the same instants (one segment: the
+        # momentum task is exact reach at a fixed duration, so the times are uniform)
+        drift = problem.drift(Discretization(steps=intervals, order=6))
+        samples["drift_position"] = drift.position[0]
+        samples["drift_quaternion_wxyz"] = rotation_to_quaternion_wxyz(drift.rotation[0])
     data = robot.model.createData()
     ee, com = [], []
     for p, quat, theta in zip(samples["base_position"], samples["base_quaternion_wxyz"],
