@@ -306,6 +306,24 @@ CONFIG_CASES = {
                               ["target_ik", "target_joints"]),
     "target-ik-not-a-string": ("[task]\ntarget_ik = 3\n", ["target_ik", "string"]),
     "polish-negative": ("[optimizer]\npolish_evaluations = -1\n", ["polish_evaluations"]),
+    # a base that starts moving (docs/momentum.md)
+    "base-twist-nan": ("[task]\nbase_twist = [nan, 0.0, 0.0, 0.0, 0.0, 0.0]\n",
+                       ["base_twist[0]", "finite", "nan"]),
+    "base-twist-inf": ("[task]\nbase_twist = [0.0, 0.0, 0.0, 0.0, inf, 0.0]\n",
+                       ["base_twist[4]", "finite", "inf"]),
+    "base-twist-count": ("[task]\nbase_twist = [0.0, 0.0, 0.0]\n",
+                         ["base_twist", "6 numbers", "got 3"]),
+    "base-twist-not-a-list": ("[task]\nbase_twist = \"slow\"\n", ["base_twist", "list"]),
+    "base-twist-too-fast": ("[task]\nbase_twist = [8.0, 8.0, 0.0, 0.0, 0.0, 0.0]\n",
+                            ["[task] base_twist", "11.3137 m/s", "above 10 m/s"]),
+    "base-twist-deg-per-s": ("[task]\nbase_twist = [0.0, 0.0, 0.0, 0.0, 0.0, 5.0]\n",
+                             ["[task] base_twist", "5 rad/s", "above 1 rad/s"]),
+    "unknown-desired-base": ("[task]\ndesired_base = \"final\"\n",
+                             ["desired_base", "'initial', 'drift'", "'final'"]),
+    "base-twist-minimum-time": ("[task]\nbase_twist = [0.01, 0.0, 0.0, 0.0, 0.0, 0.0]\n"
+                                "duration = \"min\"\n", ["base_twist", "fixed duration"]),
+    "base-twist-paper-reach": ("[task]\nbase_twist = [0.01, 0.0, 0.0, 0.0, 0.0, 0.0]\n"
+                               "reach = \"paper\"\n", ["base_twist", "reach = \"exact\""]),
 }
 
 

@@ -25,8 +25,13 @@ from planner.model.mount import compose_urdf, composed_urdf_name
 from planner.model.robot import FreeFlyingRobot, load_robot
 from planner.paths.family import build_family
 from planner.problem.objective import Weights
-from planner.problem.problem import (DEFAULT_SEARCH_BOUND, PlanningProblem,
-                                     check_momentum_task, drift_final_pose, resolve_drift)
+from planner.problem.problem import (
+    DEFAULT_SEARCH_BOUND,
+    PlanningProblem,
+    check_momentum_task,
+    drift_final_pose,
+    resolve_drift,
+)
 from planner.problem.target_ik import solve_ik_min_base_offset
 from planner.problem.task import Task
 

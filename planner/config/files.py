@@ -73,7 +73,7 @@ def _clearance(key, v):
 
 def _twist(key, v):
     """``[task] base_twist``: 6 finite numbers within the bounds of planner.core.ranges."""
-    return checked_twist(_vector(6)(key, v), ConfigError).tolist()
+    return checked_twist(_vector(6)(key, v), ConfigError, key).tolist()
 
 
 def _desired_base(key, v):

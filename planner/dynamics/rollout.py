@@ -31,8 +31,13 @@ import numpy as np
 from planner.core.lie import bracket_components, exp_se3_components
 from planner.core.ranges import MAX_STEPS
 from planner.dynamics.grouped import grouped_maps, grouped_twists, trajectory_twists
-from planner.dynamics.rollout_kernel import (COLLOCATION_ITERATIONS, COLLOCATION_TOLERANCE,
-                                             GAUSS_TABLEAU, integrate, integrate_momentum)
+from planner.dynamics.rollout_kernel import (
+    COLLOCATION_ITERATIONS,
+    COLLOCATION_TOLERANCE,
+    GAUSS_TABLEAU,
+    integrate,
+    integrate_momentum,
+)
 from planner.model.robot import FreeFlyingRobot
 from planner.paths.family import TrajectoryFamily
 
@@ -242,12 +247,13 @@ def dexpinv_components(theta: np.ndarray, x: np.ndarray) -> np.ndarray:
     return x + 0.5 * ad1 + ad2 / 12.0 - ad4 / 720.0
 
 
-def collocation_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x, momentum,
-                        base_rotation=None, base_position=None,
-                        discretization: Discretization = Discretization(),
-                        record: bool = False, theta_final=None) -> BaseMotion:
-    """The Gauss collocation of a system with momentum in vectorized numpy: the twin of
-    :func:`planner.dynamics.rollout_kernel.integrate_momentum`.
+def _collocation_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x, momentum,
+                         base_rotation=None, base_position=None,
+                         discretization: Discretization = Discretization(),
+                         record: bool = False, theta_final=None) -> BaseMotion:
+    """:func:`reference_rollout` of a system with momentum, in vectorized numpy.
+
+    The Gauss collocation of :func:`planner.dynamics.rollout_kernel.integrate_momentum`.
 
     Each step iterates the stage exponents of all rows at once
     (:func:`planner.dynamics.grouped.grouped_twists` with the momentum in each stage's base
@@ -299,7 +305,7 @@ def collocation_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
 def reference_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
                       base_rotation=None, base_position=None,
                       discretization: Discretization = Discretization(), record: bool = False,
-                      theta_final=None) -> BaseMotion:
+                      theta_final=None, momentum=None) -> BaseMotion:
     """:func:`rollout` in vectorized numpy: the reference twin of its compiled loop.
 
     Twists of all nodes (:func:`planner.dynamics.grouped.trajectory_twists`), Magnus exponents
@@ -307,7 +313,12 @@ def reference_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
     (:func:`planner.core.lie.exp_se3_components`), composed step after step. The same
     arguments and result as :func:`rollout` (which
     :func:`planner.dynamics.rollout_kernel.integrate` computes node by node), equal to rounding.
+    With a non-zero ``momentum``, the Gauss collocation of
+    :func:`planner.dynamics.rollout_kernel.integrate_momentum`, step by step for all rows.
     """
+    if nonzero_momentum(momentum) is not None:
+        return _collocation_rollout(robot, trajectory, x, momentum, base_rotation,
+                                    base_position, discretization, record, theta_final)
     x = np.atleast_2d(np.asarray(x, dtype=float))
     disc = discretization
     theta, theta_dot = trajectory.evaluate_by_joint(x, disc.node_times(trajectory.duration),

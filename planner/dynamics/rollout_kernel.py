@@ -12,7 +12,8 @@ node in one ``numba.njit`` loop straight from the bytes Pinocchio returned;
 
 Reference twins (the convention of :mod:`planner.core.compiled`):
 
-- :func:`planner.dynamics.rollout.rollout` runs :func:`integrate`; twin
+- :func:`planner.dynamics.rollout.rollout` runs :func:`integrate` (at rest) and
+  :func:`integrate_momentum` (a system with momentum); twin
   :func:`planner.dynamics.rollout.reference_rollout`; ``tests/test_rollout_kernel.py``.
 """
 
@@ -109,7 +110,7 @@ def integrate_momentum(maps: np.ndarray, rates: np.ndarray, padded: int, mass: f
     :data:`COLLOCATION_TOLERANCE`; then ``g_{k+1} = g_k exp(h sum_j b_j dexpinv(Theta_j,
     xi_j))``. Its order is 2s, that of the Magnus step. Parameters as for :func:`integrate`,
     and ``momentum`` (6,): ``[P; L]`` in the inertial frame [kg m/s], [kg m^2/s] (L about the
-    system centre of mass). Twin: :func:`planner.dynamics.rollout.collocation_rollout`.
+    system centre of mass). Twin: :func:`planner.dynamics.rollout.reference_rollout`.
     """
     n_traj = rates.shape[0] // padded
     out = np.empty((n_traj, steps + 1 if record else 1, 3, 4))

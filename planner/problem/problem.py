@@ -19,8 +19,8 @@ from planner.collision.clearance import build_clearance_term
 from planner.collision.geometry import CollisionModelError
 from planner.core.errors import TaskError
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
-from planner.dynamics.reach import REACH_TOLERANCE, Reach, reach_target
 from planner.core.ranges import MAX_STEPS
+from planner.dynamics.reach import REACH_TOLERANCE, Reach, reach_target
 from planner.dynamics.rollout import BaseMotion, Discretization, free_drift, rollout
 from planner.model.ik import IKSolution
 from planner.model.kinematics import arm_kinematics, ee_residual
@@ -65,7 +65,7 @@ def drift_discretization(duration: float) -> Discretization:
 
 
 def task_momentum(robot: FreeFlyingRobot, task: Task) -> np.ndarray:
-    """The system momentum ``[P; L]`` (6,) of the task's initial state, read-only (zeros at rest)."""
+    """The system momentum ``[P; L]`` (6,) of the task's start, read-only (zeros at rest)."""
     momentum = system_momentum(robot, task.base_position, task.base_quaternion_wxyz,
                                task.joint_initial, task.base_twist if task.moving else None)
     momentum.flags.writeable = False
@@ -307,8 +307,10 @@ class PlanningProblem:
         return self.momentum if self.task.moving else None
 
     def drift(self, discretization: Discretization) -> BaseMotion:
-        """The free drift of the base over t_f (the arm locked at Theta_0), at the steps of
-        ``discretization``: the pose the base would have at each instant if the arm never moved.
+        """The free drift of the base over t_f (the arm locked at Theta_0).
+
+        At the steps of ``discretization``: the pose the base would have at each instant if the
+        arm never moved.
         """
         return free_drift(self.robot, self.task.joint_initial, self.momentum,
                           self.task.duration, self._initial_rotation, self.task.base_position,

@@ -24,10 +24,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.collision.geometry import DEFAULT_CLEARANCE
-from planner.core.lie import rotation_to_quaternion_wxyz
 from planner.core.errors import TaskError
-from planner.core.ranges import (CLEARANCE_RANGE, DURATION_RANGE, MAX_BASE_ANGULAR_SPEED,
-                                 MAX_BASE_SPEED, MAX_POSITION, check_range)
+from planner.core.lie import rotation_to_quaternion_wxyz
+from planner.core.ranges import (
+    CLEARANCE_RANGE,
+    DURATION_RANGE,
+    MAX_BASE_ANGULAR_SPEED,
+    MAX_BASE_SPEED,
+    MAX_POSITION,
+    check_range,
+)
 from planner.model.robot import FreeFlyingRobot
 from planner.problem.limits import checked_limit, joint_limits, positive_number
 
@@ -73,7 +79,7 @@ REACH_MODES = ("exact", "paper")
 DESIRED_BASE_MODES = ("initial", "drift")
 
 
-def checked_twist(value, error: type = TaskError) -> np.ndarray | None:
+def checked_twist(value, error: type = TaskError, name: str = "base_twist") -> np.ndarray | None:
     """``[task] base_twist`` as a read-only array (6,), or None for None.
 
     Six finite numbers; the linear speed at most :data:`MAX_BASE_SPEED` m/s and the angular
@@ -84,19 +90,19 @@ def checked_twist(value, error: type = TaskError) -> np.ndarray | None:
     try:
         twist = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
-        raise error(f"base_twist must be 6 numbers [vx, vy, vz, wx, wy, wz], got {value!r}"
+        raise error(f"{name} must be 6 numbers [vx, vy, vz, wx, wy, wz], got {value!r}"
                     ) from None
     if twist.shape != (6,):
-        raise error(f"base_twist must have 6 values [vx, vy, vz, wx, wy, wz] (m/s, rad/s), "
+        raise error(f"{name} must have 6 values [vx, vy, vz, wx, wy, wz] (m/s, rad/s), "
                     f"got {twist.size}")
     if not np.all(np.isfinite(twist)):
-        raise error(f"base_twist must be finite, got {twist.tolist()}")
+        raise error(f"{name} must be finite, got {twist.tolist()}")
     speed, spin = float(np.linalg.norm(twist[:3])), float(np.linalg.norm(twist[3:]))
     if speed > MAX_BASE_SPEED:
-        raise error(f"base_twist linear speed {speed:g} m/s is above {MAX_BASE_SPEED:g} m/s "
+        raise error(f"{name} linear speed {speed:g} m/s is above {MAX_BASE_SPEED:g} m/s "
                     "(a unit mistake? the twist is in m/s and rad/s)")
     if spin > MAX_BASE_ANGULAR_SPEED:
-        raise error(f"base_twist angular speed {spin:g} rad/s is above "
+        raise error(f"{name} angular speed {spin:g} rad/s is above "
                     f"{MAX_BASE_ANGULAR_SPEED:g} rad/s (a unit mistake? the twist is in m/s and "
                     "rad/s, not deg/s)")
     twist.flags.writeable = False

@@ -131,7 +131,9 @@ def plan_segments(plan, ev=None) -> tuple:
     ev = plan.evaluation() if ev is None else ev
     theta_d = np.array(ev.theta_final[0])
     first = Segment(problem.trajectory, shape, theta_d, 0.0, PLAN, plan.retiming)
-    if problem.exact_reach:
+    if problem.exact_reach or task.moving:
+        # with momentum the paper's correction (zero momentum, eqs. (6.8)-(6.9)) does not apply:
+        # a joint target is the planned motion alone
         return (first,), None
     try:
         corr = correct_end_effector(problem, ev.base_rotation[0], ev.base_position[0],
@@ -147,10 +149,18 @@ def plan_segments(plan, ev=None) -> tuple:
 
 
 def _target(problem, theta_d) -> np.ndarray:
-    """The target: given, or where a joint target puts the end effector from the initial base."""
+    """The target: given, or where a joint target puts the end effector from the initial base.
+
+    With momentum, from the base where the free drift has it at t_f (the desired base of
+    ``desired_base = "drift"``): the arm that never moves reaches it.
+    """
     task, robot = problem.task, problem.robot
     if task.target_position is not None:
         return np.asarray(task.target_position, dtype=float)
+    if task.moving:
+        rot, pos = problem.predicted_base
+        return robot.ee_position(robot.configuration(pos, rotation_to_quaternion_wxyz(rot),
+                                                     theta_d))
     return robot.ee_position(robot.configuration(task.base_position, task.base_quaternion_wxyz,
                                                  theta_d))
 
