@@ -244,3 +244,25 @@ def test_unsupported_combinations_are_refused():
         planner.load_problem(base_twist=TWIST, duration="min")
     with pytest.raises(PlannerError, match="reach"):
         planner.load_problem(base_twist=TWIST, reach="paper")
+
+
+def test_the_export_rolls_out_the_drifting_base():
+    # result.json's trajectory is the drifting base, and the export, which rolls the base out
+    # again from the document, follows it (its momentum field): at the sampled instants they
+    # agree; without the field (a zero-momentum reader) they would not
+    from planner.export.formats import resample
+    from planner.results.document import result_document
+
+    problem = _problem(base_twist=TWIST, target_joints=[0.3, -0.2, 0.4, 0.1, -0.3, 0.2])
+    plan = evaluate_coefficients(problem, np.zeros(problem.shape_dimension))  # the arm moves
+    doc = result_document(plan)
+    samples = resample(doc, 25.0, robot=problem.robot)  # the 200 intervals' instants, 8 s
+    traj = doc["trajectory"]
+    np.testing.assert_allclose(samples.t, traj["t"], atol=1e-12)
+    np.testing.assert_allclose(samples.base_position, traj["base_position"], atol=1e-9)
+    np.testing.assert_allclose(np.abs(np.sum(samples.base_quaternion_wxyz
+                                             * np.array(traj["base_quaternion_wxyz"]), axis=1)),
+                               1.0, atol=1e-12)
+    at_rest = resample({key: v for key, v in doc.items() if key != "momentum"}, 25.0,
+                       robot=problem.robot)
+    assert np.abs(at_rest.base_position - samples.base_position).max() > 0.1
