@@ -266,3 +266,24 @@ def test_the_export_rolls_out_the_drifting_base():
     at_rest = resample({key: v for key, v in doc.items() if key != "momentum"}, 25.0,
                        robot=problem.robot)
     assert np.abs(at_rest.base_position - samples.base_position).max() > 0.1
+
+
+def test_a_step_too_long_for_the_rotation_is_no_pose_and_is_refused(paper_problem, rng):
+    # the collocation's iteration diverges when a step turns the base by ~2 rad: NaN (the search
+    # scores it +inf), never a wrong pose; a [rollout] that coarse is refused up front
+    p = paper_problem
+    h = system_momentum(p.robot, p.task.base_position, p.task.base_quaternion_wxyz,
+                        p.task.joint_initial, [0, 0, 0, 1.0, 0, 0])
+    x = rng.uniform(-1, 1, (2, p.shape_dimension))
+    for engine in (rollout, reference_rollout):
+        coarse = engine(p.robot, p.trajectory, x, p.initial_rotation, p.task.base_position,
+                        Discretization(4, 6), momentum=h)
+        assert np.isnan(coarse.final_position).all()
+        fine = engine(p.robot, p.trajectory, x, p.initial_rotation, p.task.base_position,
+                      Discretization(16, 6), momentum=h)
+        assert np.isfinite(fine.final_position).all()
+    with pytest.raises(PlannerError, match="too few for the base's rotation"):
+        planner.load_problem(base_twist=[0, 0, 0, 1.0, 0, 0], rollout={"steps": 8})
+    moving = planner.load_problem(base_twist=[0, 0, 0, 1.0, 0, 0], target_joints=[0.1] * 6)
+    assert moving.ranking_problem.discretization.steps == 16  # 8 s at 1 rad/s, 0.5 rad a step
+    assert moving.coarse_discretization.steps == 16

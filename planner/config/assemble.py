@@ -132,7 +132,7 @@ def run_from_settings(settings: Settings, robot: FreeFlyingRobot | None = None, 
     """
     robot = robot_from_settings(settings) if robot is None else robot
     task_value = _task_with(settings.task, task)
-    check_momentum_task(task_value, settings.minimum_time)
+    check_momentum_task(task_value, settings.minimum_time, settings.rollout)
     problem = build_problem(robot, task_value, settings.weights, settings.rollout,
                             settings.search_bound, trajectory=settings.trajectory.kind,
                             trajectory_options=settings.trajectory.as_dict())

@@ -41,8 +41,9 @@ MAX_JOINT_LIMIT = 1e4
 #: degrees per second (a detumbled spacecraft, attitude control just switched off); 10 m/s is
 #: 80 m over the default 8 s (no arm reaches a target it passes that fast) and 1 rad/s (57 deg/s)
 #: turns the base more than once over t_f, faster than any spacecraft that has been detumbled.
-#: Above these, a twist is most likely a unit mistake (mm/s or deg/s written as m/s, rad/s); the
-#: integrator's step (order 6, 28 steps over 8 s) also stays accurate to 1e-10 rad inside them.
+#: Above these, a twist is most likely a unit mistake (mm/s or deg/s written as m/s, rad/s);
+#: inside them the default rollout (order 6, 28 steps over 8 s) stays within about 1e-9 m of a
+#: converged one even at 1 rad/s.
 MAX_BASE_SPEED = 10.0
 MAX_BASE_ANGULAR_SPEED = 1.0
 #: Magnus steps: a 40-row generation needs about 14 KB per step and row (134 GiB measured at

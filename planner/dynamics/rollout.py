@@ -32,6 +32,7 @@ from planner.core.lie import bracket_components, exp_se3_components
 from planner.core.ranges import MAX_STEPS
 from planner.dynamics.grouped import grouped_maps, grouped_twists, trajectory_twists
 from planner.dynamics.rollout_kernel import (
+    COLLOCATION_FAILED,
     COLLOCATION_ITERATIONS,
     COLLOCATION_TOLERANCE,
     GAUSS_TABLEAU,
@@ -274,10 +275,13 @@ def _collocation_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x
     pos = np.broadcast_to(np.zeros(3) if base_position is None else base_position,
                           (n_rows, 3)).astype(float)
     out_rot, out_pos = [rot], [pos]
+    previous = []  # the converged stages of the last two steps
     for k in range(disc.steps):
         nodes = (np.arange(n_rows)[:, None] * padded + k * m + np.arange(m)[None]).ravel()
         maps = raw[nodes // g, :, nodes % g][:, :, None, :]  # (P m, 6, 1, nv)
-        stage = np.zeros((6, n_rows, m))
+        # the start: the previous steps' stages, extrapolated linearly (as the kernel)
+        stage = (np.zeros((6, n_rows, m)) if not previous else previous[-1].copy()
+                 if len(previous) == 1 else 2.0 * previous[-1] - previous[-2])
         for _ in range(COLLOCATION_ITERATIONS):
             d_rot = exp_se3_components(stage)[0]  # (3, 3, P, m)
             stage_rot = np.einsum("pij,jkpm->pmik", rot, d_rot).reshape(-1, 3, 3)
@@ -291,7 +295,10 @@ def _collocation_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x
             stage = new
             if np.all(change <= COLLOCATION_TOLERANCE * scale):
                 break
-        d_rot, d_pos = exp_se3_components(h * np.einsum("j,cpj->cp", b, derivative))
+        previous = previous[-1:] + [stage]
+        omega = h * np.einsum("j,cpj->cp", b, derivative)
+        omega[:, change > COLLOCATION_FAILED * scale] = np.nan  # diverged: no pose
+        d_rot, d_pos = exp_se3_components(omega)
         pos = pos + np.einsum("pij,jp->pi", rot, d_pos)
         rot = np.einsum("pij,jkp->pik", rot, d_rot)
         out_rot.append(rot)
@@ -317,8 +324,9 @@ def reference_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
     :func:`planner.dynamics.rollout_kernel.integrate_momentum`, step by step for all rows.
     """
     if nonzero_momentum(momentum) is not None:
-        return _collocation_rollout(robot, trajectory, x, momentum, base_rotation,
-                                    base_position, discretization, record, theta_final)
+        with np.errstate(all="ignore"):  # a diverged step is NaN, as in the kernel
+            return _collocation_rollout(robot, trajectory, x, momentum, base_rotation,
+                                        base_position, discretization, record, theta_final)
     x = np.atleast_2d(np.asarray(x, dtype=float))
     disc = discretization
     theta, theta_dot = trajectory.evaluate_by_joint(x, disc.node_times(trajectory.duration),

@@ -126,6 +126,11 @@ def integrate_momentum(maps: np.ndarray, rates: np.ndarray, padded: int, mass: f
 COLLOCATION_TOLERANCE = 1e-15
 #: Fixed-point iterations per step at most (the contraction factor is about h |omega| / 2).
 COLLOCATION_ITERATIONS = 100
+#: A step whose last iteration still moved a stage exponent by more than this (relative, as
+#: :data:`COLLOCATION_TOLERANCE`) did not converge: its row's pose is NaN from there on (a plan
+#: the search scores +inf and the resolution check flags), never a silently wrong one. Only steps
+#: far too long for the base's rotation rate (h |omega| of order 1) get there.
+COLLOCATION_FAILED = 1e-9
 _S3 = math.sqrt(3.0)
 _S15 = math.sqrt(15.0)
 #: Gauss-Legendre tableaus (a_ij, b_j) of 2 and 3 stages: the nodes of the Magnus steps.
@@ -149,6 +154,8 @@ def _integrate_momentum(maps, rates, mass, padded, steps, order, h, pose0, momen
     b = _B4 if m == 2 else _B6
     xi = np.empty((m, 6))
     stage = np.zeros((m, 6))
+    last = np.zeros((m, 6))
+    before = np.zeros((m, 6))
     derivative = np.empty((m, 6))
     work = np.empty((7, 6))
     omega = np.empty(6)
@@ -162,8 +169,16 @@ def _integrate_momentum(maps, rates, mass, padded, steps, order, h, pose0, momen
         if record:
             out[p, 0] = pose
         for k in range(steps):
+            # the start: the previous steps' stages, extrapolated linearly (an O(h^3) guess)
             for j in range(m):
-                stage[j, :] = 0.0
+                for c in range(6):
+                    if k == 0:
+                        stage[j, c] = 0.0
+                    elif k == 1:
+                        stage[j, c] = last[j, c]
+                    else:
+                        stage[j, c] = 2.0 * last[j, c] - before[j, c]
+            change, scale = np.inf, 1.0
             for _ in range(COLLOCATION_ITERATIONS):
                 for j in range(m):
                     node = p * padded + k * m + j
@@ -198,6 +213,10 @@ def _integrate_momentum(maps, rates, mass, padded, steps, order, h, pose0, momen
                 for j in range(m):
                     acc += b[j] * derivative[j, c]
                 omega[c] = h * acc
+            if change > COLLOCATION_FAILED * scale:  # the iteration diverged: no pose
+                omega[:] = np.nan
+            before[:] = last
+            last[:] = stage
             _exp_se3(omega, rot, pos)
             _compose(pose, rot, pos)
             if record:

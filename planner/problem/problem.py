@@ -55,6 +55,10 @@ RANKING_REACH_TOLERANCE = 1e-5
 #: Magnus steps per second of t_f of the free-drift reference (:func:`drift_discretization`),
 #: and the fewest: the drift is integrated once per problem, far finer than any rollout's error.
 DRIFT_STEPS_PER_SECOND = 32
+#: The base rotation per rollout step [rad] of :attr:`PlanningProblem.momentum_steps`: the
+#: collocation's fixed-point iteration diverges near 2 rad per step (measured on the paper arm
+#: at 1 rad/s: 4 steps over 8 s diverge, 6 converge), so 0.5 leaves a margin of 4.
+MAX_STEP_ROTATION = 0.5
 DRIFT_MIN_STEPS = 256
 
 
@@ -100,7 +104,15 @@ def drift_final_pose(robot: FreeFlyingRobot, task: Task) -> tuple:
     return motion.final_rotation[0], motion.final_position[0]
 
 
-def check_momentum_task(task: Task, minimum_time) -> None:
+def momentum_steps(task: Task) -> int:
+    """:attr:`PlanningProblem.momentum_steps` of a task."""
+    if not task.moving:
+        return 1
+    spin = float(np.linalg.norm(task.base_twist[3:]))
+    return max(1, int(np.ceil(task.duration * spin / MAX_STEP_ROTATION)))
+
+
+def check_momentum_task(task: Task, minimum_time, discretization=None) -> None:
     """Raise :class:`TaskError` for what a system with momentum does not support (yet).
 
     The base motion then depends on the time law, not on the path alone: a retimed plan
@@ -110,6 +122,11 @@ def check_momentum_task(task: Task, minimum_time) -> None:
     """
     if not task.moving:
         return
+    if discretization is not None and discretization.steps < momentum_steps(task):
+        raise TaskError(
+            f"[rollout] steps = {discretization.steps} is too few for the base's rotation: "
+            f"base_twist turns it at {np.linalg.norm(task.base_twist[3:]):g} rad/s for "
+            f"{task.duration:g} s, which needs at least {momentum_steps(task)} steps")
     if minimum_time_mode(minimum_time) is not None:
         raise TaskError("a non-zero base_twist needs a fixed duration: the base motion then "
                         "depends on the time law, so duration = \"min\" / \"min-uniform\" "
@@ -179,7 +196,7 @@ class PlanningProblem:
 
     def __post_init__(self):
         object.__setattr__(self, "minimum_time", minimum_time_mode(self.minimum_time))
-        check_momentum_task(self.task, self.minimum_time)
+        check_momentum_task(self.task, self.minimum_time, self.discretization)
         object.__setattr__(self, "task", resolve_drift(self.robot, self.task))
         if not (np.isfinite(self.search_bound) and self.search_bound > 0):
             raise TaskError(f"search_bound must be > 0, got {self.search_bound}")
@@ -353,9 +370,20 @@ class PlanningProblem:
             (lambda rows, theta: self.final_pose(shape[rows], theta, coarse)))
 
     @property
+    def momentum_steps(self) -> int:
+        """The fewest rollout steps over t_f for the base's initial rotation rate (1 at rest).
+
+        ``ceil(t_f |omega_0| / MAX_STEP_ROTATION)``: the collocation of a system with momentum
+        converges while a step turns the base by about 2 rad at most
+        (:mod:`planner.dynamics.rollout_kernel`), and is accurate far below that; the coarser
+        rollouts (ranking, the reach's first phase) take at least these many.
+        """
+        return momentum_steps(self.task)
+
+    @property
     def coarse_discretization(self) -> Discretization | None:
         """The cheaper rollout the exact reach converges on first (None if no cheaper one)."""
-        steps = min(REACH_COARSE_STEPS, self.discretization.steps // 2)
+        steps = max(min(REACH_COARSE_STEPS, self.discretization.steps // 2), self.momentum_steps)
         if steps >= self.discretization.steps:
             return None
         return None if steps < 2 else Discretization(steps=steps,
@@ -440,8 +468,9 @@ class PlanningProblem:
     def ranking_problem(self) -> PlanningProblem:
         """The problem with the rollout :meth:`objective` ranks by (see ``ranking_steps``)."""
         steps = self.ranking_steps
-        if steps is None or steps >= self.discretization.steps:
+        if steps is None or max(steps, self.momentum_steps) >= self.discretization.steps:
             return self
+        steps = max(steps, self.momentum_steps)
         disc = Discretization(steps=steps, order=self.discretization.order)
         ranking = dataclasses.replace(self, discretization=disc, ranking_steps=None,
                                       reach_tolerance=max(self.reach_tolerance,
