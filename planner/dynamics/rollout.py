@@ -248,6 +248,14 @@ def dexpinv_components(theta: np.ndarray, x: np.ndarray) -> np.ndarray:
     return x + 0.5 * ad1 + ad2 / 12.0 - ad4 / 720.0
 
 
+def _recorded(times, rotations: list, positions: list, record: bool) -> BaseMotion:
+    """The :class:`BaseMotion` of poses step by step (each (P, 3, 3), (P, 3)), or the last."""
+    if not record:
+        rotations, positions = rotations[-1:], positions[-1:]
+    return BaseMotion(times=times, rotation=np.stack(rotations, axis=1),
+                      position=np.stack(positions, axis=1))
+
+
 def _collocation_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x, momentum,
                          base_rotation=None, base_position=None,
                          discretization: Discretization = Discretization(),
@@ -303,10 +311,7 @@ def _collocation_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x
         rot = np.einsum("pij,jkp->pik", rot, d_rot)
         out_rot.append(rot)
         out_pos.append(pos)
-    if not record:
-        out_rot, out_pos = out_rot[-1:], out_pos[-1:]
-    return BaseMotion(times=disc.step_times(trajectory.duration),
-                      rotation=np.stack(out_rot, axis=1), position=np.stack(out_pos, axis=1))
+    return _recorded(disc.step_times(trajectory.duration), out_rot, out_pos, record)
 
 
 def reference_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
@@ -346,8 +351,5 @@ def reference_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
         rot = np.einsum("pij,jkp->pik", rot, d_rot[:, :, :, k])
         out_rot.append(rot)
         out_pos.append(pos)
-    if not record:
-        out_rot, out_pos = out_rot[-1:], out_pos[-1:]
-    return BaseMotion(times=disc.step_times(trajectory.duration),
-                      rotation=np.stack(out_rot, axis=1), position=np.stack(out_pos, axis=1))
+    return _recorded(disc.step_times(trajectory.duration), out_rot, out_pos, record)
 

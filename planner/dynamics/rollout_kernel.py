@@ -249,12 +249,18 @@ def _twist(maps, group, slot, rates, node, mass, work, xi, j):  # pragma: no cov
     ``work[0]`` is scratch space for ``A_m theta_dot``.
     """
     h = work[0]
+    _joint_momentum(maps, group, slot, rates, node, h)
+    _solve_twist(maps, group, slot, mass, h, xi, j)
+
+
+@numba.njit(cache=CACHE)
+def _joint_momentum(maps, group, slot, rates, node, h):  # pragma: no cover - compiled
+    """``h = A_m theta_dot`` (6,) of one state of a grouped map."""
     for i in range(6):
         acc = 0.0
         for c in range(rates.shape[1]):
             acc += maps[group, i, slot, 6 + c] * rates[node, c]
         h[i] = acc
-    _solve_twist(maps, group, slot, mass, h, xi, j)
 
 
 @numba.njit(cache=CACHE)
@@ -266,11 +272,7 @@ def _twist_momentum(maps, group, slot, rates, node, mass, work, xi, j,
     ``h <- A_m theta_dot - [P; L + (M / m) P]`` (the map is about the group's CoM).
     """
     h = work[0]
-    for i in range(6):
-        acc = 0.0
-        for c in range(rates.shape[1]):
-            acc += maps[group, i, slot, 6 + c] * rates[node, c]
-        h[i] = acc
+    _joint_momentum(maps, group, slot, rates, node, h)
     p0, p1, p2 = body_momentum[0], body_momentum[1], body_momentum[2]
     for i in range(3):
         h[i] -= body_momentum[i]
