@@ -34,6 +34,11 @@ def summary(doc: dict) -> str:
         f"end effector {miss_mm:.3g} mm from the target at the end: "
         f"{'reached' if doc['reached'] else 'NOT reached'} ({reach})",
     ]
+    momentum = doc.get("momentum") or {}
+    linear, angular = (np.linalg.norm(momentum.get(k, [0.0])) for k in ("linear", "angular"))
+    if linear or angular:
+        lines.append(f"momentum |P| = {linear:.4g} kg m/s, |L| = {angular:.4g} kg m^2/s about "
+                     "the system CoM: conserved, the base drifts (docs/momentum.md)")
     if doc.get("collision"):
         c = doc["collision"]
         lines.append(f"closest approach {c['min_distance'] * 1e3:.1f} mm ({c['pair'][0]} - "
