@@ -37,6 +37,7 @@ from planner.dynamics.reference import rollout_stepwise
 from planner.dynamics.rollout import Discretization, rollout
 from planner.dynamics.rollout_kernel import integrate
 from planner.model.coupling import identity_base_configurations
+from planner.model.momentum import system_momentum
 
 from .common import (
     attitude_error,
@@ -48,6 +49,9 @@ from .common import (
     table,
     timings,
 )
+
+#: The base twist of the stage "with momentum" [m/s, rad/s] (tests/test_momentum.py's TWIST).
+MOVING_TWIST = [0.03, -0.02, 0.01, 0.02, -0.025, 0.03]
 
 #: Resolutions of the accuracy table: Magnus order -> steps; "loop" -> steps of the per-step loop.
 ACCURACY_STEPS = {6: (8, 12, 16, 18, 20, 22, 24, 26, 28, 32), 4: (24, 48, 96, 192),
@@ -125,6 +129,8 @@ def stage_table(problem, particles: int, rounds: int) -> str:
     q = identity_base_configurations(robot, np.ascontiguousarray(th).reshape(-1, robot.n_joints))
     group_rows = list(q.reshape(-1, GROUP_SIZE * model.nq))
     term, task = problem.clearance_term, problem.task
+    momentum = system_momentum(robot, task.base_position, task.base_quaternion_wxyz,
+                               task.joint_initial, MOVING_TWIST)
     stages = {
         "joint states at the nodes (trajectory)":
             lambda: traj.evaluate_by_joint(x, t_nodes, derivatives=1),
@@ -138,6 +144,9 @@ def stage_table(problem, particles: int, rounds: int) -> str:
             lambda: _numpy_integration(maps, rates, padded, robot.total_mass, disc, h, pose),
         "whole rollout": lambda: rollout(robot, traj, x, problem.initial_rotation,
                                          task.base_position, disc),
+        "  with momentum (collocation; base_twist 3.7 cm/s, 2.6 deg/s)": lambda: rollout(
+            robot, traj, x, problem.initial_rotation, task.base_position, disc,
+            momentum=momentum),
         "rate/acceleration terms (peak_excess)": lambda: problem.limit_violations(x),
         "clearance term (capsule proxy, 32 samples)": lambda: term.penalty(
             traj, x, None, problem.clearance_thresholds),
