@@ -152,9 +152,10 @@ class Task:
     acceleration_limit : float or ndarray (n,)
         Joint-acceleration bound [rad/s^2] eq. (6.1), one number or one per joint.
     desired_base_position : ndarray (3,)
-        Base position wanted at t_f [m]; the initial one by default.
+        Base position wanted at t_f [m]; by default the initial one, or with
+        ``desired_base = "drift"`` where the free drift takes the base (see ``desired_base``).
     desired_base_quaternion_wxyz : ndarray (4,)
-        Base attitude wanted at t_f; the initial one by default.
+        Base attitude wanted at t_f; by default as ``desired_base_position``.
     target_ik : str
         How theta_d is chosen for a target position with ``reach = "paper"``: ``"nearest"``
         (the paper's, default) or ``"min_base_offset"`` (see the module docstring).
