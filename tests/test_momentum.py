@@ -12,6 +12,7 @@ from scipy.integrate import solve_ivp
 import planner
 from planner.core.errors import PlannerError, TaskError
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_vector
+from planner.core.ranges import resolution_warning
 from planner.dynamics.reference import reference_final_pose
 from planner.dynamics.rollout import Discretization, free_drift, reference_rollout, rollout
 from planner.model.momentum import system_momentum
@@ -150,8 +151,9 @@ def test_the_still_arm_drifts_as_a_torque_free_rigid_body(robot):
     assert out.attitude_deg <= 1e-6 and np.linalg.norm(out.position_error) <= 1e-8
     peak = out.base_peak()
     assert peak["attitude_deg"] <= 1e-6 and peak["position"] <= 1e-8
-    # and the desired base pose is that drift's at t_f
+    # and the desired base pose is that drift's at t_f; F ~ 1e-12 is no resolution problem
     np.testing.assert_allclose(problem.task.desired_base_position, positions[-1], atol=1e-8)
+    assert resolution_warning(problem, plan.x, plan.theta_final) is None
 
 
 #: The relative error of the finite-difference momentum: midpoint differences of the 200

@@ -52,6 +52,11 @@ MAX_STEPS = 10_000
 #: Relative change of F between the plan's rollout and one with four times the steps above
 #: which the resolution is reported as too coarse.
 RESOLUTION_TOLERANCE = 0.05
+#: F below which the change of :func:`resolution_warning` is measured against this instead of F:
+#: at the default scales 1e-9 is an attitude of 1e-11 rad or a position of 2e-12 m, the level of
+#: the integration error itself (the arm held still on a drifting base has F ~ 1e-12, from its
+#: rollout against the finer one of its drift), not a resolution too coarse for the plan.
+RESOLUTION_FLOOR = 1e-9
 
 
 def check_range(name: str, value, bounds, error: type, unit: str = "") -> float:
@@ -125,7 +130,7 @@ def resolution_warning(problem, x, theta_final=None) -> str | None:
     coarse, fine, fine_steps = resolution_error(problem, x, theta_final)
     if fine_steps == problem.discretization.steps or not np.isfinite([coarse, fine]).all():
         return None
-    change = abs(coarse - fine) / max(abs(fine), 1e-12)
+    change = abs(coarse - fine) / max(abs(fine), RESOLUTION_FLOOR)
     if change <= RESOLUTION_TOLERANCE:
         return None
     return (f"[rollout] steps = {problem.discretization.steps} is too coarse for this plan: "
