@@ -36,12 +36,27 @@ MAX_NORMALIZED_COEFFICIENT = 1e4
 MAX_POSITION = 1e6
 #: Magnitude of URDF joint limits [rad or m].
 MAX_JOINT_LIMIT = 1e4
+#: ``[task] base_twist``: the base's initial linear speed [m/s] and angular speed [rad/s] at
+#: most. A servicer that starts a capture drifts at centimetres per second and turns at a few
+#: degrees per second (a detumbled spacecraft, attitude control just switched off); 10 m/s is
+#: 80 m over the default 8 s (no arm reaches a target it passes that fast) and 1 rad/s (57 deg/s)
+#: turns the base more than once over t_f, faster than any spacecraft that has been detumbled.
+#: Above these, a twist is most likely a unit mistake (mm/s or deg/s written as m/s, rad/s);
+#: inside them the default rollout (order 6, 28 steps over 8 s) stays within about 1e-9 m of a
+#: converged one even at 1 rad/s.
+MAX_BASE_SPEED = 10.0
+MAX_BASE_ANGULAR_SPEED = 1.0
 #: Magnus steps: a 40-row generation needs about 14 KB per step and row (134 GiB measured at
 #: 1e7 steps), so 10 000 steps stay near 140 MB.
 MAX_STEPS = 10_000
 #: Relative change of F between the plan's rollout and one with four times the steps above
 #: which the resolution is reported as too coarse.
 RESOLUTION_TOLERANCE = 0.05
+#: F below which the change of :func:`resolution_warning` is measured against this instead of F:
+#: at the default scales 1e-9 is an attitude of 1e-11 rad or a position of 2e-12 m, the level of
+#: the integration error itself (the arm held still on a drifting base has F ~ 1e-12, from its
+#: rollout against the finer one of its drift), not a resolution too coarse for the plan.
+RESOLUTION_FLOOR = 1e-9
 
 
 def check_range(name: str, value, bounds, error: type, unit: str = "") -> float:
@@ -115,7 +130,7 @@ def resolution_warning(problem, x, theta_final=None) -> str | None:
     coarse, fine, fine_steps = resolution_error(problem, x, theta_final)
     if fine_steps == problem.discretization.steps or not np.isfinite([coarse, fine]).all():
         return None
-    change = abs(coarse - fine) / max(abs(fine), 1e-12)
+    change = abs(coarse - fine) / max(abs(fine), RESOLUTION_FLOOR)
     if change <= RESOLUTION_TOLERANCE:
         return None
     return (f"[rollout] steps = {problem.discretization.steps} is too coarse for this plan: "
