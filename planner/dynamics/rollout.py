@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.core.lie import bracket_components, exp_se3_components
+from planner.core.lie import bracket_components, exp_se3_components, rotation_vector
 from planner.core.ranges import MAX_STEPS
 from planner.dynamics.grouped import grouped_maps, trajectory_twists
 from planner.dynamics.rollout_kernel import integrate
@@ -219,3 +219,111 @@ def reference_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
     return BaseMotion(times=disc.step_times(trajectory.duration),
                       rotation=np.stack(out_rot, axis=1), position=np.stack(out_pos, axis=1))
 
+
+
+#: What :func:`converged_final_pose` calls converged: a doubling of the steps moves the final
+#: attitude by less than this [rad] and the final position by less than this [m].
+CONVERGENCE_TOLERANCE = 1e-11
+
+
+@dataclass(frozen=True, eq=False)
+class ConvergedPose:
+    """The final base pose of one path, its rollout refined until the steps no longer matter.
+
+    Attributes
+    ----------
+    rotation : ndarray (3, 3)
+    position : ndarray (3,) [m]
+    steps : int
+        Steps of the rollout it comes from.
+    change_rad, change_m : float
+        How far the last doubling of the steps moved the attitude [rad] and the position [m]
+        (each <= :data:`CONVERGENCE_TOLERANCE` when :attr:`converged`).
+    """
+
+    rotation: np.ndarray
+    position: np.ndarray
+    steps: int
+    change_rad: float
+    change_m: float
+
+    @property
+    def converged(self) -> bool:
+        """Whether the last doubling changed the pose by less than the tolerance."""
+        return bool(max(self.change_rad, self.change_m) < CONVERGENCE_TOLERANCE)
+
+
+def converged_final_pose(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
+                         base_rotation=None, base_position=None,
+                         discretization: Discretization = Discretization(), theta_final=None,
+                         tol: float = CONVERGENCE_TOLERANCE) -> ConvergedPose:
+    """The final base pose of the path ``x`` (m,) by :func:`rollout`, steps doubled to converge.
+
+    Starts at four times ``discretization.steps`` and doubles until a doubling moves the final
+    attitude (rotation angle) and position by less than ``tol`` each, or until
+    :data:`~planner.core.ranges.MAX_STEPS`; the finer of the last two is returned. At order 6 a
+    doubling divides the error by 64, so the returned pose is within about ``tol / 60`` of the
+    exact one: what a saved plan's reported final values come from (the search keeps its own
+    coarse rollout).
+    """
+    x = np.reshape(np.asarray(x, dtype=float), (1, -1))
+    end = None if theta_final is None else np.reshape(theta_final, (1, -1))
+
+    def pose(steps):
+        motion = rollout(robot, trajectory, x, base_rotation, base_position,
+                         Discretization(steps=steps, order=discretization.order),
+                         theta_final=end)
+        return motion.final_rotation[0], motion.final_position[0]
+
+    steps = min(4 * discretization.steps, MAX_STEPS)
+    rot, pos = pose(steps)
+    change_rad = change_m = np.inf
+    while steps < MAX_STEPS:
+        steps = min(2 * steps, MAX_STEPS)
+        rot_new, pos_new = pose(steps)
+        change_rad = float(np.linalg.norm(rotation_vector(rot.T @ rot_new)))
+        change_m = float(np.linalg.norm(pos_new - pos))
+        rot, pos = rot_new, pos_new
+        if max(change_rad, change_m) < tol:
+            break
+    return ConvergedPose(rot, pos, steps, change_rad, change_m)
+
+
+
+@dataclass(frozen=True, eq=False)
+class _Window:
+    """The part ``[start, start + duration]`` of a family's time, as a family from 0 (duck-typed).
+
+    What :func:`rollout` reads of a family (``duration``, ``evaluate_by_joint``), shifted, so a
+    rollout can start at a pose along the motion instead of at t = 0.
+    """
+
+    family: TrajectoryFamily
+    start: float
+    duration: float
+
+    def evaluate_by_joint(self, x, t, derivatives: int = 1, theta_final=None) -> tuple:
+        return self.family.evaluate_by_joint(x, self.start + np.asarray(t, dtype=float),
+                                             derivatives=derivatives, theta_final=theta_final)
+
+
+def pose_between(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x, start: float,
+                 end: float, rotation, position, max_step: float, order: int = 6,
+                 theta_final=None) -> tuple:
+    """Base pose ``(rotation (3, 3), position (3,))`` at family time ``end`` of the path ``x``.
+
+    :func:`rollout` over ``[start, end]`` only, from the pose ``(rotation, position)`` the base
+    has at ``start`` [s], in steps of at most ``max_step`` [s]: the pose at any time between
+    two recorded ones, without rolling out from t = 0 again (the dense base peaks of
+    :mod:`planner.results.outcome`).
+    """
+    span = float(end) - float(start)
+    if span <= 0.0:
+        return np.asarray(rotation, float), np.asarray(position, float)
+    steps = min(max(2, int(np.ceil(span / max_step))), MAX_STEPS)
+    motion = rollout(robot, _Window(trajectory, float(start), span),
+                     np.reshape(np.asarray(x, float), (1, -1)), rotation, position,
+                     Discretization(steps=steps, order=order),
+                     theta_final=None if theta_final is None
+                     else np.reshape(theta_final, (1, -1)))
+    return motion.final_rotation[0], motion.final_position[0]

@@ -163,7 +163,7 @@ def result_document(plan: Plan, outcome: Outcome | None = None, *, workers: int 
     out = finish(plan) if outcome is None else outcome
     samples = out.samples
     theta_d = out.segments[0].theta_final
-    ee_end = samples["ee_position"][-1]
+    ee_end = samples["ee_position"][-1] if out.ee_final is None else out.ee_final
     doc = {
         "schema_version": SCHEMA_VERSION,
         "ffplanner": package_version(),

@@ -15,10 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.optimize import minimize_scalar
 
 from planner.core.errors import TaskError, UnreachableTargetError
-from planner.core.lie import rotation_to_quaternion_wxyz
-from planner.dynamics.rollout import Discretization, rollout
+from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
+from planner.dynamics.rollout import Discretization, converged_final_pose, pose_between, rollout
 from planner.paths.segment import CORRECTION, PLAN, Segment
 from planner.problem.limits import check_limits
 from planner.problem.objective import attitude_degrees, combine, quaternion_error
@@ -64,6 +65,12 @@ class Outcome:
     limits : LimitCheck or None
         The peak joint rates and accelerations over every segment, checked densely and
         bounded provably (:func:`planner.problem.limits.check_limits`).
+    ee_final : ndarray (3,) or None
+        End-effector position at the end [m], from the converged final base pose.
+    peak : dict or None
+        :meth:`base_peak`, maximized densely (:func:`dense_base_peak`); None: over the samples.
+    final_steps : tuple of int
+        Rollout steps of each segment's converged final pose (:func:`converged_poses`).
     """
 
     segments: tuple
@@ -79,6 +86,9 @@ class Outcome:
     correction: dict | None
     collision: object = None
     limits: object = None
+    ee_final: np.ndarray | None = None
+    peak: dict | None = None
+    final_steps: tuple = ()
 
     @property
     def collision_free(self) -> bool | None:
@@ -99,16 +109,30 @@ class Outcome:
         """Largest base disturbance along the motion, from the initial pose.
 
         ``attitude_deg`` (rotation angle [deg]) and ``position`` [m], each with the time [s]
-        at which it occurs (``attitude_t``, ``position_t``), over the sampled trajectory.
+        at which it occurs (``attitude_t``, ``position_t``): maximized densely by
+        :func:`finish` (:func:`dense_base_peak`), or over the sampled trajectory.
         """
-        s = self.samples
-        q0 = s["base_quaternion_wxyz"][0]
-        angle = attitude_degrees(np.linalg.norm(
-            quaternion_error(q0[None], s["base_quaternion_wxyz"])[:, 1:], axis=1))
-        dist = np.linalg.norm(s["base_position"] - s["base_position"][0], axis=1)
-        i, j = int(np.argmax(angle)), int(np.argmax(dist))
-        return {"attitude_deg": float(angle[i]), "attitude_t": float(s["t"][i]),
-                "position": float(dist[j]), "position_t": float(s["t"][j])}
+        if self.peak is not None:
+            return dict(self.peak)
+        return sampled_base_peak(self.samples)
+
+
+def sampled_base_peak(samples) -> dict:
+    """:meth:`Outcome.base_peak` over the samples alone (their largest values)."""
+    angle, dist = _disturbance(samples["base_quaternion_wxyz"], samples["base_position"],
+                               samples["base_quaternion_wxyz"][0], samples["base_position"][0])
+    i, j = int(np.argmax(angle)), int(np.argmax(dist))
+    t = samples["t"]
+    return {"attitude_deg": float(angle[i]), "attitude_t": float(t[i]),
+            "position": float(dist[j]), "position_t": float(t[j])}
+
+
+def _disturbance(quat, position, quat0, position0) -> tuple:
+    """Rotation angle [deg] and distance [m] of base poses (T, 4), (T, 3) from the initial."""
+    quat, position = np.atleast_2d(quat), np.atleast_2d(position)
+    angle = attitude_degrees(np.linalg.norm(
+        quaternion_error(np.asarray(quat0)[None], quat)[:, 1:], axis=1))
+    return angle, np.linalg.norm(position - np.asarray(position0), axis=1)
 
 
 def plan_segments(plan, ev=None) -> tuple:
@@ -185,17 +209,35 @@ def sample_segments(problem, segments, intervals: int = TRAJECTORY_INTERVALS) ->
     return samples
 
 
-def _first_motion(problem, ev, target) -> dict:
-    rot, pos = ev.base_rotation[0], ev.base_position[0]
+def _first_motion(problem, ev, target, pose) -> dict:
+    """The first segment's own end: its converged final ``pose`` (:func:`converged_poses`)."""
+    rot, pos = pose.rotation, pose.position
     quat = rotation_to_quaternion_wxyz(rot)
     robot = problem.robot
     ee = robot.ee_position(robot.configuration(pos, quat, ev.theta_final[0]))
-    return {"fitness": float(ev.fitness[0]), "terms": {k: float(v[0]) for k, v in
-                                                       ev.terms.items()},
+    terms = _with_final_pose({k: float(v[0]) for k, v in ev.terms.items()},
+                             *_final_errors(problem.task, quat, pos))
+    return {"fitness": _fitness(terms, problem.weights), "terms": terms,
             "base_final": {"position": pos.tolist(), "quaternion_wxyz": quat.tolist()},
-            "attitude_deg": float(attitude_degrees(ev.terms["attitude"][0])),
-            "position_error": float(np.linalg.norm(ev.position_error[0])),
+            "attitude_deg": float(attitude_degrees(terms["attitude"])),
+            "position_error": float(terms["position"]),
             "ee_final": ee.tolist(), "ee_miss": float(np.linalg.norm(ee - target))}
+
+
+def _final_errors(task, quat, pos) -> tuple:
+    """Base errors ``(dquat (4,), dpos (3,))`` of a final pose from the desired (eq. (3.15))."""
+    return (quaternion_error(task.desired_base_quaternion_wxyz, quat),
+            np.asarray(pos) - task.desired_base_position)
+
+
+def _with_final_pose(terms: dict, dquat, dpos) -> dict:
+    """``terms`` with the attitude and position terms of the final base errors."""
+    return {**terms, "attitude": float(np.linalg.norm(dquat[1:])),
+            "position": float(np.linalg.norm(dpos))}
+
+
+def _fitness(terms: dict, weights) -> float:
+    return float(combine({k: np.array([v]) for k, v in terms.items()}, weights)[0])
 
 
 def check_collisions(problem, segments):
@@ -212,6 +254,83 @@ def check_collisions(problem, segments):
     return worst
 
 
+def converged_poses(problem, segments) -> tuple:
+    """Each segment's final base pose, rolled out until its steps no longer matter.
+
+    :func:`planner.dynamics.rollout.converged_final_pose` of each segment's path (the base
+    motion depends on the path only, so a time law does not enter), each from the previous
+    one's end: within about 1e-12 rad and 1e-12 m of the exact motion, where the search's own
+    rollout (``[rollout] steps``) is within its validated 1e-8 rad. What the reported final
+    attitude, base position error and end-effector miss come from.
+    """
+    rot, pos = problem.initial_rotation, np.asarray(problem.task.base_position, dtype=float)
+    poses = []
+    for seg in segments:
+        found = converged_final_pose(problem.robot, seg.trajectory, seg.shape, rot, pos,
+                                     problem.discretization, theta_final=seg.theta_final)
+        poses.append(found)
+        rot, pos = found.rotation, found.position
+    return tuple(poses)
+
+
+#: Sampled local maxima of each base disturbance that :func:`dense_base_peak` refines.
+PEAK_CANDIDATES = 4
+#: Time tolerance of the refinement of a base peak [s] (the peak value is then exact to
+#: O(PEAK_TIME_TOLERANCE^2), far below 1e-10).
+PEAK_TIME_TOLERANCE = 1e-9
+
+
+def _local_maxima(values) -> np.ndarray:
+    """Indices of the largest :data:`PEAK_CANDIDATES` local maxima of ``values`` (ends too)."""
+    left = np.concatenate([[-np.inf], values[:-1]])
+    right = np.concatenate([values[1:], [-np.inf]])
+    idx = np.flatnonzero((values >= left) & (values >= right))
+    return idx[np.argsort(values[idx])[::-1][:PEAK_CANDIDATES]]
+
+
+def dense_base_peak(problem, segments, samples, steps) -> dict:
+    """:meth:`Outcome.base_peak` maximized densely, not only over the samples.
+
+    Each segment's largest sampled local maxima of the attitude change and of the distance
+    from the initial pose are refined by a bounded scalar maximization (Brent) between the
+    neighbouring samples, the pose at each trial time rolled out from the sample before it
+    (:func:`planner.dynamics.rollout.pose_between`, steps no longer than those of the
+    converged final pose, ``steps`` per segment).
+    """
+    robot, order = problem.robot, problem.discretization.order
+    quat, position, t = (samples[k] for k in ("base_quaternion_wxyz", "base_position", "t"))
+    quat0, pos0 = quat[0], position[0]
+    angle, dist = _disturbance(quat, position, quat0, pos0)
+    sampled = sampled_base_peak(samples)
+    best = {0: (sampled["attitude_deg"], sampled["attitude_t"]),
+            1: (sampled["position"], sampled["position_t"])}
+    for k, seg in enumerate(segments):
+        idx = np.flatnonzero(samples["segment"] == k)
+        if k:  # the previous segment's last sample is this one's start
+            idx = np.concatenate([[idx[0] - 1], idx])
+        tau = np.array(seg.family_time(t[idx] - seg.start_time))
+        tau[0] = 0.0
+        max_step = seg.trajectory.duration / steps[k]
+        for which, values in enumerate((angle[idx], dist[idx])):
+            for j in _local_maxima(values):
+                lo, hi = max(j - 1, 0), min(j + 1, idx.size - 1)
+                start = (quaternion_wxyz_to_rotation(quat[idx[lo]]), position[idx[lo]])
+
+                def negative(time, lo=lo, start=start, which=which, seg=seg):
+                    rot, pos = pose_between(robot, seg.trajectory, seg.shape, tau[lo], time,
+                                            *start, max_step, order, seg.theta_final)
+                    return -_disturbance(rotation_to_quaternion_wxyz(rot), pos, quat0,
+                                         pos0)[which][0]
+
+                found = minimize_scalar(negative, bounds=(tau[lo], tau[hi]), method="bounded",
+                                        options={"xatol": PEAK_TIME_TOLERANCE})
+                if -found.fun > best[which][0]:
+                    best[which] = (float(-found.fun),
+                                   float(seg.local_time(found.x)) + seg.start_time)
+    return {"attitude_deg": best[0][0], "attitude_t": best[0][1],
+            "position": best[1][0], "position_t": best[1][1]}
+
+
 def finish(plan) -> Outcome:
     """Execute a plan: its segments, sampled, and the state and F at the end of everything."""
     problem = plan.problem
@@ -220,37 +339,36 @@ def finish(plan) -> Outcome:
     target = _target(problem, ev.theta_final[0])
     segments, correction = plan_segments(plan, ev)
     samples = sample_segments(problem, segments)
-    quat_f, pos_f = samples["base_quaternion_wxyz"][-1], samples["base_position"][-1]
-    dquat = quaternion_error(task.desired_base_quaternion_wxyz, quat_f)
-    dpos = pos_f - task.desired_base_position
-    miss = float(np.linalg.norm(samples["ee_position"][-1] - target))
     limits = check_limits(segments, task.rate_limit, task.acceleration_limit)
-    terms = {k: float(v[0]) for k, v in ev.terms.items()}
-    if len(segments) == 1:
-        # the objective's own final pose (its rollout resolution), so F is the optimizer's F;
-        # a time law does not move it (the base motion depends on the path only)
-        dquat, dpos = ev.quaternion_error[0], ev.position_error[0]
-        quat_f = rotation_to_quaternion_wxyz(ev.base_rotation[0])
-        pos_f = ev.base_position[0]
-    else:
-        # the terms the whole motion defines are measured on it; any other (clearance, a
-        # plug-in's) is the first motion's, the one the optimizer shaped
-        terms["attitude"] = float(np.linalg.norm(dquat[1:]))
-        terms["position"] = float(np.linalg.norm(dpos))
+    # the reported end: the converged rollout of the saved motion, not the search's own
+    # (whose error is up to its validated 1e-8 rad); the terms the final pose defines follow it,
+    # any other (clearance, a plug-in's, the reach term of the path variables) is the
+    # objective's, the one the optimizer shaped
+    poses = converged_poses(problem, segments)
+    quat_f, pos_f = rotation_to_quaternion_wxyz(poses[-1].rotation), poses[-1].position
+    dquat, dpos = _final_errors(task, quat_f, pos_f)
+    robot = problem.robot
+    ee_final = robot.ee_position(robot.configuration(pos_f, quat_f, segments[-1].theta_final))
+    miss = float(np.linalg.norm(ee_final - target))
+    terms = _with_final_pose({k: float(v[0]) for k, v in ev.terms.items()}, dquat, dpos)
     if len(segments) > 1 or any(seg.retiming is not None for seg in segments):
         # the objective's own terms: the excess of the segments' provable peak bounds (of a
         # time law: its dense peaks)
         terms["rate"] = float(np.maximum(limits.rate_bound - limits.rate_limit, 0).sum())
         terms["acceleration"] = float(np.maximum(
             limits.acceleration_bound - limits.acceleration_limit, 0).sum())
-    fitness = float(combine({k: np.array([v]) for k, v in terms.items()}, problem.weights)[0])
+    fitness = _fitness(terms, problem.weights)
+    steps = tuple(pose.steps for pose in poses)
     return Outcome(segments=segments, samples=samples, terms=terms, fitness=fitness,
                    quaternion_error=np.asarray(dquat), position_error=np.asarray(dpos),
                    base_final={"position": np.asarray(pos_f).tolist(),
                                "quaternion_wxyz": np.asarray(quat_f).tolist()},
-                   target=target, ee_miss=miss, first_motion=_first_motion(problem, ev, target),
+                   target=target, ee_miss=miss,
+                   first_motion=_first_motion(problem, ev, target, poses[0]),
                    correction=correction, collision=check_collisions(problem, segments),
-                   limits=limits)
+                   limits=limits, ee_final=ee_final, final_steps=steps,
+                   peak=dense_base_peak(problem, segments, samples, steps))
 
 
-__all__ = ["Outcome", "Segment", "finish", "plan_segments", "sample_segments"]
+__all__ = ["Outcome", "Segment", "converged_poses", "dense_base_peak", "finish",
+           "plan_segments", "sample_segments"]
