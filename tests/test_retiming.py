@@ -13,6 +13,7 @@ from planner.core.errors import TaskError
 from planner.dynamics.rollout import Discretization, rollout
 from planner.paths.retiming import IntervalTime, Retiming, path_states
 from planner.paths.segment import Segment
+from planner.problem.limits import law_peaks
 from planner.solve.mintime import minimum_duration, time_optimal
 
 
@@ -45,9 +46,16 @@ def test_the_law_is_shorter_than_the_uniform_scale(case):
 
 def test_the_law_is_within_the_limits_densely_and_at_one_almost_everywhere(case):
     problem, shape, theta, law = case
-    rate, acc = ratios(problem, shape, theta, law, 41)  # denser than the law was checked on
-    assert rate.max() <= 1 + 1e-6 and acc.max() <= 1 + 1e-6
-    assert max(rate.max(), acc.max()) > 1 - 1e-6  # it touches
+    # far denser than the law's grid (401 times per interval): within, to rounding (a check
+    # on 9 samples per interval alone let a sharp peak near the rest end pass 1.2e-5 over)
+    rate, acc = ratios(problem, shape, theta, law, 401)
+    assert rate.max() <= 1 + 1e-9 and acc.max() <= 1 + 1e-9
+    # it touches: its peaks, maximized between samples, are at the limit
+    peaks = law_peaks(problem.trajectory, shape, theta, law)
+    touch = max((peaks[0] / problem.task.rate_limit).max(),
+                (peaks[2] / problem.task.acceleration_limit).max())
+    assert 1 - 1e-9 < touch <= 1 + 1e-9
+    rate, acc = ratios(problem, shape, theta, law, 41)
     # bang-bang: at most grid points some joint is near its limit (the uniform scale is at a
     # limit at one instant only)
     active = np.maximum(rate, acc).max(axis=1)

@@ -141,21 +141,44 @@ def peak_slack(trajectory, shape, theta_final, rate_limit, acceleration_limit,
     return limits - np.concatenate([rate, acc], axis=1)
 
 
-def _refined_peaks(trajectory, x, theta_final, t, values, order: int, iterations: int = 60):
-    """Peak |derivative ``order``| per joint: the grid maximum refined by golden section.
+#: A sampled local maximum of a joint's |rate| or |acceleration| within this fraction of the
+#: joint's sampled peak is refined (:func:`_refined_peaks`): a time-optimal law holds a limit
+#: almost everywhere, so its true peak may lie between any two samples near the limit, not
+#: only next to the largest sample.
+CANDIDATE_WINDOW = 1e-3
+#: At most this many candidates per joint are refined (the largest).
+MAX_CANDIDATES = 4000
 
-    ``values`` (T, n) at grid ``t``; each joint's search runs on the two grid intervals around
-    its grid maximum. Returns (peak (n,), time (n,)).
+
+def _candidates(values) -> tuple:
+    """``(sample index, joint)`` (K,) each: the local maxima of |values| (T, n) worth refining."""
+    mag = np.abs(values)
+    left = np.vstack([np.full((1, mag.shape[1]), -np.inf), mag[:-1]])
+    right = np.vstack([mag[1:], np.full((1, mag.shape[1]), -np.inf)])
+    near = (mag >= left) & (mag >= right) & (mag >= (1.0 - CANDIDATE_WINDOW) * mag.max(axis=0))
+    rows, cols = [], []
+    for i in range(mag.shape[1]):
+        j = np.flatnonzero(near[:, i])
+        j = j[np.argsort(mag[j, i])[::-1][:MAX_CANDIDATES]]
+        rows.append(j)
+        cols.append(np.full(j.size, i))
+    return np.concatenate(rows), np.concatenate(cols)
+
+
+def _refined_peaks(evaluate, t, values, iterations: int = 60):
+    """Peak |values| per joint: the grid's near-peak local maxima refined by golden section.
+
+    ``values`` (T, n) at grid ``t``; ``evaluate(times)`` gives the same quantity (T, n) at any
+    times. Each candidate (:func:`_candidates`) is searched on the two grid intervals around
+    it. Returns (peak (n,), time (n,)).
     """
     n = values.shape[1]
-    j = np.argmax(np.abs(values), axis=0)
+    j, cols = _candidates(values)
     lo, hi = t[np.maximum(j - 1, 0)], t[np.minimum(j + 1, t.size - 1)]
-    cols = np.arange(n)
-    end = theta_final[None]
+    pick = np.arange(j.size)
 
-    def at(times):  # |derivative| of joint i at times[i]
-        return np.abs(trajectory.evaluate(x[None], times, derivatives=order,
-                                          theta_final=end)[order][0][cols, cols])
+    def at(times):  # |value| of joint cols[k] at times[k]
+        return np.abs(evaluate(times)[pick, cols])
 
     ratio = 0.5 * (np.sqrt(5.0) - 1.0)
     a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
@@ -168,11 +191,23 @@ def _refined_peaks(trajectory, x, theta_final, t, values, order: int, iterations
         fm = at(moved)
         fa, fb, a, b = (np.where(left, fm, fb), np.where(left, fa, fm),
                         np.where(left, a_new, b), np.where(left, a, b_new))
-    grid = np.abs(values[j, cols])
-    best = np.maximum(fa, fb)
-    found = best > grid
-    return (np.where(found, best, grid),
-            np.where(found, np.where(fa > fb, a, b), t[j]))
+    grid_j = np.argmax(np.abs(values), axis=0)
+    peak, when = np.abs(values[grid_j, np.arange(n)]), t[grid_j]
+    best, best_t = np.maximum(fa, fb), np.where(fa > fb, a, b)
+    for i in range(n):
+        mine = np.flatnonzero(cols == i)
+        if mine.size:
+            k = mine[np.argmax(best[mine])]
+            if best[k] > peak[i]:
+                peak[i], when[i] = best[k], best_t[k]
+    return peak, when
+
+
+def _family_derivative(trajectory, x, theta_final, order: int):
+    """``times -> derivative order`` (T, n) of the member ``x`` of ``trajectory``."""
+    end = np.asarray(theta_final)[None]
+    return lambda times: trajectory.evaluate(np.asarray(x)[None], times, derivatives=order,
+                                             theta_final=end)[order][0]
 
 
 def _below(values, limit) -> bool:
@@ -241,18 +276,37 @@ class LimitCheck:
         return {**out, "samples": self.samples, "within": self.within, "proved": self.proved}
 
 
+def law_peaks(family, shape, theta_final, retiming) -> tuple:
+    """Peak |rate| and |acceleration| (n,) each, and their times [s], of a path on a time law.
+
+    ``(rate, rate_t, acceleration, acceleration_t)``: the law's dense grid
+    (:meth:`~planner.paths.retiming.Retiming.dense`, both sides of each grid time, where the
+    accelerations jump), each joint's maximum refined between its neighbouring samples by
+    golden section, as :func:`check_limits` does for a family's own timing.
+    """
+    t, s, sdot, sddot = retiming.dense()
+    _, rate, acc = path_states(family, shape, theta_final, s, sdot, sddot)
+
+    def at(order):
+        def evaluate(times):
+            return path_states(family, shape, theta_final, *retiming.evaluate(times))[order]
+        return evaluate
+
+    rate_peak, rate_t = _refined_peaks(at(1), t, rate)
+    acc_peak, acc_t = _refined_peaks(at(2), t, acc)
+    return rate_peak, rate_t, acc_peak, acc_t
+
+
 def _retimed_peaks(seg, peaks, bounds):
-    """The peaks of a retimed segment on its dense grid (both sides of each grid time).
+    """The peaks of a retimed segment (:func:`law_peaks`).
 
     A time law has no provable bound: its bound is its dense peak.
     """
-    t, s, sdot, sddot = seg.retiming.dense()
-    _, rate, acc = path_states(seg.trajectory, seg.shape, seg.theta_final, s, sdot, sddot)
-    cols = np.arange(rate.shape[1])
-    for name, values in (("rate", np.abs(rate)), ("acceleration", np.abs(acc))):
-        j = np.argmax(values, axis=0)
-        peaks[name].append((values[j, cols], t[j] + seg.start_time))
-        bounds[name].append(values[j, cols])
+    rate, rate_t, acc, acc_t = law_peaks(seg.trajectory, seg.shape, seg.theta_final,
+                                         seg.retiming)
+    for name, value, when in (("rate", rate, rate_t), ("acceleration", acc, acc_t)):
+        peaks[name].append((value, when + seg.start_time))
+        bounds[name].append(value)
 
 
 def check_limits(segments, rate_limit, acceleration_limit,
@@ -275,7 +329,7 @@ def check_limits(segments, rate_limit, acceleration_limit,
         t = np.linspace(0.0, traj.duration, samples)
         _, rate, acc = traj.evaluate(x[None], t, derivatives=2, theta_final=end[None])
         for k, (name, values) in enumerate((("rate", rate[0]), ("acceleration", acc[0]))):
-            peak, when = _refined_peaks(traj, x, end, t, values, k + 1)
+            peak, when = _refined_peaks(_family_derivative(traj, x, end, k + 1), t, values)
             peaks[name].append((peak, when + seg.start_time))
         rate_b, acc_b = traj.peak_derivative_bounds(x, theta_final=end[None])
         bounds["rate"].append(rate_b[0])

@@ -23,6 +23,7 @@ import dataclasses
 import numpy as np
 
 from planner.core.errors import TaskError
+from planner.problem.limits import law_peaks
 from planner.problem.task import DEFAULT_DURATION, UNIFORM_MINIMUM
 
 #: Duration the search runs at when ``duration = "min"`` [s]
@@ -105,13 +106,13 @@ class _Path:
 
 
 def dense_peak_ratio(family, shape, theta_final, retiming, rate_limit, acceleration_limit):
-    """Largest |rate| / limit and |acceleration| / limit of the retimed path on the dense grid."""
-    from planner.paths.retiming import path_states
+    """Largest |rate| / limit and |acceleration| / limit of the retimed path, maximized densely.
 
-    _, s, sd, sdd = retiming.dense()
-    _, rate, acc = path_states(family, shape, theta_final, s, sd, sdd)
-    return (float(np.max(np.abs(rate) / np.asarray(rate_limit, float))),
-            float(np.max(np.abs(acc) / np.asarray(acceleration_limit, float))))
+    :func:`planner.problem.limits.law_peaks`: the peaks the saved plan's limit check reports.
+    """
+    rate, _, acc, _ = law_peaks(family, shape, theta_final, retiming)
+    return (float(np.max(rate / np.asarray(rate_limit, float))),
+            float(np.max(acc / np.asarray(acceleration_limit, float))))
 
 
 def time_optimal(family, shape, rate_limit, acceleration_limit, theta_final=None,
