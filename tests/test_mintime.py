@@ -69,16 +69,29 @@ def test_duration_min_through_the_cli(tmp_path):
                  "--workers", "1"]) == 0
     doc = json.loads((out / "result.json").read_text())
     assert doc["minimum_time"] is True and doc["duration"] < 8.0
-    # within the limits on the dense check; F's rate/acceleration terms are the excess of the
-    # provable bounds, which sit a few per cent above the true peaks a retimed plan touches
-    assert doc["limits"]["within"] and doc["warnings"] == []
-    worst = max(doc["terms"]["rate"] / max(doc["rate_limit"]),
-                doc["terms"]["acceleration"] / max(doc["acceleration_limit"]))
-    assert worst < 0.05
+    # within the limits on the dense check, and F's rate and acceleration terms, the summary
+    # and limits.proved say the same: the motion's own peaks, not a looser bound's
+    _limits_as_they_are(doc)
     assert doc["trajectory"]["t"][-1] == pytest.approx(doc["duration"])
     with pytest.raises(ConfigError, match="duration"):
         path.write_text('[task]\nduration = "fast"\n')
         load_settings(path)
+
+
+def _limits_as_they_are(doc):
+    """F's limit terms 0, the summary prints them 0, within and proved, a limit touched (2 %)."""
+    from planner.results.summary import term_line
+
+    limits = doc["limits"]
+    assert limits["within"] and limits["proved"] and doc["warnings"] == []
+    assert doc["terms"]["rate"] == doc["terms"]["acceleration"] == 0.0
+    assert " + 0 rate + 0 acceleration" in term_line(doc)
+    ratio = [np.asarray(limits[f"{k}_peak"]) / np.asarray(doc[f"{k}_limit"])
+             for k in ("rate", "acceleration")]
+    bound = [np.asarray(limits[f"{k}_bound"]) / np.asarray(doc[f"{k}_limit"])
+             for k in ("rate", "acceleration")]
+    touch = max(r.max() for r in ratio)
+    assert 0.98 <= touch <= 1 + 1e-9 and max(b.max() for b in bound) <= 1 + 1e-9
 
 
 def _plan(tmp_path, name, duration=None, robot=None):
@@ -107,8 +120,7 @@ def _checked_against_nominal(doc, nominal):
     law = doc["retiming"]
     assert doc["minimum_time"] is True and law["method"] == "toppra"
     assert doc["duration"] == law["duration"] < law["uniform_duration"] < 8.0
-    assert doc["limits"]["within"] and doc["warnings"] == []
-    assert doc["terms"]["rate"] == doc["terms"]["acceleration"] == 0.0
+    _limits_as_they_are(doc)
     assert doc["decision"] == nominal["decision"]  # the same search, the same path
     # touched where TOPP-RA says: at a limit (to its margin) on most of the path
     t = np.asarray(doc["trajectory"]["t"])
