@@ -304,3 +304,36 @@ def test_the_slsqp_constraint_keeps_the_bounds_a_margin_inside_the_limits(case):
     tight[0] = rate[0] * (1.0 - 1e-4)
     over = peak_slack(traj, x[None], traj.theta_final[None], tight, acc_limit, margin=0.0)
     assert over[0, 0] == pytest.approx(tight[0] - rate[0], rel=1e-12) and over[0, 0] < 0.0
+
+
+@pytest.mark.parametrize("over, proved", [(0.0, True), (5e-10, True), (2e-9, False),
+                                          (1e-3, False)])
+def test_the_reported_limit_terms_are_zero_exactly_when_proved(over, proved):
+    """LimitCheck.excess (F's reported rate and acceleration terms) is 0 if and only if the
+    bounds are within the limits to LIMIT_TOLERANCE (proved), and else the summed excess."""
+    from planner.problem.limits import LimitCheck
+
+    limit = np.array([1.0, 2.0])
+    peak = 0.9 * limit
+    bound = limit * np.array([1.0 + over, 0.95])
+    check = LimitCheck(peak, np.zeros(2), peak, np.zeros(2), bound, bound, limit, limit, 2001)
+    rate, acc = check.excess()
+    assert check.within and check.proved is proved
+    assert (rate == 0.0) is proved and (acc == 0.0) is proved
+    if not proved:
+        assert rate == acc == pytest.approx(over * limit[0], rel=1e-9)
+
+
+def test_the_summary_says_what_the_limit_check_says():
+    from planner.results.summary import limit_line
+
+    def doc(within, proved):
+        return {"rate_limit": [1.0, 2.0], "acceleration_limit": [1.0, 1.0],
+                "limits": {"rate_peak": [0.5, 1.0], "acceleration_peak": [0.25, 1.5 if not
+                                                                         within else 0.999],
+                           "within": within, "proved": proved}}
+
+    assert limit_line(doc(True, True)).endswith(
+        "peak rate 50.00 %, peak acceleration 99.90 % of the limit: within, proved")
+    assert "within on the dense check, not proved" in limit_line(doc(True, False))
+    assert limit_line(doc(False, False)).endswith("150.00 % of the limit: EXCEEDED")

@@ -143,3 +143,22 @@ def test_base_peak_is_the_dense_maximum_of_the_motion(bspline_problem, rng):
     _, dist_t = _disturbance_at(problem, out, peak["position_t"])
     assert angle_t == pytest.approx(peak["attitude_deg"], rel=0, abs=np.degrees(TOL))
     assert dist_t == pytest.approx(peak["position"], rel=0, abs=TOL)
+
+
+def test_a_plan_over_its_limits_reports_the_excess_beside_its_verdict(paper_robot, paper_task):
+    """At 1 s the paper's path is far over its limits: F's limit terms are the excess of the
+    bounds, not proved, not within; at 8 s the same path is proved within and its terms are 0."""
+    import dataclasses
+
+    for duration, within in ((1.0, False), (8.0, True)):
+        task = dataclasses.replace(paper_task, duration=duration)
+        problem = build_problem(paper_robot, task)
+        out = finish(_plan(problem, np.random.default_rng(0), spread=0.0))
+        lim = out.limits
+        assert lim.within is within and lim.proved is within
+        rate, acc = lim.excess()
+        assert (out.terms["rate"], out.terms["acceleration"]) == (rate, acc)
+        assert (rate + acc == 0.0) is within
+        if not within:
+            assert acc == pytest.approx(np.maximum(lim.acceleration_bound
+                                                   - lim.acceleration_limit, 0).sum())

@@ -254,6 +254,19 @@ class LimitCheck:
         return _below(self.rate_bound, self.rate_limit) and _below(self.acceleration_bound,
                                                                    self.acceleration_limit)
 
+    def excess(self) -> tuple:
+        """``(L_rate, L_acc)``: the summed excess of the bounds over the limits, as F reports it.
+
+        ``sum_i max(bound_i - limit_i, 0)``, each joint's counted only beyond the
+        :data:`LIMIT_TOLERANCE` :attr:`proved` allows: so a reported term is 0 exactly when the
+        plan is proved within its limits, and F, the summary and ``proved`` say the same.
+        """
+        def over(bound, limit):
+            beyond = bound > limit * (1.0 + LIMIT_TOLERANCE)
+            return float(np.where(beyond, bound - limit, 0.0).sum())
+        return (over(self.rate_bound, self.rate_limit),
+                over(self.acceleration_bound, self.acceleration_limit))
+
     def warning(self, joint_names) -> str | None:
         """One line naming the joint most over its limit, or None when within."""
         if self.within:

@@ -351,12 +351,9 @@ def finish(plan) -> Outcome:
     ee_final = robot.ee_position(robot.configuration(pos_f, quat_f, segments[-1].theta_final))
     miss = float(np.linalg.norm(ee_final - target))
     terms = _with_final_pose({k: float(v[0]) for k, v in ev.terms.items()}, dquat, dpos)
-    if len(segments) > 1 or any(seg.retiming is not None for seg in segments):
-        # the objective's own terms: the excess of the segments' provable peak bounds (of a
-        # time law: its dense peaks)
-        terms["rate"] = float(np.maximum(limits.rate_bound - limits.rate_limit, 0).sum())
-        terms["acceleration"] = float(np.maximum(
-            limits.acceleration_bound - limits.acceleration_limit, 0).sum())
+    # the limit terms as the saved motion's check reports them (of a time law: its dense
+    # peaks), so that a term is 0 exactly when limits.proved (:meth:`LimitCheck.excess`)
+    terms["rate"], terms["acceleration"] = limits.excess()
     fitness = _fitness(terms, problem.weights)
     steps = tuple(pose.steps for pose in poses)
     return Outcome(segments=segments, samples=samples, terms=terms, fitness=fitness,

@@ -15,6 +15,21 @@ def term_line(doc: dict) -> str:
     return f"F = {doc['fitness']:.4f} = " + " + ".join(shares)
 
 
+def limit_line(doc: dict) -> str:
+    """The joint limits: the largest peak rate and acceleration, each of its limit, and a verdict.
+
+    ``within, proved`` (the bounds within too), ``within on the dense check, not proved`` (the
+    motion within, a bound over, as F's limit terms say) or ``EXCEEDED``.
+    """
+    lim = doc["limits"]
+    share = [float(np.max(np.asarray(lim[f"{k}_peak"]) / np.asarray(doc[f"{k}_limit"])))
+             for k in ("rate", "acceleration")]
+    verdict = ("within, proved" if lim["proved"] else "within on the dense check, not proved "
+               "(a peak bound is over)") if lim["within"] else "EXCEEDED"
+    return (f"joint limits: peak rate {share[0] * 100:.2f} %, peak acceleration "
+            f"{share[1] * 100:.2f} % of the limit: {verdict}")
+
+
 def summary(doc: dict) -> str:
     """The summary lines of a result document."""
     t, peak, err = doc["terms"], doc["base_peak"], doc["base_error"]
@@ -24,7 +39,8 @@ def summary(doc: dict) -> str:
     lines = [
         term_line(doc),
         f"  attitude = ||dq|| = sin(phi/2) = {t['attitude']:.3e}; position = ||dp|| "
-        f"[m]; rate, acceleration = amount over the joint limits (0 = within); reach = "
+        f"[m]; rate, acceleration = amount the peak bounds are over the joint limits (0 = "
+        f"within at every t); reach = "
         f"end-effector miss over the tolerance [m]; clearance = shortfall below "
         f"{doc.get('clearance', 0) * 1e3:g} mm between bodies [m]",
         f"base attitude change {err['attitude_deg']:.4f} deg at the end "
@@ -34,6 +50,8 @@ def summary(doc: dict) -> str:
         f"end effector {miss_mm:.3g} mm from the target at the end: "
         f"{'reached' if doc['reached'] else 'NOT reached'} ({reach})",
     ]
+    if doc.get("limits"):
+        lines.append(limit_line(doc))
     if doc.get("collision"):
         c = doc["collision"]
         lines.append(f"closest approach {c['min_distance'] * 1e3:.1f} mm ({c['pair'][0]} - "
