@@ -222,13 +222,16 @@ def test_too_coarse_rollout_is_flagged_with_its_error(paper_plan_coefficients, t
     doc = json.loads((out / "result.json").read_text())
     assert doc["warnings"] == [line[len("warning: "):] for line in lines]
     # independently: the default resolution gives a clearly different F for the same plan
+    # than the search's own rollout at steps = 1 (the one the warning names)
     robot = load_robot(PAPER.robot, PAPER.ee_frame)
-    fine = build_problem(robot, dataclasses.replace(PAPER.task, reach="paper"),
-                         discretization=Discretization(steps=112))
-    f_fine = fine.objective(np.array(doc["coefficients_normalized"])[None])[0]
-    first = doc["first_motion"]["fitness"]  # the planned motion at steps = 1
-    assert abs(first - f_fine) > 0.05 * f_fine
-    assert f"F = {first:.4g}" in coarse[0] and "with 4 steps" in coarse[0]
+    x = np.array(doc["coefficients_normalized"])[None]
+    f_fine, f_coarse = (build_problem(robot, dataclasses.replace(PAPER.task, reach="paper"),
+                                      discretization=Discretization(steps=n)).fitness(x)[0]
+                        for n in (112, 1))
+    assert abs(f_coarse - f_fine) > 0.05 * f_fine
+    assert f"F = {f_coarse:.4g}" in coarse[0] and "with 4 steps" in coarse[0]
+    # what is reported comes from the converged rollout, whatever the search's resolution
+    assert doc["first_motion"]["fitness"] == pytest.approx(f_fine, rel=1e-9)
 
 
 def test_default_resolution_is_not_flagged(paper_plan_coefficients, tmp_path, capfd):
