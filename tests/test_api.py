@@ -9,6 +9,7 @@ import pytest
 
 import planner
 from planner.cli.solve import main
+from planner.results.outcome import finish
 from planner.solve.plan import evaluate_coefficients
 
 #: The paper's own optimum (6.5), in its units (t in s).
@@ -30,7 +31,7 @@ def test_load_problem_honours_objective_search_and_rollout(tmp_path):
                  "--quiet"]) == 0
     cli = json.loads((out / "result.json").read_text())
     api = evaluate_coefficients(problem, PAPER_A)
-    assert api.problem.evaluate(api.x).fitness[0] == cli["fitness"]
+    assert finish(api).fitness == cli["fitness"]  # the same plan, the same report
     default = planner.load_problem()
     assert default.evaluate(api.x).fitness[0] != cli["fitness"]  # K_p changed F
 

@@ -158,7 +158,9 @@ def test_paper_case_exact_reach(paper_plan):
     assert doc["fitness"] == pytest.approx(sum(doc["terms"][k] / doc["weights"][k]
                                                for k in doc["terms"]), rel=1e-12)
     assert doc["refine"]["fitness"] <= doc["refine"]["start_fitness"]
-    assert doc["fitness"] == pytest.approx(doc["refine"]["fitness"], rel=1e-12)
+    # the refine's F is on the search's rollout, the reported one on the converged rollout:
+    # within what the search's validated 1e-8 rad and 1e-9 m move F (1e-8 / K_q + 1e-9 / K_p)
+    assert doc["fitness"] == pytest.approx(doc["refine"]["fitness"], rel=0, abs=2e-6)
 
 
 @pytest.mark.slow

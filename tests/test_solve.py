@@ -109,7 +109,8 @@ def test_short_search_writes_history_and_figures(tmp_path):
     assert polish["start_fitness"] == pytest.approx(history[-1].min(), rel=1e-5)
     assert polish["start_fitness"] != history[-1].min()
     first = doc["first_motion"]["fitness"]  # the optimizer's F: the first motion's
-    assert first == pytest.approx(polish["fitness"], rel=1e-12)
+    # (the polish's on the search's rollout, the first motion's on the converged one)
+    assert first == pytest.approx(polish["fitness"], rel=0, abs=2e-6)
     assert first < 13.68 < history[-1].min()
     assert doc["evaluations"] == 200 + 2 * 240 + polish["evaluations"]
     assert 0 < polish["evaluations"] <= 2000 and polish["status"] == "converged"
