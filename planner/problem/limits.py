@@ -222,7 +222,7 @@ class LimitCheck:
     ----------
     rate_peak, acceleration_peak : ndarray (n,)
         Peak |theta_dot| [rad/s] and |theta_ddot| [rad/s^2] of each joint over the motion: a
-        dense grid, refined between its samples by golden section.
+        dense grid, each near-peak local maximum refined between its samples by golden section.
     rate_peak_t, acceleration_peak_t : ndarray (n,)
         When they occur [s].
     rate_bound, acceleration_bound : ndarray (n,)
@@ -294,8 +294,8 @@ def law_peaks(family, shape, theta_final, retiming) -> tuple:
 
     ``(rate, rate_t, acceleration, acceleration_t)``: the law's dense grid
     (:meth:`~planner.paths.retiming.Retiming.dense`, both sides of each grid time, where the
-    accelerations jump), each joint's maximum refined between its neighbouring samples by
-    golden section, as :func:`check_limits` does for a family's own timing.
+    accelerations jump), each joint's near-peak local maxima refined between their neighbouring
+    samples by golden section, as :func:`check_limits` does for a family's own timing.
     """
     t, s, sdot, sddot = retiming.dense()
     _, rate, acc = path_states(family, shape, theta_final, s, sdot, sddot)
@@ -326,11 +326,11 @@ def check_limits(segments, rate_limit, acceleration_limit,
                  samples: int = PEAK_SAMPLES) -> LimitCheck:
     """Peaks of the motion ``segments`` (:class:`planner.paths.segment.Segment`) vs. the limits.
 
-    Each segment's family is re-evaluated at ``samples`` uniform times and each joint's grid
-    maximum is refined between samples; the bounds are the segments' provable peak bounds. A
-    retimed segment (:attr:`~planner.paths.segment.Segment.retiming`) is checked on its
-    retiming's dense grid (:meth:`~planner.paths.retiming.Retiming.dense`), its bound being
-    that peak.
+    Each segment's family is re-evaluated at ``samples`` uniform times and each joint's
+    near-peak local maxima on that grid are refined between samples; the bounds are the
+    segments' provable peak bounds. A retimed segment
+    (:attr:`~planner.paths.segment.Segment.retiming`) is checked on its retiming's dense grid
+    (:func:`law_peaks`), its bound being that peak.
     """
     peaks = {"rate": [], "acceleration": []}
     bounds = {"rate": [], "acceleration": []}

@@ -121,9 +121,9 @@ def time_optimal(family, shape, rate_limit, acceleration_limit, theta_final=None
 
     TOPP-RA (Pham and Pham 2018, PyPI ``toppra``) on ``intervals`` uniform intervals of s,
     with the per-joint rate and acceleration limits times ``1 - TOPPRA_MARGIN`` (acceleration
-    constraints by interpolation), rest to rest. The law is then checked on the dense grid of
-    :meth:`~planner.paths.retiming.Retiming.dense`; if a peak between grid points is over its
-    limit it is slowed down uniformly (every time times
+    constraints by interpolation), rest to rest. The law's peaks are then maximized densely
+    (:func:`dense_peak_ratio`, the saved plan's own check); if one between grid points is over
+    its limit the law is slowed down uniformly (every time times
     ``max(rate ratio, sqrt(acceleration ratio))``), so that none is.
     """
     import toppra
