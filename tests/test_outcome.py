@@ -10,7 +10,7 @@ from planner.core.lie import rotation_to_quaternion_wxyz, rotation_vector
 from planner.dynamics.reference import reference_final_pose
 from planner.dynamics.rollout import Discretization, pose_between, rollout
 from planner.problem.objective import attitude_degrees, quaternion_error
-from planner.results.outcome import dense_base_peak, finish, sampled_base_peak
+from planner.results.outcome import converged_poses, dense_base_peak, finish, sampled_base_peak
 from planner.solve.plan import Plan
 
 TOL = 1e-10
@@ -112,8 +112,12 @@ def _disturbance_at(problem, out, t):
     return float(angle), float(np.linalg.norm(pos - task.base_position))
 
 
-def test_base_peak_is_the_dense_maximum_of_the_motion(bspline_problem, rng):
-    problem = bspline_problem
+@pytest.mark.parametrize("family, order", [("bspline", 6), ("paper", 4)])
+def test_base_peak_is_the_dense_maximum_of_the_motion(paper_robot, paper_task, rng, family,
+                                                      order):
+    # (order 4: the samples' own 200-step rollout is less accurate; the peak is not)
+    problem = build_problem(paper_robot, paper_task, trajectory=family,
+                            discretization=Discretization(28, order))
     out = finish(_plan(problem, rng))
     peak, sampled = out.base_peak(), sampled_base_peak(out.samples)
     (seg,) = out.segments
@@ -125,17 +129,20 @@ def test_base_peak_is_the_dense_maximum_of_the_motion(bspline_problem, rng):
     angle = attitude_degrees(np.linalg.norm(quaternion_error(
         problem.task.base_quaternion_wxyz, quat)[:, 1:], axis=1))
     dist = np.linalg.norm(motion.position[0] - problem.task.base_position, axis=1)
-    for key, fine in (("attitude_deg", angle), ("position", dist)):
-        # at least every fine sample, and above the 201 samples' maximum by what they miss
-        assert peak[key] >= fine.max() - 1e-12 >= sampled[key] - 1e-12
+    for key, fine, tol in (("attitude_deg", angle, np.degrees(TOL) / 10), ("position", dist,
+                                                                         TOL / 10)):
+        # at least every fine sample (to the two rollouts' accuracy), and the 201 samples' max
+        assert peak[key] >= fine.max() - tol and fine.max() >= sampled[key] - tol
         assert peak[key] - fine.max() < 1e-6 * max(fine.max(), 1e-3)
     # from every 7th sample only (and the end), the maximization finds the same peaks, where
     # those samples' largest are far below them
     keep = np.union1d(np.arange(0, out.samples["t"].size, 7), [out.samples["t"].size - 1])
     coarse = {k: v[keep] for k, v in out.samples.items()}
-    again, rough = (dense_base_peak(problem, out.segments, coarse, out.final_steps),
+    again, rough = (dense_base_peak(problem, out.segments, coarse,
+                                    converged_poses(problem, out.segments)),
                     sampled_base_peak(coarse))
-    assert max(1 - rough[key] / peak[key] for key in ("attitude_deg", "position")) > 1e-6
+    if family == "bspline":  # this plan's peaks lie between those samples (the paper's: at t_f)
+        assert max(1 - rough[key] / peak[key] for key in ("attitude_deg", "position")) > 1e-6
     for key in ("attitude_deg", "position"):
         assert again[key] == pytest.approx(peak[key], rel=1e-12, abs=TOL)
     # the reported value is the motion's at the reported time (rolled out from t = 0)

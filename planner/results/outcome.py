@@ -18,7 +18,7 @@ import pinocchio as pin
 from scipy.optimize import minimize_scalar
 
 from planner.core.errors import TaskError, UnreachableTargetError
-from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
+from planner.core.lie import rotation_to_quaternion_wxyz
 from planner.dynamics.rollout import Discretization, converged_final_pose, pose_between, rollout
 from planner.paths.segment import CORRECTION, PLAN, Segment
 from planner.problem.limits import check_limits
@@ -288,37 +288,40 @@ def _local_maxima(values) -> np.ndarray:
     return idx[np.argsort(values[idx])[::-1][:PEAK_CANDIDATES]]
 
 
-def dense_base_peak(problem, segments, samples, steps) -> dict:
+def dense_base_peak(problem, segments, samples, poses) -> dict:
     """:meth:`Outcome.base_peak` maximized densely, not only over the samples.
 
     Each segment's largest sampled local maxima of the attitude change and of the distance
     from the initial pose are refined by a bounded scalar maximization (Brent) between the
-    neighbouring samples, the pose at each trial time rolled out from the sample before it
-    (:func:`planner.dynamics.rollout.pose_between`, steps no longer than those of the
-    converged final pose, ``steps`` per segment).
+    neighbouring samples. Each trial pose is rolled out from the segment's start
+    (:func:`planner.dynamics.rollout.pose_between`, in steps no longer than those of the
+    segment's converged final pose in ``poses``, :func:`converged_poses`), so the peak is as
+    accurate as the reported end, whatever the samples' own rollout.
     """
     robot, order = problem.robot, problem.discretization.order
     quat, position, t = (samples[k] for k in ("base_quaternion_wxyz", "base_position", "t"))
-    quat0, pos0 = quat[0], position[0]
+    quat0 = np.asarray(problem.task.base_quaternion_wxyz, dtype=float)
+    pos0 = np.asarray(problem.task.base_position, dtype=float)
     angle, dist = _disturbance(quat, position, quat0, pos0)
-    sampled = sampled_base_peak(samples)
-    best = {0: (sampled["attitude_deg"], sampled["attitude_t"]),
-            1: (sampled["position"], sampled["position_t"])}
+    best = {0: (-np.inf, 0.0), 1: (-np.inf, 0.0)}
+    start = (problem.initial_rotation, pos0)
     for k, seg in enumerate(segments):
         idx = np.flatnonzero(samples["segment"] == k)
         if k:  # the previous segment's last sample is this one's start
             idx = np.concatenate([[idx[0] - 1], idx])
+            start = (poses[k - 1].rotation, poses[k - 1].position)
         tau = np.array(seg.family_time(t[idx] - seg.start_time))
         tau[0] = 0.0
-        max_step = seg.trajectory.duration / steps[k]
+        max_step = seg.trajectory.duration / poses[k].steps
         for which, values in enumerate((angle[idx], dist[idx])):
             for j in _local_maxima(values):
                 lo, hi = max(j - 1, 0), min(j + 1, idx.size - 1)
-                start = (quaternion_wxyz_to_rotation(quat[idx[lo]]), position[idx[lo]])
+                at_lo = pose_between(robot, seg.trajectory, seg.shape, 0.0, tau[lo], *start,
+                                     max_step, order, seg.theta_final)
 
-                def negative(time, lo=lo, start=start, which=which, seg=seg):
+                def negative(time, lo=lo, at_lo=at_lo, which=which, seg=seg):
                     rot, pos = pose_between(robot, seg.trajectory, seg.shape, tau[lo], time,
-                                            *start, max_step, order, seg.theta_final)
+                                            *at_lo, max_step, order, seg.theta_final)
                     return -_disturbance(rotation_to_quaternion_wxyz(rot), pos, quat0,
                                          pos0)[which][0]
 
@@ -355,7 +358,6 @@ def finish(plan) -> Outcome:
     # peaks), so that a term is 0 exactly when limits.proved (:meth:`LimitCheck.excess`)
     terms["rate"], terms["acceleration"] = limits.excess()
     fitness = _fitness(terms, problem.weights)
-    steps = tuple(pose.steps for pose in poses)
     return Outcome(segments=segments, samples=samples, terms=terms, fitness=fitness,
                    quaternion_error=np.asarray(dquat), position_error=np.asarray(dpos),
                    base_final={"position": np.asarray(pos_f).tolist(),
@@ -363,8 +365,9 @@ def finish(plan) -> Outcome:
                    target=target, ee_miss=miss,
                    first_motion=_first_motion(problem, ev, target, poses[0]),
                    correction=correction, collision=check_collisions(problem, segments),
-                   limits=limits, ee_final=ee_final, final_steps=steps,
-                   peak=dense_base_peak(problem, segments, samples, steps))
+                   limits=limits, ee_final=ee_final,
+                   final_steps=tuple(pose.steps for pose in poses),
+                   peak=dense_base_peak(problem, segments, samples, poses))
 
 
 __all__ = ["Outcome", "Segment", "converged_poses", "dense_base_peak", "finish",
