@@ -141,21 +141,44 @@ def peak_slack(trajectory, shape, theta_final, rate_limit, acceleration_limit,
     return limits - np.concatenate([rate, acc], axis=1)
 
 
-def _refined_peaks(trajectory, x, theta_final, t, values, order: int, iterations: int = 60):
-    """Peak |derivative ``order``| per joint: the grid maximum refined by golden section.
+#: A sampled local maximum of a joint's |rate| or |acceleration| within this fraction of the
+#: joint's sampled peak is refined (:func:`_refined_peaks`): a time-optimal law holds a limit
+#: almost everywhere, so its true peak may lie between any two samples near the limit, not
+#: only next to the largest sample.
+CANDIDATE_WINDOW = 1e-3
+#: At most this many candidates per joint are refined (the largest).
+MAX_CANDIDATES = 4000
 
-    ``values`` (T, n) at grid ``t``; each joint's search runs on the two grid intervals around
-    its grid maximum. Returns (peak (n,), time (n,)).
+
+def _candidates(values) -> tuple:
+    """``(sample index, joint)`` (K,) each: the local maxima of |values| (T, n) worth refining."""
+    mag = np.abs(values)
+    left = np.vstack([np.full((1, mag.shape[1]), -np.inf), mag[:-1]])
+    right = np.vstack([mag[1:], np.full((1, mag.shape[1]), -np.inf)])
+    near = (mag >= left) & (mag >= right) & (mag >= (1.0 - CANDIDATE_WINDOW) * mag.max(axis=0))
+    rows, cols = [], []
+    for i in range(mag.shape[1]):
+        j = np.flatnonzero(near[:, i])
+        j = j[np.argsort(mag[j, i])[::-1][:MAX_CANDIDATES]]
+        rows.append(j)
+        cols.append(np.full(j.size, i))
+    return np.concatenate(rows), np.concatenate(cols)
+
+
+def _refined_peaks(evaluate, t, values, iterations: int = 60):
+    """Peak |values| per joint: the grid's near-peak local maxima refined by golden section.
+
+    ``values`` (T, n) at grid ``t``; ``evaluate(times)`` gives the same quantity (T, n) at any
+    times. Each candidate (:func:`_candidates`) is searched on the two grid intervals around
+    it. Returns (peak (n,), time (n,)).
     """
     n = values.shape[1]
-    j = np.argmax(np.abs(values), axis=0)
+    j, cols = _candidates(values)
     lo, hi = t[np.maximum(j - 1, 0)], t[np.minimum(j + 1, t.size - 1)]
-    cols = np.arange(n)
-    end = theta_final[None]
+    pick = np.arange(j.size)
 
-    def at(times):  # |derivative| of joint i at times[i]
-        return np.abs(trajectory.evaluate(x[None], times, derivatives=order,
-                                          theta_final=end)[order][0][cols, cols])
+    def at(times):  # |value| of joint cols[k] at times[k]
+        return np.abs(evaluate(times)[pick, cols])
 
     ratio = 0.5 * (np.sqrt(5.0) - 1.0)
     a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
@@ -168,11 +191,23 @@ def _refined_peaks(trajectory, x, theta_final, t, values, order: int, iterations
         fm = at(moved)
         fa, fb, a, b = (np.where(left, fm, fb), np.where(left, fa, fm),
                         np.where(left, a_new, b), np.where(left, a, b_new))
-    grid = np.abs(values[j, cols])
-    best = np.maximum(fa, fb)
-    found = best > grid
-    return (np.where(found, best, grid),
-            np.where(found, np.where(fa > fb, a, b), t[j]))
+    grid_j = np.argmax(np.abs(values), axis=0)
+    peak, when = np.abs(values[grid_j, np.arange(n)]), t[grid_j]
+    best, best_t = np.maximum(fa, fb), np.where(fa > fb, a, b)
+    for i in range(n):
+        mine = np.flatnonzero(cols == i)
+        if mine.size:
+            k = mine[np.argmax(best[mine])]
+            if best[k] > peak[i]:
+                peak[i], when[i] = best[k], best_t[k]
+    return peak, when
+
+
+def _family_derivative(trajectory, x, theta_final, order: int):
+    """``times -> derivative order`` (T, n) of the member ``x`` of ``trajectory``."""
+    end = np.asarray(theta_final)[None]
+    return lambda times: trajectory.evaluate(np.asarray(x)[None], times, derivatives=order,
+                                             theta_final=end)[order][0]
 
 
 def _below(values, limit) -> bool:
@@ -187,7 +222,7 @@ class LimitCheck:
     ----------
     rate_peak, acceleration_peak : ndarray (n,)
         Peak |theta_dot| [rad/s] and |theta_ddot| [rad/s^2] of each joint over the motion: a
-        dense grid, refined between its samples by golden section.
+        dense grid, each near-peak local maximum refined between its samples by golden section.
     rate_peak_t, acceleration_peak_t : ndarray (n,)
         When they occur [s].
     rate_bound, acceleration_bound : ndarray (n,)
@@ -219,6 +254,19 @@ class LimitCheck:
         return _below(self.rate_bound, self.rate_limit) and _below(self.acceleration_bound,
                                                                    self.acceleration_limit)
 
+    def excess(self) -> tuple:
+        """``(L_rate, L_acc)``: the summed excess of the bounds over the limits, as F reports it.
+
+        ``sum_i max(bound_i - limit_i, 0)``, each joint's counted only beyond the
+        :data:`LIMIT_TOLERANCE` :attr:`proved` allows: so a reported term is 0 exactly when the
+        plan is proved within its limits, and F, the summary and ``proved`` say the same.
+        """
+        def over(bound, limit):
+            beyond = bound > limit * (1.0 + LIMIT_TOLERANCE)
+            return float(np.where(beyond, bound - limit, 0.0).sum())
+        return (over(self.rate_bound, self.rate_limit),
+                over(self.acceleration_bound, self.acceleration_limit))
+
     def warning(self, joint_names) -> str | None:
         """One line naming the joint most over its limit, or None when within."""
         if self.within:
@@ -241,29 +289,48 @@ class LimitCheck:
         return {**out, "samples": self.samples, "within": self.within, "proved": self.proved}
 
 
+def law_peaks(family, shape, theta_final, retiming) -> tuple:
+    """Peak |rate| and |acceleration| (n,) each, and their times [s], of a path on a time law.
+
+    ``(rate, rate_t, acceleration, acceleration_t)``: the law's dense grid
+    (:meth:`~planner.paths.retiming.Retiming.dense`, both sides of each grid time, where the
+    accelerations jump), each joint's near-peak local maxima refined between their neighbouring
+    samples by golden section, as :func:`check_limits` does for a family's own timing.
+    """
+    t, s, sdot, sddot = retiming.dense()
+    _, rate, acc = path_states(family, shape, theta_final, s, sdot, sddot)
+
+    def at(order):
+        def evaluate(times):
+            return path_states(family, shape, theta_final, *retiming.evaluate(times))[order]
+        return evaluate
+
+    rate_peak, rate_t = _refined_peaks(at(1), t, rate)
+    acc_peak, acc_t = _refined_peaks(at(2), t, acc)
+    return rate_peak, rate_t, acc_peak, acc_t
+
+
 def _retimed_peaks(seg, peaks, bounds):
-    """The peaks of a retimed segment on its dense grid (both sides of each grid time).
+    """The peaks of a retimed segment (:func:`law_peaks`).
 
     A time law has no provable bound: its bound is its dense peak.
     """
-    t, s, sdot, sddot = seg.retiming.dense()
-    _, rate, acc = path_states(seg.trajectory, seg.shape, seg.theta_final, s, sdot, sddot)
-    cols = np.arange(rate.shape[1])
-    for name, values in (("rate", np.abs(rate)), ("acceleration", np.abs(acc))):
-        j = np.argmax(values, axis=0)
-        peaks[name].append((values[j, cols], t[j] + seg.start_time))
-        bounds[name].append(values[j, cols])
+    rate, rate_t, acc, acc_t = law_peaks(seg.trajectory, seg.shape, seg.theta_final,
+                                         seg.retiming)
+    for name, value, when in (("rate", rate, rate_t), ("acceleration", acc, acc_t)):
+        peaks[name].append((value, when + seg.start_time))
+        bounds[name].append(value)
 
 
 def check_limits(segments, rate_limit, acceleration_limit,
                  samples: int = PEAK_SAMPLES) -> LimitCheck:
     """Peaks of the motion ``segments`` (:class:`planner.paths.segment.Segment`) vs. the limits.
 
-    Each segment's family is re-evaluated at ``samples`` uniform times and each joint's grid
-    maximum is refined between samples; the bounds are the segments' provable peak bounds. A
-    retimed segment (:attr:`~planner.paths.segment.Segment.retiming`) is checked on its
-    retiming's dense grid (:meth:`~planner.paths.retiming.Retiming.dense`), its bound being
-    that peak.
+    Each segment's family is re-evaluated at ``samples`` uniform times and each joint's
+    near-peak local maxima on that grid are refined between samples; the bounds are the
+    segments' provable peak bounds. A retimed segment
+    (:attr:`~planner.paths.segment.Segment.retiming`) is checked on its retiming's dense grid
+    (:func:`law_peaks`), its bound being that peak.
     """
     peaks = {"rate": [], "acceleration": []}
     bounds = {"rate": [], "acceleration": []}
@@ -275,7 +342,7 @@ def check_limits(segments, rate_limit, acceleration_limit,
         t = np.linspace(0.0, traj.duration, samples)
         _, rate, acc = traj.evaluate(x[None], t, derivatives=2, theta_final=end[None])
         for k, (name, values) in enumerate((("rate", rate[0]), ("acceleration", acc[0]))):
-            peak, when = _refined_peaks(traj, x, end, t, values, k + 1)
+            peak, when = _refined_peaks(_family_derivative(traj, x, end, k + 1), t, values)
             peaks[name].append((peak, when + seg.start_time))
         rate_b, acc_b = traj.peak_derivative_bounds(x, theta_final=end[None])
         bounds["rate"].append(rate_b[0])
