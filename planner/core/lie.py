@@ -188,3 +188,25 @@ def rotation_from_first_deg(quat_wxyz) -> tuple[np.ndarray, np.ndarray]:
     angle = 2.0 * np.arctan2(sine, np.abs(rel_w))
     scale = np.sign(rel_w + (rel_w == 0)) * angle / np.where(sine > 0, sine, 1.0)
     return np.degrees(angle), np.degrees(rel_v * scale[:, None])
+
+
+def left_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
+    """Inverse left Jacobians (..., 3, 3) of SO(3) at rotation vectors ``phi`` (..., 3).
+
+    ``log(exp(w dt) exp(phi)) = phi + J_l^-1(phi) w dt + O(dt^2)``: how the rotation vector of an
+    orientation error expressed in the fixed frame changes when the frame turns at the angular
+    velocity ``w`` (fixed frame). ``J_l^-1 = I - [phi]x / 2 + (1 / th^2 - (1 + cos th) / (2 th
+    sin th)) [phi]x^2`` with ``th = |phi|``; the coefficient tends to 1/12 as ``th -> 0``.
+    """
+    phi = np.asarray(phi, dtype=float)
+    th = np.linalg.norm(phi, axis=-1)
+    small = th < 1e-4
+    safe = np.where(small, 1.0, th)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        coef = 1.0 / safe ** 2 - (1.0 + np.cos(safe)) / (2.0 * safe * np.sin(safe))
+    coef = np.where(small, 1.0 / 12.0 + th ** 2 / 720.0, coef)
+    x, y, z = np.moveaxis(phi, -1, 0)
+    zero = np.zeros_like(x)
+    hat = np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1),
+                    np.stack([-y, x, zero], -1)], -2)
+    return np.eye(3) - 0.5 * hat + coef[..., None, None] * (hat @ hat)
