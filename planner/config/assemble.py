@@ -46,7 +46,8 @@ def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights
     ------
     TaskError
         If joint data do not fit the robot; :class:`UnreachableTargetError` if the target
-        position cannot be reached.
+        position cannot be reached (a reachable position whose orientation no IK start attains
+        is planned as closely as it goes, and flagged).
     """
     task.check_robot(robot)
     task = task.with_robot_limits(robot)  # per-joint arrays from here on
@@ -54,7 +55,8 @@ def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights
         ik, theta_final = None, task.target_joints
     else:
         ik = solve_ik(robot, task.target_position, task.base_position,
-                      task.base_quaternion_wxyz, task.joint_initial)
+                      task.base_quaternion_wxyz, task.joint_initial,
+                      target_orientation_wxyz=task.target_orientation_wxyz)
         if task.target_ik == "min_base_offset":
             ik = solve_ik_min_base_offset(robot, task, ik)
         theta_final = ik.joints
@@ -149,6 +151,7 @@ def _task_with(task: Task, changes: dict) -> Task:
         changes.setdefault("target_joints", None)
     if "target_joints" in changes:
         changes.setdefault("target_position", None)
+        changes.setdefault("target_orientation_wxyz", None)
     try:
         return dataclasses.replace(task, **changes)
     except TypeError as exc:

@@ -71,6 +71,7 @@ SCHEMA = {
         "acceleration_limit": _limit(urdf=False), "clearance": _clearance,
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
         "target_ik": _string, "reach": _string,
+        "target_orientation_wxyz": _vector(4),
     },
     "objective": {},  # one scale per registered term of F, see _objective_keys
     "trajectory": {},  # kind and the options of the registered families, see _trajectory_keys
@@ -284,6 +285,7 @@ def load_settings(config=None, robot=None, overrides: dict | None = None,
         task = values.get("task", {})
         if "target_joints" in task:
             merged["task"].pop("target_position", None)
+            merged["task"].pop("target_orientation_wxyz", None)
         if "target_position" in task:
             merged["task"].pop("target_joints", None)
         for section, entries in values.items():

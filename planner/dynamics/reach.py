@@ -22,6 +22,13 @@ plan the optimizer evaluates ends on the target in the inertial frame:
 
 The minimum-norm steps keep Theta_d near the seed, so the seed is a coordinate of the solution
 set: the optimizer searches the IK branches and the self-motion by moving ``z``.
+
+A pose target (``[task] target_orientation_wxyz``, the attitude ``R_t`` of the end-effector
+frame) adds three residuals, the orientation error ``e = log(R_f R_e(Theta) R_t^T)``
+(:func:`planner.model.kinematics.orientation_residual`), with
+``de = J_l^-1(e) (B + R_f J_w) dTheta``: the base's turn and the arm's own angular Jacobian. A
+6-DoF arm then has finitely many solutions (the seed picks the IK branch), a 7-DoF arm one
+self-motion direction. The miss is the norm of all six (metres and radians).
 """
 
 from __future__ import annotations
@@ -32,7 +39,7 @@ import numpy as np
 
 from planner.core.lie import rotation_vector
 from planner.model.ik import damped_step, fixed_base_ik, limit_step
-from planner.model.kinematics import arm_kinematics, ee_residual
+from planner.model.kinematics import arm_kinematics, orientation_jacobian, pose_residual
 from planner.model.robot import FreeFlyingRobot
 
 #: Default end-effector tolerance of the exact reach [m].
@@ -54,7 +61,8 @@ class Reach:
     rotation, position : ndarray (P, 3, 3), (P, 3)
         The base pose at t_f that the rollout with these joints gives.
     miss : ndarray (P,)
-        Distance of the end effector from the target at t_f [m], from that pose.
+        Distance of the end effector from the target at t_f [m], from that pose (with a target
+        orientation the norm of the position [m] and orientation [rad] errors together).
     rollouts : ndarray (P,)
         Rollouts used per row.
     """
@@ -73,27 +81,45 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class _Rows:
+    """End effector (and attitude) of some rows, what :func:`pose_residual` reads."""
+
+    ee: np.ndarray
+    ee_rotation: np.ndarray | None = None
+
+
 class _Iterate:
     """The quasi-Newton state of :func:`reach_target`, row by row (arrays over all P rows)."""
 
-    def __init__(self, robot, target, theta, lower, upper):
-        self.robot, self.target = robot, target
+    def __init__(self, robot, target, theta, lower, upper, target_rotation=None):
+        self.robot, self.target, self.target_rotation = robot, target, target_rotation
         self.theta, self.lower, self.upper = theta, lower, upper
         n_rows = theta.shape[0]
-        self.kin = arm_kinematics(robot, theta)
+        self.pose = target_rotation is not None
+        self.kin = arm_kinematics(robot, theta, with_orientation=self.pose)
         self.rot, self.pos = np.zeros((n_rows, 3, 3)), np.zeros((n_rows, 3))
-        self.residual, self.miss = np.zeros((n_rows, 3)), np.full(n_rows, np.inf)
+        self.residual = np.zeros((n_rows, 6 if self.pose else 3))
+        self.miss = np.full(n_rows, np.inf)
         self.rollouts = np.zeros(n_rows, dtype=int)
         self.sensitivity = None
 
     def observe(self, rows, rot, pos) -> None:
         """Record the final base poses of ``rows`` at their current joints."""
         self.rot[rows], self.pos[rows] = rot, pos
-        self.residual[rows] = ee_residual(rot, pos, self.kin.ee[rows], self.target)
+        self.residual[rows] = pose_residual(rot, pos, self._kin(rows), self.target,
+                                            self.target_rotation)
         self.miss[rows] = np.linalg.norm(self.residual[rows], axis=1)
         self.rollouts[rows] += 1
         if self.sensitivity is None:  # B0: the instantaneous reaction of eq. (2.15)
             self.sensitivity = np.einsum("pij,pjk->pik", self.rot, self.kin.base_angular)
+
+    def _kin(self, rows):
+        """The kinematics of ``rows`` (all of it when they are all rows, as before poses)."""
+        if not self.pose:
+            return _Rows(self.kin.ee[rows])
+        kin = self.kin
+        return _Rows(kin.ee[rows], kin.ee_rotation[rows])
 
     def step(self, rows, final_pose) -> None:
         """One quasi-Newton step of ``rows``: move Theta_d, roll out, update B (Broyden)."""
@@ -101,6 +127,10 @@ class _Iterate:
         lever = np.einsum("pij,pj->pi", rot, kin.ee[rows] - kin.com[rows])
         jac = (rot @ (kin.ee_jacobian[rows] - kin.com_jacobian[rows])
                - _skew(lever) @ self.sensitivity[rows])
+        if self.pose:  # the attitude rows: the base's turn B and the arm's own R_f J_w
+            angular = self.sensitivity[rows] + rot @ kin.ee_angular_jacobian[rows]
+            jac = np.concatenate([jac, orientation_jacobian(self.residual[rows, 3:], angular)],
+                                 axis=1)
         step = limit_step(damped_step(jac, self.residual[rows], 1e-9))
         new_theta = np.clip(self.theta[rows] + step, self.lower, self.upper)
         step = new_theta - self.theta[rows]
@@ -112,8 +142,10 @@ class _Iterate:
         self.sensitivity[rows] += (((turned - predicted) / norm2[:, None])[:, :, None]
                                    * step[:, None, :])
         self.theta[rows] = new_theta
-        new_kin = arm_kinematics(self.robot, new_theta, with_base=False)
-        for name in ("ee", "com", "ee_jacobian", "com_jacobian"):
+        new_kin = arm_kinematics(self.robot, new_theta, with_base=False,
+                                 with_orientation=self.pose)
+        names = ("ee", "com", "ee_jacobian", "com_jacobian")
+        for name in names + (("ee_rotation", "ee_angular_jacobian") if self.pose else ()):
             getattr(kin, name)[rows] = getattr(new_kin, name)
         self.observe(rows, new_rot, new_pos)
 
@@ -131,7 +163,8 @@ class _Iterate:
 
 def reach_target(robot: FreeFlyingRobot, final_pose, target, seeds, lower, upper,
                  initial_pose, tol: float = REACH_TOLERANCE,
-                 max_rollouts: int = MAX_ROLLOUTS, coarse_pose=None) -> Reach:
+                 max_rollouts: int = MAX_ROLLOUTS, coarse_pose=None,
+                 target_rotation=None, branches=None) -> Reach:
     """Theta_d near each seed such that the plan ends with the end effector on ``target``.
 
     Parameters
@@ -155,13 +188,31 @@ def reach_target(robot: FreeFlyingRobot, final_pose, target, seeds, lower, upper
     coarse_pose : callable, optional
         A cheaper ``final_pose`` (a coarser rollout): the iteration first converges on it to
         :data:`COARSE_TOLERANCE`, learning B, then finishes on ``final_pose``.
+    target_rotation : ndarray (3, 3), optional
+        The end-effector frame's target attitude in the inertial frame: a pose target (six
+        residuals; ``tol`` then bounds the norm of the position [m] and orientation [rad]
+        errors together).
+    branches : ndarray (k, n), optional
+        Known solutions with the base at ``initial_pose`` (a pose's IK branches,
+        :func:`planner.model.ik.ik_branches`): a seed whose kinematic IK does not converge
+        starts from the branch nearest it instead, so that every seed leads to a branch.
     """
     target = np.asarray(target, dtype=float)
-    theta = fixed_base_ik(robot, target, *initial_pose, seeds, lower, upper)
-    state = _Iterate(robot, target, theta, lower, upper)
+    theta = fixed_base_ik(robot, target, *initial_pose, seeds, lower, upper,
+                          target_rotation=target_rotation)
+    if branches is not None and len(branches):
+        kin = arm_kinematics(robot, theta, with_base=False, with_com=False,
+                             with_orientation=target_rotation is not None)
+        failed = np.flatnonzero(np.linalg.norm(pose_residual(
+            *initial_pose, kin, target, target_rotation), axis=1) >= 1e-6)
+        if failed.size:
+            distance = np.linalg.norm(theta[failed, None] - branches[None], axis=2)
+            theta[failed] = branches[np.argmin(distance, axis=1)]
+    state = _Iterate(robot, target, theta, lower, upper, target_rotation)
     rows = np.arange(theta.shape[0])
     # A seed whose kinematic IK fails is a point of no branch: one rollout, for its F.
-    fixed = np.linalg.norm(ee_residual(*initial_pose, state.kin.ee, target), axis=1)
+    fixed = np.linalg.norm(pose_residual(*initial_pose, state.kin, target, target_rotation),
+                           axis=1)
     good = rows[fixed < 1e-6]
     if coarse_pose is not None and good.size:
         state.observe(good, *coarse_pose(good, theta[good]))
@@ -174,7 +225,8 @@ def reach_target(robot: FreeFlyingRobot, final_pose, target, seeds, lower, upper
 
 
 def settle_reach(robot: FreeFlyingRobot, final_pose, target, theta, lower, upper,
-                 tol: float = REACH_TOLERANCE, max_rollouts: int = MAX_ROLLOUTS) -> Reach:
+                 tol: float = REACH_TOLERANCE, max_rollouts: int = MAX_ROLLOUTS,
+                 target_rotation=None) -> Reach:
     """The quasi-Newton iteration of :func:`reach_target` from given Theta_d, no kinematic start.
 
     For joint angles already near the target (a few mm or less), e.g. the optimum of the refine
@@ -183,7 +235,8 @@ def settle_reach(robot: FreeFlyingRobot, final_pose, target, theta, lower, upper
     :func:`reach_target`, with ``theta`` (P, n) [rad] in place of the seeds.
     """
     theta = np.clip(np.atleast_2d(np.asarray(theta, dtype=float)), lower, upper)
-    state = _Iterate(robot, np.asarray(target, dtype=float), theta.copy(), lower, upper)
+    state = _Iterate(robot, np.asarray(target, dtype=float), theta.copy(), lower, upper,
+                     target_rotation)
     rows = np.arange(theta.shape[0])
     state.observe(rows, *final_pose(rows, state.theta))
     state.run(rows, final_pose, tol, max_rollouts - 1)

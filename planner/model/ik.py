@@ -182,22 +182,23 @@ def ik_branches(robot: FreeFlyingRobot, target_position, target_orientation_wxyz
 
 def distinct_branches(robot: FreeFlyingRobot, solutions, distinct: float = 1e-3) -> np.ndarray:
     """The first of each group of ``solutions`` (k, n) that are one IK branch (see ik_branches)."""
-    chain = robot_chain(robot)
-    revolute = np.ones(robot.n_joints, bool)
-    if chain is not None:
-        revolute[chain.q_index[2:]] = chain.prismatic[2:] == 0
     found = []
     for row in np.atleast_2d(solutions):
-        if all(np.max(np.abs(branch_difference(row - other, revolute))) > distinct
-               for other in found):
+        if not any(same_branch(robot, row, other, distinct) for other in found):
             found.append(row)
     return np.array(found).reshape(len(found), robot.n_joints)
 
 
-def branch_difference(delta, revolute) -> np.ndarray:
-    """Joint differences with each revolute joint's wrapped into [-pi, pi) [rad]."""
-    delta = np.asarray(delta, dtype=float)
-    return np.where(revolute, (delta + np.pi) % (2.0 * np.pi) - np.pi, delta)
+def same_branch(robot: FreeFlyingRobot, a, b, distinct: float = 1e-3) -> bool:
+    """Whether joint solutions ``a`` and ``b`` (n,) differ by at most ``distinct`` [rad] in every
+    joint, a revolute joint's angle taken modulo 2 pi: one IK branch."""
+    chain = robot_chain(robot)
+    revolute = np.ones(robot.n_joints, bool)
+    if chain is not None:
+        revolute[chain.q_index[2:]] = chain.prismatic[2:] == 0
+    delta = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    wrapped = np.where(revolute, (delta + np.pi) % (2.0 * np.pi) - np.pi, delta)
+    return bool(np.max(np.abs(wrapped)) <= distinct)
 
 
 def inner_limits(robot: FreeFlyingRobot) -> tuple:

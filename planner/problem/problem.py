@@ -21,8 +21,8 @@ from planner.core.errors import TaskError
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from planner.dynamics.reach import REACH_TOLERANCE, Reach, reach_target
 from planner.dynamics.rollout import Discretization, rollout
-from planner.model.ik import IKSolution
-from planner.model.kinematics import arm_kinematics, ee_residual
+from planner.model.ik import IKSolution, ik_branches
+from planner.model.kinematics import arm_kinematics, ee_residual, pose_residual
 from planner.model.robot import FreeFlyingRobot
 from planner.paths.family import TrajectoryFamily
 from planner.problem.limits import bound_excess
@@ -245,7 +245,8 @@ class PlanningProblem:
             self.task.target_position, x[:, self.shape_dimension:], lower, upper,
             (self._initial_rotation, self.task.base_position), tol=self.reach_tolerance,
             coarse_pose=None if coarse is None else
-            (lambda rows, theta: self.final_pose(shape[rows], theta, coarse)))
+            (lambda rows, theta: self.final_pose(shape[rows], theta, coarse)),
+            target_rotation=self.target_rotation, branches=self.pose_branches)
 
     @property
     def coarse_discretization(self) -> Discretization | None:
@@ -282,13 +283,14 @@ class PlanningProblem:
         """For rows ``y = [shape, Theta_d]`` (P, m + n): ``[F without reach, ee - target]``.
 
         The array-only function of the refine stage (:mod:`planner.solve.refine`): F less its reach
-        term (column 0) and the end-effector residual at t_f [m] (columns 1-3), from each
+        term (column 0) and the end-effector residual at t_f [m] (columns 1-3; with a target
+        orientation also its error [rad], columns 4-6: :meth:`ee_residual`), from each
         path's own rollout; rows are independent, so a worker pool can split them.
         """
         y = np.atleast_2d(np.asarray(y, dtype=float))
         m = self.shape_dimension
         ev = self.evaluate_path(y[:, :m], y[:, m:])
-        out = np.empty((y.shape[0], 4))
+        out = np.empty((y.shape[0], 7 if self.target_rotation is not None else 4))
         out[:, 0] = ev.fitness - ev.terms["reach"] / self.weights["reach"]
         out[:, 1:] = self.ee_residual(ev.base_rotation, ev.base_position, y[:, m:])
         return out
@@ -300,9 +302,44 @@ class PlanningProblem:
     def ee_residual(self, rotation, position, theta) -> np.ndarray:
         """``p + R f(theta) - target`` (P, 3) [m] for final base poses (P, 3, 3), (P, 3).
 
-        :func:`planner.model.kinematics.ee_residual` at the task's target position.
+        :func:`planner.model.kinematics.ee_residual` at the task's target position; with a
+        target orientation (P, 6), the orientation error [rad] after it
+        (:func:`planner.model.kinematics.pose_residual`).
         """
-        return ee_residual(rotation, position, self.ee_in_base(theta), self.task.target_position)
+        if self.target_rotation is None:
+            return ee_residual(rotation, position, self.ee_in_base(theta),
+                               self.task.target_position)
+        kin = arm_kinematics(self.robot, theta, with_base=False, with_com=False,
+                             with_orientation=True)
+        return pose_residual(rotation, position, kin, self.task.target_position,
+                             self.target_rotation)
+
+    @functools.cached_property
+    def pose_branches(self) -> np.ndarray | None:
+        """A pose target's IK branches with the base at its initial pose (k, n), or None.
+
+        :func:`planner.model.ik.ik_branches`: for a 6-DoF arm every branch (finitely many), for
+        a redundant arm points of its self-motion manifolds. The exact reach starts a seed whose
+        kinematic IK fails from the branch nearest it (:func:`planner.dynamics.reach.
+        reach_target`), so the search's seeds of Theta_d cover every branch.
+        """
+        if self.target_rotation is None or not self.exact_reach:
+            return None
+        task = self.task
+        branches = ik_branches(self.robot, task.target_position, task.target_orientation_wxyz,
+                               task.base_position, task.base_quaternion_wxyz)
+        branches.flags.writeable = False
+        return branches
+
+    @functools.cached_property
+    def target_rotation(self) -> np.ndarray | None:
+        """The end-effector frame's target attitude (3, 3), or None: a position target."""
+        quat = self.task.target_orientation_wxyz
+        if quat is None:
+            return None
+        rot = quaternion_wxyz_to_rotation(quat)
+        rot.flags.writeable = False
+        return rot
 
     def _score(self, shape: np.ndarray, plans: Reach) -> Evaluation:
         with np.errstate(all="ignore"):
@@ -344,6 +381,7 @@ class PlanningProblem:
         # one clearance model for both (building one loads the meshes)
         ranking.__dict__["clearance_term"] = self.clearance_term
         ranking.__dict__["clearance_thresholds"] = self.clearance_thresholds
+        ranking.__dict__["pose_branches"] = self.pose_branches
         return ranking
 
     def objective(self, x) -> np.ndarray:

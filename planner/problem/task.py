@@ -119,6 +119,12 @@ class Task:
         ``"exact"`` (default) or ``"paper"``: see :data:`REACH_MODES`.
     clearance : float
         Distance every checked pair of bodies should keep [m] (:mod:`planner.collision.geometry`).
+    target_orientation_wxyz : ndarray (4,) or None
+        Desired attitude of the end-effector frame (``[robot] ee_frame``) in the inertial frame,
+        unit quaternion, scalar first (stored normalized), beside ``target_position``: a pose
+        target. Exact reach then holds for the pose (position and orientation); ``reach =
+        "paper"`` and ``target_ik = "min_base_offset"`` are refused with it (their IK and
+        correction are the position's). None: the position alone.
     """
 
     base_position: np.ndarray
@@ -134,6 +140,7 @@ class Task:
     target_ik: str = "nearest"
     reach: str = "exact"
     clearance: float = DEFAULT_CLEARANCE
+    target_orientation_wxyz: np.ndarray | None = None
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -174,9 +181,28 @@ class Task:
                             f"{self.target_ik!r}")
         if self.reach not in REACH_MODES:
             raise TaskError(f"reach must be one of {', '.join(REACH_MODES)}, got {self.reach!r}")
+        if self.target_orientation_wxyz is not None:
+            self._check_orientation(set_)
         if self.target_joints is not None and self.target_ik != "nearest":
             raise TaskError(f"target_ik = '{self.target_ik}' chooses theta_d for a "
                             "target_position; with target_joints theta_d is given")
+
+    def _check_orientation(self, set_) -> None:
+        """Check and normalize ``target_orientation_wxyz`` and what it may go with."""
+        quat = _unit_quaternion("target_orientation_wxyz", self.target_orientation_wxyz)
+        quat = np.array(quat / np.linalg.norm(quat))
+        quat.flags.writeable = False
+        set_("target_orientation_wxyz", quat)
+        if self.target_position is None:
+            raise TaskError("target_orientation_wxyz is the attitude of the end effector at "
+                            "target_position: give a target_position with it (not "
+                            "target_joints)")
+        if self.reach == "paper":
+            raise TaskError("reach = 'paper' corrects the end-effector position only (eqs. "
+                            "(6.8)-(6.9)); a target_orientation_wxyz needs reach = 'exact'")
+        if self.target_ik != "nearest":
+            raise TaskError(f"target_ik = '{self.target_ik}' chooses theta_d for a "
+                            "target_position alone; with target_orientation_wxyz use 'nearest'")
 
     def joint_limits(self, robot: FreeFlyingRobot):
         """The rate and acceleration limits of each joint.

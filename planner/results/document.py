@@ -15,7 +15,13 @@ from planner.core.ranges import resolution_warning
 from planner.core.version import package_version
 from planner.model.momentum import base_offset
 from planner.problem.objective import TERMS
-from planner.results.outcome import REACHED_TOLERANCE, TRAJECTORY_INTERVALS, Outcome, finish
+from planner.results.outcome import (
+    REACHED_ORIENTATION_TOLERANCE,
+    REACHED_TOLERANCE,
+    TRAJECTORY_INTERVALS,
+    Outcome,
+    finish,
+)
 from planner.results.schema import SCHEMA_VERSION, ordered
 from planner.solve.mintime import minimum_duration
 from planner.solve.plan import Plan
@@ -72,9 +78,15 @@ def plan_warnings(plan: Plan, outcome: Outcome | None = None) -> list:
     """
     out, problem = finish(plan) if outcome is None else outcome, plan.problem
     warnings = []
-    if not out.reached:
+    if not out.reached and out.ee_orientation_error is None:
         warnings.append(f"the end effector ends {out.ee_miss * 1e3:.3g} mm from the target "
                         f"(more than {REACHED_TOLERANCE * 1e3:g} mm): not reached")
+    elif not out.reached:
+        warnings.append(
+            f"the end effector ends {out.ee_miss * 1e3:.3g} mm and "
+            f"{out.ee_orientation_error_deg:.3g} deg from the target pose (more than "
+            f"{REACHED_TOLERANCE * 1e3:g} mm or {np.degrees(REACHED_ORIENTATION_TOLERANCE):.3g}"
+            " deg): not reached")
     if out.collision_free is False:
         c = out.collision
         warnings.append(f"the plan collides: {c.pair[0]} and {c.pair[1]} are "
@@ -100,7 +112,7 @@ def plan_warnings(plan: Plan, outcome: Outcome | None = None) -> list:
     return warnings
 
 
-def _executed(out, ee_end) -> dict:
+def _executed(out, ee_end, problem_orientation=None) -> dict:
     """The executed motion: the end effector against the target, the collision check, segments."""
     return {
         "ee_target": _list(out.target),
@@ -110,6 +122,10 @@ def _executed(out, ee_end) -> dict:
         else _list(ee_end),
         "ee_error": _list(ee_end - out.target),
         "ee_miss": out.ee_miss,
+        "ee_target_orientation_wxyz": None if out.ee_orientation_error is None
+        else _list(problem_orientation),
+        "ee_orientation_error_deg": out.ee_orientation_error_deg,
+        "ik_branches": out.ik_branches,
         "correction": out.correction,
         "collision": None if out.collision is None else out.collision.as_dict(),
         "collision_free": out.collision_free,
@@ -213,7 +229,7 @@ def result_document(plan: Plan, outcome: Outcome | None = None, *, workers: int 
                     "order": problem.discretization.order,
                     "nodes": problem.discretization.nodes},
     }
-    doc.update(_executed(out, ee_end))
+    doc.update(_executed(out, ee_end, task.target_orientation_wxyz))
     doc.update(_search(plan))
     if workers is not None:
         doc["workers"] = workers

@@ -19,6 +19,7 @@ import pinocchio as pin
 from planner.core.errors import TaskError, UnreachableTargetError
 from planner.core.lie import rotation_to_quaternion_wxyz
 from planner.dynamics.rollout import Discretization, rollout
+from planner.model.ik import ik_branches, same_branch
 from planner.paths.segment import CORRECTION, PLAN, Segment
 from planner.problem.limits import check_limits
 from planner.problem.objective import attitude_degrees, combine, quaternion_error
@@ -29,6 +30,9 @@ from planner.solve.mintime import time_optimal
 TRAJECTORY_INTERVALS = 200
 #: A plan whose end effector ends farther than this from the target has not reached it [m].
 REACHED_TOLERANCE = 1e-6
+#: A plan whose end-effector frame ends turned farther than this from a target orientation
+#: has not reached it [rad].
+REACHED_ORIENTATION_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,6 +68,11 @@ class Outcome:
     limits : LimitCheck or None
         The peak joint rates and accelerations over every segment, checked densely and
         bounded provably (:func:`planner.problem.limits.check_limits`).
+    ee_orientation_error : float or None
+        With a target orientation, the angle between the end-effector frame at the end and the
+        target frame [rad] (Pinocchio, from the sampled final base pose and joints); else None.
+    ik_branches : dict or None
+        With a target orientation, the pose's IK branches (:func:`ik_branch_record`).
     """
 
     segments: tuple
@@ -79,6 +88,8 @@ class Outcome:
     correction: dict | None
     collision: object = None
     limits: object = None
+    ee_orientation_error: float | None = None
+    ik_branches: dict | None = None
 
     @property
     def collision_free(self) -> bool | None:
@@ -87,8 +98,19 @@ class Outcome:
 
     @property
     def reached(self) -> bool:
-        """Whether the end effector ends within :data:`REACHED_TOLERANCE` of the target."""
-        return bool(self.ee_miss <= REACHED_TOLERANCE)
+        """Whether the end effector ends within :data:`REACHED_TOLERANCE` of the target.
+
+        With a target orientation also within :data:`REACHED_ORIENTATION_TOLERANCE` of it.
+        """
+        turned = self.ee_orientation_error
+        return bool(self.ee_miss <= REACHED_TOLERANCE
+                    and (turned is None or turned <= REACHED_ORIENTATION_TOLERANCE))
+
+    @property
+    def ee_orientation_error_deg(self) -> float | None:
+        """:attr:`ee_orientation_error` in degrees (None without a target orientation)."""
+        turned = self.ee_orientation_error
+        return None if turned is None else float(np.degrees(turned))
 
     @property
     def attitude_deg(self) -> float:
@@ -198,6 +220,49 @@ def _first_motion(problem, ev, target) -> dict:
             "ee_final": ee.tolist(), "ee_miss": float(np.linalg.norm(ee - target))}
 
 
+def orientation_error(problem, samples) -> float | None:
+    """The end-effector frame's angle from the target orientation at the end [rad], or None.
+
+    Pinocchio's frame placement at the sampled final base pose and joints (the motion's own),
+    the angle of ``R_e R_t^T`` (``pin.log3``): independent of the planner's kinematics.
+    """
+    if problem.target_rotation is None:
+        return None
+    robot = problem.robot
+    data = robot.model.createData()
+    q = robot.configuration(samples["base_position"][-1], samples["base_quaternion_wxyz"][-1],
+                            samples["joints"][-1])
+    pin.framesForwardKinematics(robot.model, data, q)
+    turn = data.oMf[robot.ee_frame_id].rotation @ np.asarray(problem.target_rotation).T
+    return float(np.linalg.norm(pin.log3(turn)))
+
+
+def ik_branch_record(problem, base_final: dict, theta_d) -> dict | None:
+    """The IK branches of a pose target: how many, and which one the plan ends on.
+
+    ``initial_base``: branches with the base at its initial pose (those the search's seeds of
+    Theta_d lead to, :attr:`PlanningProblem.pose_branches`); ``final_base``: those with the base
+    where the plan leaves it (:func:`planner.model.ik.ik_branches`), ``kept`` the index among
+    them of the plan's Theta_d (None if it is none of them). The counts are None for a
+    redundant arm (``redundancy`` = n - 6 > 0: self-motion manifolds, not points). None
+    without a target orientation.
+    """
+    if problem.target_rotation is None:
+        return None
+    robot, task = problem.robot, problem.task
+    redundancy = robot.n_joints - 6
+    record = {"initial_base": None, "final_base": None, "kept": None, "redundancy": redundancy}
+    if redundancy != 0:
+        return record
+    found = ik_branches(robot, task.target_position, task.target_orientation_wxyz,
+                        base_final["position"], base_final["quaternion_wxyz"])
+    kept = next((i for i, b in enumerate(found) if same_branch(robot, theta_d, b)), None)
+    branches = problem.pose_branches
+    record.update({"initial_base": None if branches is None else int(len(branches)),
+                   "final_base": int(len(found)), "kept": kept})
+    return record
+
+
 def check_collisions(problem, segments):
     """The closest approach over all segments (exact check, dense grid), or None."""
     term = problem.clearance_term
@@ -250,7 +315,10 @@ def finish(plan) -> Outcome:
                                "quaternion_wxyz": np.asarray(quat_f).tolist()},
                    target=target, ee_miss=miss, first_motion=_first_motion(problem, ev, target),
                    correction=correction, collision=check_collisions(problem, segments),
-                   limits=limits)
+                   limits=limits, ee_orientation_error=orientation_error(problem, samples),
+                   ik_branches=ik_branch_record(problem, {"position": pos_f,
+                                                          "quaternion_wxyz": quat_f},
+                                                theta_d=segments[0].theta_final))
 
 
 __all__ = ["Outcome", "Segment", "finish", "plan_segments", "sample_segments"]

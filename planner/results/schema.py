@@ -15,7 +15,7 @@ from __future__ import annotations
 #: written before the field existed have none; read them as ``"1.0"`` without these two fields.
 #: tests/test_result_schema.py pins the fields of each version: adding one fails it until this
 #: grows.
-SCHEMA_VERSION = "1.2"
+SCHEMA_VERSION = "1.3"
 
 #: Every top-level field of result.json, grouped as docs/results.md lists them.
 RESULT_FIELDS = (
@@ -40,7 +40,7 @@ RESULT_FIELDS = (
     "history", "swarm_names", "polish", "refine", "interrupted",
     # the end effector
     "ee_target", "ee_final", "ee_final_error", "ee_corrected", "ee_error", "ee_miss",
-    "correction",
+    "ee_target_orientation_wxyz", "ee_orientation_error_deg", "ik_branches", "correction",
     # the motion
     "segments", "warnings", "config_files", "trajectory",
 )

@@ -15,6 +15,12 @@ def term_line(doc: dict) -> str:
     return f"F = {doc['fitness']:.4f} = " + " + ".join(shares)
 
 
+def _turned(doc: dict) -> str:
+    """`` and x deg`` of a pose target's orientation error (empty without one)."""
+    turned = doc.get("ee_orientation_error_deg")
+    return "" if turned is None else f" and {turned:.3g} deg"
+
+
 def summary(doc: dict) -> str:
     """The summary lines of a result document."""
     t, peak, err = doc["terms"], doc["base_peak"], doc["base_error"]
@@ -31,7 +37,7 @@ def summary(doc: dict) -> str:
         f"(peak {peak['attitude_deg']:.3f} deg at t = {peak['attitude_t']:.2f} s)",
         f"base position error {np.linalg.norm(err['position']) * 1e3:.3f} mm at the end "
         f"(peak {peak['position'] * 1e3:.2f} mm at t = {peak['position_t']:.2f} s)",
-        f"end effector {miss_mm:.3g} mm from the target at the end: "
+        f"end effector {miss_mm:.3g} mm{_turned(doc)} from the target at the end: "
         f"{'reached' if doc['reached'] else 'NOT reached'} ({reach})",
     ]
     if doc.get("collision"):

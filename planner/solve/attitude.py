@@ -7,7 +7,7 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
 
 1. minimize ``||dq(y)||^2`` (dq the vector part of the error quaternion of eq. (3.15), so
    ``||dq|| = sin(phi / 2)`` for a final attitude change phi) subject to the end effector on
-   the target (3 equalities: exact reach), ``|theta_dot|, |theta_ddot| <= limits`` (per joint,
+   the target (3 equalities: exact reach; 6 with a target orientation), ``|theta_dot|, |theta_ddot| <= limits`` (per joint,
    the family's provable peak bound kept a relative
    :data:`~planner.problem.limits.SLSQP_LIMIT_MARGIN` inside, as in the refine), every
    checked pair of bodies at least its clearance threshold apart at each time of the
@@ -102,7 +102,11 @@ def _path_constraints(problem, start=None):
 
 
 def _rollout_function(problem):
-    """``(P, D) -> (P, 7)``: [F less attitude and reach, dq (3), ee - target (3)] of rows y."""
+    """``(P, D) -> (P, 7 or 10)``: [F less attitude and reach, dq (3), ee residual] of rows y.
+
+    The end-effector residual is ``problem.ee_residual``: the position's (3) [m], then with a
+    target orientation its error (3) [rad].
+    """
     m, w = problem.shape_dimension, problem.weights
 
     def f(rows):

@@ -4,7 +4,8 @@ The swarm searches the decision vector ``(b, z)``, whose seed ``z`` the reach it
 a Theta_d on the target (:mod:`planner.dynamics.reach`). Near an optimum it is cheaper and sharper
 to drop the inner iteration and let a constrained local solver move the path shape ``b`` and
 Theta_d together: minimize F(b, Theta_d) subject to ``ee(b, Theta_d) = target`` (three equality
-constraints; the end effector is measured from the base pose the rollout gives), inside the search
+constraints, six with a target orientation; the end effector is measured from the base pose the
+rollout gives), inside the search
 box and the joint limits. scipy's SLSQP does it with gradients by batched forward differences
 (:mod:`planner.core.numdiff`: one rollout batch of D rows beside the point per Jacobian of F and of
 the constraint).
@@ -178,5 +179,6 @@ def _settled(problem, y, lower, upper):
     with np.errstate(all="ignore"):
         reach = settle_reach(problem.robot, lambda rows, theta: problem.final_pose(
                                  shape[None], theta), problem.task.target_position,
-                             y[None, m:], lower, upper, tol=problem.reach_tolerance)
+                             y[None, m:], lower, upper, tol=problem.reach_tolerance,
+                             target_rotation=problem.target_rotation)
     return shape, reach.joints[0].copy(), int(reach.rollouts[0])
