@@ -190,8 +190,11 @@ def distinct_branches(robot: FreeFlyingRobot, solutions, distinct: float = 1e-3)
 
 
 def same_branch(robot: FreeFlyingRobot, a, b, distinct: float = 1e-3) -> bool:
-    """Whether joint solutions ``a`` and ``b`` (n,) differ by at most ``distinct`` [rad] in every
-    joint, a revolute joint's angle taken modulo 2 pi: one IK branch."""
+    """Whether joint solutions ``a`` and ``b`` (n,) are one IK branch.
+
+    They are when no joint differs by more than ``distinct`` [rad], a revolute joint's angle
+    taken modulo 2 pi.
+    """
     chain = robot_chain(robot)
     revolute = np.ones(robot.n_joints, bool)
     if chain is not None:
