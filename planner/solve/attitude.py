@@ -8,7 +8,8 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
 1. minimize ``||dq(y)||^2`` (dq the vector part of the error quaternion of eq. (3.15), so
    ``||dq|| = sin(phi / 2)`` for a final attitude change phi) subject to the end effector on
    the target (3 equalities: exact reach; 6 with a target orientation),
-   ``|theta_dot|, |theta_ddot| <= limits`` (per joint, the family's provable peak bound kept a relative
+   ``|theta_dot|, |theta_ddot| <= limits`` (per joint, the family's provable peak bound kept
+   a relative
    :data:`~planner.problem.limits.SLSQP_LIMIT_MARGIN` inside, as in the refine), every
    checked pair of bodies at least its clearance threshold apart at each time of the
    clearance term's grid refined :data:`CLEARANCE_REFINEMENT` times (proxy distances; a pair
