@@ -238,10 +238,10 @@ def test_bad_quaternion_exit_2(tmp_path, capfd, value, words):
 
 # -- whole plans ---------------------------------------------------------------------------------
 
-def _plan(tmp_path, config: Path, *args) -> tuple:
+def _plan(tmp_path, config: Path, generations: int = 2) -> tuple:
     out = tmp_path / "out"
     code = main(["--config", str(config), "--out", str(out), "--quiet", "--workers", "1",
-                 "--generations", "2", *args])
+                 "--generations", str(generations)])
     return code, json.loads((out / "result.json").read_text())
 
 
@@ -287,7 +287,7 @@ def test_pose_with_bspline_and_attitude_stage(tmp_path, capfd):
     text = config.read_text().replace("[objective]\n", "[objective]\nattitude_tolerance_deg = "
                                       "0.001\n", 1)
     config.write_text(text)
-    code, doc = _plan(tmp_path, config, "--generations", "1")
+    code, doc = _plan(tmp_path, config, generations=1)
     assert code == 0, capfd.readouterr().err
     assert doc["trajectory_family"]["kind"] == "bspline"
     assert doc["base_error"]["attitude_deg"] <= 0.001
