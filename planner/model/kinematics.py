@@ -94,8 +94,9 @@ def ee_orientation(robot: FreeFlyingRobot, theta) -> tuple:
     Base at the identity pose: ``R_e = R_j R_frame`` for the frame's parent joint j, and the
     angular Jacobian's column of a revolute joint that carries the end effector is its world
     axis (zero for a prismatic joint): Pinocchio's ``LOCAL_WORLD_ALIGNED`` angular rows. The
-    joint placements come from the compiled chain (:func:`~planner.model.kinematics_kernel.
-    joint_placements`), Pinocchio for a model the chain does not cover.
+    joint placements come from the compiled chain
+    (:func:`planner.model.kinematics_kernel.joint_placements`), Pinocchio for a model the chain
+    does not cover.
     """
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
     chain = robot_chain(robot)
