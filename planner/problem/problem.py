@@ -320,8 +320,9 @@ class PlanningProblem:
 
         :func:`planner.model.ik.ik_branches`: for a 6-DoF arm every branch (finitely many), for
         a redundant arm points of its self-motion manifolds. The exact reach starts a seed whose
-        kinematic IK fails from the branch nearest it (:func:`planner.dynamics.reach.
-        reach_target`), so the search's seeds of Theta_d cover every branch.
+        kinematic IK fails from the branch nearest it
+        (:func:`planner.dynamics.reach.reach_target`), so the search's seeds of Theta_d cover
+        every branch.
         """
         if self.target_rotation is None or not self.exact_reach:
             return None
