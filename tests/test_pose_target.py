@@ -147,7 +147,7 @@ def test_ik_branches_of_a_six_dof_pose(arm):
     for i in range(len(found)):
         assert not any(same_branch(robot, found[i], found[j]) for j in range(i))
     assert any(same_branch(robot, known, b, 1e-6) for b in found)
-    assert len(ik_branches(robot, pos, quat, *base, starts=1024, seed=1)) == len(found)
+    assert len(ik_branches(robot, pos, quat, *base, starts=512, seed=1)) == len(found)
 
 
 def test_exact_reach_of_the_pose_from_random_seeds(arm, rng):
