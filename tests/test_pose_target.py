@@ -309,3 +309,19 @@ def test_unreachable_pose_is_flagged(tmp_path, capfd):
     dp, dr = _saved_errors(robot_from_settings(load_settings()), doc)
     assert max(dp, dr) > 1e-6
     assert doc["ee_orientation_error_deg"] == pytest.approx(np.degrees(dr), abs=1e-9)
+
+
+def test_config_layers_and_keyword_changes(tmp_path):
+    """The key reads from a config; a later layer's target_joints drops it (and the position);
+    a changed target_position keeps it (the pose moves), target_joints drops it."""
+    config = tmp_path / "pose.toml"
+    config.write_text("[task]\ntarget_orientation_wxyz = [0.0, 1.0, 0.0, 0.0]\n")
+    settings = load_settings(config)
+    np.testing.assert_array_equal(settings.task.target_orientation_wxyz, [0, 1, 0, 0])
+    joints = load_settings(config, overrides={"task": {"target_joints": [0.1] * 6}})
+    assert joints.task.target_orientation_wxyz is None and joints.task.target_position is None
+    robot = robot_from_settings(settings)
+    moved = run_from_settings(settings, robot, target_position=[0.69, 1.14, 0.17])[0]
+    np.testing.assert_array_equal(moved.task.target_orientation_wxyz, [0, 1, 0, 0])
+    given = run_from_settings(settings, robot, target_joints=[0.1] * 6)[0]
+    assert given.task.target_orientation_wxyz is None and given.target_rotation is None

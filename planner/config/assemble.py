@@ -143,15 +143,20 @@ def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = No
 
 
 def _task_with(task: Task, changes: dict) -> Task:
-    """``task`` with some ``[task]`` keys replaced; a target replaces the other kind of target."""
+    """``task`` with some ``[task]`` keys replaced; a target replaces the other kind of target.
+
+    A new ``target_position`` keeps a configured ``target_orientation_wxyz`` (the pose moves);
+    ``target_joints`` drops it.
+    """
     if not changes:
         return task
     changes = dict(changes)
+    if changes.get("target_joints") is not None:  # a joint target: no pose
+        changes.setdefault("target_orientation_wxyz", None)
     if "target_position" in changes:
         changes.setdefault("target_joints", None)
     if "target_joints" in changes:
         changes.setdefault("target_position", None)
-        changes.setdefault("target_orientation_wxyz", None)
     try:
         return dataclasses.replace(task, **changes)
     except TypeError as exc:
