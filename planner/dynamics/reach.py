@@ -114,12 +114,10 @@ class _Iterate:
         if self.sensitivity is None:  # B0: the instantaneous reaction of eq. (2.15)
             self.sensitivity = np.einsum("pij,pjk->pik", self.rot, self.kin.base_angular)
 
-    def _kin(self, rows):
-        """The kinematics of ``rows`` (all of it when they are all rows, as before poses)."""
-        if not self.pose:
-            return _Rows(self.kin.ee[rows])
+    def _kin(self, rows) -> _Rows:
+        """The end effector (and its attitude, for a pose) of ``rows``."""
         kin = self.kin
-        return _Rows(kin.ee[rows], kin.ee_rotation[rows])
+        return _Rows(kin.ee[rows], kin.ee_rotation[rows] if self.pose else None)
 
     def step(self, rows, final_pose) -> None:
         """One quasi-Newton step of ``rows``: move Theta_d, roll out, update B (Broyden)."""
@@ -206,7 +204,8 @@ def reach_target(robot: FreeFlyingRobot, final_pose, target, seeds, lower, upper
         failed = np.flatnonzero(np.linalg.norm(pose_residual(
             *initial_pose, kin, target, target_rotation), axis=1) >= 1e-6)
         if failed.size:
-            distance = np.linalg.norm(theta[failed, None] - branches[None], axis=2)
+            start = np.clip(np.atleast_2d(np.asarray(seeds, dtype=float)), lower, upper)
+            distance = np.linalg.norm(start[failed, None] - branches[None], axis=2)
             theta[failed] = branches[np.argmin(distance, axis=1)]
     state = _Iterate(robot, target, theta, lower, upper, target_rotation)
     rows = np.arange(theta.shape[0])
