@@ -53,7 +53,8 @@ def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights
     ------
     TaskError
         If joint data do not fit the robot; :class:`UnreachableTargetError` if the target
-        position cannot be reached.
+        position cannot be reached (a reachable position whose orientation no IK start attains
+        is planned as closely as it goes, and flagged).
     """
     task.check_robot(robot)
     task = task.with_robot_limits(robot)  # per-joint arrays from here on
@@ -65,7 +66,8 @@ def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights
         rot, pos = drift_final_pose(robot, task) if task.moving else (None, task.base_position)
         ik = solve_ik(robot, task.target_position, pos,
                       task.base_quaternion_wxyz if rot is None
-                      else rotation_to_quaternion_wxyz(rot), task.joint_initial)
+                      else rotation_to_quaternion_wxyz(rot), task.joint_initial,
+                      target_orientation_wxyz=task.target_orientation_wxyz)
         if task.target_ik == "min_base_offset":
             ik = solve_ik_min_base_offset(robot, task, ik)
         theta_final = ik.joints
@@ -153,10 +155,16 @@ def problem_from_settings(settings: Settings, robot: FreeFlyingRobot | None = No
 
 
 def _task_with(task: Task, changes: dict) -> Task:
-    """``task`` with some ``[task]`` keys replaced; a target replaces the other kind of target."""
+    """``task`` with some ``[task]`` keys replaced; a target replaces the other kind of target.
+
+    A new ``target_position`` keeps a configured ``target_orientation_wxyz`` (the pose moves);
+    ``target_joints`` drops it.
+    """
     if not changes:
         return task
     changes = dict(changes)
+    if changes.get("target_joints") is not None:  # a joint target: no pose
+        changes.setdefault("target_orientation_wxyz", None)
     if "target_position" in changes:
         changes.setdefault("target_joints", None)
     if "target_joints" in changes:

@@ -172,6 +172,12 @@ class Task:
         :data:`DESIRED_BASE_MODES`: what the desired final base pose is when it is not given.
         With ``"drift"`` a desired pose not given stays None until :meth:`with_drift` fills it
         (:class:`planner.problem.problem.PlanningProblem` does, knowing the robot).
+    target_orientation_wxyz : ndarray (4,) or None
+        Desired attitude of the end-effector frame (``[robot] ee_frame``) in the inertial frame,
+        unit quaternion, scalar first (stored normalized), beside ``target_position``: a pose
+        target. Exact reach then holds for the pose (position and orientation); ``reach =
+        "paper"`` and ``target_ik = "min_base_offset"`` are refused with it (their IK and
+        correction are the position's). None: the position alone.
     """
 
     base_position: np.ndarray
@@ -189,6 +195,7 @@ class Task:
     clearance: float = DEFAULT_CLEARANCE
     base_twist: np.ndarray | None = None
     desired_base: str = "initial"
+    target_orientation_wxyz: np.ndarray | None = None
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -239,6 +246,8 @@ class Task:
                             f"{self.target_ik!r}")
         if self.reach not in REACH_MODES:
             raise TaskError(f"reach must be one of {', '.join(REACH_MODES)}, got {self.reach!r}")
+        if self.target_orientation_wxyz is not None:
+            self._check_orientation(set_)
         if self.target_joints is not None and self.target_ik != "nearest":
             raise TaskError(f"target_ik = '{self.target_ik}' chooses theta_d for a "
                             "target_position; with target_joints theta_d is given")
@@ -274,6 +283,22 @@ class Task:
                 self.base_quaternion_wxyz if rotation is None
                 else rotation_to_quaternion_wxyz(np.asarray(rotation, dtype=float)))
         return dataclasses.replace(self, **changes)
+    def _check_orientation(self, set_) -> None:
+        """Check and normalize ``target_orientation_wxyz`` and what it may go with."""
+        quat = _unit_quaternion("target_orientation_wxyz", self.target_orientation_wxyz)
+        quat = np.array(quat / np.linalg.norm(quat))
+        quat.flags.writeable = False
+        set_("target_orientation_wxyz", quat)
+        if self.target_position is None:
+            raise TaskError("target_orientation_wxyz is the attitude of the end effector at "
+                            "target_position: give a target_position with it (not "
+                            "target_joints)")
+        if self.reach == "paper":
+            raise TaskError("reach = 'paper' corrects the end-effector position only (eqs. "
+                            "(6.8)-(6.9)); a target_orientation_wxyz needs reach = 'exact'")
+        if self.target_ik != "nearest":
+            raise TaskError(f"target_ik = '{self.target_ik}' chooses theta_d for a "
+                            "target_position alone; with target_orientation_wxyz use 'nearest'")
 
     def joint_limits(self, robot: FreeFlyingRobot):
         """The rate and acceleration limits of each joint.

@@ -26,6 +26,7 @@ from planner.dynamics.rollout import (
     pose_between,
     rollout,
 )
+from planner.model.ik import ik_branches, same_branch
 from planner.paths.segment import CORRECTION, PLAN, Segment
 from planner.problem.limits import check_limits
 from planner.problem.objective import attitude_degrees, combine, quaternion_error
@@ -37,6 +38,9 @@ from planner.solve.mintime import time_optimal
 TRAJECTORY_INTERVALS = 200
 #: A plan whose end effector ends farther than this from the target has not reached it [m].
 REACHED_TOLERANCE = 1e-6
+#: A plan whose end-effector frame ends turned farther than this from a target orientation
+#: has not reached it [rad].
+REACHED_ORIENTATION_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,6 +82,11 @@ class Outcome:
         :meth:`base_peak`, maximized densely (:func:`dense_base_peak`); None: over the samples.
     final_steps : tuple of int
         Rollout steps of each segment's converged final pose (:func:`converged_poses`).
+    ee_orientation_error : float or None
+        With a target orientation, the angle between the end-effector frame at the end and the
+        target frame [rad] (Pinocchio, from the sampled final base pose and joints); else None.
+    ik_branches : dict or None
+        With a target orientation, the pose's IK branches (:func:`ik_branch_record`).
     """
 
     segments: tuple
@@ -96,6 +105,8 @@ class Outcome:
     ee_final: np.ndarray | None = None
     peak: dict | None = None
     final_steps: tuple = ()
+    ee_orientation_error: float | None = None
+    ik_branches: dict | None = None
 
     @property
     def collision_free(self) -> bool | None:
@@ -104,8 +115,19 @@ class Outcome:
 
     @property
     def reached(self) -> bool:
-        """Whether the end effector ends within :data:`REACHED_TOLERANCE` of the target."""
-        return bool(self.ee_miss <= REACHED_TOLERANCE)
+        """Whether the end effector ends within :data:`REACHED_TOLERANCE` of the target.
+
+        With a target orientation also within :data:`REACHED_ORIENTATION_TOLERANCE` of it.
+        """
+        turned = self.ee_orientation_error
+        return bool(self.ee_miss <= REACHED_TOLERANCE
+                    and (turned is None or turned <= REACHED_ORIENTATION_TOLERANCE))
+
+    @property
+    def ee_orientation_error_deg(self) -> float | None:
+        """:attr:`ee_orientation_error` in degrees (None without a target orientation)."""
+        turned = self.ee_orientation_error
+        return None if turned is None else float(np.degrees(turned))
 
     @property
     def attitude_deg(self) -> float:
@@ -276,6 +298,49 @@ def _fitness(terms: dict, weights) -> float:
     return float(combine({k: np.array([v]) for k, v in terms.items()}, weights)[0])
 
 
+def orientation_error(problem, quat, pos, theta) -> float | None:
+    """The end-effector frame's angle from the target orientation at the end [rad], or None.
+
+    Pinocchio's frame placement at the final base pose ``quat`` (wxyz), ``pos`` (the converged
+    one, :func:`converged_poses`) and joints ``theta``, the angle of ``R_e R_t^T``
+    (``pin.log3``): independent of the planner's kinematics.
+    """
+    if problem.target_rotation is None:
+        return None
+    robot = problem.robot
+    data = robot.model.createData()
+    q = robot.configuration(pos, quat, theta)
+    pin.framesForwardKinematics(robot.model, data, q)
+    turn = data.oMf[robot.ee_frame_id].rotation @ np.asarray(problem.target_rotation).T
+    return float(np.linalg.norm(pin.log3(turn)))
+
+
+def ik_branch_record(problem, base_final: dict, theta_d) -> dict | None:
+    """The IK branches of a pose target: how many, and which one the plan ends on.
+
+    ``initial_base``: branches with the base at its initial pose (those the search's seeds of
+    Theta_d lead to, :attr:`PlanningProblem.pose_branches`); ``final_base``: those with the base
+    where the plan leaves it (:func:`planner.model.ik.ik_branches`), ``kept`` the index among
+    them of the plan's Theta_d (None if it is none of them). The counts are None for a
+    redundant arm (``redundancy`` = n - 6 > 0: self-motion manifolds, not points). None
+    without a target orientation.
+    """
+    if problem.target_rotation is None:
+        return None
+    robot, task = problem.robot, problem.task
+    redundancy = robot.n_joints - 6
+    record = {"initial_base": None, "final_base": None, "kept": None, "redundancy": redundancy}
+    if redundancy != 0:
+        return record
+    found = ik_branches(robot, task.target_position, task.target_orientation_wxyz,
+                        base_final["position"], base_final["quaternion_wxyz"])
+    kept = next((i for i, b in enumerate(found) if same_branch(robot, theta_d, b)), None)
+    branches = problem.pose_branches
+    record.update({"initial_base": None if branches is None else int(len(branches)),
+                   "final_base": int(len(found)), "kept": kept})
+    return record
+
+
 def check_collisions(problem, segments):
     """The closest approach over all segments (exact check, dense grid), or None."""
     term = problem.clearance_term
@@ -419,7 +484,12 @@ def finish(plan) -> Outcome:
                    correction=correction, collision=check_collisions(problem, segments),
                    limits=limits, ee_final=ee_final,
                    final_steps=tuple(pose.steps for pose in poses),
-                   peak=dense_base_peak(problem, segments, samples, poses))
+                   peak=dense_base_peak(problem, segments, samples, poses),
+                   ee_orientation_error=orientation_error(problem, quat_f, pos_f,
+                                                          segments[-1].theta_final),
+                   ik_branches=ik_branch_record(problem, {"position": pos_f,
+                                                          "quaternion_wxyz": quat_f},
+                                                theta_d=segments[0].theta_final))
 
 
 __all__ = ["Outcome", "Segment", "converged_poses", "dense_base_peak", "finish",

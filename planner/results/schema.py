@@ -40,7 +40,7 @@ RESULT_FIELDS = (
     "history", "swarm_names", "polish", "refine", "interrupted",
     # the end effector
     "ee_target", "ee_final", "ee_final_error", "ee_corrected", "ee_error", "ee_miss",
-    "correction",
+    "ee_target_orientation_wxyz", "ee_orientation_error_deg", "ik_branches", "correction",
     # the motion
     "segments", "warnings", "config_files", "trajectory",
 )

@@ -28,6 +28,10 @@ def limit_line(doc: dict) -> str:
                "(a peak bound is over)") if lim["within"] else "EXCEEDED"
     return (f"joint limits: peak rate {share[0] * 100:.2f} %, peak acceleration "
             f"{share[1] * 100:.2f} % of the limit: {verdict}")
+def _turned(doc: dict) -> str:
+    """`` and x deg`` of a pose target's orientation error (empty without one)."""
+    turned = doc.get("ee_orientation_error_deg")
+    return "" if turned is None else f" and {turned:.3g} deg"
 
 
 def summary(doc: dict) -> str:
@@ -47,7 +51,7 @@ def summary(doc: dict) -> str:
         f"(peak {peak['attitude_deg']:.3f} deg at t = {peak['attitude_t']:.2f} s)",
         f"base position error {np.linalg.norm(err['position']) * 1e3:.3f} mm at the end "
         f"(peak {peak['position'] * 1e3:.2f} mm at t = {peak['position_t']:.2f} s)",
-        f"end effector {miss_mm:.3g} mm from the target at the end: "
+        f"end effector {miss_mm:.3g} mm{_turned(doc)} from the target at the end: "
         f"{'reached' if doc['reached'] else 'NOT reached'} ({reach})",
     ]
     momentum = doc.get("momentum") or {}
