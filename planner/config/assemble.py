@@ -125,6 +125,7 @@ def run_from_settings(settings: Settings, robot: FreeFlyingRobot | None = None, 
                             settings.search_bound, trajectory=settings.trajectory.kind,
                             trajectory_options=settings.trajectory.as_dict())
     problem = replace(problem, attitude_tolerance_deg=settings.attitude_tolerance_deg,
+                      peak_attitude_deg=settings.peak_attitude_deg,
                       minimum_time=settings.minimum_time)
     return problem, run_options(settings), config_files(settings)
 

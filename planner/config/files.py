@@ -29,6 +29,7 @@ from planner.core.ranges import (
     CLEARANCE_RANGE,
     DURATION_RANGE,
     MAX_STEPS,
+    PEAK_ATTITUDE_RANGE,
     SEARCH_BOUND_RANGE,
     WEIGHT_RANGE,
     check_range,
@@ -93,12 +94,14 @@ def _objective_keys() -> dict:
     """``[objective]`` keys: the scale of every registered term (planner.problem.objective.TERMS).
 
     Beside them ``attitude_tolerance_deg``: the final attitude as a constraint instead
-    (planner.solve.attitude), in (0, 180] degrees.
+    (planner.solve.attitude), in (0, 180] degrees, and ``peak_attitude_deg``: the bound on the
+    base attitude change along the motion (in :data:`~planner.core.ranges.PEAK_ATTITUDE_RANGE`).
     """
     from planner.problem.objective import TERMS
 
     keys = {term.config_key: _ranged(WEIGHT_RANGE) for term in TERMS.values()}
     keys["attitude_tolerance_deg"] = _ranged((0.0, 180.0), " deg")
+    keys["peak_attitude_deg"] = _ranged(PEAK_ATTITUDE_RANGE, " deg")
     return keys
 
 
@@ -309,6 +312,7 @@ def load_settings(config=None, robot=None, overrides: dict | None = None,
                     ee_frame=merged["robot"].get("ee_frame", "end_effector"),
                     task=_task(merged["task"]), weights=Weights.from_config(merged["objective"]),
                     attitude_tolerance_deg=merged["objective"].get("attitude_tolerance_deg"),
+                    peak_attitude_deg=merged["objective"].get("peak_attitude_deg"),
                     minimum_time=_minimum_time(merged["task"]),
                     search_bound=merged["search"]["bound"],
                     rollout=_discretization(merged["rollout"]),

@@ -89,6 +89,9 @@ class Settings:
     attitude_tolerance_deg : float or None
         ``[objective] attitude_tolerance_deg``: the final attitude as a constraint
         (planner.solve.attitude) [deg].
+    peak_attitude_deg : float or None
+        ``[objective] peak_attitude_deg``: the bound on the base attitude change along the
+        motion, kept by the attitude stage (planner.solve.attitude) [deg].
     minimum_time : str or None
         ``[task] duration = "min"`` or ``"min-uniform"``
         (:data:`planner.problem.task.MINIMUM_TIME`): ``task`` has the nominal duration the
@@ -109,6 +112,7 @@ class Settings:
     sources: tuple
     trajectory: TrajectorySettings = TrajectorySettings()
     attitude_tolerance_deg: float | None = None
+    peak_attitude_deg: float | None = None
     minimum_time: str | None = None
     srdf: str | None = None
 

@@ -30,6 +30,10 @@ SEARCH_BOUND_RANGE = (1e-9, 1e3)
 #: Panda is closer than that at its start pose, so the rule would only say "no pair closer than
 #: at the start", and a clearance of 10 or 20 is most likely millimetres written as metres.
 CLEARANCE_RANGE = (0.0, 1.0)
+#: ``[objective] peak_attitude_deg`` [deg]: a rotation angle, so at most 180; at least 1e-6 deg
+#: (the constraint divides by sin(X / 2), and below that the Magnus rollout's own error of
+#: about 1e-9 rad is the bound's size).
+PEAK_ATTITUDE_RANGE = (1e-6, 180.0)
 #: Magnitude of normalized coefficients a_ik t_f^k [rad] accepted by --coefficients.
 MAX_NORMALIZED_COEFFICIENT = 1e4
 #: Magnitude of positions in the inertial frame [m] (base, target): 1000 km.

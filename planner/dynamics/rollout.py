@@ -28,13 +28,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.core.lie import bracket_components, exp_se3_components
+from planner.core.lie import (
+    bracket_components,
+    exp_se3_components,
+    rotation_to_quaternion_wxyz,
+)
 from planner.core.ranges import MAX_STEPS
 from planner.dynamics.grouped import grouped_maps, trajectory_twists
 from planner.dynamics.rollout_kernel import integrate
 from planner.model.robot import FreeFlyingRobot
 from planner.paths.family import TrajectoryFamily
 
+#: Magnus steps of :func:`dense_attitude_peak` per path (order 6: 1200 joint states per path;
+#: the parabola through three samples misses a smooth peak by O(h^3)).
+PEAK_STEPS = 400
 #: Joint states whose centroidal maps are computed and integrated together (:func:`rollout`).
 CHUNK_STATES = 512
 _GAUSS_NODES = {
@@ -219,3 +226,63 @@ def reference_rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
     return BaseMotion(times=disc.step_times(trajectory.duration),
                       rotation=np.stack(out_rot, axis=1), position=np.stack(out_pos, axis=1))
 
+
+
+def attitude_half_sines(rotation, reference) -> np.ndarray:
+    """``sin(phi / 2)`` (...,) of the rotation angle phi from ``reference`` to each ``rotation``.
+
+    ``rotation`` (..., 3, 3) base attitudes, ``reference`` (3, 3) or broadcastable (the initial
+    attitude): the norm of the vector part of the quaternion of ``reference^T R`` (w >= 0), a
+    smooth function of R near the reference, unlike phi itself.
+    """
+    relative = np.einsum("...ji,...jk->...ik", np.asarray(reference, float),
+                         np.asarray(rotation, float))
+    return np.linalg.norm(rotation_to_quaternion_wxyz(relative)[..., 1:], axis=-1)
+
+
+def dense_attitude_peak(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,
+                        base_rotation=None, reference=None, theta_final=None,
+                        steps: int = PEAK_STEPS) -> tuple:
+    """The largest base attitude change along each path, and the path time it occurs at.
+
+    The attitude change is the angle of the rotation from ``reference`` (by default the
+    path's initial attitude ``base_rotation``). Dense samples plus local maximization: the
+    order-6 rollout records the attitude at ``steps + 1`` uniform times; around the largest
+    sample, the peak of the parabola through it and its two neighbours (the attitude is
+    smooth in t) is taken when it lies between them and is larger.
+
+    Parameters
+    ----------
+    robot, trajectory, x, base_rotation, theta_final
+        As :func:`rollout` (x (P, m) or (m,) path shapes).
+    reference : array_like (3, 3), optional
+        The attitude the change is measured from.
+    steps : int
+        Magnus steps of the dense rollout.
+
+    Returns
+    -------
+    peak_deg : ndarray (P,)
+        The peak rotation angle [deg].
+    time : ndarray (P,)
+        Where it occurs, in the trajectory's own time [s] (a retimed segment maps it with
+        :meth:`planner.paths.segment.Segment.local_time`).
+    """
+    base = np.eye(3) if base_rotation is None else np.asarray(base_rotation, float)
+    motion = rollout(robot, trajectory, x, base, None,
+                     Discretization(steps=steps, order=6), record=True, theta_final=theta_final)
+    ref = base if reference is None else np.asarray(reference, float)
+    angle = 2.0 * np.arcsin(np.minimum(1.0, attitude_half_sines(motion.rotation, ref)))
+    rows = np.arange(angle.shape[0])
+    k = np.argmax(angle, axis=1)
+    inner = np.clip(k, 1, steps - 1)
+    a, b, c = angle[rows, inner - 1], angle[rows, inner], angle[rows, inner + 1]
+    curvature = a - 2.0 * b + c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        offset = np.where(curvature < 0, 0.5 * (a - c) / curvature, 0.0)
+    vertex = b - 0.25 * (a - c) * offset
+    h = trajectory.duration / steps
+    use = (k == inner) & (np.abs(offset) <= 1.0) & (vertex > angle[rows, k])
+    peak = np.where(use, vertex, angle[rows, k])
+    time = np.where(use, (inner + offset) * h, k * h)
+    return np.degrees(peak), time

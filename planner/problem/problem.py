@@ -19,6 +19,7 @@ from planner.collision.clearance import build_clearance_term
 from planner.collision.geometry import CollisionModelError
 from planner.core.errors import TaskError
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
+from planner.core.ranges import PEAK_ATTITUDE_RANGE, check_range
 from planner.dynamics.reach import REACH_TOLERANCE, Reach, reach_target
 from planner.dynamics.rollout import Discretization, rollout
 from planner.model.ik import IKSolution
@@ -89,6 +90,10 @@ class PlanningProblem:
     attitude_tolerance_deg : float or None
         ``[objective] attitude_tolerance_deg``: with exact reach, the swarm's plan is finished
         with the final attitude change as a constraint (:mod:`planner.solve.attitude`) [deg].
+    peak_attitude_deg : float or None
+        ``[objective] peak_attitude_deg``: the attitude stage also keeps the base attitude
+        change from the initial attitude at most this at every instant of the motion [deg];
+        needs ``attitude_tolerance_deg`` (and so exact reach). None: not bounded.
     minimum_time : str or None
         ``[task] duration = "min"`` or ``"min-uniform"``
         (:data:`planner.problem.task.MINIMUM_TIME`; ``True`` is read as ``"min"``): the search
@@ -108,6 +113,7 @@ class PlanningProblem:
     ranking_steps: int | None = RANKING_STEPS
     attitude_tolerance_deg: float | None = None
     minimum_time: str | None = None
+    peak_attitude_deg: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "minimum_time", minimum_time_mode(self.minimum_time))
@@ -116,6 +122,15 @@ class PlanningProblem:
         tol = self.attitude_tolerance_deg
         if tol is not None and not (isinstance(tol, (int, float)) and 0 < tol <= 180):
             raise TaskError(f"attitude_tolerance_deg must be a number in (0, 180], got {tol!r}")
+        peak = self.peak_attitude_deg
+        if peak is not None:
+            if isinstance(peak, bool) or not isinstance(peak, (int, float, np.floating)):
+                raise TaskError(f"peak_attitude_deg must be a number, got {peak!r}")
+            check_range("peak_attitude_deg", peak, PEAK_ATTITUDE_RANGE, TaskError, " deg")
+            if tol is None or not self.exact_reach:
+                raise TaskError("peak_attitude_deg needs attitude_tolerance_deg and exact reach "
+                                "(reach = \"exact\" and a target position): the attitude stage "
+                                "keeps the bound")
 
     @functools.cached_property
     def _clearance(self) -> tuple:

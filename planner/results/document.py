@@ -15,7 +15,13 @@ from planner.core.ranges import resolution_warning
 from planner.core.version import package_version
 from planner.model.momentum import base_offset
 from planner.problem.objective import TERMS
-from planner.results.outcome import REACHED_TOLERANCE, TRAJECTORY_INTERVALS, Outcome, finish
+from planner.results.outcome import (
+    REACHED_TOLERANCE,
+    TRAJECTORY_INTERVALS,
+    Outcome,
+    attitude_peak,
+    finish,
+)
 from planner.results.schema import SCHEMA_VERSION, ordered
 from planner.solve.mintime import minimum_duration
 from planner.solve.plan import Plan
@@ -88,6 +94,12 @@ def plan_warnings(plan: Plan, outcome: Outcome | None = None) -> list:
     if tol is not None and out.attitude_deg > tol:
         warnings.append(f"the final attitude changes {out.attitude_deg:.3g} deg, more than "
                         f"attitude_tolerance_deg = {tol:g}: the least found")
+    bound = problem.peak_attitude_deg
+    if bound is not None:
+        peak, t = attitude_peak(problem, out.segments)
+        if peak > bound:
+            warnings.append(f"peak attitude {peak:.4g} deg at t = {t:.2f} s, more than "
+                            f"peak_attitude_deg = {bound:g}: the bound is not kept")
     shape = plan.x[:problem.shape_dimension]
     m = problem.shape_dimension
     lower, upper = problem.box_lower[:m], problem.box_upper[:m]
@@ -207,6 +219,7 @@ def result_document(plan: Plan, outcome: Outcome | None = None, *, workers: int 
         "clearance": task.clearance,
         "search_bound": problem.search_bound,
         "attitude_tolerance_deg": problem.attitude_tolerance_deg,
+        "peak_attitude_deg": problem.peak_attitude_deg,
         "minimum_time": problem.minimum_time is not None,
         "retiming": _retiming(plan, out),
         "rollout": {"steps": problem.discretization.steps,

@@ -102,6 +102,7 @@ FIELD_TYPES = {
     "collision_checked": BOOLEAN,
     "search_bound": NUMBER,
     "attitude_tolerance_deg": NUMBER,
+    "peak_attitude_deg": NUMBER,
     "minimum_time": BOOLEAN,
     "retiming": nullable(record({"method": STRING, "duration": NUMBER, "uniform_duration": NUMBER,
                                  "nominal_duration": NUMBER, "intervals": INTEGER})),

@@ -18,7 +18,7 @@ import pinocchio as pin
 
 from planner.core.errors import TaskError, UnreachableTargetError
 from planner.core.lie import rotation_to_quaternion_wxyz
-from planner.dynamics.rollout import Discretization, rollout
+from planner.dynamics.rollout import Discretization, dense_attitude_peak, rollout
 from planner.paths.segment import CORRECTION, PLAN, Segment
 from planner.problem.limits import check_limits
 from planner.problem.objective import attitude_degrees, combine, quaternion_error
@@ -109,6 +109,27 @@ class Outcome:
         i, j = int(np.argmax(angle)), int(np.argmax(dist))
         return {"attitude_deg": float(angle[i]), "attitude_t": float(s["t"][i]),
                 "position": float(dist[j]), "position_t": float(s["t"][j])}
+
+
+def attitude_peak(problem, segments) -> tuple:
+    """The largest base attitude change from the initial attitude over all segments, densely.
+
+    :func:`planner.dynamics.rollout.dense_attitude_peak` on each segment's path (its rollout
+    from where the previous segment left the base), measured from the initial attitude.
+    Returns ``(angle [deg], t [s])``, t on the motion's clock.
+    """
+    robot, initial = problem.robot, problem.initial_rotation
+    rot, best = initial, (-np.inf, 0.0)
+    for seg in segments:
+        peak, t = dense_attitude_peak(robot, seg.trajectory, seg.shape[None], rot, initial,
+                                      theta_final=seg.theta_final[None])
+        if peak[0] > best[0]:
+            best = (float(peak[0]), float(seg.local_time(t[0])) + seg.start_time)
+        if len(segments) > 1:
+            rot = rollout(robot, seg.trajectory, seg.shape[None], rot, None,
+                          problem.discretization, theta_final=seg.theta_final[None]
+                          ).final_rotation[0]
+    return best
 
 
 def plan_segments(plan, ev=None) -> tuple:
@@ -253,4 +274,4 @@ def finish(plan) -> Outcome:
                    limits=limits)
 
 
-__all__ = ["Outcome", "Segment", "finish", "plan_segments", "sample_segments"]
+__all__ = ["Outcome", "Segment", "attitude_peak", "finish", "plan_segments", "sample_segments"]

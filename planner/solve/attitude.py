@@ -20,6 +20,12 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
    terms: the base position error, the limit and clearance penalties being zero there) subject
    to ``||dq|| <= sin(eps / 4)`` and the same constraints.
 
+With ``[objective] peak_attitude_deg`` X both phases also keep the base attitude change from
+the initial attitude at most X along the whole motion (:func:`_peak_constraint`: sampled on a
+rollout :data:`PEAK_REFINEMENT` times finer than the problem's, :data:`PEAK_MARGIN` inside X);
+a result ranks as feasible only if its dense peak
+(:func:`planner.dynamics.rollout.dense_attitude_peak`) is within X.
+
 The rollout quantities (F, dq, ee) and their Jacobians come from one batched central-difference
 call per point (:mod:`planner.core.numdiff`; one-sided at the box's bounds, where Theta_d may
 sit); the limit and clearance constraints need the joint path only (no rollout). A few
@@ -37,6 +43,12 @@ import scipy.optimize
 from threadpoolctl import threadpool_limits
 
 from planner.core.numdiff import LastPoint
+from planner.dynamics.rollout import (
+    Discretization,
+    attitude_half_sines,
+    dense_attitude_peak,
+    rollout,
+)
 from planner.problem.limits import peak_slack
 from planner.problem.objective import attitude_degrees
 from planner.solve.refine import Refinement
@@ -60,6 +72,12 @@ REST_ITERATIONS = 50
 CLEARANCE_REFINEMENT = 4
 #: SLSQP iterations of the attitude phase (least ||dq||^2; about 28 are needed on the paper case).
 MAX_ITERATIONS = 300
+#: Steps of the peak-attitude constraint's rollout per step of the problem's rollout: the
+#: attitude is constrained at every step boundary of the finer rollout (57 times for 28 steps).
+PEAK_REFINEMENT = 2
+#: Relative margin the sampled peak-attitude constraint keeps inside ``peak_attitude_deg``:
+#: between two samples the attitude may rise above them (the dense check decides).
+PEAK_MARGIN = 0.01
 
 
 def _point(function, bounds) -> LastPoint:
@@ -101,6 +119,45 @@ def _path_constraints(problem, start=None):
     return g
 
 
+def _peak_constraint(problem):
+    """``g(Y) (P, K) >= 0``: the base attitude change within ``peak_attitude_deg`` at K times.
+
+    ``1 - (sin(phi_k / 2) / sin(X' / 2))^2`` for the rotation angle phi_k from the initial
+    attitude at each step boundary after t = 0 of a rollout :data:`PEAK_REFINEMENT` times finer
+    than the problem's, X' = X (1 - :data:`PEAK_MARGIN`): smooth in y (phi_k itself is not
+    at 0) and of order 1. None when the problem has no ``peak_attitude_deg``.
+    """
+    if problem.peak_attitude_deg is None:
+        return None
+    m, task = problem.shape_dimension, problem.task
+    disc = problem.discretization
+    fine = Discretization(steps=disc.steps * PEAK_REFINEMENT, order=disc.order)
+    bound = np.sin(np.radians(problem.peak_attitude_deg * (1.0 - PEAK_MARGIN)) / 2.0)
+    initial = problem.initial_rotation
+
+    def g(rows):
+        motion = rollout(problem.robot, problem.trajectory, rows[:, :m], initial,
+                         task.base_position, fine, record=True, theta_final=rows[:, m:])
+        return 1.0 - (attitude_half_sines(motion.rotation[:, 1:], initial) / bound) ** 2
+    return g
+
+
+def _peak_point(problem, bounds) -> LastPoint | None:
+    """:func:`_peak_constraint` at the last point, or None without ``peak_attitude_deg``."""
+    g = _peak_constraint(problem)
+    return None if g is None else _point(g, bounds)
+
+
+def peak_kept(problem, y) -> bool:
+    """Whether the path y = [shape, Theta_d] keeps ``peak_attitude_deg`` (dense; True if none)."""
+    if problem.peak_attitude_deg is None:
+        return True
+    m = problem.shape_dimension
+    peak, _ = dense_attitude_peak(problem.robot, problem.trajectory, y[None, :m],
+                                  problem.initial_rotation, theta_final=y[None, m:])
+    return bool(peak[0] <= problem.peak_attitude_deg)
+
+
 def _rollout_function(problem):
     """``(P, D) -> (P, 7)``: [F less attitude and reach, dq (3), ee - target (3)] of rows y."""
     m, w = problem.shape_dimension, problem.weights
@@ -125,8 +182,11 @@ def _minimize(objective, gradient, y0, bounds, constraints, ftol: float,
             options={"maxiter": maxiter, "ftol": ftol}).x
 
 
-def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None) -> list:
+def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None,
+                 peak: LastPoint | None = None) -> list:
     """The constraints: end effector on target (in cm), the path's limits and clearance.
+
+    With ``peak`` (:func:`_peak_point`) also the peak attitude along the motion.
 
     With ``attitude_scale`` s also the box ``|dq_i| <= s / sqrt(3)`` (inside ``||dq|| <= s``),
     divided by s: smooth and well scaled, unlike ``||dq||^2 <= s^2``.
@@ -144,23 +204,26 @@ def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None) -> li
         def attitude_jac(y):
             return -sign[:, None] * np.tile(rollout.jacobian(y)[1:4], (2, 1)) / s
         out.append({"type": "ineq", "fun": attitude, "jac": attitude_jac})
+    if peak is not None:
+        out.append({"type": "ineq", "fun": peak.value, "jac": peak.jacobian})
     return out
 
 
-def _least_attitude(y0, bounds, rollout: LastPoint, path: LastPoint):
+def _least_attitude(y0, bounds, rollout: LastPoint, path: LastPoint, peak=None):
     """Phase 1: minimize ``(||dq|| / ATTITUDE_UNIT)^2`` subject to reach, limits, clearance."""
     def objective(y):
         return float(rollout.value(y)[1:4] @ rollout.value(y)[1:4]) / ATTITUDE_UNIT ** 2
 
     def gradient(y):
         return 2.0 * rollout.value(y)[1:4] @ rollout.jacobian(y)[1:4] / ATTITUDE_UNIT ** 2
-    return _minimize(objective, gradient, y0, bounds, _constraints(rollout, path), 1e-12)
+    return _minimize(objective, gradient, y0, bounds, _constraints(rollout, path, peak=peak),
+                     1e-12)
 
 
-def _least_rest(y0, bounds, scale: float, rollout: LastPoint, path: LastPoint):
+def _least_rest(y0, bounds, scale: float, rollout: LastPoint, path: LastPoint, peak=None):
     """Phase 2: minimize the rest of F subject to ``||dq|| <= scale`` and the others."""
     return _minimize(lambda y: rollout.value(y)[0], lambda y: rollout.jacobian(y)[0], y0,
-                     bounds, _constraints(rollout, path, scale), 1e-10, REST_ITERATIONS)
+                     bounds, _constraints(rollout, path, scale, peak), 1e-10, REST_ITERATIONS)
 
 
 def _bounds(problem) -> scipy.optimize.Bounds:
@@ -181,7 +244,8 @@ def least_attitude(problem, shape, theta_final) -> np.ndarray:
     bounds = _bounds(problem)
     rollout = _point(_rollout_function(problem), bounds)
     y0 = np.clip(np.concatenate([shape, theta_final]), bounds.lb, bounds.ub)
-    y = _least_attitude(y0, bounds, rollout, _point(_path_constraints(problem), bounds))
+    y = _least_attitude(y0, bounds, rollout, _point(_path_constraints(problem), bounds),
+                        _peak_point(problem, bounds))
     return _on_target(problem, y, rollout)
 
 
@@ -216,18 +280,21 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
         starts["paper"] = paper
     scale = np.sin(np.radians(tolerance_deg) / 4.0)  # half the tolerance: a margin
     rows = 0
+    peak = _peak_point(problem, bounds)
     ranked = [_rank(problem, "none", given, tolerance_deg, rollout,
                     _point(_path_constraints(problem, given), bounds))]
     for name, y0 in starts.items():
         y0 = np.clip(y0, bounds.lb, bounds.ub)
         path = _point(_path_constraints(problem, y0), bounds)
-        y = _least_attitude(y0, bounds, rollout, path)
+        y = _least_attitude(y0, bounds, rollout, path, peak)
         candidates = [y]
-        if np.linalg.norm(rollout.value(y)[1:4]) <= scale and path.value(y).min() >= 0.0:
-            candidates.append(_least_rest(y, bounds, scale, rollout, path))
+        if np.linalg.norm(rollout.value(y)[1:4]) <= scale and path.value(y).min() >= 0.0 \
+                and (peak is None or peak.value(y).min() >= 0.0):
+            candidates.append(_least_rest(y, bounds, scale, rollout, path, peak))
         ranked += [_rank(problem, name, y, tolerance_deg, rollout, path) for y in candidates]
         rows += path.rows
     _, _, name, y, miss, fitness = min(ranked, key=lambda r: (r[0], r[1]))
+    rows += 0 if peak is None else peak.rows
     return Refinement(y[:m].copy(), y[m:].copy(), fitness, miss, rollout.rows + rows, name,
                       float(ranked[0][5]))
 
@@ -236,13 +303,15 @@ def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint) 
     """``(tier, objective or attitude, name, y, miss, F)`` of a result, put on target.
 
     Tier 0: every constraint met (ranked by the rest of F); 1: on target, within the limits
-    and clear but above the tolerance (by attitude); 2: the others (by attitude).
+    and clear (and within ``peak_attitude_deg``, densely) but above the tolerance (by
+    attitude); 2: the others (by attitude).
     """
     m = problem.shape_dimension
     y = _on_target(problem, y, rollout)
     ev = problem.evaluate_path(y[None, :m], y[None, m:])
     miss, degrees = float(ev.reach_miss[0]), float(attitude_degrees(ev.terms["attitude"][0]))
-    admissible = miss <= problem.reach_tolerance and _within(problem, y, path)
+    admissible = (miss <= problem.reach_tolerance and _within(problem, y, path)
+                  and peak_kept(problem, y))
     tier = 2 - int(admissible) - int(admissible and degrees <= tolerance_deg)
     rest = float(rollout.value(y)[0])
     if not (np.isfinite(rest) and np.isfinite(degrees)):
