@@ -2,6 +2,7 @@
 
 :func:`write_figures` takes result dicts (the content of ``result.json``) and writes
 ``fitness-per-swarm`` (Fig. 3), ``base-position`` (4), ``base-attitude`` (5, in degrees),
+``peak-attitude`` (the attitude against ``[objective] peak_attitude_deg``, when it is set),
 ``joint-angles`` (6), ``joint-rates`` (7), ``joint-accelerations`` (8), ``ee-path`` (9) and, for
 several results, ``optimizer-comparison`` (10), each with the extension of its format (``.png`` by
 default); docs/viz.md lists what each shows. Titles and legends name the robot and the mode
@@ -176,6 +177,34 @@ def base_attitude_figure(result: dict) -> Figure:
     return fig
 
 
+def peak_attitude_figure(result: dict) -> Figure | None:
+    """The base attitude change along the motion against ``[objective] peak_attitude_deg``.
+
+    The rotation angle from the initial attitude (as in :func:`base_attitude_figure`) with the
+    bound X as a line, the largest sample marked; None when the result has no bound (the key
+    unset, or a result written before schema 1.3).
+    """
+    bound = result.get("peak_attitude_deg")
+    if bound is None:
+        return None
+    t = _traj(result, "t")
+    angle, _ = rotation_from_first_deg(_traj(result, "base_quaternion_wxyz"))
+    fig, ax = _figure()
+    ax.plot(t, angle, color="k", lw=1.5, label=f"angle (final {angle[-1]:.3g}°)")
+    k = int(np.argmax(angle))
+    kept = angle[k] <= bound
+    ax.plot(t[k], angle[k], "o", color="tab:blue" if kept else "tab:red",
+            label=f"peak {angle[k]:.4g}° at t = {t[k]:.2f} s")
+    ax.axhline(bound, color="tab:red", ls="--", lw=1.2,
+               label=f"peak_attitude_deg = {bound:g}°" + ("" if kept else " (exceeded)"))
+    ax.set_ylim(bottom=0.0, top=1.15 * max(bound, float(angle.max())))
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("attitude change [°]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(labels.title(result, "Base attitude against its bound"))
+    return fig
+
+
 def joint_angles_figure(result: dict) -> Figure:
     """Joint angles against time (Fig. 6)."""
     return _joint_figure(result, "joints", "joint angle [rad]", "Joint angles", None)
@@ -285,6 +314,7 @@ _PER_RESULT = (
     ("fitness-per-swarm", fitness_figure),
     ("base-position", base_position_figure),
     ("base-attitude", base_attitude_figure),
+    ("peak-attitude", peak_attitude_figure),
     ("joint-angles", joint_angles_figure),
     ("joint-rates", joint_rates_figure),
     ("joint-accelerations", joint_accelerations_figure),
