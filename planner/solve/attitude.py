@@ -267,7 +267,8 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
         ``start`` names the start of the kept plan (``"swarm"``, ``"paper"``, or ``"none"``
         for the given plan itself); its ``fitness`` is the full F, ``miss`` the end-effector
         distance [m]. A feasible result with the least rest of F is kept; else the least
-        attitude among those on target, within the limits and clear; else the least attitude.
+        attitude among those on target, within the limits and clear (first those within
+        ``peak_attitude_deg``, then those over it); else the least attitude.
     """
     m = problem.shape_dimension
     bounds = _bounds(problem)
@@ -302,20 +303,25 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
 def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint) -> tuple:
     """``(tier, objective or attitude, name, y, miss, F)`` of a result, put on target.
 
-    Tier 0: every constraint met (ranked by the rest of F); 1: on target, within the limits
-    and clear (and within ``peak_attitude_deg``, densely) but above the tolerance (by
-    attitude); 2: the others (by attitude).
+    Tier 0: every constraint met (ranked by the rest of F); 1: on target, within the limits,
+    clear and within ``peak_attitude_deg`` (densely) but above the tolerance (by attitude);
+    2: on target, within the limits and clear but over the peak bound (by attitude); 3: the
+    others (by attitude). Without a peak bound tier 2 is empty.
     """
     m = problem.shape_dimension
     y = _on_target(problem, y, rollout)
     ev = problem.evaluate_path(y[None, :m], y[None, m:])
     miss, degrees = float(ev.reach_miss[0]), float(attitude_degrees(ev.terms["attitude"][0]))
-    admissible = (miss <= problem.reach_tolerance and _within(problem, y, path)
-                  and peak_kept(problem, y))
-    tier = 2 - int(admissible) - int(admissible and degrees <= tolerance_deg)
+    admissible = miss <= problem.reach_tolerance and _within(problem, y, path)
+    if not admissible:
+        tier = 3
+    elif not peak_kept(problem, y):
+        tier = 2
+    else:
+        tier = 0 if degrees <= tolerance_deg else 1
     rest = float(rollout.value(y)[0])
     if not (np.isfinite(rest) and np.isfinite(degrees)):
-        return (3, np.inf, name, y, miss, np.inf)
+        return (4, np.inf, name, y, miss, np.inf)
     return (tier, rest if tier == 0 else degrees, name, y, miss, float(ev.fitness[0]))
 
 
