@@ -1,9 +1,9 @@
 """The trade-off of the peak base attitude (``python -m bench.peak``'s rows) as one figure.
 
 Left: the least ``[objective] peak_attitude_deg`` that plans at exit 0 against the motion's
-duration: at each fixed t_f, and the same plans retimed to their minimum time (``duration =
-"min"``), one point per bound kept. Right: the final attitude change against the peak of the
-saved motion, for every bound tried (kept: filled; flagged: open), with the tolerance.
+duration: at each fixed t_f, and the same paths retimed to their least duration within the
+limits (``duration = "min"``). Right: the final attitude change against the peak of the saved
+motion, for every bound tried (kept: filled; flagged: open), with the tolerance.
 """
 
 from __future__ import annotations
@@ -32,11 +32,16 @@ def tradeoff_figure(rows: list, tolerance_deg: float = 1e-3):
             least.append((t, min(r["peak_bound_deg"] for r in kept)))
     if least:
         left.plot(*np.array(least).T, "o-", color="k", label="least X at fixed t_f")
-    fast = sorted((r["duration"], r["peak_bound_deg"]) for r in rows
-                  if r["mode"] == "min" and r["exit"] == 0)
+    fast = []
+    for t in nominal:
+        kept = [r for r in rows if r["duration_nominal"] == t and r["mode"] == "min"
+                and r["exit"] == 0]
+        if kept:
+            best = min(kept, key=lambda r: r["peak_bound_deg"])
+            fast.append((best["duration"], best["peak_bound_deg"]))
     if fast:
-        left.plot(*np.array(fast).T, "s", color="tab:blue", mfc="none",
-                  label="X kept, retimed to minimum time")
+        left.plot(*np.array(sorted(fast)).T, "s--", color="tab:blue", mfc="none",
+                  label="the same plans retimed to minimum time")
     left.set_xlabel("motion duration t_f [s]")
     left.set_ylabel("peak attitude bound X [°]")
     left.set_title("Least peak attitude against duration")
