@@ -100,6 +100,13 @@ def plan_warnings(plan: Plan, outcome: Outcome | None = None) -> list:
     if tol is not None and out.attitude_deg > tol:
         warnings.append(f"the final attitude changes {out.attitude_deg:.3g} deg, more than "
                         f"attitude_tolerance_deg = {tol:g}: the least found")
+    bound = problem.peak_attitude_deg
+    if bound is not None:
+        reported = out.base_peak()  # the densely maximized peak result.json reports
+        peak, t = reported["attitude_deg"], reported["attitude_t"]
+        if peak > bound:
+            warnings.append(f"peak attitude {peak:.4g} deg at t = {t:.2f} s, more than "
+                            f"peak_attitude_deg = {bound:g}: the bound is not kept")
     shape = plan.x[:problem.shape_dimension]
     m = problem.shape_dimension
     lower, upper = problem.box_lower[:m], problem.box_upper[:m]
@@ -225,6 +232,7 @@ def result_document(plan: Plan, outcome: Outcome | None = None, *, workers: int 
         "clearance": task.clearance,
         "search_bound": problem.search_bound,
         "attitude_tolerance_deg": problem.attitude_tolerance_deg,
+        "peak_attitude_deg": problem.peak_attitude_deg,
         "minimum_time": problem.minimum_time is not None,
         "retiming": _retiming(plan, out),
         "rollout": {"steps": problem.discretization.steps,

@@ -35,8 +35,8 @@ RESULT_FIELDS = (
     "rate_limit", "acceleration_limit", "limits", "clearance", "collision", "collision_free",
     "collision_checked",
     # the search
-    "search_bound", "attitude_tolerance_deg", "minimum_time", "retiming", "rollout", "evaluations",
-    "generations", "status", "wall_time_s", "workers",
+    "search_bound", "attitude_tolerance_deg", "peak_attitude_deg", "minimum_time", "retiming",
+    "rollout", "evaluations", "generations", "status", "wall_time_s", "workers",
     "history", "swarm_names", "polish", "refine", "interrupted",
     # the end effector
     "ee_target", "ee_final", "ee_final_error", "ee_corrected", "ee_error", "ee_miss",
