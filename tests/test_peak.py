@@ -92,6 +92,10 @@ def test_the_key_needs_the_attitude_stage(bspline):
     with pytest.raises(TaskError, match="exact reach"):
         dataclasses.replace(paper, attitude_tolerance_deg=0.001, peak_attitude_deg=2.0)
     assert bspline.peak_attitude_deg is None  # no key: not bounded
+    # a drifting base turns anyway: a bound from the initial attitude would mean nothing
+    moving = planner.load_problem(BSPLINE, base_twist=[0.0, 0.0, 0.0, 0.0, 0.0, 0.01])
+    with pytest.raises(TaskError, match="base_twist"):
+        dataclasses.replace(moving, attitude_tolerance_deg=0.001, peak_attitude_deg=2.0)
 
 
 def test_the_constraint_and_the_warning_follow_the_dense_peak(bspline):
