@@ -1,17 +1,19 @@
 """The clearance term for the objective, and the dense re-check of a plan.
 
 :class:`ClearanceTerm` bundles the exact collision model (:mod:`planner.collision.geometry`) and
-its
-capsule proxy (:mod:`planner.collision.proxy`):
+its capsule proxy (:mod:`planner.collision.proxy`):
 
 - :meth:`ClearanceTerm.penalty` is the term for the swarm: the proxy distances of every pair at
   :data:`DEFAULT_SAMPLES` uniform times of each trajectory, reduced by
   :func:`planner.collision.geometry.clearance_penalty` (zero when every pair keeps ``clearance``;
-  the
-  resolution is justified in docs/collision.md, measured by ``python -m bench.collision``);
-- :meth:`ClearanceTerm.check_path` re-checks one plan with coal on a dense grid and says where
-  it comes closest: what ``result.json`` reports as ``collision`` {``min_distance``, ``pair``,
-  ``t``} and ``collision_free``.
+  the resolution is justified in docs/collision.md, measured by ``python -m bench.collision``);
+- :meth:`ClearanceTerm.check_path` re-checks one plan with coal on the meshes: every pair at
+  :data:`DENSE_SAMPLES` uniform times, then each sampled local minimum of each pair refined by
+  a bounded scalar minimization between its neighbouring samples
+  (:func:`refined_minima`). It says where the plan comes closest (``result.json``'s
+  ``collision`` {``min_distance``, ``pair``, ``t``} and ``collision_free``) and which pairs
+  come closer than their threshold (:meth:`ClearanceTerm.mesh_thresholds`: the clearance, or
+  a pair's start distance if it starts closer): ``clearance_kept``.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.optimize
 
 from planner.collision.geometry import (
     DEFAULT_CLEARANCE,
@@ -34,6 +37,78 @@ from planner.model.robot import FreeFlyingRobot
 DEFAULT_SAMPLES = 32
 #: Time samples of the exact re-check of a plan.
 DENSE_SAMPLES = 2001
+#: How far below its threshold a pair may come and still keep it [m]: coal's rounding of the
+#: distance of two hulls (up to 1e-7 m on the UR5), with room.
+KEPT_TOLERANCE = 1e-6
+#: Sampled local minima of one pair refined at most, the lowest first (a pair whose distance
+#: is constant along a path has a local minimum at every sample, in coal's rounding).
+MAX_REFINED = 8
+#: Time tolerance of the refinement of a minimum [s] (Brent's bounded method).
+REFINE_XATOL = 1e-7
+#: Sampled minima more than this above their pair's threshold are not refined [m]: between two
+#: samples h apart a distance falls at most ``v h / 2`` below them, v the relative speed of the
+#: nearest points (an 8 s plan of 2001 samples: 5 mm needs v > 2.5 m/s; docs/collision.md).
+REFINE_BAND = 5e-3
+
+
+@dataclass(frozen=True)
+class PairMinimum:
+    """A local minimum of one pair's distance along a path (refined between samples).
+
+    Attributes
+    ----------
+    index : int
+        The pair's index in :attr:`CollisionModel.pairs`.
+    pair : tuple of str
+        Its URDF links.
+    distance : float
+        The distance there [m].
+    t : float
+        Its time [s].
+    threshold : float
+        The distance the pair must keep [m].
+    """
+
+    index: int
+    pair: tuple
+    distance: float
+    t: float
+    threshold: float
+
+    @property
+    def shortfall(self) -> float:
+        """How far the pair comes below its threshold [m] (<= 0: kept)."""
+        return self.threshold - self.distance
+
+
+def refined_minima(function, t, values, limit: int = MAX_REFINED,
+                   xatol: float = REFINE_XATOL) -> list:
+    """Local minima ``(value, time)`` of a scalar ``function(t)`` from its samples, refined.
+
+    Each sampled local minimum ``values[i]`` (the ``limit`` lowest; an end counts if its one
+    neighbour is not lower) brackets a true one in ``[t[i-1], t[i+1]]``; a bounded scalar
+    minimization (Brent, :func:`scipy.optimize.minimize_scalar`) finds it there, so a dip
+    narrower than the sample spacing is not missed. Returns them lowest first; each is at most
+    its sample.
+    """
+    t, values = np.asarray(t, dtype=float), np.asarray(values, dtype=float)
+    left = np.r_[np.inf, values[:-1]]
+    right = np.r_[values[1:], np.inf]
+    index = np.flatnonzero((values < left) & (values <= right))
+    if index.size == 0:  # constant: its first sample
+        index = np.array([0])
+    index = index[np.argsort(values[index], kind="stable")[:limit]]
+    found = []
+    for i in index:
+        lo, hi = t[max(i - 1, 0)], t[min(i + 1, t.size - 1)]
+        best = (float(values[i]), float(t[i]))
+        if hi > lo:
+            result = scipy.optimize.minimize_scalar(function, bounds=(lo, hi), method="bounded",
+                                                    options={"xatol": xatol})
+            if result.fun < best[0]:
+                best = (float(result.fun), float(result.x))
+        found.append(best)
+    return sorted(found)
 
 
 @dataclass(frozen=True)
@@ -53,6 +128,9 @@ class PathClearance:
         The clearance asked for [m].
     samples : int
         Grid size of the check.
+    below : tuple of PairMinimum
+        The refined local minima below their pair's threshold, deepest shortfall first
+        (empty: the clearance is kept).
     """
 
     min_distance: float
@@ -60,6 +138,12 @@ class PathClearance:
     t: float
     clearance: float
     samples: int
+    below: tuple = ()
+
+    @property
+    def kept(self) -> bool:
+        """Every pair kept its threshold at every instant (``result.json`` ``clearance_kept``)."""
+        return not self.below
 
     @property
     def collision_free(self) -> bool:
@@ -116,17 +200,54 @@ class ClearanceTerm:
                                      derivatives=0, theta_final=theta_final)
         return self.proxy.shortfall(theta, thresholds).sum(axis=-1)
 
-    def check_path(self, trajectory, x, samples: int = DENSE_SAMPLES,
-                   theta_final=None) -> PathClearance:
-        """Exact check of one plan ``x`` (2n,) at ``samples`` uniform times."""
+    def mesh_thresholds(self, theta_initial) -> np.ndarray:
+        """Per pair, the mesh distance to keep (K,) [m]: ``clearance``, or the start distance.
+
+        The exact (coal) twin of :meth:`thresholds`: a pair whose hulls start closer than the
+        clearance must come no closer than they start.
+        """
+        start = self.collision.distances(np.asarray(theta_initial, dtype=float)[None])[0]
+        return np.minimum(self.clearance, start)
+
+    def check_path(self, trajectory, x, samples: int = DENSE_SAMPLES, theta_final=None,
+                   thresholds=None) -> PathClearance:
+        """Exact check of one plan ``x`` (m,): ``samples`` uniform times, each minimum refined.
+
+        ``thresholds`` (K,) are the distances to keep (:meth:`mesh_thresholds`; the clearance
+        for every pair by default); the pairs' refined local minima below them are
+        :attr:`PathClearance.below`.
+        """
         t = np.linspace(0.0, trajectory.duration, samples)
         end = None if theta_final is None else np.reshape(theta_final, (1, -1))
-        theta, = trajectory.evaluate(np.reshape(x, (1, -1)), t, derivatives=0, theta_final=end)
-        check = self.collision.check(theta[0])
-        k = check.worst
-        return PathClearance(min_distance=float(check.min_distance[k]),
-                             pair=tuple(check.pair_names[k]), t=float(t[k]),
-                             clearance=self.clearance, samples=samples)
+        shape = np.reshape(x, (1, -1))
+        theta, = trajectory.evaluate(shape, t, derivatives=0, theta_final=end)
+        distances = self.collision.distances(theta[0])
+        pairs = len(self.collision.pairs)
+        thresholds = (np.full(pairs, self.clearance) if thresholds is None
+                      else np.asarray(thresholds, dtype=float))
+        names = self.collision.pair_names
+        worst, below = None, []
+        for k in range(pairs):
+            def distance(s, k=k):
+                joints, = trajectory.evaluate(shape, np.array([s]), derivatives=0,
+                                              theta_final=end)
+                return float(self.collision.pair_distances(joints[0], k)[0])
+            sampled = distances[:, k]
+            if sampled.min() > thresholds[k] + REFINE_BAND:
+                found = PairMinimum(k, tuple(names[k]), float(sampled.min()),
+                                    float(t[np.argmin(sampled)]), float(thresholds[k]))
+                if worst is None or found.distance < worst.distance:
+                    worst = found
+                continue
+            for value, time in refined_minima(distance, t, sampled):
+                found = PairMinimum(k, tuple(names[k]), value, time, float(thresholds[k]))
+                if worst is None or value < worst.distance:
+                    worst = found
+                if found.shortfall > KEPT_TOLERANCE:
+                    below.append(found)
+        below.sort(key=lambda m: -m.shortfall)
+        return PathClearance(min_distance=worst.distance, pair=worst.pair, t=worst.t,
+                             clearance=self.clearance, samples=samples, below=tuple(below))
 
 
 @functools.lru_cache(maxsize=16)

@@ -25,6 +25,7 @@ the exact check see the same pairs. ``docs/collision.md`` has the lists per robo
 
 from __future__ import annotations
 
+import functools
 import xml.etree.ElementTree as ET
 from collections import Counter
 from dataclasses import dataclass
@@ -206,6 +207,56 @@ class CollisionModel:
             pin.computeDistances(model, data, geometry, geometry_data, q)
             out[row] = [result.min_distance for result in geometry_data.distanceResults]
         return out
+
+    @functools.cached_property
+    def _work_data(self) -> tuple:
+        """Pinocchio's and the geometry's work data of the one-pair calls, made once."""
+        return self.robot.model.createData(), pin.GeometryData(self.geometry)
+
+    def pair_distances(self, theta, pair: int) -> np.ndarray:
+        """Signed distance of checked pair ``pair`` alone at joint states ``theta`` (N, n) [m].
+
+        What :meth:`distances` gives in its column ``pair``, without the other pairs (the
+        dense check's local refinement and the solve's mesh constraints ask for one pair).
+        """
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        model, geometry = self.robot.model, self.geometry
+        data, geometry_data = self._work_data
+        out = np.empty(theta.shape[0])
+        for row, joints in enumerate(theta):
+            pin.updateGeometryPlacements(model, data, geometry, geometry_data,
+                                         self._configuration(joints, None, None))
+            out[row] = pin.computeDistance(geometry, geometry_data, int(pair)).min_distance
+        return out
+
+    def pair_gradient(self, joints, pair: int) -> tuple:
+        """``(d, dd/dtheta (n,))`` of checked pair ``pair`` at one joint state.
+
+        Analytic, from coal's nearest points and normal: ``d`` moves with the relative
+        velocity of the two nearest points along the normal, ``dd = n . (J_2 - J_1) dtheta``,
+        ``J_i`` the Jacobian of the nearest point of object i held fixed to its joint (the
+        distance of two convex bodies is differentiable wherever the nearest points are
+        unique). Finite differences of coal's distance carry GJK's rounding (up to 1e-7 m on
+        the UR5's hulls), too much for a step of 1e-6 rad.
+        """
+        model, geometry = self.robot.model, self.geometry
+        data, geometry_data = self._work_data
+        q = self._configuration(np.asarray(joints, dtype=float), None, None)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateGeometryPlacements(model, data, geometry, geometry_data, q)
+        result = pin.computeDistance(geometry, geometry_data, int(pair))
+        normal = np.asarray(result.normal, dtype=float)
+        first, second = self.pairs[int(pair)]
+        objects = geometry.geometryObjects
+        slope = np.zeros(model.nv)
+        for obj, point, sign in ((objects[first], result.getNearestPoint1(), -1.0),
+                                 (objects[second], result.getNearestPoint2(), 1.0)):
+            jacobian = pin.getJointJacobian(model, data, obj.parentJoint,
+                                            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            arm = np.asarray(point) - data.oMi[obj.parentJoint].translation
+            # velocity of the point: v_joint + omega x arm = J_v - [arm]x J_omega
+            slope += sign * normal @ (jacobian[:3] - pin.skew(arm) @ jacobian[3:])
+        return float(result.min_distance), slope[6:]  # the free flyer's 6 columns first
 
     def placements(self, joints, base_position=None, base_quaternion_wxyz=None) -> list:
         """``oMg`` (pin.SE3) of every collision object at one state (base identity by default)."""

@@ -152,6 +152,17 @@ class PlanningProblem:
         term = self.clearance_term
         return None if term is None else term.thresholds(self.task.joint_initial)
 
+    @functools.cached_property
+    def mesh_thresholds(self):
+        """Per checked pair, the mesh distance every plan must keep [m], or None.
+
+        ``ClearanceTerm.mesh_thresholds`` at the start: ``[task] clearance``, or the pair's
+        start distance (coal, on the hulls) if it starts closer. What ``clearance_kept`` is
+        checked against and what the local stages enforce (:mod:`planner.solve.clearance`).
+        """
+        term = self.clearance_term
+        return None if term is None else term.mesh_thresholds(self.task.joint_initial)
+
     @property
     def exact_reach(self) -> bool:
         """Whether Theta_d is planned with the path (``reach = "exact"`` and a target position)."""
@@ -344,6 +355,7 @@ class PlanningProblem:
         # one clearance model for both (building one loads the meshes)
         ranking.__dict__["clearance_term"] = self.clearance_term
         ranking.__dict__["clearance_thresholds"] = self.clearance_thresholds
+        ranking.__dict__["mesh_thresholds"] = self.mesh_thresholds
         return ranking
 
     def objective(self, x) -> np.ndarray:

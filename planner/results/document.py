@@ -79,6 +79,8 @@ def plan_warnings(plan: Plan, outcome: Outcome | None = None) -> list:
         c = out.collision
         warnings.append(f"the plan collides: {c.pair[0]} and {c.pair[1]} are "
                         f"{-c.min_distance * 1e3:.3g} mm inside each other at t = {c.t:.2f} s")
+    if out.clearance_kept is False:
+        warnings.append(clearance_warning(out.collision))
     if out.collision is None and problem.collision_unchecked is not None:
         warnings.append(f"collision was not checked: {problem.collision_unchecked}")
     limits = out.limits.warning(problem.robot.joint_names)
@@ -100,6 +102,16 @@ def plan_warnings(plan: Plan, outcome: Outcome | None = None) -> list:
     return warnings
 
 
+def clearance_warning(check) -> str:
+    """The one line of a plan that does not keep its clearance: the pair, distance, time."""
+    worst = check.below[0]
+    why = ("[task] clearance" if worst.threshold >= check.clearance
+           else "their start distance, closer than [task] clearance")
+    return (f"clearance {check.clearance * 1e3:g} mm not kept: {worst.pair[0]} and "
+            f"{worst.pair[1]} come {worst.distance * 1e3:.2f} mm apart at t = {worst.t:.3f} s "
+            f"(to keep: {worst.threshold * 1e3:.2f} mm, {why})")
+
+
 def _executed(out, ee_end) -> dict:
     """The executed motion: the end effector against the target, the collision check, segments."""
     return {
@@ -114,6 +126,7 @@ def _executed(out, ee_end) -> dict:
         "collision": None if out.collision is None else out.collision.as_dict(),
         "collision_free": out.collision_free,
         "collision_checked": out.collision is not None,
+        "clearance_kept": out.clearance_kept,
         "segments": [_segment(s) for s in out.segments],
     }
 

@@ -100,6 +100,7 @@ FIELD_TYPES = {
                                   "clearance": NUMBER, "samples": INTEGER})),
     "collision_free": nullable(BOOLEAN),
     "collision_checked": BOOLEAN,
+    "clearance_kept": nullable(BOOLEAN),
     "search_bound": NUMBER,
     "attitude_tolerance_deg": NUMBER,
     "minimum_time": BOOLEAN,

@@ -86,6 +86,15 @@ class Outcome:
         return None if self.collision is None else self.collision.collision_free
 
     @property
+    def clearance_kept(self) -> bool | None:
+        """Whether every checked pair kept its clearance threshold throughout (None: unchecked).
+
+        The threshold is ``[task] clearance``, or a pair's start distance if it starts closer
+        (:attr:`PlanningProblem.mesh_thresholds`); checked by coal on the meshes.
+        """
+        return None if self.collision is None else self.collision.kept
+
+    @property
     def reached(self) -> bool:
         """Whether the end effector ends within :data:`REACHED_TOLERANCE` of the target."""
         return bool(self.ee_miss <= REACHED_TOLERANCE)
@@ -199,17 +208,26 @@ def _first_motion(problem, ev, target) -> dict:
 
 
 def check_collisions(problem, segments):
-    """The closest approach over all segments (exact check, dense grid), or None."""
+    """The closest approach over all segments (exact check, dense and refined), or None.
+
+    Each pair is held to its :attr:`PlanningProblem.mesh_thresholds` (the start is that of the
+    whole motion); the minima below them, from every segment, are the result's ``below``.
+    """
     term = problem.clearance_term
     if term is None:
         return None
-    worst = None
+    worst, below = None, []
     for seg in segments:
-        found = term.check_path(seg.trajectory, seg.shape, theta_final=seg.theta_final)
+        found = term.check_path(seg.trajectory, seg.shape, theta_final=seg.theta_final,
+                                thresholds=problem.mesh_thresholds)
+        shift = [dataclasses.replace(m, t=float(seg.local_time(m.t)) + seg.start_time)
+                 for m in found.below]
+        below += shift
         found = dataclasses.replace(found, t=float(seg.local_time(found.t)) + seg.start_time)
         if worst is None or found.min_distance < worst.min_distance:
             worst = found
-    return worst
+    below.sort(key=lambda m: -m.shortfall)
+    return dataclasses.replace(worst, below=tuple(below))
 
 
 def finish(plan) -> Outcome:

@@ -36,9 +36,9 @@ def summary(doc: dict) -> str:
     ]
     if doc.get("collision"):
         c = doc["collision"]
-        lines.append(f"closest approach {c['min_distance'] * 1e3:.1f} mm ({c['pair'][0]} - "
-                     f"{c['pair'][1]} at t = {c['t']:.2f} s): "
-                     f"{'collision-free' if doc['collision_free'] else 'COLLIDES'}")
+        lines.append(f"closest approach {c['min_distance'] * 1e3:.2f} mm ({c['pair'][0]} - "
+                     f"{c['pair'][1]} at t = {c['t']:.2f} s) against the "
+                     f"{c['clearance'] * 1e3:g} mm clearance: {_clearance_verdict(doc)}")
     elif doc.get("collision_checked") is False:
         why = ("[task] clearance = 0 turns it off" if not doc.get("clearance")
                else "no collision geometry to check")
@@ -60,3 +60,12 @@ def summary(doc: dict) -> str:
     lines.append(f"{doc['evaluations']} evaluations, {doc['generations']} generations, "
                  f"{doc['wall_time_s']:.2f} s ({doc['status']})")
     return "\n".join(lines)
+
+
+def _clearance_verdict(doc: dict) -> str:
+    """Kept or not (a pair closer at the start keeps its start distance), and any contact."""
+    c, kept = doc["collision"], doc.get("clearance_kept")
+    verdict = {True: "kept", False: "NOT kept", None: "unknown"}[kept]
+    if kept and c["min_distance"] < c["clearance"]:
+        verdict += " (the pairs that start closer come no closer)"
+    return verdict + (", collision-free" if doc["collision_free"] else ", COLLIDES")

@@ -39,6 +39,8 @@ from threadpoolctl import threadpool_limits
 from planner.core.numdiff import LastPoint
 from planner.problem.limits import peak_slack
 from planner.problem.objective import attitude_degrees
+from planner.solve.clearance import CLEARANCE_REFINEMENT, keep_clearance
+from planner.solve.clearance import path_constraints as _path_constraints
 from planner.solve.refine import Refinement
 
 #: How far a result's clearance constraints may end below zero and the result still rank as
@@ -54,10 +56,6 @@ ATTITUDE_UNIT = 1e-3
 #: SLSQP iterations of phase 2 at most (the base position is mostly fixed by momentum and the
 #: target: measured on the paper case, 300 iterations lower F by < 1 %).
 REST_ITERATIONS = 50
-#: Clearance constraint samples per interval of the swarm's clearance term (its 32 times are
-#: among them, so F's clearance term is zero on a plan that keeps the constraints; the saved
-#: plan is then checked densely by coal, planner.results.outcome).
-CLEARANCE_REFINEMENT = 4
 #: SLSQP iterations of the attitude phase (least ||dq||^2; about 28 are needed on the paper case).
 MAX_ITERATIONS = 300
 
@@ -65,40 +63,6 @@ MAX_ITERATIONS = 300
 def _point(function, bounds) -> LastPoint:
     """``function``'s value and central-difference Jacobian at the last point, inside bounds."""
     return LastPoint(function, "central", lower=bounds.lb, upper=bounds.ub)
-
-
-def _path_constraints(problem, start=None):
-    """``g(Y) (P, c) >= 0``: the rate/acceleration limits and the clearance of rows Y.
-
-    The limits are kept by the family's provable peak bounds
-    (:func:`planner.problem.limits.peak_slack`, as in :mod:`planner.solve.refine`; the first
-    2n columns): they hold at every t, so F's rate and acceleration terms (the excess of the
-    same bounds) are zero on a feasible plan. The clearance is sampled on the
-    clearance term's grid with each interval split in :data:`CLEARANCE_REFINEMENT` (125
-    times for the term's 32): measured on the paper case, on the 32 samples alone SLSQP swung
-    link6 7.5 mm into the satellite between two of them (coal).
-    A pair whose proxy distance along the ``start`` row (y) is already below its threshold
-    must only come no closer than that (the capsule proxy over-covers the bodies: on the UR5
-    the IK solution itself has proxy capsules 14 mm deep, the exact geometry 13 mm apart).
-    """
-    m = problem.shape_dimension
-    family, task = problem.trajectory, problem.task
-    term, thresholds = problem.clearance_term, problem.clearance_thresholds
-    if term is not None:
-        term = dataclasses.replace(
-            term, samples=(term.samples - 1) * CLEARANCE_REFINEMENT + 1)
-    if term is not None and start is not None:
-        along = term.distances(family, start[None, :m], start[None, m:])[0].min(axis=0)
-        thresholds = np.minimum(thresholds, along)
-
-    def g(rows):
-        out = [peak_slack(family, rows[:, :m], rows[:, m:], task.rate_limit,
-                          task.acceleration_limit)]
-        if term is not None:
-            d = term.distances(family, rows[:, :m], rows[:, m:])
-            out.append(((d[:, 1:] - thresholds) / max(term.clearance, 1e-3)).reshape(len(d), -1))
-        return np.concatenate(out, axis=1)
-    return g
 
 
 def _rollout_function(problem):
@@ -125,8 +89,10 @@ def _minimize(objective, gradient, y0, bounds, constraints, ftol: float,
             options={"maxiter": maxiter, "ftol": ftol}).x
 
 
-def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None) -> list:
+def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None, mesh=None) -> list:
     """The constraints: end effector on target (in cm), the path's limits and clearance.
+
+    ``mesh``: :class:`planner.solve.clearance.MeshConstraints` (coal, at given instants) too.
 
     With ``attitude_scale`` s also the box ``|dq_i| <= s / sqrt(3)`` (inside ``||dq|| <= s``),
     divided by s: smooth and well scaled, unlike ``||dq||^2 <= s^2``.
@@ -134,6 +100,8 @@ def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None) -> li
     out = [{"type": "eq", "fun": lambda y: rollout.value(y)[4:] / EE_SCALE,
             "jac": lambda y: rollout.jacobian(y)[4:] / EE_SCALE},
            {"type": "ineq", "fun": path.value, "jac": path.jacobian}]
+    if mesh is not None and len(mesh):
+        out.append(mesh.constraint())
     if attitude_scale is not None:
         s = attitude_scale
         sign = np.repeat([1.0, -1.0], 3)
@@ -147,20 +115,21 @@ def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None) -> li
     return out
 
 
-def _least_attitude(y0, bounds, rollout: LastPoint, path: LastPoint):
+def _least_attitude(y0, bounds, rollout: LastPoint, path: LastPoint, mesh=None):
     """Phase 1: minimize ``(||dq|| / ATTITUDE_UNIT)^2`` subject to reach, limits, clearance."""
     def objective(y):
         return float(rollout.value(y)[1:4] @ rollout.value(y)[1:4]) / ATTITUDE_UNIT ** 2
 
     def gradient(y):
         return 2.0 * rollout.value(y)[1:4] @ rollout.jacobian(y)[1:4] / ATTITUDE_UNIT ** 2
-    return _minimize(objective, gradient, y0, bounds, _constraints(rollout, path), 1e-12)
+    return _minimize(objective, gradient, y0, bounds, _constraints(rollout, path, mesh=mesh),
+                     1e-12)
 
 
-def _least_rest(y0, bounds, scale: float, rollout: LastPoint, path: LastPoint):
+def _least_rest(y0, bounds, scale: float, rollout: LastPoint, path: LastPoint, mesh=None):
     """Phase 2: minimize the rest of F subject to ``||dq|| <= scale`` and the others."""
     return _minimize(lambda y: rollout.value(y)[0], lambda y: rollout.jacobian(y)[0], y0,
-                     bounds, _constraints(rollout, path, scale), 1e-10, REST_ITERATIONS)
+                     bounds, _constraints(rollout, path, scale, mesh), 1e-10, REST_ITERATIONS)
 
 
 def _bounds(problem) -> scipy.optimize.Bounds:
@@ -204,6 +173,35 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
         for the given plan itself); its ``fitness`` is the full F, ``miss`` the end-effector
         distance [m]. A feasible result with the least rest of F is kept; else the least
         attitude among those on target, within the limits and clear; else the least attitude.
+        Then the clearance rounds (:func:`planner.solve.clearance.keep_clearance`): where the
+        kept plan brings two meshes closer than their threshold, both phases run again from it
+        alone with coal constraints at those instants; a round's plan replaces it if it comes
+        less far below, in no worse a tier.
+    """
+    found, tier = _attitude(problem, shape, theta_final, tolerance_deg)
+    if problem.clearance_term is None or tier >= 3:
+        return found
+    m, spent = problem.shape_dimension, []
+
+    def solve(y, mesh):
+        again, again_tier = _attitude(problem, y[:m], y[m:], tolerance_deg, mesh, alone=True)
+        spent.append(again.evaluations)
+        if again_tier > tier:
+            return None
+        return np.concatenate([again.shape, again.theta_final]), again
+    _, kept, _ = keep_clearance(problem, np.concatenate([found.shape, found.theta_final]),
+                                solve)
+    kept = found if kept is None else kept
+    return dataclasses.replace(kept, evaluations=found.evaluations + sum(spent),
+                               start=found.start, start_fitness=found.start_fitness)
+
+
+def _attitude(problem, shape, theta_final, tolerance_deg: float, mesh=None,
+              alone: bool = False) -> tuple:
+    """``(Refinement, tier)``: the two phases from the given plan and the paper's start.
+
+    ``mesh`` (:class:`planner.solve.clearance.MeshConstraints`) are kept too; ``alone``: from
+    the given plan only (the clearance rounds). The tier is :func:`_rank`'s.
     """
     m = problem.shape_dimension
     bounds = _bounds(problem)
@@ -212,27 +210,29 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
     starts = {"swarm": given}
     paper = None if problem.ik is None else np.concatenate([problem.trajectory.neutral_shape(),
                                                              problem.ik.joints])
-    if paper is not None and not np.array_equal(paper, given):
+    if paper is not None and not alone and not np.array_equal(paper, given):
         starts["paper"] = paper
     scale = np.sin(np.radians(tolerance_deg) / 4.0)  # half the tolerance: a margin
     rows = 0
     ranked = [_rank(problem, "none", given, tolerance_deg, rollout,
-                    _point(_path_constraints(problem, given), bounds))]
+                    _point(_path_constraints(problem, given), bounds), mesh)]
     for name, y0 in starts.items():
         y0 = np.clip(y0, bounds.lb, bounds.ub)
         path = _point(_path_constraints(problem, y0), bounds)
-        y = _least_attitude(y0, bounds, rollout, path)
+        y = _least_attitude(y0, bounds, rollout, path, mesh)
         candidates = [y]
         if np.linalg.norm(rollout.value(y)[1:4]) <= scale and path.value(y).min() >= 0.0:
-            candidates.append(_least_rest(y, bounds, scale, rollout, path))
-        ranked += [_rank(problem, name, y, tolerance_deg, rollout, path) for y in candidates]
+            candidates.append(_least_rest(y, bounds, scale, rollout, path, mesh))
+        ranked += [_rank(problem, name, y, tolerance_deg, rollout, path, mesh)
+                   for y in candidates]
         rows += path.rows
-    _, _, name, y, miss, fitness = min(ranked, key=lambda r: (r[0], r[1]))
+    tier, _, name, y, miss, fitness = min(ranked, key=lambda r: (r[0], r[1]))
     return Refinement(y[:m].copy(), y[m:].copy(), fitness, miss, rollout.rows + rows, name,
-                      float(ranked[0][5]))
+                      float(ranked[0][5])), tier
 
 
-def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint) -> tuple:
+def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint,
+          mesh=None) -> tuple:
     """``(tier, objective or attitude, name, y, miss, F)`` of a result, put on target.
 
     Tier 0: every constraint met (ranked by the rest of F); 1: on target, within the limits
@@ -242,7 +242,7 @@ def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint) 
     y = _on_target(problem, y, rollout)
     ev = problem.evaluate_path(y[None, :m], y[None, m:])
     miss, degrees = float(ev.reach_miss[0]), float(attitude_degrees(ev.terms["attitude"][0]))
-    admissible = miss <= problem.reach_tolerance and _within(problem, y, path)
+    admissible = miss <= problem.reach_tolerance and _within(problem, y, path, mesh)
     tier = 2 - int(admissible) - int(admissible and degrees <= tolerance_deg)
     rest = float(rollout.value(y)[0])
     if not (np.isfinite(rest) and np.isfinite(degrees)):
@@ -250,12 +250,17 @@ def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint) 
     return (tier, rest if tier == 0 else degrees, name, y, miss, float(ev.fitness[0]))
 
 
-def _within(problem, y, path: LastPoint) -> bool:
-    """Whether y is within its limits (bounds <= limits) and clear to CLEARANCE_TOLERANCE."""
+def _within(problem, y, path: LastPoint, mesh=None) -> bool:
+    """Whether y is within its limits (bounds <= limits) and clear to CLEARANCE_TOLERANCE.
+
+    Clear: the proxy constraints and the ``mesh`` ones (coal, if any).
+    """
     m, n, task = problem.shape_dimension, problem.robot.n_joints, problem.task
     slack = peak_slack(problem.trajectory, y[None, :m], y[None, m:], task.rate_limit,
                        task.acceleration_limit, margin=0.0)
     clearance = path.function(y[None])[0, 2 * n:]
+    if mesh is not None and len(mesh):
+        clearance = np.r_[clearance, mesh.values(y)]
     return bool(slack.min() >= 0.0 and (clearance.size == 0
                                         or clearance.min() >= -CLEARANCE_TOLERANCE))
 

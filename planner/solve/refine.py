@@ -33,6 +33,7 @@ from threadpoolctl import threadpool_limits
 from planner.core.numdiff import FORWARD_STEP, LastPoint, forward_differences
 from planner.dynamics.reach import settle_reach
 from planner.problem.limits import peak_slack
+from planner.solve.clearance import keep_clearance, path_constraints
 
 #: SLSQP iterations from the swarm's best plan at most.
 SWARM_START_ITERATIONS = 10
@@ -41,6 +42,8 @@ SWARM_START_ITERATIONS = 10
 PAPER_START_ITERATIONS = 100
 #: SLSQP's stopping tolerance on the change of F (absolute; F is about 12 on the paper case).
 F_TOLERANCE = 1e-9
+#: SLSQP iterations of each clearance round (:mod:`planner.solve.clearance`) at most.
+CLEARANCE_ITERATIONS = 30
 
 
 @dataclass(frozen=True)
@@ -124,8 +127,30 @@ def refine(problem, shape, theta_final, fitness: float, values=None, paper=None)
         if found is not None and found.fitness < best.fitness:
             best = found
     evaluations = sum(found.evaluations for found in (swarm, paper) if found is not None)
-    return Refinement(best.shape, best.theta_final, best.fitness, best.miss, evaluations,
+    best, rows = _keep_clearance(problem, best, values)
+    return Refinement(best.shape, best.theta_final, best.fitness, best.miss, evaluations + rows,
                       best.start, float(fitness))
+
+
+def _keep_clearance(problem, best: Refinement, values) -> tuple:
+    """``(plan, rollouts)``: ``best``, or its re-solve under coal constraints if it keeps more.
+
+    The clearance rounds of :func:`planner.solve.clearance.keep_clearance`, each an SLSQP run
+    of at most :data:`CLEARANCE_ITERATIONS` from the round's plan with the constraints found
+    so far (and every constraint of :func:`_start`); without a clearance term, ``best``.
+    """
+    if problem.clearance_term is None or not np.isfinite(best.fitness):
+        return best, 0
+    spent = []
+
+    def solve(y, mesh):
+        found = _start(problem, best.start, y, CLEARANCE_ITERATIONS, values, mesh)
+        spent.append(found.evaluations)
+        if not np.isfinite(found.fitness):
+            return None
+        return np.concatenate([found.shape, found.theta_final]), found
+    _, found, _ = keep_clearance(problem, np.concatenate([best.shape, best.theta_final]), solve)
+    return (best if found is None else found), sum(spent)
 
 
 def paper_start(problem, values=None) -> Refinement | None:
@@ -140,8 +165,13 @@ def paper_start(problem, values=None) -> Refinement | None:
     return _start(problem, "paper", y0, PAPER_START_ITERATIONS, values)
 
 
-def _start(problem, name: str, y0, iterations: int, values=None) -> Refinement:
-    """SLSQP from ``y0`` for at most ``iterations``, settled on the accurate rollout, scored."""
+def _start(problem, name: str, y0, iterations: int, values=None, mesh=None) -> Refinement:
+    """SLSQP from ``y0`` for at most ``iterations``, settled on the accurate rollout, scored.
+
+    ``mesh``: :class:`planner.solve.clearance.MeshConstraints` kept as well (>= 0), with the
+    proxy's clearance constraints of :func:`planner.solve.clearance.path_constraints` (a
+    round must not trade one pair for another).
+    """
     lo_j, hi_j = problem.final_joint_bounds
     box = problem.trajectory.shape_box(problem.search_bound)  # the family's search box
     bounds = scipy.optimize.Bounds(np.concatenate([box[0], lo_j]), np.concatenate([box[1], hi_j]))
@@ -153,6 +183,11 @@ def _start(problem, name: str, y0, iterations: int, values=None) -> Refinement:
     single = problem.ranking_problem.path_values
     cached = LastPoint(single if values is None else values, "forward", single=single)
     y0 = np.clip(np.asarray(y0, dtype=float), bounds.lb, bounds.ub)
+    extra = []
+    if mesh is not None and len(mesh):  # a clearance round: the proxy's and coal's constraints
+        path = LastPoint(path_constraints(problem, y0), "central", lower=bounds.lb,
+                         upper=bounds.ub)
+        extra = [{"type": "ineq", "fun": path.value, "jac": path.jacobian}, mesh.constraint()]
     # one BLAS thread: SLSQP's path (and so the plan) must not depend on the machine's thread
     # settings (a Dask worker runs with one, a shell with all cores)
     with np.errstate(all="ignore"), threadpool_limits(limits=1, user_api="blas"):
@@ -161,7 +196,8 @@ def _start(problem, name: str, y0, iterations: int, values=None) -> Refinement:
             method="SLSQP", bounds=bounds,
             constraints=[{"type": "eq", "fun": lambda y: cached.value(y)[1:],
                           "jac": lambda y: cached.jacobian(y)[1:]},
-                         {"type": "ineq", "fun": limits.margins, "jac": limits.slope}],
+                         {"type": "ineq", "fun": limits.margins, "jac": limits.slope}]
+            + extra,
             options={"maxiter": iterations, "ftol": F_TOLERANCE})
     shape_found, theta, rollouts = _settled(problem, found.x, lo_j, hi_j)
     ev = problem.evaluate_path(shape_found[None], theta[None])
