@@ -34,6 +34,8 @@ TOLERANCE = 1e-9
 PAPER_BSPLINE = Path(__file__).resolve().parents[1] / "configs" / "paper_bspline.toml"
 CASES = {"paper": [], "paper-4s": ["duration = 4.0"], "ur5": ["--robot", "ur5"],
          "panda": ["--robot", "panda"], "paper-bspline": ["--config", str(PAPER_BSPLINE)]}
+#: The exit code of each case (3: written, flagged).
+EXIT = {"paper": 0, "paper-4s": 0, "ur5": 3, "panda": 0, "paper-bspline": 0}
 
 
 @pytest.fixture(scope="module", params=list(CASES))
@@ -46,8 +48,13 @@ def plan(request, tmp_path_factory):
         config.write_text("[task]\n" + "\n".join(args) + "\n")
         args = ["--config", str(config)]
     out = folder / "out"
-    assert main([*args, "--workers", "2", "--out", str(out), "--quiet"]) == 0
+    code = main([*args, "--workers", "2", "--out", str(out), "--quiet"])
     doc = json.loads((out / "result.json").read_text())
+    # exit 0 but for the UR5, which cannot keep base_link - upper_arm_link at its start
+    # distance (docs/collision.md): written, flagged by the clearance alone
+    assert code == EXIT[request.param], doc["warnings"]
+    assert doc["clearance_kept"] is (code == 0)
+    assert all(w.startswith("clearance ") for w in doc["warnings"])
     robot = load_robot(doc["robot"], srdf=load_settings(robot=doc["robot"]).srdf)
     dense = resample(doc, (SAMPLES - 1) / doc["duration"], robot)
     assert dense.t.size >= SAMPLES

@@ -15,7 +15,8 @@ from planner.core.errors import ConfigError
 def composed(tmp_path_factory):
     out = tmp_path_factory.mktemp("ur5")
     args = ["--generations", "1", "--no-polish", "--workers", "1", "--quiet"]
-    assert solve.main(["--robot", "ur5", "--out", str(out / "OUT"), *args]) == 0
+    # 3: flagged by the clearance alone, as every UR5 plan (docs/collision.md)
+    assert solve.main(["--robot", "ur5", "--out", str(out / "OUT"), *args]) in (0, 3)
     return out, args
 
 
@@ -36,7 +37,7 @@ def test_the_cli_writes_the_config_beside_the_composed_urdf(composed):
 def test_planning_the_composed_urdf_by_its_path_is_planning_ur5(composed, monkeypatch):
     out, args = composed
     monkeypatch.chdir(out)  # the README's relative paths
-    assert solve.main(["--robot", "OUT/ur5_on_satellite.urdf", "--out", "again", *args]) == 0
+    assert solve.main(["--robot", "OUT/ur5_on_satellite.urdf", "--out", "again", *args]) in (0, 3)
     first = json.loads((out / "OUT" / "result.json").read_text())
     again = json.loads((out / "again" / "result.json").read_text())
     for key in ("ee_target", "joint_initial", "joint_final", "coefficients", "fitness"):

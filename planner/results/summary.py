@@ -39,6 +39,9 @@ def summary(doc: dict) -> str:
         lines.append(f"closest approach {c['min_distance'] * 1e3:.2f} mm ({c['pair'][0]} - "
                      f"{c['pair'][1]} at t = {c['t']:.2f} s) against the "
                      f"{c['clearance'] * 1e3:g} mm clearance: {_clearance_verdict(doc)}")
+        if doc.get("clearance_kept") is False:
+            lines.append("  the local stages' coal constraints found no plan on the target that "
+                         "keeps it (docs/collision.md, \"Clearance as a guarantee\")")
     elif doc.get("collision_checked") is False:
         why = ("[task] clearance = 0 turns it off" if not doc.get("clearance")
                else "no collision geometry to check")

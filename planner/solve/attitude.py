@@ -11,7 +11,8 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
    the family's provable peak bound kept a relative
    :data:`~planner.problem.limits.SLSQP_LIMIT_MARGIN` inside, as in the refine), every
    checked pair of bodies at least its clearance threshold apart at each time of the
-   clearance term's grid refined :data:`CLEARANCE_REFINEMENT` times (proxy distances; a pair
+   clearance term's grid refined
+   :data:`~planner.solve.clearance.CLEARANCE_REFINEMENT` times (proxy distances; a pair
    the start plan already brings closer must come no closer than it does there) and y in the
    family's box and the joint limits. Measured on the paper case with the B-spline family
    (K = 4): about 30 iterations to 1e-10 deg, where F with the attitude as one weighted term
@@ -39,7 +40,7 @@ from threadpoolctl import threadpool_limits
 from planner.core.numdiff import LastPoint
 from planner.problem.limits import peak_slack
 from planner.problem.objective import attitude_degrees
-from planner.solve.clearance import CLEARANCE_REFINEMENT, keep_clearance
+from planner.solve.clearance import keep_clearance
 from planner.solve.clearance import path_constraints as _path_constraints
 from planner.solve.refine import Refinement
 
