@@ -244,7 +244,10 @@ def test_clearance_term_bounds_the_exact_shortfall_and_rechecks_densely(paper_co
     assert found.min_distance <= exact[0].min() + 1e-3  # at least as deep as the coarse grid
     t_dense = np.linspace(0.0, 8.0, found.samples)
     at = paper_collision.distances(dip.evaluate(x[:1], [found.t], 0)[0][0])[0]
-    assert found.t in t_dense and at.min() == pytest.approx(found.min_distance, abs=1e-5)
+    # refined between the samples: at its time, and at most the dense grid's least
+    on_grid = paper_collision.distances(dip.evaluate(x[:1], t_dense, 0)[0][0]).min()
+    assert 0.0 <= found.t <= 8.0 and found.min_distance <= on_grid + 1e-12
+    assert at.min() == pytest.approx(found.min_distance, abs=1e-5)
     assert json.loads(json.dumps(found.as_dict()))["pair"] == list(found.pair)
     clear = PaperFamily(np.zeros(6), np.array([0.3, -0.2, 0.1, 0.2, 0.1, 0.0]),
                             robot.lower, robot.upper, 8.0)
