@@ -40,7 +40,7 @@ from threadpoolctl import threadpool_limits
 from planner.core.numdiff import LastPoint
 from planner.problem.limits import peak_slack
 from planner.problem.objective import attitude_degrees
-from planner.solve.clearance import keep_clearance
+from planner.solve.clearance import ROUND_ITERATIONS, keep_clearance
 from planner.solve.clearance import path_constraints as _path_constraints
 from planner.solve.refine import Refinement
 
@@ -116,7 +116,8 @@ def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None, mesh=
     return out
 
 
-def _least_attitude(y0, bounds, rollout: LastPoint, path: LastPoint, mesh=None):
+def _least_attitude(y0, bounds, rollout: LastPoint, path: LastPoint, mesh=None,
+                    iterations: int = MAX_ITERATIONS):
     """Phase 1: minimize ``(||dq|| / ATTITUDE_UNIT)^2`` subject to reach, limits, clearance."""
     def objective(y):
         return float(rollout.value(y)[1:4] @ rollout.value(y)[1:4]) / ATTITUDE_UNIT ** 2
@@ -124,13 +125,14 @@ def _least_attitude(y0, bounds, rollout: LastPoint, path: LastPoint, mesh=None):
     def gradient(y):
         return 2.0 * rollout.value(y)[1:4] @ rollout.jacobian(y)[1:4] / ATTITUDE_UNIT ** 2
     return _minimize(objective, gradient, y0, bounds, _constraints(rollout, path, mesh=mesh),
-                     1e-12)
+                     1e-12, iterations)
 
 
-def _least_rest(y0, bounds, scale: float, rollout: LastPoint, path: LastPoint, mesh=None):
+def _least_rest(y0, bounds, scale: float, rollout: LastPoint, path: LastPoint, mesh=None,
+                iterations: int = REST_ITERATIONS):
     """Phase 2: minimize the rest of F subject to ``||dq|| <= scale`` and the others."""
     return _minimize(lambda y: rollout.value(y)[0], lambda y: rollout.jacobian(y)[0], y0,
-                     bounds, _constraints(rollout, path, scale, mesh), 1e-10, REST_ITERATIONS)
+                     bounds, _constraints(rollout, path, scale, mesh), 1e-10, iterations)
 
 
 def _bounds(problem) -> scipy.optimize.Bounds:
@@ -202,7 +204,9 @@ def _attitude(problem, shape, theta_final, tolerance_deg: float, mesh=None,
     """``(Refinement, tier)``: the two phases from the given plan and the paper's start.
 
     ``mesh`` (:class:`planner.solve.clearance.MeshConstraints`) are kept too; ``alone``: from
-    the given plan only (the clearance rounds). The tier is :func:`_rank`'s.
+    the given plan only, each phase at most
+    :data:`~planner.solve.clearance.ROUND_ITERATIONS` (the clearance rounds). The tier is
+    :func:`_rank`'s.
     """
     m = problem.shape_dimension
     bounds = _bounds(problem)
@@ -220,10 +224,11 @@ def _attitude(problem, shape, theta_final, tolerance_deg: float, mesh=None,
     for name, y0 in starts.items():
         y0 = np.clip(y0, bounds.lb, bounds.ub)
         path = _point(_path_constraints(problem, y0), bounds)
-        y = _least_attitude(y0, bounds, rollout, path, mesh)
+        cap = {"iterations": ROUND_ITERATIONS} if alone else {}  # a clearance round
+        y = _least_attitude(y0, bounds, rollout, path, mesh, **cap)
         candidates = [y]
         if np.linalg.norm(rollout.value(y)[1:4]) <= scale and path.value(y).min() >= 0.0:
-            candidates.append(_least_rest(y, bounds, scale, rollout, path, mesh))
+            candidates.append(_least_rest(y, bounds, scale, rollout, path, mesh, **cap))
         ranked += [_rank(problem, name, y, tolerance_deg, rollout, path, mesh)
                    for y in candidates]
         rows += path.rows

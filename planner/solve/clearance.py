@@ -34,6 +34,10 @@ from planner.problem.limits import peak_slack
 CLEARANCE_REFINEMENT = 4
 #: Rounds of check and re-solve after a stage at most.
 ROUNDS = 3
+#: SLSQP iterations of a round at most (the refine's; each phase of the attitude stage's): a
+#: round starts from a plan near the constraints, and one that cannot keep them costs no more
+#: than this (the UR5, docs/collision.md).
+ROUND_ITERATIONS = 30
 #: What a constraint keeps above its pair's threshold [m]: the minimum moves in time when the
 #: plan moves, and the constraint holds at the old instant only.
 MARGIN = 2e-4

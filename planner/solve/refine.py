@@ -33,7 +33,7 @@ from threadpoolctl import threadpool_limits
 from planner.core.numdiff import FORWARD_STEP, LastPoint, forward_differences
 from planner.dynamics.reach import settle_reach
 from planner.problem.limits import peak_slack
-from planner.solve.clearance import keep_clearance, path_constraints
+from planner.solve.clearance import ROUND_ITERATIONS, keep_clearance, path_constraints
 
 #: SLSQP iterations from the swarm's best plan at most.
 SWARM_START_ITERATIONS = 10
@@ -42,8 +42,6 @@ SWARM_START_ITERATIONS = 10
 PAPER_START_ITERATIONS = 100
 #: SLSQP's stopping tolerance on the change of F (absolute; F is about 12 on the paper case).
 F_TOLERANCE = 1e-9
-#: SLSQP iterations of each clearance round (:mod:`planner.solve.clearance`) at most.
-CLEARANCE_ITERATIONS = 30
 
 
 @dataclass(frozen=True)
@@ -136,7 +134,7 @@ def _keep_clearance(problem, best: Refinement, values) -> tuple:
     """``(plan, rollouts)``: ``best``, or its re-solve under coal constraints if it keeps more.
 
     The clearance rounds of :func:`planner.solve.clearance.keep_clearance`, each an SLSQP run
-    of at most :data:`CLEARANCE_ITERATIONS` from the round's plan with the constraints found
+    of at most :data:`ROUND_ITERATIONS` from the round's plan with the constraints found
     so far (and every constraint of :func:`_start`); without a clearance term, ``best``.
     """
     if problem.clearance_term is None or not np.isfinite(best.fitness):
@@ -144,7 +142,7 @@ def _keep_clearance(problem, best: Refinement, values) -> tuple:
     spent = []
 
     def solve(y, mesh):
-        found = _start(problem, best.start, y, CLEARANCE_ITERATIONS, values, mesh)
+        found = _start(problem, best.start, y, ROUND_ITERATIONS, values, mesh)
         spent.append(found.evaluations)
         if not np.isfinite(found.fitness):
             return None
