@@ -91,7 +91,9 @@ def run_server(line, folder, env):
 
 
 def assert_clean(done, what):
-    assert done.returncode == 0, f"{what}\n{done.stdout}\n{done.stderr}"
+    # a command the page says is flagged ("# exit 3") must be: written, one warning per flag
+    expected = 3 if "# exit 3" in what else 0
+    assert done.returncode == expected, f"{what}\n{done.stdout}\n{done.stderr}"
     assert "Traceback" not in done.stderr and "error:" not in done.stderr, done.stderr
 
 
