@@ -5,13 +5,15 @@ The swarm and the local stages see the clearance through the capsule proxy
 that starts closer than the clearance, only asks that the *proxy* come no closer than at the
 start, and the proxy's start distance sits millimetres below the meshes'. So a plan can keep
 every proxy constraint and still bring two meshes closer than ``[task] clearance`` or than they
-started (the UR5's base_link and upper_arm_link: 16.28 mm at the start, 13.61 mm in the plan).
+started (the UR5's base_link and upper_arm_link: 16.28 mm at the start, 13.59 mm in the plan).
+:func:`path_constraints` are those proxy constraints, as both local stages use them.
 
 :func:`keep_clearance` closes that gap after a local stage, in at most :data:`ROUNDS` rounds:
 the stage's plan is checked by coal on the meshes (:meth:`ClearanceTerm.check_path`: 2001
 instants, each local minimum refined), every refined minimum below its pair's
 :attr:`~planner.problem.problem.PlanningProblem.mesh_thresholds` becomes one inequality
-``d_k(theta(t_i; y)) >= threshold_k + MARGIN`` (:class:`MeshConstraints`, the coal distance of
+``d_k(theta(t_i; y)) >= threshold_k + MARGIN`` (at most the start distance;
+:class:`MeshConstraints`, the coal distance of
 that pair at that instant, with its analytic gradient), and the stage runs again from its plan
 with the constraints it has gathered. A round's plan replaces the previous one only if it
 comes less far below its thresholds (none: kept). Where the rounds end below, the plan is
