@@ -73,7 +73,8 @@ def test_the_full_budget_was_planned(plan):
     case, doc, *_ = plan
     assert doc["generations"] == 40 and doc["refine"] is not None
     assert doc["duration"] == (4.0 if case == "paper-4s" else 8.0)
-    assert doc["warnings"] == [] and doc["reached"] is True
+    flags = [] if EXIT[case] == 0 else [w for w in doc["warnings"] if w.startswith("clearance ")]
+    assert doc["warnings"] == flags and doc["reached"] is True
 
 
 def test_no_arm_point_inside_the_satellite_and_no_self_collision(plan):

@@ -79,7 +79,7 @@ def plan_warnings(plan: Plan, outcome: Outcome | None = None) -> list:
         c = out.collision
         warnings.append(f"the plan collides: {c.pair[0]} and {c.pair[1]} are "
                         f"{-c.min_distance * 1e3:.3g} mm inside each other at t = {c.t:.2f} s")
-    if out.clearance_kept is False:
+    if out.clearance_kept is False and out.collision_free:  # a contact: the line above says it
         warnings.append(clearance_warning(out.collision))
     if out.collision is None and problem.collision_unchecked is not None:
         warnings.append(f"collision was not checked: {problem.collision_unchecked}")
