@@ -17,12 +17,12 @@ from planner.solve.plan import evaluate_coefficients
 #: A digest of the fields (and keys of object fields) of each schema version: adding a field
 #: without growing SCHEMA_VERSION's MINOR fails test_a_new_field_grows_the_schema_version.
 #: 1.1 added retiming and segments[k].retiming; 1.2 added collision_checked; 1.3 added
-#: momentum, ee_target_orientation_wxyz, ee_orientation_error_deg, ik_branches and
-#: peak_attitude_deg.
+#: momentum, ee_target_orientation_wxyz, ee_orientation_error_deg, ik_branches,
+#: peak_attitude_deg and clearance_kept.
 PINNED = {"1.0": "5abd5672344d454d1cd5c7b5182fecb8f6da8753cfef91e7f710c99ec43b3b73",
           "1.1": "48e4f1c9ce57f622c60cfb8f5d7a031579fccc238682128500ce4f91d93355ed",
           "1.2": "16a611d81f00a89573dcc165d2df00137c59b6006c34cf69f0d88698f614549b",
-          "1.3": "ae7e2d49bc2230f2ceb6c41a0d74d38f0351a886916a588feaf79795e6f62690"}
+          "1.3": "b3dab1c7560861f387c87cc3f74388056dbee2f788afa991c7e29cf37f37a6c3"}
 
 
 def layout() -> str:

@@ -101,6 +101,7 @@ FIELD_TYPES = {
                                   "clearance": NUMBER, "samples": INTEGER})),
     "collision_free": nullable(BOOLEAN),
     "collision_checked": BOOLEAN,
+    "clearance_kept": nullable(BOOLEAN),
     "search_bound": NUMBER,
     "attitude_tolerance_deg": NUMBER,
     "peak_attitude_deg": NUMBER,

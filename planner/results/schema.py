@@ -33,7 +33,7 @@ RESULT_FIELDS = (
     "ik_residual", "target_ik", "base_offset", "momentum",
     # limits and clearance
     "rate_limit", "acceleration_limit", "limits", "clearance", "collision", "collision_free",
-    "collision_checked",
+    "collision_checked", "clearance_kept",
     # the search
     "search_bound", "attitude_tolerance_deg", "peak_attitude_deg", "minimum_time", "retiming",
     "rollout", "evaluations", "generations", "status", "wall_time_s", "workers",

@@ -12,7 +12,8 @@ paper's start (the neutral shape, Theta_d = the IK solution nearest Theta_0):
    a relative
    :data:`~planner.problem.limits.SLSQP_LIMIT_MARGIN` inside, as in the refine), every
    checked pair of bodies at least its clearance threshold apart at each time of the
-   clearance term's grid refined :data:`CLEARANCE_REFINEMENT` times (proxy distances; a pair
+   clearance term's grid refined
+   :data:`~planner.solve.clearance.CLEARANCE_REFINEMENT` times (proxy distances; a pair
    the start plan already brings closer must come no closer than it does there) and y in the
    family's box and the joint limits. Measured on the paper case with the B-spline family
    (K = 4): about 30 iterations to 1e-10 deg, where F with the attitude as one weighted term
@@ -52,6 +53,8 @@ from planner.dynamics.rollout import (
 )
 from planner.problem.limits import peak_slack
 from planner.problem.objective import attitude_degrees
+from planner.solve.clearance import ROUND_ITERATIONS, keep_clearance
+from planner.solve.clearance import path_constraints as _path_constraints
 from planner.solve.refine import Refinement
 
 #: How far a result's clearance constraints may end below zero and the result still rank as
@@ -67,10 +70,6 @@ ATTITUDE_UNIT = 1e-3
 #: SLSQP iterations of phase 2 at most (the base position is mostly fixed by momentum and the
 #: target: measured on the paper case, 300 iterations lower F by < 1 %).
 REST_ITERATIONS = 50
-#: Clearance constraint samples per interval of the swarm's clearance term (its 32 times are
-#: among them, so F's clearance term is zero on a plan that keeps the constraints; the saved
-#: plan is then checked densely by coal, planner.results.outcome).
-CLEARANCE_REFINEMENT = 4
 #: SLSQP iterations of the attitude phase (least ||dq||^2; about 28 are needed on the paper case).
 MAX_ITERATIONS = 300
 #: Steps of the peak-attitude constraint's rollout per step of the problem's rollout: the
@@ -84,40 +83,6 @@ PEAK_MARGIN = 0.01
 def _point(function, bounds) -> LastPoint:
     """``function``'s value and central-difference Jacobian at the last point, inside bounds."""
     return LastPoint(function, "central", lower=bounds.lb, upper=bounds.ub)
-
-
-def _path_constraints(problem, start=None):
-    """``g(Y) (P, c) >= 0``: the rate/acceleration limits and the clearance of rows Y.
-
-    The limits are kept by the family's provable peak bounds
-    (:func:`planner.problem.limits.peak_slack`, as in :mod:`planner.solve.refine`; the first
-    2n columns): they hold at every t, so F's rate and acceleration terms (the excess of the
-    same bounds) are zero on a feasible plan. The clearance is sampled on the
-    clearance term's grid with each interval split in :data:`CLEARANCE_REFINEMENT` (125
-    times for the term's 32): measured on the paper case, on the 32 samples alone SLSQP swung
-    link6 7.5 mm into the satellite between two of them (coal).
-    A pair whose proxy distance along the ``start`` row (y) is already below its threshold
-    must only come no closer than that (the capsule proxy over-covers the bodies: on the UR5
-    the IK solution itself has proxy capsules 14 mm deep, the exact geometry 13 mm apart).
-    """
-    m = problem.shape_dimension
-    family, task = problem.trajectory, problem.task
-    term, thresholds = problem.clearance_term, problem.clearance_thresholds
-    if term is not None:
-        term = dataclasses.replace(
-            term, samples=(term.samples - 1) * CLEARANCE_REFINEMENT + 1)
-    if term is not None and start is not None:
-        along = term.distances(family, start[None, :m], start[None, m:])[0].min(axis=0)
-        thresholds = np.minimum(thresholds, along)
-
-    def g(rows):
-        out = [peak_slack(family, rows[:, :m], rows[:, m:], task.rate_limit,
-                          task.acceleration_limit)]
-        if term is not None:
-            d = term.distances(family, rows[:, :m], rows[:, m:])
-            out.append(((d[:, 1:] - thresholds) / max(term.clearance, 1e-3)).reshape(len(d), -1))
-        return np.concatenate(out, axis=1)
-    return g
 
 
 def _peak_constraint(problem):
@@ -187,10 +152,11 @@ def _minimize(objective, gradient, y0, bounds, constraints, ftol: float,
             options={"maxiter": maxiter, "ftol": ftol}).x
 
 
-def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None,
+def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None, mesh=None,
                  peak: LastPoint | None = None) -> list:
     """The constraints: end effector on target (in cm), the path's limits and clearance.
 
+    ``mesh``: :class:`planner.solve.clearance.MeshConstraints` (coal, at given instants) too.
     With ``peak`` (:func:`_peak_point`) also the peak attitude along the motion.
 
     With ``attitude_scale`` s also the box ``|dq_i| <= s / sqrt(3)`` (inside ``||dq|| <= s``),
@@ -199,6 +165,8 @@ def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None,
     out = [{"type": "eq", "fun": lambda y: rollout.value(y)[4:] / EE_SCALE,
             "jac": lambda y: rollout.jacobian(y)[4:] / EE_SCALE},
            {"type": "ineq", "fun": path.value, "jac": path.jacobian}]
+    if mesh is not None and len(mesh):
+        out.append(mesh.constraint())
     if attitude_scale is not None:
         s = attitude_scale
         sign = np.repeat([1.0, -1.0], 3)
@@ -214,21 +182,23 @@ def _constraints(rollout: LastPoint, path: LastPoint, attitude_scale=None,
     return out
 
 
-def _least_attitude(y0, bounds, rollout: LastPoint, path: LastPoint, peak=None):
+def _least_attitude(y0, bounds, rollout: LastPoint, path: LastPoint, mesh=None,
+                    iterations: int = MAX_ITERATIONS, peak=None):
     """Phase 1: minimize ``(||dq|| / ATTITUDE_UNIT)^2`` subject to reach, limits, clearance."""
     def objective(y):
         return float(rollout.value(y)[1:4] @ rollout.value(y)[1:4]) / ATTITUDE_UNIT ** 2
 
     def gradient(y):
         return 2.0 * rollout.value(y)[1:4] @ rollout.jacobian(y)[1:4] / ATTITUDE_UNIT ** 2
-    return _minimize(objective, gradient, y0, bounds, _constraints(rollout, path, peak=peak),
-                     1e-12)
+    return _minimize(objective, gradient, y0, bounds,
+                     _constraints(rollout, path, mesh=mesh, peak=peak), 1e-12, iterations)
 
 
-def _least_rest(y0, bounds, scale: float, rollout: LastPoint, path: LastPoint, peak=None):
+def _least_rest(y0, bounds, scale: float, rollout: LastPoint, path: LastPoint, mesh=None,
+                iterations: int = REST_ITERATIONS, peak=None):
     """Phase 2: minimize the rest of F subject to ``||dq|| <= scale`` and the others."""
     return _minimize(lambda y: rollout.value(y)[0], lambda y: rollout.jacobian(y)[0], y0,
-                     bounds, _constraints(rollout, path, scale, peak), 1e-10, REST_ITERATIONS)
+                     bounds, _constraints(rollout, path, scale, mesh, peak), 1e-10, iterations)
 
 
 def _bounds(problem) -> scipy.optimize.Bounds:
@@ -250,7 +220,7 @@ def least_attitude(problem, shape, theta_final) -> np.ndarray:
     rollout = _point(_rollout_function(problem), bounds)
     y0 = np.clip(np.concatenate([shape, theta_final]), bounds.lb, bounds.ub)
     y = _least_attitude(y0, bounds, rollout, _point(_path_constraints(problem), bounds),
-                        _peak_point(problem, bounds))
+                        peak=_peak_point(problem, bounds))
     return _on_target(problem, y, rollout)
 
 
@@ -274,6 +244,37 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
         distance [m]. A feasible result with the least rest of F is kept; else the least
         attitude among those on target, within the limits and clear (first those within
         ``peak_attitude_deg``, then those over it); else the least attitude.
+        Then the clearance rounds (:func:`planner.solve.clearance.keep_clearance`): where the
+        kept plan brings two meshes closer than their threshold, both phases run again from it
+        alone with coal constraints at those instants; a round's plan replaces it if it comes
+        less far below, in no worse a tier.
+    """
+    found, tier = _attitude(problem, shape, theta_final, tolerance_deg)
+    if problem.clearance_term is None or tier >= 4:
+        return found
+    m, spent = problem.shape_dimension, []
+
+    def solve(y, mesh):
+        again, again_tier = _attitude(problem, y[:m], y[m:], tolerance_deg, mesh, alone=True)
+        spent.append(again.evaluations)
+        if again_tier > tier:
+            return None
+        return np.concatenate([again.shape, again.theta_final]), again
+    _, kept, _ = keep_clearance(problem, np.concatenate([found.shape, found.theta_final]),
+                                solve)
+    kept = found if kept is None else kept
+    return dataclasses.replace(kept, evaluations=found.evaluations + sum(spent),
+                               start=found.start, start_fitness=found.start_fitness)
+
+
+def _attitude(problem, shape, theta_final, tolerance_deg: float, mesh=None,
+              alone: bool = False) -> tuple:
+    """``(Refinement, tier)``: the two phases from the given plan and the paper's start.
+
+    ``mesh`` (:class:`planner.solve.clearance.MeshConstraints`) are kept too; ``alone``: from
+    the given plan only, each phase at most
+    :data:`~planner.solve.clearance.ROUND_ITERATIONS` (the clearance rounds). The tier is
+    :func:`_rank`'s.
     """
     m = problem.shape_dimension
     bounds = _bounds(problem)
@@ -282,30 +283,34 @@ def attitude_first(problem, shape, theta_final, tolerance_deg: float) -> Refinem
     starts = {"swarm": given}
     paper = None if problem.ik is None else np.concatenate([problem.trajectory.neutral_shape(),
                                                              problem.ik.joints])
-    if paper is not None and not np.array_equal(paper, given):
+    if paper is not None and not alone and not np.array_equal(paper, given):
         starts["paper"] = paper
     scale = np.sin(np.radians(tolerance_deg) / 4.0)  # half the tolerance: a margin
     rows = 0
     peak = _peak_point(problem, bounds)
     ranked = [_rank(problem, "none", given, tolerance_deg, rollout,
-                    _point(_path_constraints(problem, given), bounds))]
+                    _point(_path_constraints(problem, given), bounds), mesh)]
     for name, y0 in starts.items():
         y0 = np.clip(y0, bounds.lb, bounds.ub)
         path = _point(_path_constraints(problem, y0), bounds)
-        y = _least_attitude(y0, bounds, rollout, path, peak)
+        cap = {"iterations": ROUND_ITERATIONS} if alone else {}  # a clearance round
+        y = _least_attitude(y0, bounds, rollout, path, mesh, peak=peak, **cap)
         candidates = [y]
         if np.linalg.norm(rollout.value(y)[1:4]) <= scale and path.value(y).min() >= 0.0 \
                 and (peak is None or peak.value(y).min() >= 0.0):
-            candidates.append(_least_rest(y, bounds, scale, rollout, path, peak))
-        ranked += [_rank(problem, name, y, tolerance_deg, rollout, path) for y in candidates]
+            candidates.append(_least_rest(y, bounds, scale, rollout, path, mesh, peak=peak,
+                                          **cap))
+        ranked += [_rank(problem, name, y, tolerance_deg, rollout, path, mesh)
+                   for y in candidates]
         rows += path.rows
-    _, _, name, y, miss, fitness = min(ranked, key=lambda r: (r[0], r[1]))
+    tier, _, name, y, miss, fitness = min(ranked, key=lambda r: (r[0], r[1]))
     rows += 0 if peak is None else peak.rows
     return Refinement(y[:m].copy(), y[m:].copy(), fitness, miss, rollout.rows + rows, name,
-                      float(ranked[0][5]))
+                      float(ranked[0][5])), tier
 
 
-def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint) -> tuple:
+def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint,
+          mesh=None) -> tuple:
     """``(tier, objective or attitude, name, y, miss, F)`` of a result, put on target.
 
     Tier 0: every constraint met (ranked by the rest of F); 1: on target, within the limits,
@@ -317,7 +322,7 @@ def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint) 
     y = _on_target(problem, y, rollout)
     ev = problem.evaluate_path(y[None, :m], y[None, m:])
     miss, degrees = float(ev.reach_miss[0]), float(attitude_degrees(ev.terms["attitude"][0]))
-    admissible = miss <= problem.reach_tolerance and _within(problem, y, path)
+    admissible = miss <= problem.reach_tolerance and _within(problem, y, path, mesh)
     if not admissible:
         tier = 3
     elif not peak_kept(problem, y):
@@ -330,12 +335,17 @@ def _rank(problem, name, y, tolerance_deg, rollout: LastPoint, path: LastPoint) 
     return (tier, rest if tier == 0 else degrees, name, y, miss, float(ev.fitness[0]))
 
 
-def _within(problem, y, path: LastPoint) -> bool:
-    """Whether y is within its limits (bounds <= limits) and clear to CLEARANCE_TOLERANCE."""
+def _within(problem, y, path: LastPoint, mesh=None) -> bool:
+    """Whether y is within its limits (bounds <= limits) and clear to CLEARANCE_TOLERANCE.
+
+    Clear: the proxy constraints and the ``mesh`` ones (coal, if any).
+    """
     m, n, task = problem.shape_dimension, problem.robot.n_joints, problem.task
     slack = peak_slack(problem.trajectory, y[None, :m], y[None, m:], task.rate_limit,
                        task.acceleration_limit, margin=0.0)
     clearance = path.function(y[None])[0, 2 * n:]
+    if mesh is not None and len(mesh):
+        clearance = np.r_[clearance, mesh.values(y)]
     return bool(slack.min() >= 0.0 and (clearance.size == 0
                                         or clearance.min() >= -CLEARANCE_TOLERANCE))
 
