@@ -21,6 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.collision.environment import (
+    EnvironmentCheck,
+    EnvironmentProxy,
+    build_environment_check,
+    build_environment_proxy,
+)
 from planner.collision.geometry import (
     DEFAULT_CLEARANCE,
     CollisionModel,
@@ -84,12 +90,56 @@ class ClearanceTerm:
         Distance every checked pair should keep [m].
     samples : int
         Uniform time samples per trajectory of :meth:`penalty`.
+    environment : EnvironmentProxy or None
+        The arm against the bodies of the environment, for the search (None: no bodies).
+    environment_check : EnvironmentCheck or None
+        The same pairs in coal, for :meth:`check_path`.
     """
 
     collision: CollisionModel
     proxy: CapsuleProxy
     clearance: float = DEFAULT_CLEARANCE
     samples: int = DEFAULT_SAMPLES
+    environment: EnvironmentProxy | None = None
+    environment_check: EnvironmentCheck | None = None
+
+    def sample_times(self, duration: float, samples: int | None = None) -> np.ndarray:
+        """The uniform times (T,) [s] of :meth:`penalty` (or ``samples`` of them)."""
+        return _sample_times(float(duration), int(samples or self.samples))
+
+    def environment_distances(self, theta, rotation, position) -> np.ndarray:
+        """Proxy distances (P, T, Ke) of the environment pairs.
+
+        ``theta`` (P, T, n) joint states, ``rotation`` (P, T, 3, 3) and ``position``
+        (P, T, 3) the base poses at the same times (inertial frame).
+        """
+        theta = np.asarray(theta, dtype=float)
+        lead = theta.shape[:-1]
+        ends = self.proxy.capsule_ends(theta.reshape(-1, theta.shape[-1]))
+        d = self.environment.distances(ends, np.reshape(rotation, (-1, 3, 3)),
+                                       np.reshape(position, (-1, 3)))
+        return d.reshape(lead + (d.shape[-1],))
+
+    def environment_thresholds(self, theta_initial, rotation, position) -> np.ndarray:
+        """Per environment pair, the distance to keep (Ke,) [m] from the initial state.
+
+        ``clearance``, or less for a pair that starts closer (it must only come no closer).
+        """
+        start = self.environment_distances(np.reshape(theta_initial, (1, 1, -1)),
+                                           np.reshape(rotation, (1, 1, 3, 3)),
+                                           np.reshape(position, (1, 1, 3)))[0, 0]
+        return np.minimum(self.clearance, start)
+
+    def environment_penalty(self, trajectory, x, theta_final, rotation, position,
+                            thresholds) -> np.ndarray:
+        """The environment pairs' part of the clearance term (P,) [m].
+
+        The base poses (P, T, 3, 3), (P, T, 3) are those at :meth:`sample_times`.
+        """
+        theta, = trajectory.evaluate(x, self.sample_times(trajectory.duration),
+                                     derivatives=0, theta_final=theta_final)
+        d = self.environment_distances(theta, rotation, position)
+        return np.maximum(thresholds - d, 0.0).max(axis=1).sum(axis=-1)
 
     def distances(self, trajectory, x, theta_final=None) -> np.ndarray:
         """Proxy distances (P, T, K) at the :attr:`samples` times of trajectories ``x``."""
@@ -117,15 +167,24 @@ class ClearanceTerm:
         return self.proxy.shortfall(theta, thresholds).sum(axis=-1)
 
     def check_path(self, trajectory, x, samples: int = DENSE_SAMPLES,
-                   theta_final=None) -> PathClearance:
-        """Exact check of one plan ``x`` (2n,) at ``samples`` uniform times."""
+                   theta_final=None, base=None) -> PathClearance:
+        """Exact check of one plan ``x`` (2n,) at ``samples`` uniform times.
+
+        ``base`` = (positions (samples, 3), quaternions wxyz (samples, 4)): the base pose at
+        those times, needed for the environment pairs (left out without it).
+        """
         t = np.linspace(0.0, trajectory.duration, samples)
         end = None if theta_final is None else np.reshape(theta_final, (1, -1))
         theta, = trajectory.evaluate(np.reshape(x, (1, -1)), t, derivatives=0, theta_final=end)
         check = self.collision.check(theta[0])
         k = check.worst
-        return PathClearance(min_distance=float(check.min_distance[k]),
-                             pair=tuple(check.pair_names[k]), t=float(t[k]),
+        distance, pair = float(check.min_distance[k]), tuple(check.pair_names[k])
+        if self.environment_check is not None and base is not None:
+            d = self.environment_check.distances(theta[0], *base)
+            row, col = np.unravel_index(np.argmin(d), d.shape)
+            if d[row, col] < distance:
+                k, distance, pair = row, float(d[row, col]), self.environment_check.pair_names[col]
+        return PathClearance(min_distance=distance, pair=tuple(pair), t=float(t[k]),
                              clearance=self.clearance, samples=samples)
 
 
@@ -138,8 +197,19 @@ def _sample_times(duration: float, samples: int) -> np.ndarray:
 
 
 def build_clearance_term(robot: FreeFlyingRobot, clearance: float = DEFAULT_CLEARANCE,
-                         samples: int = DEFAULT_SAMPLES, urdf_path=None) -> ClearanceTerm:
-    """Load the collision geometry of ``robot`` and cover it for the swarm."""
+                         samples: int = DEFAULT_SAMPLES, urdf_path=None,
+                         environment=()) -> ClearanceTerm:
+    """Load the collision geometry of ``robot`` and cover it for the swarm.
+
+    ``environment``: the :class:`~planner.collision.environment.EnvironmentBody` objects every
+    arm link keeps ``clearance`` from.
+    """
     collision = build_collision_model(robot, urdf_path)
-    return ClearanceTerm(collision=collision, proxy=build_proxy(collision),
-                         clearance=float(clearance), samples=int(samples))
+    proxy = build_proxy(collision)
+    bodies = tuple(environment)
+    return ClearanceTerm(collision=collision, proxy=proxy,
+                         clearance=float(clearance), samples=int(samples),
+                         environment=build_environment_proxy(collision, proxy, bodies)
+                         if bodies else None,
+                         environment_check=build_environment_check(collision, bodies)
+                         if bodies else None)

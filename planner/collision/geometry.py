@@ -104,16 +104,25 @@ def load_geometry(robot: FreeFlyingRobot, urdf_path=None) -> pin.GeometryModel:
     if geometry.ngeoms == 0:
         raise CollisionModelError(f"URDF {path} has no <collision> element: add collision "
                                   "geometry to check clearance")
+    convex_hulls(geometry)
+    return geometry
+
+
+def convex_hulls(geometry: pin.GeometryModel, error=None) -> None:
+    """Replace every mesh of ``geometry`` by its convex hull, in place (scaled meshes refused).
+
+    ``error`` is the exception class of a refusal (:class:`CollisionModelError` by default).
+    """
     for obj in geometry.geometryObjects:
         shape = obj.geometry
         if hasattr(shape, "buildConvexHull"):
             scale = np.asarray(obj.meshScale, dtype=float)
             if not np.allclose(scale, 1.0):
-                raise CollisionModelError(f"geometry {obj.name}: scaled meshes are not "
-                                          "supported (meshScale {scale.tolist()})")
+                raise (error or CollisionModelError)(
+                    f"geometry {obj.name}: scaled meshes are not supported (meshScale "
+                    f"{scale.tolist()})")
             shape.buildConvexHull(True, "Qt")
             obj.geometry = shape.convex
-    return geometry
 
 
 def _check_all_read(geometry: pin.GeometryModel, text, path: str, console: list) -> None:

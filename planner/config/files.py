@@ -13,6 +13,7 @@ import re
 import sys
 from pathlib import Path
 
+from planner.collision.environment import ENVIRONMENT_KEYS, environment_from_tables, frame_target
 from planner.config.settings import Settings, SolverSettings, TrajectorySettings
 from planner.config.values import boolean as _boolean
 from planner.config.values import integer as _integer
@@ -25,6 +26,7 @@ from planner.config.values import vector as _vector
 from planner.core.data import data_dir
 from planner.core.errors import ConfigError
 from planner.core.io import read_bytes
+from planner.core.lie import rotation_to_quaternion_wxyz
 from planner.core.ranges import (
     CLEARANCE_RANGE,
     DURATION_RANGE,
@@ -70,8 +72,10 @@ SCHEMA = {
         "rate_limit": _limit(urdf=True),
         "acceleration_limit": _limit(urdf=False), "clearance": _clearance,
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
-        "target_ik": _string, "reach": _string,
+        "target_ik": _string, "reach": _string, "target_frame": _string,
     },
+    # [[environment]]: a list of tables, one per body (planner.collision.environment)
+    "environment": {key: None for key in ENVIRONMENT_KEYS},
     "objective": {},  # one scale per registered term of F, see _objective_keys
     "trajectory": {},  # kind and the options of the registered families, see _trajectory_keys
     "search": {"bound": _ranged(SEARCH_BOUND_RANGE, " rad")},
@@ -180,6 +184,12 @@ def validate(raw: dict, source) -> dict:
             raise ConfigError(f"{source}: unknown section [{section}]"
                               f"{_did_you_mean(section, SCHEMA)}; valid sections: "
                               f"{', '.join(SCHEMA)}")
+        if section == "environment":  # checked with the config's folder (load_settings)
+            if not isinstance(values, list):
+                raise ConfigError(f"{source}: environment must be [[environment]] tables, "
+                                  "one per body")
+            out[section] = values
+            continue
         if not isinstance(values, dict):
             raise ConfigError(f"{source}: '{section}' must be a [{section}] table")
         checked = {}
@@ -190,8 +200,11 @@ def validate(raw: dict, source) -> dict:
                                   f"{_did_you_mean(key, keys)}; valid keys: "
                                   f"{', '.join(keys)}")
             checked[key] = keys[key](f"{source}: [{section}] {key}", value)
-        if section == "task" and {"target_position", "target_joints"} <= checked.keys():
-            raise ConfigError(f"{source}: give only one of target_position and target_joints")
+        targets = [k for k in ("target_position", "target_joints", "target_frame")
+                   if k in checked]
+        if section == "task" and len(targets) > 1:
+            raise ConfigError(f"{source}: give only one of target_position, target_joints and "
+                              f"target_frame (it has {' and '.join(targets)})")
         out[section] = checked
     return out
 
@@ -275,17 +288,23 @@ def load_settings(config=None, robot=None, overrides: dict | None = None,
         layers.append(companion_config(robot))
     merged: dict = {section: {} for section in SCHEMA}
     robot_value = srdf_value = None
+    environment = ()
     # (values, where they come from, the folder a relative [robot] urdf or srdf is in)
     tables = [(read_toml(path), path, path.parent) for path in layers]
     if overrides:
         tables.append((overrides, source, Path.cwd()))
     for raw, label, folder in tables:
         values = validate(raw, label)
+        if "environment" in values:  # a layer's bodies replace the earlier layers'
+            try:
+                environment = environment_from_tables(values.pop("environment"), folder)
+            except ConfigError as exc:
+                raise ConfigError(f"{label}: {exc}") from None
         task = values.get("task", {})
-        if "target_joints" in task:
-            merged["task"].pop("target_position", None)
-        if "target_position" in task:
-            merged["task"].pop("target_joints", None)
+        for key in ("target_position", "target_joints", "target_frame"):
+            if key in task:  # one target: a layer's replaces the earlier layers'
+                for other in {"target_position", "target_joints", "target_frame"} - {key}:
+                    merged["task"].pop(other, None)
         for section, entries in values.items():
             merged[section].update(entries)
         section = values.get("robot", {})
@@ -307,7 +326,8 @@ def load_settings(config=None, robot=None, overrides: dict | None = None,
     _check_trajectory(merged["trajectory"], tables[-1][1])
     return Settings(robot=robot_value, srdf=srdf_value,
                     ee_frame=merged["robot"].get("ee_frame", "end_effector"),
-                    task=_task(merged["task"]), weights=Weights.from_config(merged["objective"]),
+                    task=_task(merged["task"], environment),
+                    weights=Weights.from_config(merged["objective"]),
                     attitude_tolerance_deg=merged["objective"].get("attitude_tolerance_deg"),
                     minimum_time=_minimum_time(merged["task"]),
                     search_bound=merged["search"]["bound"],
@@ -323,9 +343,14 @@ def _minimum_time(values: dict) -> str | None:
     return duration if isinstance(duration, str) else None
 
 
-def _task(values: dict) -> Task:
+def _task(values: dict, environment: tuple = ()) -> Task:
     if _minimum_time(values) is not None:  # searched at the nominal duration
         values = {**values, "duration": DEFAULT_DURATION}
+    values = {**values, "environment": environment}
+    if "target_frame" in values:  # the pose of a body's frame: position and orientation
+        pose = frame_target(environment, values.pop("target_frame"))
+        quat = rotation_to_quaternion_wxyz(pose.rotation)
+        values.update(target_position=pose.translation.copy(), target_orientation_wxyz=quat)
     try:
         return Task(**values)
     except TypeError as exc:

@@ -117,11 +117,21 @@ class Settings:
         def plain(value):
             if isinstance(value, np.ndarray):
                 return value.tolist()
+            if isinstance(value, tuple) and all(hasattr(v, "as_dict") for v in value):
+                return [v.as_dict() for v in value]  # the environment's bodies
             return float(value) if isinstance(value, np.floating) else value
+        # the fields added later only when set, so older records (a sweep's hash) stay the same
         task = {f.name: plain(getattr(self.task, f.name))
-                for f in dataclasses.fields(self.task)}
+                for f in dataclasses.fields(self.task)
+                if not (f.name in ("environment", "target_orientation_wxyz")
+                        and _unset(getattr(self.task, f.name)))}
         return {"robot": self.robot, "ee_frame": self.ee_frame, "task": task,
                 "weights": self.weights.as_dict(), "search_bound": self.search_bound,
                 "rollout": dataclasses.asdict(self.rollout),
                 "optimizer": dataclasses.asdict(self.optimizer),
                 "trajectory": {"kind": self.trajectory.kind, **self.trajectory.as_dict()}}
+
+
+def _unset(value) -> bool:
+    """An optional task field left at its default (None or no bodies)."""
+    return value is None or (isinstance(value, tuple) and not value)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.core.lie import bracket_components, exp_se3_components
+from planner.core.lie import bracket_components, exp_se3, exp_se3_components, rotation_vector
 from planner.core.ranges import MAX_STEPS
 from planner.dynamics.grouped import grouped_maps, trajectory_twists
 from planner.dynamics.rollout_kernel import integrate
@@ -134,6 +134,24 @@ class BaseMotion:
     def final_position(self) -> np.ndarray:
         """Base position at t_f, shape (P, 3) [m]."""
         return self.position[:, -1]
+
+    def at(self, times) -> tuple:
+        """Base poses ``(rotation (P, T, 3, 3), position (P, T, 3))`` at ``times`` (T,) [s].
+
+        Between the recorded step boundaries the attitude turns at a constant rate about the
+        step's rotation vector (geodesic on SO(3)) and the position moves linearly (a recorded
+        rollout, ``record=True``; times clipped to its span).
+        """
+        times = np.clip(np.asarray(times, dtype=float), self.times[0], self.times[-1])
+        k = np.clip(np.searchsorted(self.times, times, side="right") - 1, 0,
+                    self.times.size - 2)
+        s = (times - self.times[k]) / (self.times[k + 1] - self.times[k])
+        r0, r1 = self.rotation[:, k], self.rotation[:, k + 1]
+        turn = rotation_vector(np.einsum("ptji,ptjk->ptik", r0, r1)) * s[None, :, None]
+        step, _ = exp_se3(np.concatenate([np.zeros_like(turn), turn], axis=-1))
+        position = self.position[:, k] + s[None, :, None] * (self.position[:, k + 1]
+                                                             - self.position[:, k])
+        return np.einsum("ptij,ptjk->ptik", r0, step), position
 
 
 def rollout(robot: FreeFlyingRobot, trajectory: TrajectoryFamily, x,

@@ -16,9 +16,9 @@ is one function and one config key. The built-in terms:
   every plan ends on the target, which is what exact reach achieves wherever the seed's IK
   converges); scale ``K_reach`` = 1e-4 m.
 - ``clearance``: the shortfall below ``[task] clearance`` of every checked pair of bodies
-  (arm vs satellite, arm vs arm), summed over pairs of the peak along the path, from the
-  capsule proxy (:mod:`planner.collision.clearance`); scale ``K_clear`` = 1e-3 m (1 mm of shortfall
-  weighs like a 1 degree attitude error). Zero for a robot without collision geometry.
+  (arm vs satellite, arm vs arm, arm vs the bodies of ``[[environment]]``), summed over pairs
+  of the peak along the path, from the capsule proxy (:mod:`planner.collision.clearance`);
+  scale ``K_clear`` = 1e-3 m (1 mm of shortfall weighs like a 1 degree attitude error). Zero for a robot without collision geometry.
 """
 
 from __future__ import annotations
@@ -277,8 +277,11 @@ def _clearance(ctx: Context) -> np.ndarray:
     term = ctx.problem.clearance_term
     if term is None:
         return np.zeros(ctx.shape.shape[0])
-    return term.penalty(ctx.problem.trajectory, ctx.shape, ctx.theta_final,
-                        ctx.problem.clearance_thresholds)
+    penalty = term.penalty(ctx.problem.trajectory, ctx.shape, ctx.theta_final,
+                           ctx.problem.clearance_thresholds)
+    if term.environment is not None:
+        penalty = penalty + ctx.problem.environment_penalty(ctx.shape, ctx.theta_final)
+    return penalty
 
 
 def _reach(ctx: Context) -> np.ndarray:

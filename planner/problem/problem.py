@@ -123,7 +123,8 @@ class PlanningProblem:
         if self.task.clearance <= 0:
             return None, None
         try:
-            return build_clearance_term(self.robot, self.task.clearance), None
+            return build_clearance_term(self.robot, self.task.clearance,
+                                        environment=self.task.environment), None
         except CollisionModelError as exc:
             return None, " ".join(str(exc).split())
 
@@ -151,6 +152,39 @@ class PlanningProblem:
         """Per checked pair, the distance to keep [m] (see ``ClearanceTerm.thresholds``)."""
         term = self.clearance_term
         return None if term is None else term.thresholds(self.task.joint_initial)
+
+    @functools.cached_property
+    def environment_thresholds(self):
+        """Per environment pair, the distance to keep [m], or None without bodies.
+
+        ``ClearanceTerm.environment_thresholds`` at the initial state and base pose.
+        """
+        term = self.clearance_term
+        if term is None or term.environment is None:
+            return None
+        return term.environment_thresholds(self.task.joint_initial, self.initial_rotation,
+                                           self.task.base_position)
+
+    def base_poses(self, shape, theta_final, times) -> tuple:
+        """Base poses ``(rotation (P, T, 3, 3), position (P, T, 3))`` along paths at ``times``.
+
+        The recorded rollout on :attr:`discretization`, between its steps interpolated
+        (:meth:`planner.dynamics.rollout.BaseMotion.at`).
+        """
+        motion = rollout(self.robot, self.trajectory, shape, self._initial_rotation,
+                         self.task.base_position, self.discretization, record=True,
+                         theta_final=None if theta_final is None else np.asarray(theta_final))
+        return motion.at(times)
+
+    def environment_penalty(self, shape, theta_final) -> np.ndarray:
+        """The environment pairs' clearance shortfall (P,) [m] (zero without bodies)."""
+        term = self.clearance_term
+        if term is None or term.environment is None:
+            return np.zeros(np.shape(shape)[0])
+        rot, pos = self.base_poses(shape, theta_final,
+                                   term.sample_times(self.trajectory.duration))
+        return term.environment_penalty(self.trajectory, shape, theta_final, rot, pos,
+                                        self.environment_thresholds)
 
     @property
     def exact_reach(self) -> bool:
@@ -344,6 +378,7 @@ class PlanningProblem:
         # one clearance model for both (building one loads the meshes)
         ranking.__dict__["clearance_term"] = self.clearance_term
         ranking.__dict__["clearance_thresholds"] = self.clearance_thresholds
+        ranking.__dict__["environment_thresholds"] = self.environment_thresholds
         return ranking
 
     def objective(self, x) -> np.ndarray:

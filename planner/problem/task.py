@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from planner.collision.environment import EnvironmentBody
 from planner.collision.geometry import DEFAULT_CLEARANCE
 from planner.core.errors import TaskError
 from planner.core.ranges import CLEARANCE_RANGE, DURATION_RANGE, MAX_POSITION, check_range
@@ -119,6 +120,12 @@ class Task:
         ``"exact"`` (default) or ``"paper"``: see :data:`REACH_MODES`.
     clearance : float
         Distance every checked pair of bodies should keep [m] (:mod:`planner.collision.geometry`).
+    target_orientation_wxyz : ndarray (4,) or None
+        Desired end-effector orientation in the inertial frame, unit quaternion, scalar first
+        (``[task] target_frame`` sets it from a body's frame).
+    environment : tuple of EnvironmentBody
+        Bodies fixed in the inertial frame that every arm link keeps ``clearance`` from
+        (``[[environment]]``, :mod:`planner.collision.environment`).
     """
 
     base_position: np.ndarray
@@ -134,9 +141,21 @@ class Task:
     target_ik: str = "nearest"
     reach: str = "exact"
     clearance: float = DEFAULT_CLEARANCE
+    target_orientation_wxyz: np.ndarray | None = None
+    environment: tuple = ()
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        if self.target_orientation_wxyz is not None:
+            set_("target_orientation_wxyz", _unit_quaternion("target_orientation_wxyz",
+                                                             self.target_orientation_wxyz))
+        environment = tuple(self.environment)
+        if not all(isinstance(body, EnvironmentBody) for body in environment):
+            raise TaskError("environment must be a tuple of EnvironmentBody")
+        names = [body.name for body in environment]
+        if len(set(names)) != len(names):
+            raise TaskError(f"environment body names must be unique, got {names}")
+        set_("environment", environment)
         set_("base_position", _vector("base_position", self.base_position, 3))
         set_("base_quaternion_wxyz",
              _unit_quaternion("base_quaternion_wxyz", self.base_quaternion_wxyz))

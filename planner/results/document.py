@@ -205,6 +205,7 @@ def result_document(plan: Plan, outcome: Outcome | None = None, *, workers: int 
         "acceleration_limit": _list(task.acceleration_limit),
         "limits": out.limits.as_dict(),
         "clearance": task.clearance,
+        "environment": [body.as_dict() for body in task.environment],
         "search_bound": problem.search_bound,
         "attitude_tolerance_deg": problem.attitude_tolerance_deg,
         "minimum_time": problem.minimum_time is not None,

@@ -100,6 +100,11 @@ FIELD_TYPES = {
                                   "clearance": NUMBER, "samples": INTEGER})),
     "collision_free": nullable(BOOLEAN),
     "collision_checked": BOOLEAN,
+    "environment": {"type": "array", "items": record(
+        {"name": STRING, "position": VECTOR3, "quaternion_wxyz": QUATERNION,
+         "objects": {"type": "array", "items": record(
+             {"name": STRING, "position": VECTOR3, "quaternion_wxyz": QUATERNION})}},
+        {"urdf": STRING})},
     "search_bound": NUMBER,
     "attitude_tolerance_deg": NUMBER,
     "minimum_time": BOOLEAN,

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from planner.collision.clearance import DENSE_SAMPLES
 from planner.core.errors import TaskError, UnreachableTargetError
 from planner.core.lie import rotation_to_quaternion_wxyz
 from planner.dynamics.rollout import Discretization, rollout
@@ -204,8 +205,17 @@ def check_collisions(problem, segments):
     if term is None:
         return None
     worst = None
+    rot, pos = problem.initial_rotation, np.asarray(problem.task.base_position, dtype=float)
     for seg in segments:
-        found = term.check_path(seg.trajectory, seg.shape, theta_final=seg.theta_final)
+        base = None
+        if term.environment_check is not None:  # the base pose at each checked time
+            dense = Discretization(steps=DENSE_SAMPLES - 1, order=problem.discretization.order)
+            motion = rollout(problem.robot, seg.trajectory, seg.shape[None], rot, pos, dense,
+                             record=True, theta_final=seg.theta_final[None])
+            base = (motion.position[0], rotation_to_quaternion_wxyz(motion.rotation[0]))
+            rot, pos = motion.rotation[0, -1], motion.position[0, -1]
+        found = term.check_path(seg.trajectory, seg.shape, samples=DENSE_SAMPLES,
+                                theta_final=seg.theta_final, base=base)
         found = dataclasses.replace(found, t=float(seg.local_time(found.t)) + seg.start_time)
         if worst is None or found.min_distance < worst.min_distance:
             worst = found

@@ -15,7 +15,7 @@ from __future__ import annotations
 #: written before the field existed have none; read them as ``"1.0"`` without these two fields.
 #: tests/test_result_schema.py pins the fields of each version: adding one fails it until this
 #: grows.
-SCHEMA_VERSION = "1.2"
+SCHEMA_VERSION = "1.3"
 
 #: Every top-level field of result.json, grouped as docs/results.md lists them.
 RESULT_FIELDS = (
@@ -33,7 +33,7 @@ RESULT_FIELDS = (
     "ik_residual", "target_ik", "base_offset",
     # limits and clearance
     "rate_limit", "acceleration_limit", "limits", "clearance", "collision", "collision_free",
-    "collision_checked",
+    "collision_checked", "environment",
     # the search
     "search_bound", "attitude_tolerance_deg", "minimum_time", "retiming", "rollout", "evaluations",
     "generations", "status", "wall_time_s", "workers",

@@ -87,9 +87,22 @@ def _path_constraints(problem, start=None):
     if term is not None:
         term = dataclasses.replace(
             term, samples=(term.samples - 1) * CLEARANCE_REFINEMENT + 1)
+    bodies = term is not None and term.environment is not None
+    if bodies:
+        times = term.sample_times(family.duration)
+        env_thresholds = problem.environment_thresholds
+
+        def environment(rows):
+            """Proxy distances (P, T, Ke) of the environment pairs at ``times``."""
+            theta, = family.evaluate(rows[:, :m], times, derivatives=0, theta_final=rows[:, m:])
+            return term.environment_distances(
+                theta, *problem.base_poses(rows[:, :m], rows[:, m:], times))
     if term is not None and start is not None:
         along = term.distances(family, start[None, :m], start[None, m:])[0].min(axis=0)
         thresholds = np.minimum(thresholds, along)
+        if bodies:
+            env_thresholds = np.minimum(env_thresholds,
+                                        environment(start[None])[0].min(axis=0))
 
     def g(rows):
         out = [peak_slack(family, rows[:, :m], rows[:, m:], task.rate_limit,
@@ -97,6 +110,10 @@ def _path_constraints(problem, start=None):
         if term is not None:
             d = term.distances(family, rows[:, :m], rows[:, m:])
             out.append(((d[:, 1:] - thresholds) / max(term.clearance, 1e-3)).reshape(len(d), -1))
+        if bodies:  # the arm against the bodies: the base pose matters (a rollout per row)
+            d = environment(rows)
+            out.append(((d[:, 1:] - env_thresholds)
+                        / max(term.clearance, 1e-3)).reshape(len(d), -1))
         return np.concatenate(out, axis=1)
     return g
 
