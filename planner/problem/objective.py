@@ -18,7 +18,8 @@ is one function and one config key. The built-in terms:
 - ``clearance``: the shortfall below ``[task] clearance`` of every checked pair of bodies
   (arm vs satellite, arm vs arm, arm vs the bodies of ``[[environment]]``), summed over pairs
   of the peak along the path, from the capsule proxy (:mod:`planner.collision.clearance`);
-  scale ``K_clear`` = 1e-3 m (1 mm of shortfall weighs like a 1 degree attitude error). Zero for a robot without collision geometry.
+  scale ``K_clear`` = 1e-3 m (1 mm of shortfall weighs like a 1 degree attitude error).
+  Zero for a robot without collision geometry.
 """
 
 from __future__ import annotations
