@@ -1,10 +1,10 @@
 """Collision geometry of a plan in meshcat: ``python -m viz.replay RESULT --collision``.
 
 The exact check (:mod:`planner.collision.geometry`: coal on the URDF's ``<collision>`` objects,
-meshes as
-convex hulls) runs over every saved sample of the plan. The collision objects are drawn,
-translucent, at the sample where the closest pair is closest (green, the two objects of that
-pair red), with a red line between their nearest points (or deepest points, if they
+meshes as convex hulls; with the bodies of result.json ``environment``,
+:mod:`planner.collision.environment`) runs over every saved sample of the plan. The collision
+objects are drawn, translucent, at the sample where the closest pair is closest (green, the two
+objects of that pair red), with a red line between their nearest points (or deepest points, if they
 penetrate). It is a still overlay next to the animated visual model, under
 ``/meshcat/plan/collision``.
 """
@@ -13,25 +13,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import coal
 import meshcat.geometry as mg
 import numpy as np
-import scipy.spatial
 
+from planner.collision.environment import build_environment_check
 from planner.collision.geometry import SATELLITE_JOINT, build_collision_model, link_name
 from planner.config.files import load_settings
 from planner.core.errors import PlannerError
 from planner.model.robot import load_robot
 
 from .result import trajectory_array
+from .scene import environment_objects, meshcat_geometry
 
 #: Node of the overlay, under the plan's root.
 NODE = "plan/collision"
 CLEAR, CLOSEST = 0x3AD13A, 0xFF3030
-#: Meshcat cylinders run along y; URDF/coal cylinders along z.
-_Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
-
-
 @dataclass(frozen=True)
 class ClosestApproach:
     """Where the plan comes closest to a collision.
@@ -61,30 +57,26 @@ class ClosestApproach:
                 f"{self.pair[1]}, {1e3 * self.distance:.1f} mm ({state}; red line)")
 
 
-def _meshcat_geometry(shape):
-    """The meshcat geometry of a coal shape and the transform that aligns it."""
-    if isinstance(shape, coal.Cylinder):
-        return mg.Cylinder(2 * shape.halfLength, shape.radius), _Y_TO_Z
-    if isinstance(shape, coal.Box):
-        return mg.Box(list(2 * np.asarray(shape.halfSide))), np.eye(4)
-    if isinstance(shape, coal.Sphere):
-        return mg.Sphere(shape.radius), np.eye(4)
-    if isinstance(shape, coal.ConvexBase):
-        points = np.asarray(shape.points(), dtype=float)
-        hull = scipy.spatial.ConvexHull(points)
-        return mg.TriangularMeshGeometry(points, hull.simplices), np.eye(4)
-    return None, None
+def closest_approach(collision, result: dict, environment=None) -> ClosestApproach:
+    """Run the exact check over the result's samples; the closest pair at its worst sample.
 
-
-def closest_approach(collision, result: dict) -> ClosestApproach:
-    """Run the exact check over the result's samples; the closest pair at its worst sample."""
+    ``environment``: the :class:`~planner.collision.environment.EnvironmentCheck` of the
+    result's bodies, whose pairs count too (None: the robot's pairs only).
+    """
     t = trajectory_array(result, "t")
     joints = trajectory_array(result, "joints")
+    positions = trajectory_array(result, "base_position")
+    quaternions = trajectory_array(result, "base_quaternion_wxyz")
     check = collision.check(joints)
     k = check.worst
-    base = (trajectory_array(result, "base_position")[k],
-            trajectory_array(result, "base_quaternion_wxyz")[k])
-    distance, pair, points = collision.closest_pair(joints[k], *base)
+    distance, pair, points = collision.closest_pair(joints[k], positions[k], quaternions[k])
+    if environment is not None:
+        d = environment.distances(joints, positions, quaternions).min(axis=1)
+        j = int(np.argmin(d))
+        if d[j] < distance:
+            k = j
+            distance, pair, points = environment.closest_pair(joints[k], positions[k],
+                                                              quaternions[k])
     return ClosestApproach(t=float(t[k] - t[0]), distance=distance, pair=pair, points=points)
 
 
@@ -103,7 +95,9 @@ def plan_srdf(urdf_path):
 def add_collision(vis, result: dict, urdf_path) -> ClosestApproach:
     """Draw the collision objects at the plan's closest approach; return that approach."""
     collision = build_collision_model(load_robot(urdf_path, srdf=plan_srdf(urdf_path)))
-    approach = closest_approach(collision, result)
+    bodies = environment_objects(result)
+    environment = build_environment_check(collision, placed=bodies) if bodies else None
+    approach = closest_approach(collision, result, environment)
     t = trajectory_array(result, "t")
     k = int(np.argmin(np.abs(t - t[0] - approach.t)))
     placements = collision.placements(
@@ -111,7 +105,7 @@ def add_collision(vis, result: dict, urdf_path) -> ClosestApproach:
         trajectory_array(result, "base_quaternion_wxyz")[k])
     node = vis[NODE]
     for g, obj in enumerate(collision.geometry.geometryObjects):
-        geometry, align = _meshcat_geometry(obj.geometry)
+        geometry, align = meshcat_geometry(obj.geometry)
         if geometry is None:  # pragma: no cover - shapes the URDF loader does not make
             continue
         color = CLOSEST if link_name(obj) in approach.pair else CLEAR
@@ -120,6 +114,13 @@ def add_collision(vis, result: dict, urdf_path) -> ClosestApproach:
         child = node[f"{g:02d}_{obj.name}"]
         child.set_object(geometry, material)
         child.set_transform(placements[g].homogeneous @ align)
+    for k, (name, shape, placement) in enumerate(bodies):  # the environment, fixed
+        geometry, align = meshcat_geometry(shape)
+        color = CLOSEST if name in approach.pair else CLEAR
+        material = mg.MeshLambertMaterial(color=color, opacity=0.15, transparent=True)
+        child = node[f"environment_{k:02d}_{name.replace('/', '_')}"]
+        child.set_object(geometry, material)
+        child.set_transform(placement.homogeneous @ align)
     line = mg.LineBasicMaterial(color=CLOSEST, linewidth=4, transparent=True, depthTest=False)
     node["closest"].set_object(mg.Line(mg.PointsGeometry(approach.points.T.astype(np.float32)),
                                        line))

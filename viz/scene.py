@@ -15,12 +15,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import coal
 import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
+import scipy.spatial
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
+from planner.collision.environment import bounding_box, objects_from_records
 from planner.core.errors import RobotDescriptionError
 from planner.core.io import read_bytes
 from planner.core.lie import wxyz_to_xyzw
@@ -37,7 +40,8 @@ MAX_FRAMES = 400
 #: Colours (0xRRGGBB) of the paths and markers; the page legend uses the same names:
 #: cyan, orange, white; red, green, pink.
 COLORS = {"ee_path": 0x33D6FF, "base_path": 0xFF9A3C, "com": 0xF5F5F5,
-          "target": 0xFF3030, "start": 0x3AD13A, "corrected": 0xFF77CC}
+          "target": 0xFF3030, "start": 0x3AD13A, "corrected": 0xFF77CC,
+          "environment": 0xD9A640}
 
 #: Background gradient (RGB in [0, 1]): dark blue-grey, light enough for dark meshes.
 BACKGROUND_TOP = [0.36, 0.40, 0.47]
@@ -209,6 +213,8 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
                                                    joints[k])) for k in frames]
     points = [ee_position] + [np.reshape(result[k], (1, 3)) for k in ("ee_target", "ee_corrected")
                               if result.get(k) is not None]
+    environment = environment_objects(result)
+    points += [_corners(shape, placement) for _, shape, placement in environment]
     gauges = {"base": (base_position, COLORS["base_path"])}
     if com_position is not None:
         gauges["com"] = (com_position, COLORS["com"])
@@ -217,6 +223,7 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
     root.set_transform(_translation(-center + _set_look(vis, radius)))
 
     names = _load_robot(vis, robot, poses[0])
+    _draw_environment(root, environment)
 
     _markers(root, result, ee_position, gauges, magnified, radius)
     animation = Animation(default_framerate=time_scale)
@@ -246,6 +253,37 @@ def _load_robot(vis, robot, first_poses) -> list:
     for name, placement, scale in zip(names, first_poses, scales):
         vis[name].set_transform(placement.homogeneous @ np.diag(np.append(scale, 1.0)))
     return names
+
+
+def environment_objects(result: dict) -> list:
+    """``(name, coal shape, inertial placement)`` of the bodies in result.json ``environment``."""
+    try:
+        return objects_from_records(result.get("environment") or [])
+    except (KeyError, TypeError, ValueError, IndexError, RuntimeError) as exc:
+        raise ResultFileError(f"result field environment is malformed ({exc})") from None
+
+
+def _corners(shape, placement) -> np.ndarray:
+    """Points (8, 3) of a box around ``shape`` in the inertial frame (for the framing)."""
+    box, frame = (shape, pin.SE3.Identity()) if isinstance(shape, coal.Box) else (
+        (coal.Box(*([2 * shape.radius] * 3)), pin.SE3.Identity())
+        if isinstance(shape, coal.Sphere) else
+        (coal.Box(2 * shape.radius, 2 * shape.radius, 2 * shape.halfLength), pin.SE3.Identity())
+        if isinstance(shape, coal.Cylinder) else bounding_box(shape))
+    placement = placement * frame
+    corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+    return (corners * np.asarray(box.halfSide)) @ placement.rotation.T + placement.translation
+
+
+def _draw_environment(root, objects) -> None:
+    """The bodies of the environment, still, under ``ROOT/environment``."""
+    material = mg.MeshLambertMaterial(color=COLORS["environment"], opacity=0.85,
+                                      transparent=True)
+    for k, (name, shape, placement) in enumerate(objects):
+        geometry, align = meshcat_geometry(shape)
+        node = root[f"environment/{k:02d}_{name.replace('/', '_')}"]
+        node.set_object(geometry, material)
+        node.set_transform(placement.homogeneous @ align)
 
 
 def _framing(robot, poses, points, gauges):
@@ -329,6 +367,25 @@ def _set_look(vis, radius) -> np.ndarray:
     up = np.array([0.0, 0.0, 1.0]) - _CAMERA_DIRECTION[2] * _CAMERA_DIRECTION
     half_height = distance * np.tan(0.5 * _CAMERA_VERTICAL_FOV)
     return -CAPTION_BAND * half_height * up / np.linalg.norm(up)
+
+
+#: Meshcat cylinders run along y; URDF/coal cylinders along z.
+_Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
+
+
+def meshcat_geometry(shape):
+    """The meshcat geometry of a coal shape and the transform that aligns it (or None, None)."""
+    if isinstance(shape, coal.Cylinder):
+        return mg.Cylinder(2 * shape.halfLength, shape.radius), _Y_TO_Z
+    if isinstance(shape, coal.Box):
+        return mg.Box(list(2 * np.asarray(shape.halfSide))), np.eye(4)
+    if isinstance(shape, coal.Sphere):
+        return mg.Sphere(shape.radius), np.eye(4)
+    if isinstance(shape, coal.ConvexBase):
+        points = np.asarray(shape.points(), dtype=float)
+        hull = scipy.spatial.ConvexHull(points)
+        return mg.TriangularMeshGeometry(points, hull.simplices), np.eye(4)
+    return None, None
 
 
 def _translation(p) -> np.ndarray:

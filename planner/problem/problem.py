@@ -168,13 +168,28 @@ class PlanningProblem:
     def base_poses(self, shape, theta_final, times) -> tuple:
         """Base poses ``(rotation (P, T, 3, 3), position (P, T, 3))`` along paths at ``times``.
 
-        The recorded rollout on :attr:`discretization`, between its steps interpolated
-        (:meth:`planner.dynamics.rollout.BaseMotion.at`).
+        The recorded rollout on :attr:`discretization`; between its steps the attitude is
+        interpolated on SO(3) (:meth:`planner.dynamics.rollout.BaseMotion.at`) and the
+        position follows from the system centre of mass, which momentum conservation moves
+        uniformly: ``p = p_G - R c(theta)`` (``c``: the CoM in the base frame), ``p_G``
+        interpolated linearly between the steps (exact for a constant linear momentum).
         """
+        theta_final = None if theta_final is None else np.asarray(theta_final)
         motion = rollout(self.robot, self.trajectory, shape, self._initial_rotation,
                          self.task.base_position, self.discretization, record=True,
-                         theta_final=None if theta_final is None else np.asarray(theta_final))
-        return motion.at(times)
+                         theta_final=theta_final)
+        rot, _ = motion.at(times)
+        n = self.robot.n_joints
+        both = np.concatenate([motion.times, np.asarray(times, dtype=float)])
+        theta, = self.trajectory.evaluate(shape, both, derivatives=0, theta_final=theta_final)
+        com = arm_kinematics(self.robot, theta.reshape(-1, n), with_base=False).com.reshape(
+            theta.shape[:-1] + (3,))
+        knots = motion.times.size
+        centre = motion.position + np.einsum("pkij,pkj->pki", motion.rotation, com[:, :knots])
+        k = np.clip(np.searchsorted(motion.times, times, side="right") - 1, 0, knots - 2)
+        s = ((np.asarray(times) - motion.times[k]) / (motion.times[k + 1] - motion.times[k]))
+        centre = centre[:, k] + s[None, :, None] * (centre[:, k + 1] - centre[:, k])
+        return rot, centre - np.einsum("ptij,ptj->pti", rot, com[:, knots:])
 
     def environment_penalty(self, shape, theta_final) -> np.ndarray:
         """The environment pairs' clearance shortfall (P,) [m] (zero without bodies)."""
