@@ -282,3 +282,39 @@ def test_live_viewer_shows_the_same_scene_and_caption(browser, tmp_path):
             server.kill()
             server.wait()
     assert server.returncode == 130
+
+
+def test_static_page_shows_the_bodies_of_the_environment(browser, tmp_path):
+    """The client of configs/capture.toml is drawn: hiding its node changes client-coloured
+    pixels inside the frame. With CAPTURE_RESULT set to a capture plan's result.json the page
+    is that plan's (the README picture: CAPTURE_SCREENSHOT names the file to save)."""
+    import json
+
+    from planner.collision.environment import EnvironmentBody
+
+    given = os.environ.get("CAPTURE_RESULT")
+    if given:
+        result = Path(given)
+    else:
+        result = make_result(tmp_path, PAPER_URDF)
+        document = json.loads(result.read_text())
+        client = EnvironmentBody("client", (0.7, 2.08, 0.17), urdf=str(ROOT / "robots" /
+                                                                        "client.urdf"))
+        document["environment"] = [client.as_dict()]
+        result.write_text(json.dumps(document))
+    page = tmp_path / "replay.html"
+    assert replay.main([str(result), "--html", str(page)]) == 0
+    browser.goto(page.as_uri())
+    browser.wait_for(JS_ANIMATED)
+    image, robot = robot_pixels(browser, n_meshes=8)
+    client = without(browser, ["environment"], image)
+    assert_inside_frame(client, "the client", bottom_free=True)
+    assert client.mean() > 0.02, "the client covers almost nothing"
+    # the bodies are drawn light silver (0xDDE3EA), shaded: brighter than the background,
+    # neither gold (the satellite) nor blue
+    pixels = image[client].astype(int)
+    assert ((pixels.min(axis=1) > 110) & (np.ptp(pixels, axis=1) < 40)).mean() > 0.5, \
+        "the client is not its colour"
+    assert browser.errors == []
+    assert_offline(browser)
+    Image.fromarray(image).save(os.environ.get("CAPTURE_SCREENSHOT", tmp_path / "capture.png"))

@@ -41,7 +41,7 @@ MAX_FRAMES = 400
 #: cyan, orange, white; red, green, pink.
 COLORS = {"ee_path": 0x33D6FF, "base_path": 0xFF9A3C, "com": 0xF5F5F5,
           "target": 0xFF3030, "start": 0x3AD13A, "corrected": 0xFF77CC,
-          "environment": 0xD9A640}
+          "environment": 0xDDE3EA}
 
 #: Background gradient (RGB in [0, 1]): dark blue-grey, light enough for dark meshes.
 BACKGROUND_TOP = [0.36, 0.40, 0.47]
@@ -234,7 +234,8 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
             for name, path in magnified.items():
                 frame[f"{ROOT}/{name}"].set_transform(_translation(path[k]))
     vis.set_animation(animation, play=True, repetitions=float("inf") if loop else 1)
-    legend = _legend(result.get("ee_corrected") is not None, magnification)
+    legend = _legend(result.get("ee_corrected") is not None, magnification) + (
+        "   silver: bodies of the environment" if environment else "")
     return PlanScene(geometry_paths=tuple(names), frame_times=t[frames] - t[0],
                      center=center, radius=radius,
                      base_magnification=magnification["base"],
