@@ -2,8 +2,9 @@
 
 The coal geometry of the robot and the exact clearance check (:mod:`.geometry`), the capsule
 proxy of the search in numpy and compiled (:mod:`.proxy`, :mod:`.proxy_kernel`, with the
-distances of simple shapes in :mod:`.distances` and :mod:`.distance_kernels`), and the clearance
-term of F with the dense re-check of a plan (:mod:`.clearance`).
+distances of simple shapes in :mod:`.distances` and :mod:`.distance_kernels`), the bodies fixed
+in the inertial frame (:mod:`.environment`), and the clearance term of F with the dense re-check
+of a plan (:mod:`.clearance`).
 
 May import :mod:`planner.model` and :mod:`planner.core`.
 """
