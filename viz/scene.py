@@ -23,7 +23,8 @@ import scipy.spatial
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
-from planner.collision.environment import bounding_box, objects_from_records
+from planner.collision.environment import objects_from_records
+from planner.collision.proxy import bounding_box
 from planner.core.errors import RobotDescriptionError
 from planner.core.io import read_bytes
 from planner.core.lie import wxyz_to_xyzw

@@ -35,6 +35,7 @@ from planner.collision.geometry import (
     convex_hulls,
     link_name,
 )
+from planner.collision.proxy import bounding_box
 from planner.core.errors import ConfigError
 from planner.core.lie import IDENTITY_WXYZ, quaternion_wxyz_to_rotation
 from planner.model.robot import build_failure_reason, console_output, package_dirs
@@ -394,19 +395,6 @@ def build_environment_proxy(collision: CollisionModel, proxy, bodies) -> Environ
                             radii=np.asarray(proxy.radii[caps], dtype=float),
                             shapes=tuple(shapes),
                             pair_names=environment_pair_names(collision, placed))
-
-
-def bounding_box(shape) -> tuple:
-    """A box containing ``shape`` (a hull, a capsule: its vertices' oriented box) and its frame."""
-    if isinstance(shape, coal.Capsule):
-        r, h = shape.radius, shape.halfLength
-        return coal.Box(2 * r, 2 * r, 2 * (h + r)), pin.SE3.Identity()
-    points = np.asarray(shape.points(), dtype=float)
-    axes = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2]
-    axes[2] = np.cross(axes[0], axes[1])  # right-handed
-    local = points @ axes.T
-    lo, hi = local.min(axis=0), local.max(axis=0)
-    return coal.Box(*(hi - lo + 1e-9)), pin.SE3(axes.T, axes.T @ (0.5 * (lo + hi)))
 
 
 @dataclass(frozen=True, eq=False)

@@ -275,13 +275,25 @@ def _primitive(obj):
     """
     if not isinstance(obj.geometry, coal.ConvexBase):
         return obj.geometry, obj.placement
-    points = np.asarray(obj.geometry.points(), dtype=float)
+    box, frame = bounding_box(obj.geometry)
+    return box, obj.placement * frame
+
+
+def bounding_box(shape) -> tuple:
+    """An oriented box containing a hull (or a capsule) and its frame in the shape's frame.
+
+    A hull's box is along the principal axes of its points; its sdf is a lower bound of the
+    hull's.
+    """
+    if isinstance(shape, coal.Capsule):
+        r, h = shape.radius, shape.halfLength
+        return coal.Box(2 * r, 2 * r, 2 * (h + r)), pin.SE3.Identity()
+    points = np.asarray(shape.points(), dtype=float)
     axes = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2]
     axes[2] = np.cross(axes[0], axes[1])  # right-handed
     local = points @ axes.T
     lo, hi = local.min(axis=0), local.max(axis=0)
-    frame = pin.SE3(axes.T, axes.T @ (0.5 * (lo + hi)))
-    return coal.Box(*(hi - lo + 1e-9)), obj.placement * frame
+    return coal.Box(*(hi - lo + 1e-9)), pin.SE3(axes.T, axes.T @ (0.5 * (lo + hi)))
 
 
 def _cover(obj, max_capsules: int):
