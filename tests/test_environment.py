@@ -315,3 +315,13 @@ target_position = [0.5, 1.6, 0.17]   # 0.27 m inside the bus's face
     assert result["collision_free"] is False
     assert result["collision"]["pair"][1] == "client/bus"
     assert result["collision"]["min_distance"] < 0
+
+
+def test_com_in_base_is_the_kinematics_com_without_its_jacobians():
+    from planner.model.kinematics import arm_kinematics, com_in_base
+
+    robot = load_robot(PAPER_URDF)
+    theta = np.random.default_rng(1).uniform(-2, 2, (40, robot.n_joints))
+    expected = arm_kinematics(robot, theta, with_base=False).com
+    assert np.abs(expected - expected[0]).max() > 0.01  # the CoM does move with the joints
+    assert com_in_base(robot, theta) == pytest.approx(expected, abs=1e-12)

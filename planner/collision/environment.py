@@ -28,7 +28,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from planner.collision.distances import primitive_distances, segment_distances
+from planner.collision.distances import primitive_distances, sdf, segment_distances
 from planner.collision.geometry import (
     SATELLITE_JOINT,
     CollisionModel,
@@ -42,6 +42,9 @@ from planner.model.robot import build_failure_reason, console_output, package_di
 
 #: The keys of an ``[[environment]]`` table.
 ENVIRONMENT_KEYS = ("name", "urdf", "box", "sphere", "cylinder", "position", "quaternion_wxyz")
+#: Capsules whose cheap lower bound (sdf at the midpoint) is farther than this from a body
+#: object keep that bound as their proxy distance, not the tangent bound [m].
+NEAR = 0.3
 #: The shape keys, of which a body has exactly one.
 SHAPE_KEYS = ("urdf", "box", "sphere", "cylinder")
 
@@ -370,7 +373,14 @@ class EnvironmentProxy:
             else:
                 rel = world - placement.translation[:, None, None, None]
                 body = np.einsum("ij,i...->j...", placement.rotation, rel)
-                gap = primitive_distances(shape, body[:, :, 0], body[:, :, 1])
+                # the sdf is 1-Lipschitz: at the segment's midpoint less its half length, a
+                # lower bound; the tangent bound only where that one is near the clearance
+                half = 0.5 * np.sqrt(((body[:, :, 1] - body[:, :, 0]) ** 2).sum(axis=0))
+                gap = sdf(shape, 0.5 * (body[:, :, 0] + body[:, :, 1])) - half
+                near = np.nonzero(gap - self.radii[:, None] < NEAR)
+                if near[0].size:
+                    gap[near] = primitive_distances(shape, body[:, near[0], 0, near[1]],
+                                                    body[:, near[0], 1, near[1]])
             gap = gap - self.radii[:, None]
             out[:, k] = np.minimum.reduceat(gap, starts, axis=0)
         return out.reshape(n_arm * n_objects, -1).T

@@ -29,7 +29,7 @@ from planner.model.coupling import (
     identity_base_configurations,
     solve_symmetric3_rows,
 )
-from planner.model.kinematics_kernel import kinematics
+from planner.model.kinematics_kernel import joint_placements, kinematics
 from planner.model.robot import FreeFlyingRobot
 
 
@@ -70,6 +70,21 @@ def arm_kinematics(robot: FreeFlyingRobot, theta, with_base: bool = True,
     ee, ee_jac, com, com_jac = kinematics(chain, theta, with_com)
     return ArmKinematics(ee=ee, com=com, ee_jacobian=ee_jac, com_jacobian=com_jac,
                          base_angular=_base_angular(robot, theta) if with_base else None)
+
+
+def com_in_base(robot: FreeFlyingRobot, theta) -> np.ndarray:
+    """The system centre of mass (P, 3) in the base frame at joint states ``theta`` (P, n) [m].
+
+    The CoM of :func:`arm_kinematics` without its Jacobians: the bodies' levers placed by the
+    joint placements of the compiled kernel, weighted by their masses.
+    """
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    chain = robot_chain(robot)
+    if chain is None:
+        return arm_kinematics(robot, theta, with_base=False).com
+    rot, pos = joint_placements(chain, theta)
+    bodies = np.einsum("bjik,jk->bji", rot, chain.levers) + pos
+    return np.einsum("bji,j->bi", bodies, chain.masses) / chain.total_mass
 
 
 def _base_angular(robot: FreeFlyingRobot, theta: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion
 from planner.dynamics.reach import REACH_TOLERANCE, Reach, reach_target
 from planner.dynamics.rollout import Discretization, rollout
 from planner.model.ik import IKSolution
-from planner.model.kinematics import arm_kinematics, ee_residual
+from planner.model.kinematics import arm_kinematics, com_in_base, ee_residual
 from planner.model.robot import FreeFlyingRobot
 from planner.paths.family import TrajectoryFamily
 from planner.problem.limits import bound_excess
@@ -182,8 +182,7 @@ class PlanningProblem:
         n = self.robot.n_joints
         both = np.concatenate([motion.times, np.asarray(times, dtype=float)])
         theta, = self.trajectory.evaluate(shape, both, derivatives=0, theta_final=theta_final)
-        com = arm_kinematics(self.robot, theta.reshape(-1, n), with_base=False).com.reshape(
-            theta.shape[:-1] + (3,))
+        com = com_in_base(self.robot, theta.reshape(-1, n)).reshape(theta.shape[:-1] + (3,))
         knots = motion.times.size
         centre = motion.position + np.einsum("pkij,pkj->pki", motion.rotation, com[:, :knots])
         k = np.clip(np.searchsorted(motion.times, times, side="right") - 1, 0, knots - 2)
