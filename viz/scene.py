@@ -235,8 +235,10 @@ def add_plan(vis, result: dict, urdf_path, time_scale: float = 1.0, loop: bool =
             for name, path in magnified.items():
                 frame[f"{ROOT}/{name}"].set_transform(_translation(path[k]))
     vis.set_animation(animation, play=True, repetitions=float("inf") if loop else 1)
-    legend = _legend(result.get("ee_corrected") is not None, magnification) + (
-        "   silver: bodies of the environment" if environment else "")
+    legend = _legend(result.get("ee_corrected") is not None, magnification)
+    if environment:  # on the first line, the shorter one
+        first, rest = legend.split("\n", 1)
+        legend = f"{first}   silver: environment\n{rest}"
     return PlanScene(geometry_paths=tuple(names), frame_times=t[frames] - t[0],
                      center=center, radius=radius,
                      base_magnification=magnification["base"],
