@@ -4,7 +4,8 @@ A body is a primitive (``box``, ``sphere``, ``cylinder``) or the ``<collision>``
 URDF (meshes replaced by their convex hulls, as for the robot), placed by ``position`` and
 ``quaternion_wxyz``. :meth:`EnvironmentBody.pose` is the one place its pose is known (fixed
 now: a moving body changes that method only). Its URDF frames (links and fixed joints' child
-frames) give target poses (``[task] target_frame = "BODY/FRAME"``, :meth:`frame_pose`).
+frames) give target poses (``[task] target_frame = "BODY/FRAME"``,
+:meth:`EnvironmentBody.frame_pose`).
 
 Every arm link keeps the clearance from every body object; the pairs are named like the
 robot's, ``(link, "BODY/LINK")`` (``"BODY"`` for a primitive). Two ways to measure them:
@@ -297,7 +298,7 @@ def placed_objects(bodies) -> list:
 
 
 def objects_from_records(records) -> list:
-    """The placed objects of result.json's ``environment`` (what :meth:`as_dict` wrote)."""
+    """The placed objects of result.json's ``environment`` (:meth:`EnvironmentBody.as_dict`)."""
     out = []
     for body in records:
         for obj in body["objects"]:

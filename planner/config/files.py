@@ -203,8 +203,8 @@ def validate(raw: dict, source) -> dict:
         targets = [k for k in ("target_position", "target_joints", "target_frame")
                    if k in checked]
         if section == "task" and len(targets) > 1:
-            raise ConfigError(f"{source}: give only one of target_position, target_joints and "
-                              f"target_frame (it has {' and '.join(targets)})")
+            raise ConfigError(f"{source}: give only one of {' and '.join(targets)} (one target: "
+                              "target_position, target_joints or target_frame)")
         out[section] = checked
     return out
 
