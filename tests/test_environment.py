@@ -205,6 +205,15 @@ def test_bad_environment_entries_are_one_error_line_and_nothing_written(tmp_path
     assert_bad_input(capfd, ["--config", str(config)], tmp_path / "out", *words)
 
 
+def test_a_body_takes_arrays_and_refuses_booleans_and_strings():
+    body = EnvironmentBody("b", np.array([1.0, 2.0, 3.0]), np.array([1.0, 0, 0, 0]),
+                           box=np.array([1.0, 2.0, 3.0]))
+    assert body.box == (1.0, 2.0, 3.0) and body.position.tolist() == [1.0, 2.0, 3.0]
+    for bad in ([True, 0.0, 0.0], "0 0 0", np.array([True, False, True])):
+        with pytest.raises(EnvironmentBodyError, match="position"):
+            EnvironmentBody("b", bad, sphere=1.0)
+
+
 def test_relative_urdf_is_relative_to_the_config_file(tmp_path):
     bodies = environment_from_tables([{"name": "c", "urdf": "../robots/client.urdf"}],
                                      ROOT / "configs")

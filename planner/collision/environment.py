@@ -66,6 +66,9 @@ def _positive(where: str, value, size: int | None):
 
 
 def _numeric(value) -> bool:
+    """Numbers (not booleans or strings): one, or a list, tuple or array of them."""
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind in "iuf"
     items = value if isinstance(value, (list, tuple)) else [value]
     return all(isinstance(v, (int, float, np.floating)) and not isinstance(v, bool)
                for v in items)
