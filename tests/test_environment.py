@@ -80,7 +80,9 @@ target_frame = "client/handle"
 
 def test_capture_config_targets_the_handle_pose():
     task = load_settings(CAPTURE).task
-    expected = independent_frame([0.7, 2.08, 0.17], [1, 0, 0, 0], "handle")
+    yaw = np.radians(50.0)
+    expected = independent_frame([-0.058, 1.786, 0.17], [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)],
+                                 "handle")
     assert task.target_position == pytest.approx(expected.translation, abs=1e-12)
     assert quaternion_wxyz_to_rotation(task.target_orientation_wxyz) == pytest.approx(
         expected.rotation, abs=1e-12)
