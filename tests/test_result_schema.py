@@ -18,11 +18,11 @@ from planner.solve.plan import evaluate_coefficients
 #: without growing SCHEMA_VERSION's MINOR fails test_a_new_field_grows_the_schema_version.
 #: 1.1 added retiming and segments[k].retiming; 1.2 added collision_checked; 1.3 added
 #: momentum, ee_target_orientation_wxyz, ee_orientation_error_deg, ik_branches,
-#: peak_attitude_deg and clearance_kept.
+#: peak_attitude_deg, clearance_kept and environment.
 PINNED = {"1.0": "5abd5672344d454d1cd5c7b5182fecb8f6da8753cfef91e7f710c99ec43b3b73",
           "1.1": "48e4f1c9ce57f622c60cfb8f5d7a031579fccc238682128500ce4f91d93355ed",
           "1.2": "16a611d81f00a89573dcc165d2df00137c59b6006c34cf69f0d88698f614549b",
-          "1.3": "b3dab1c7560861f387c87cc3f74388056dbee2f788afa991c7e29cf37f37a6c3"}
+          "1.3": "1e300fc59ec6386403fdf42bb8c56a2e85ec1c58d6a2a8b28874656bd57f023a"}
 
 
 def layout() -> str:

@@ -24,6 +24,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
+from planner.collision.environment import (
+    EnvironmentCheck,
+    EnvironmentProxy,
+    build_environment_check,
+    build_environment_proxy,
+)
 from planner.collision.geometry import (
     DEFAULT_CLEARANCE,
     CollisionModel,
@@ -58,7 +64,8 @@ class PairMinimum:
     Attributes
     ----------
     index : int
-        The pair's index in :attr:`CollisionModel.pairs`.
+        The pair's index in :attr:`CollisionModel.pairs`; an environment pair k (the arm
+        against a body, :mod:`planner.collision.environment`): -1 - k.
     pair : tuple of str
         Its URDF links.
     distance : float
@@ -168,12 +175,56 @@ class ClearanceTerm:
         Distance every checked pair should keep [m].
     samples : int
         Uniform time samples per trajectory of :meth:`penalty`.
+    environment : EnvironmentProxy or None
+        The arm against the bodies of the environment, for the search (None: no bodies).
+    environment_check : EnvironmentCheck or None
+        The same pairs in coal, for :meth:`check_path`.
     """
 
     collision: CollisionModel
     proxy: CapsuleProxy
     clearance: float = DEFAULT_CLEARANCE
     samples: int = DEFAULT_SAMPLES
+    environment: EnvironmentProxy | None = None
+    environment_check: EnvironmentCheck | None = None
+
+    def sample_times(self, duration: float, samples: int | None = None) -> np.ndarray:
+        """The uniform times (T,) [s] of :meth:`penalty` (or ``samples`` of them)."""
+        return _sample_times(float(duration), int(samples or self.samples))
+
+    def environment_distances(self, theta, rotation, position) -> np.ndarray:
+        """Proxy distances (P, T, Ke) of the environment pairs.
+
+        ``theta`` (P, T, n) joint states, ``rotation`` (P, T, 3, 3) and ``position``
+        (P, T, 3) the base poses at the same times (inertial frame).
+        """
+        theta = np.asarray(theta, dtype=float)
+        lead = theta.shape[:-1]
+        ends = self.proxy.capsule_ends(theta.reshape(-1, theta.shape[-1]))
+        d = self.environment.distances(ends, np.reshape(rotation, (-1, 3, 3)),
+                                       np.reshape(position, (-1, 3)))
+        return d.reshape(lead + (d.shape[-1],))
+
+    def environment_thresholds(self, theta_initial, rotation, position) -> np.ndarray:
+        """Per environment pair, the distance to keep (Ke,) [m] from the initial state.
+
+        ``clearance``, or less for a pair that starts closer (it must only come no closer).
+        """
+        start = self.environment_distances(np.reshape(theta_initial, (1, 1, -1)),
+                                           np.reshape(rotation, (1, 1, 3, 3)),
+                                           np.reshape(position, (1, 1, 3)))[0, 0]
+        return np.minimum(self.clearance, start)
+
+    def environment_penalty(self, trajectory, x, theta_final, rotation, position,
+                            thresholds) -> np.ndarray:
+        """The environment pairs' part of the clearance term (P,) [m].
+
+        The base poses (P, T, 3, 3), (P, T, 3) are those at :meth:`sample_times`.
+        """
+        theta, = trajectory.evaluate(x, self.sample_times(trajectory.duration),
+                                     derivatives=0, theta_final=theta_final)
+        d = self.environment_distances(theta, rotation, position)
+        return np.maximum(thresholds - d, 0.0).max(axis=1).sum(axis=-1)
 
     def distances(self, trajectory, x, theta_final=None) -> np.ndarray:
         """Proxy distances (P, T, K) at the :attr:`samples` times of trajectories ``x``."""
@@ -210,12 +261,16 @@ class ClearanceTerm:
         return np.minimum(self.clearance, start)
 
     def check_path(self, trajectory, x, samples: int = DENSE_SAMPLES, theta_final=None,
-                   thresholds=None) -> PathClearance:
+                   thresholds=None, base=None, environment_thresholds=None) -> PathClearance:
         """Exact check of one plan ``x`` (m,): ``samples`` uniform times, each minimum refined.
 
         ``thresholds`` (K,) are the distances to keep (:meth:`mesh_thresholds`; the clearance
         for every pair by default); the pairs' refined local minima below them are
-        :attr:`PathClearance.below`.
+        :attr:`PathClearance.below`. ``base`` = (positions (samples, 3), quaternions wxyz
+        (samples, 4)): the base pose at those times, needed for the environment pairs (left
+        out without it), each held to its ``environment_thresholds`` (Ke,) (the clearance by
+        default) at the samples (not refined: the body pairs' times need the base pose, which
+        only the samples carry); their minima below are in ``below`` with ``index`` -1 - k.
         """
         t = np.linspace(0.0, trajectory.duration, samples)
         end = None if theta_final is None else np.reshape(theta_final, (1, -1))
@@ -245,6 +300,20 @@ class ClearanceTerm:
                     worst = found
                 if found.shortfall > KEPT_TOLERANCE:
                     below.append(found)
+        if self.environment_check is not None and base is not None:
+            d = self.environment_check.distances(theta[0], *base)
+            env_names = self.environment_check.pair_names
+            env_thresholds = (np.full(d.shape[1], self.clearance)
+                              if environment_thresholds is None
+                              else np.asarray(environment_thresholds, dtype=float))
+            for k in range(d.shape[1]):
+                i = int(np.argmin(d[:, k]))
+                found = PairMinimum(-1 - k, tuple(env_names[k]), float(d[i, k]), float(t[i]),
+                                    float(env_thresholds[k]))
+                if worst is None or found.distance < worst.distance:
+                    worst = found
+                if found.shortfall > KEPT_TOLERANCE:
+                    below.append(found)
         below.sort(key=lambda m: -m.shortfall)
         return PathClearance(min_distance=worst.distance, pair=worst.pair, t=worst.t,
                              clearance=self.clearance, samples=samples, below=tuple(below))
@@ -259,8 +328,19 @@ def _sample_times(duration: float, samples: int) -> np.ndarray:
 
 
 def build_clearance_term(robot: FreeFlyingRobot, clearance: float = DEFAULT_CLEARANCE,
-                         samples: int = DEFAULT_SAMPLES, urdf_path=None) -> ClearanceTerm:
-    """Load the collision geometry of ``robot`` and cover it for the swarm."""
+                         samples: int = DEFAULT_SAMPLES, urdf_path=None,
+                         environment=()) -> ClearanceTerm:
+    """Load the collision geometry of ``robot`` and cover it for the swarm.
+
+    ``environment``: the :class:`~planner.collision.environment.EnvironmentBody` objects every
+    arm link keeps ``clearance`` from.
+    """
     collision = build_collision_model(robot, urdf_path)
-    return ClearanceTerm(collision=collision, proxy=build_proxy(collision),
-                         clearance=float(clearance), samples=int(samples))
+    proxy = build_proxy(collision)
+    bodies = tuple(environment)
+    return ClearanceTerm(collision=collision, proxy=proxy,
+                         clearance=float(clearance), samples=int(samples),
+                         environment=build_environment_proxy(collision, proxy, bodies)
+                         if bodies else None,
+                         environment_check=build_environment_check(collision, bodies)
+                         if bodies else None)

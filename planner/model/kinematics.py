@@ -130,6 +130,21 @@ def _pinocchio_orientation(robot: FreeFlyingRobot, theta: np.ndarray) -> tuple:
     return rot, jac
 
 
+def com_in_base(robot: FreeFlyingRobot, theta) -> np.ndarray:
+    """The system centre of mass (P, 3) in the base frame at joint states ``theta`` (P, n) [m].
+
+    The CoM of :func:`arm_kinematics` without its Jacobians: the bodies' levers placed by the
+    joint placements of the compiled kernel, weighted by their masses.
+    """
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    chain = robot_chain(robot)
+    if chain is None:
+        return arm_kinematics(robot, theta, with_base=False).com
+    rot, pos = joint_placements(chain, theta)
+    bodies = np.einsum("bjik,jk->bji", rot, chain.levers) + pos
+    return np.einsum("bji,j->bi", bodies, chain.masses) / chain.total_mass
+
+
 def _base_angular(robot: FreeFlyingRobot, theta: np.ndarray) -> np.ndarray:
     """The angular rows of ``-A_b^-1 A_m`` (eq. (2.15)) at each state (P, 3, n).
 

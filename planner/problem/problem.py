@@ -23,7 +23,7 @@ from planner.core.ranges import MAX_STEPS, PEAK_ATTITUDE_RANGE, check_range
 from planner.dynamics.reach import REACH_TOLERANCE, Reach, reach_target
 from planner.dynamics.rollout import BaseMotion, Discretization, free_drift, rollout
 from planner.model.ik import IKSolution, ik_branches
-from planner.model.kinematics import arm_kinematics, ee_residual, pose_residual
+from planner.model.kinematics import arm_kinematics, com_in_base, ee_residual, pose_residual
 from planner.model.momentum import system_momentum
 from planner.model.robot import FreeFlyingRobot
 from planner.paths.family import TrajectoryFamily
@@ -228,7 +228,8 @@ class PlanningProblem:
         if self.task.clearance <= 0:
             return None, None
         try:
-            return build_clearance_term(self.robot, self.task.clearance), None
+            return build_clearance_term(self.robot, self.task.clearance,
+                                        environment=self.task.environment), None
         except CollisionModelError as exc:
             return None, " ".join(str(exc).split())
 
@@ -267,6 +268,53 @@ class PlanningProblem:
         """
         term = self.clearance_term
         return None if term is None else term.mesh_thresholds(self.task.joint_initial)
+
+    @functools.cached_property
+    def environment_thresholds(self):
+        """Per environment pair, the distance to keep [m], or None without bodies.
+
+        ``ClearanceTerm.environment_thresholds`` at the initial state and base pose.
+        """
+        term = self.clearance_term
+        if term is None or term.environment is None:
+            return None
+        return term.environment_thresholds(self.task.joint_initial, self.initial_rotation,
+                                           self.task.base_position)
+
+    def base_poses(self, shape, theta_final, times) -> tuple:
+        """Base poses ``(rotation (P, T, 3, 3), position (P, T, 3))`` along paths at ``times``.
+
+        The recorded rollout on :attr:`discretization`; between its steps the attitude is
+        interpolated on SO(3) (:meth:`planner.dynamics.rollout.BaseMotion.at`) and the
+        position follows from the system centre of mass, which momentum conservation moves
+        uniformly: ``p = p_G - R c(theta)`` (``c``: the CoM in the base frame), ``p_G``
+        interpolated linearly between the steps (exact for a constant linear momentum).
+        """
+        theta_final = None if theta_final is None else np.asarray(theta_final)
+        motion = rollout(self.robot, self.trajectory, shape, self._initial_rotation,
+                         self.task.base_position, self.discretization, record=True,
+                         theta_final=theta_final, momentum=self.rollout_momentum)
+        rot, _ = motion.at(times)
+        n = self.robot.n_joints
+        both = np.concatenate([motion.times, np.asarray(times, dtype=float)])
+        theta, = self.trajectory.evaluate(shape, both, derivatives=0, theta_final=theta_final)
+        com = com_in_base(self.robot, theta.reshape(-1, n)).reshape(theta.shape[:-1] + (3,))
+        knots = motion.times.size
+        centre = motion.position + np.einsum("pkij,pkj->pki", motion.rotation, com[:, :knots])
+        k = np.clip(np.searchsorted(motion.times, times, side="right") - 1, 0, knots - 2)
+        s = ((np.asarray(times) - motion.times[k]) / (motion.times[k + 1] - motion.times[k]))
+        centre = centre[:, k] + s[None, :, None] * (centre[:, k + 1] - centre[:, k])
+        return rot, centre - np.einsum("ptij,ptj->pti", rot, com[:, knots:])
+
+    def environment_penalty(self, shape, theta_final) -> np.ndarray:
+        """The environment pairs' clearance shortfall (P,) [m] (zero without bodies)."""
+        term = self.clearance_term
+        if term is None or term.environment is None:
+            return np.zeros(np.shape(shape)[0])
+        rot, pos = self.base_poses(shape, theta_final,
+                                   term.sample_times(self.trajectory.duration))
+        return term.environment_penalty(self.trajectory, shape, theta_final, rot, pos,
+                                        self.environment_thresholds)
 
     @property
     def exact_reach(self) -> bool:
@@ -549,6 +597,7 @@ class PlanningProblem:
         ranking.__dict__["predicted_base"] = self.predicted_base
         ranking.__dict__["pose_branches"] = self.pose_branches
         ranking.__dict__["mesh_thresholds"] = self.mesh_thresholds
+        ranking.__dict__["environment_thresholds"] = self.environment_thresholds
         return ranking
 
     def objective(self, x) -> np.ndarray:

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from planner.collision.environment import EnvironmentBody
 from planner.collision.geometry import DEFAULT_CLEARANCE
 from planner.core.errors import TaskError
 from planner.core.lie import rotation_to_quaternion_wxyz
@@ -178,6 +179,9 @@ class Task:
         target. Exact reach then holds for the pose (position and orientation); ``reach =
         "paper"`` and ``target_ik = "min_base_offset"`` are refused with it (their IK and
         correction are the position's). None: the position alone.
+    environment : tuple of EnvironmentBody
+        Bodies fixed in the inertial frame that every arm link keeps ``clearance`` from
+        (``[[environment]]``, :mod:`planner.collision.environment`).
     """
 
     base_position: np.ndarray
@@ -196,9 +200,20 @@ class Task:
     base_twist: np.ndarray | None = None
     desired_base: str = "initial"
     target_orientation_wxyz: np.ndarray | None = None
+    environment: tuple = ()
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        if self.target_orientation_wxyz is not None:
+            set_("target_orientation_wxyz", _unit_quaternion("target_orientation_wxyz",
+                                                             self.target_orientation_wxyz))
+        environment = tuple(self.environment)
+        if not all(isinstance(body, EnvironmentBody) for body in environment):
+            raise TaskError("environment must be a tuple of EnvironmentBody")
+        names = [body.name for body in environment]
+        if len(set(names)) != len(names):
+            raise TaskError(f"environment body names must be unique, got {names}")
+        set_("environment", environment)
         set_("base_position", _vector("base_position", self.base_position, 3))
         set_("base_quaternion_wxyz",
              _unit_quaternion("base_quaternion_wxyz", self.base_quaternion_wxyz))

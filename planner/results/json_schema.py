@@ -102,6 +102,11 @@ FIELD_TYPES = {
     "collision_free": nullable(BOOLEAN),
     "collision_checked": BOOLEAN,
     "clearance_kept": nullable(BOOLEAN),
+    "environment": {"type": "array", "items": record(
+        {"name": STRING, "position": VECTOR3, "quaternion_wxyz": QUATERNION,
+         "objects": {"type": "array", "items": record(
+             {"name": STRING, "position": VECTOR3, "quaternion_wxyz": QUATERNION})}},
+        {"urdf": STRING})},
     "search_bound": NUMBER,
     "attitude_tolerance_deg": NUMBER,
     "peak_attitude_deg": NUMBER,

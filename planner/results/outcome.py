@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import minimize_scalar
 
+from planner.collision.clearance import DENSE_SAMPLES
 from planner.core.errors import TaskError, UnreachableTargetError
 from planner.core.lie import rotation_to_quaternion_wxyz
 from planner.dynamics.rollout import (
@@ -360,9 +361,19 @@ def check_collisions(problem, segments):
     if term is None:
         return None
     worst, below = None, []
+    rot, pos = problem.initial_rotation, np.asarray(problem.task.base_position, dtype=float)
     for seg in segments:
-        found = term.check_path(seg.trajectory, seg.shape, theta_final=seg.theta_final,
-                                thresholds=problem.mesh_thresholds)
+        base = None
+        if term.environment_check is not None:  # the base pose at each checked time
+            dense = Discretization(steps=DENSE_SAMPLES - 1, order=problem.discretization.order)
+            motion = rollout(problem.robot, seg.trajectory, seg.shape[None], rot, pos, dense,
+                             record=True, theta_final=seg.theta_final[None],
+                             momentum=problem.rollout_momentum)
+            base = (motion.position[0], rotation_to_quaternion_wxyz(motion.rotation[0]))
+            rot, pos = motion.rotation[0, -1], motion.position[0, -1]
+        found = term.check_path(seg.trajectory, seg.shape, samples=DENSE_SAMPLES,
+                                theta_final=seg.theta_final, thresholds=problem.mesh_thresholds,
+                                base=base, environment_thresholds=problem.environment_thresholds)
         shift = [dataclasses.replace(m, t=float(seg.local_time(m.t)) + seg.start_time)
                  for m in found.below]
         below += shift
