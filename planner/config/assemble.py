@@ -170,9 +170,6 @@ def _task_with(task: Task, changes: dict) -> Task:
         changes.setdefault("target_joints", None)
     if "target_joints" in changes:
         changes.setdefault("target_position", None)
-    if "target_position" in changes or "target_joints" in changes:
-        # a new target without an orientation drops the config's (e.g. a target_frame's)
-        changes.setdefault("target_orientation_wxyz", None)
     try:
         return dataclasses.replace(task, **changes)
     except TypeError as exc:
