@@ -20,6 +20,7 @@ import numpy as np
 
 from planner.api import load_problem
 from planner.config.assemble import build_problem
+from planner.config.files import PAPER_CONFIG
 from planner.problem.objective import attitude_degrees
 from planner.solve.attitude import attitude_first
 
@@ -52,7 +53,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.attitude", description=__doc__)
     parser.add_argument("--quick", action="store_true", help="K = 2 only: checks that it runs")
     args = parser.parse_args(argv)
-    paper = load_problem()
+    paper = load_problem(PAPER_CONFIG)
     rows = [] if args.quick else [_row("paper family", paper)]
     for k in (2,) if args.quick else (1, 2, 3, 4, 6, 8):
         problem = build_problem(paper.robot, paper.task, trajectory="bspline",

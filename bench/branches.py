@@ -26,6 +26,7 @@ from collections import defaultdict
 import numpy as np
 
 from planner.api import load_problem
+from planner.config.files import PAPER_CONFIG
 from planner.model.ik import fixed_base_ik
 from planner.model.kinematics import arm_kinematics
 from planner.problem.objective import attitude_degrees
@@ -96,7 +97,7 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true",
                         help="40 seeds, the 2 most populated classes: checks that it runs")
     args = parser.parse_args(argv)
-    problem = load_problem()
+    problem = load_problem(PAPER_CONFIG)
     classes = branch_classes(problem, 40 if args.quick else args.seeds,
                              np.random.default_rng(0))
     order = sorted(classes, key=lambda k: -len(classes[k]))[:2 if args.quick else None]

@@ -26,6 +26,7 @@ import numpy as np
 from planner.api import load_problem, solve_problem
 from planner.collision.geometry import DEFAULT_CLEARANCE, build_collision_model, clearance_penalty
 from planner.collision.proxy import build_proxy
+from planner.config.files import PAPER_CONFIG
 from planner.dynamics.rollout import rollout
 
 from .common import best_and_median, box_samples, fmt, machine, paper_problem, table, timings
@@ -104,7 +105,8 @@ def plan_table(generations: int, rounds: int) -> str:
     the swarm alone and the swarm then the refine, each with ``[task] clearance`` = 0 (no term)
     and at its default, interleaved round by round.
     """
-    problems = {"without": load_problem(clearance=0.0), "with": load_problem()}
+    problems = {"without": load_problem(PAPER_CONFIG, clearance=0.0),
+                "with": load_problem(PAPER_CONFIG)}
     assert problems["without"].clearance_term is None
     runs = [(stage, refine, term) for stage, refine in (("swarm", False), ("swarm + refine", True))
             for term in problems]

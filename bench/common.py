@@ -1,7 +1,8 @@
 """Shared pieces of the benchmarks: the paper's problem, timers, the machine, markdown tables.
 
-Every benchmark builds the problem exactly as ``python -m planner.solve`` does with no config
-(``configs/paper.toml``), so the numbers are for the paper's case and the shipped defaults.
+Every benchmark builds the problem exactly as ``python -m planner.solve --config
+configs/paper.toml`` does (the paper's case and method), so the numbers are for the paper's case
+and its family.
 """
 
 from __future__ import annotations
@@ -19,16 +20,17 @@ import scipy
 
 from planner import reference
 from planner.api import load_problem
+from planner.config.files import PAPER_CONFIG
 from planner.dynamics.rollout import Discretization
 
 
 def paper_problem(discretization: Discretization | None = None, reach: str = "paper"):
-    """The planning problem of ``configs/paper.toml``, as the CLI builds it without --config.
+    """The planning problem of ``configs/paper.toml``, as the CLI builds it with that --config.
 
     ``reach = "paper"`` (the default here: the engine benchmarks time the paper's own problem,
     one rollout per evaluation) or ``"exact"`` (the CLI's default).
     """
-    problem = load_problem(reach=reach)
+    problem = load_problem(PAPER_CONFIG, reach=reach)
     if discretization is not None:
         problem = dataclasses.replace(problem, discretization=discretization)
     return problem

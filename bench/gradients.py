@@ -15,6 +15,7 @@ import argparse
 import numpy as np
 
 from planner.api import load_problem
+from planner.config.files import PAPER_CONFIG
 from planner.core.numdiff import central_differences, forward_differences
 from planner.problem.gradients import path_outputs
 
@@ -22,7 +23,7 @@ from .common import machine, table, timings
 
 
 def _problems():
-    paper = load_problem()
+    paper = load_problem(PAPER_CONFIG)
     yield "paper", paper
     from planner.config.assemble import build_problem
 

@@ -168,9 +168,9 @@ from planner.core.errors import TaskError
 from planner.solve.plan import optimize
 generations, seed = json.loads(sys.argv[1]), int(sys.argv[2])
 try:
-    problem = load_problem(reach="paper")
+    problem = load_problem("configs/paper.toml", reach="paper")
 except TaskError:
-    problem = load_problem()
+    problem = load_problem("configs/paper.toml")
 def finish(plan):
     if hasattr(plan, "outcome"):
         return plan.outcome

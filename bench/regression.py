@@ -1,16 +1,17 @@
 """Same seeds, same plans as another checkout: ``python -m bench.regression --baseline CHECKOUT``.
 
-For each case (the default plan, ``--config configs/paper_bspline.toml``, ``--robot ur5``,
-``--robot panda``) ``python -m planner.solve --out DIR --seed SEED`` runs in another checkout of
-the project (``--baseline``, the old side: cwd and ``PYTHONPATH`` that checkout, e.g.
-``git worktree add ../baseline c9351b9``) and in this one (the new side), one subprocess each
-with this interpreter, 1 worker on both sides (a plan is the same whatever the workers, but 1
-keeps the two sides off each other's core). The two ``result.json`` documents must be equal key
-by key, floats exactly (``==``), apart from the top-level fields of :data:`IGNORED_KEYS` (the
-search's wall time and worker count, which change from run to run); so must the exit codes (3,
-a flagged plan, is fine if both sides say so) and the files of the two output folders (figures
-aside). Absolute paths in the documents (the URDF, the config files) name each side's own
-checkout and output folder: they are compared as ``<checkout>/...`` and ``<out>/...``.
+For each case (the default plan, the paper's method ``--config configs/paper.toml``, ``--config
+configs/paper_bspline.toml``, ``--robot ur5``, ``--robot panda``) ``python -m planner.solve --out
+DIR --seed SEED`` runs in another checkout of the project (``--baseline``, the old side: cwd and
+``PYTHONPATH`` that checkout, e.g. ``git worktree add ../baseline c9351b9``) and in this one (the
+new side), one subprocess each with this interpreter, 1 worker on both sides (a plan is the same
+whatever the workers, but 1 keeps the two sides off each other's core). The two ``result.json``
+documents must be equal key by key, floats exactly (``==``), apart from the top-level fields of
+:data:`IGNORED_KEYS` (the search's wall time and worker count, which change from run to run); so
+must the exit codes (3, a flagged plan, is fine if both sides say so) and the files of the two
+output folders (figures aside). Absolute paths in the documents (the URDF, the config files) name
+each side's own checkout and output folder: they are compared as ``<checkout>/...`` and
+``<out>/...``.
 
 One line per case, ``same`` or how many differences, then each difference as its JSON path and
 the two values, old first (``terms.clearance: 0.1 != 0.2``). Exit code 0 when every case is the
@@ -45,6 +46,7 @@ IGNORED_FILES = ("figures",)
 #: The cases: name, then the ``planner.solve`` flags (paths relative to each checkout).
 CASES = {
     "default": [],
+    "paper": ["--config", "configs/paper.toml"],
     "paper_bspline": ["--config", "configs/paper_bspline.toml"],
     "ur5": ["--robot", "ur5"],
     "panda": ["--robot", "panda"],

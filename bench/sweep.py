@@ -42,7 +42,7 @@ import numpy as np
 from tqdm import tqdm
 
 from planner.cli.sweep import dask_client, plan_point, run_points
-from planner.config.files import load_settings
+from planner.config.files import PAPER_CONFIG, load_settings
 from planner.sweep.grid import parse_grid, point_seed
 from planner.sweep.rows import SweepStore
 
@@ -192,7 +192,7 @@ def main(argv=None) -> None:
     parser.add_argument("--quick", action="store_true", help="4 points of 1 generation, 2 rounds")
     args = parser.parse_args(argv)
     case = QUICK if args.quick else FULL
-    settings = load_settings()
+    settings = load_settings(PAPER_CONFIG)
     # the swarm alone (about 1 s a plan): the polish and the exact-reach refinement take 5-10 s
     # more per plan and add nothing to what is measured here (Dask's cost per task)
     settings = replace(settings, optimizer=replace(settings.optimizer, polish_evaluations=0,

@@ -1,7 +1,7 @@
 """The top-level API: settings -> problem -> plan -> files, the one path the CLI takes too.
 
 >>> import planner
->>> problem = planner.load_problem()                 # the paper's case (configs/paper.toml)
+>>> problem = planner.load_problem()                 # the paper's case, the default method
 >>> plan = planner.solve_problem(problem, seed=0)    # doctest: +SKIP
 >>> plan.write("out")                                # doctest: +SKIP
 
@@ -57,6 +57,10 @@ def load_problem(config: str | os.PathLike | None = None,
                  optimizer: Mapping[str, Any] | None = None,
                  **task: Any) -> ConfiguredProblem:
     """The planning problem of a config file layered over the paper's case, then the overrides.
+
+    Without a config, the default method (``configs/default.toml``) over the paper's case, as
+    ``python -m planner.solve`` plans it; ``load_problem(planner.config.files.PAPER_CONFIG)`` is
+    the paper's own method.
 
     Every override is a config section as a dict, layered over the files as one more TOML file
     and checked as one (:func:`planner.config.files.load_settings`): a wrong section, key or

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import planner
 from planner.cli.solve import main
+from planner.config.files import PAPER_CONFIG
 from planner.solve.plan import evaluate_coefficients
 
 #: The paper's own optimum (6.5), in its units (t in s).
@@ -31,7 +33,7 @@ def test_load_problem_honours_objective_search_and_rollout(tmp_path):
     cli = json.loads((out / "result.json").read_text())
     api = evaluate_coefficients(problem, PAPER_A)
     assert api.problem.evaluate(api.x).fitness[0] == cli["fitness"]
-    default = planner.load_problem()
+    default = planner.load_problem(PAPER_CONFIG)
     assert default.evaluate(api.x).fitness[0] != cli["fitness"]  # K_p changed F
 
 
@@ -44,6 +46,42 @@ def test_load_problem_standard_arm_and_write(tmp_path):
     assert doc["robot"].endswith("ur5_on_satellite.urdf")
     assert (tmp_path / "out" / "ur5_on_satellite.urdf").read_text() == problem.robot.urdf_text
     assert doc["config_files"][-1].endswith("ur5.toml")
+
+
+def test_the_default_method_is_layered_only_without_a_config(tmp_path):
+    """No config: configs/default.toml over configs/paper.toml (the B-spline family and the
+    attitude stage at 0.001 deg), then the arm's own config; a config file: over the paper's
+    case alone, so configs/paper.toml is the paper's method (its family, no attitude stage)."""
+    names = {"default": planner.load_problem(), "ur5": planner.load_problem(robot="ur5"),
+             "panda": planner.load_problem(robot="panda"),
+             "paper": planner.load_problem(PAPER_CONFIG)}
+    for name, problem in names.items():
+        files = [Path(f).name for f in problem.config_files]
+        if name == "paper":
+            assert files == ["paper.toml", "paper.toml"]
+            assert problem.trajectory.describe()["kind"] == "paper"
+            assert problem.attitude_tolerance_deg is None
+            continue
+        assert files[:2] == ["paper.toml", "default.toml"] and len(files) == (
+            2 if name == "default" else 3)
+        assert problem.trajectory.describe()["kind"] == "bspline"
+        assert problem.attitude_tolerance_deg == 0.001 and problem.exact_reach
+    # the paper's case itself is the same: arm, base, target, t_f, limits, clearance
+    default, paper = names["default"], names["paper"]
+    assert default.robot.urdf_path == paper.robot.urdf_path
+    for key in ("base_position", "target_position", "joint_initial", "rate_limit",
+                "acceleration_limit"):
+        np.testing.assert_array_equal(getattr(default.task, key), getattr(paper.task, key))
+    assert default.task.duration == paper.task.duration == 8.0
+    assert default.task.clearance == paper.task.clearance == 0.02
+    # the UR5's own t_f and control points (configs/ur5.toml), the Panda's 8 s and K = 4
+    assert names["ur5"].task.duration == 16.0
+    assert names["ur5"].trajectory.describe()["control_points"] == 6
+    assert names["panda"].trajectory.describe()["control_points"] == 4
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[task]\nduration = 6.0\n")
+    mine = planner.load_problem(cfg)
+    assert mine.trajectory.describe()["kind"] == "paper" and mine.attitude_tolerance_deg is None
 
 
 def test_load_problem_takes_every_section_as_overrides():
@@ -59,7 +97,7 @@ def test_load_problem_takes_every_section_as_overrides():
     assert problem.trajectory.describe()["kind"] == "bspline"
     assert problem.task.reach == "paper"
     assert list(problem.task.target_position) == [0.7, 1.1, 0.2]
-    assert problem.config_files[-1].endswith("paper.toml")  # overrides are no file
+    assert problem.config_files[-1].endswith("default.toml")  # overrides are no file
     arm = planner.load_problem(robot="ur5", objective={"K_p": 0.5})  # over configs/ur5.toml
     assert arm.robot.urdf_text is not None and arm.weights.position == 0.5
     assert arm.config_files[-1].endswith("ur5.toml")

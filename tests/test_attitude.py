@@ -10,7 +10,7 @@ import pytest
 from planner.api import load_problem
 from planner.cli.solve import main
 from planner.config.assemble import build_problem
-from planner.config.files import load_settings
+from planner.config.files import PAPER_CONFIG, load_settings
 from planner.core.errors import ConfigError, TaskError
 from planner.problem.objective import attitude_degrees
 from planner.results.document import plan_warnings
@@ -99,7 +99,7 @@ def test_the_paper_family_stage_keeps_reach_limits_and_clearance_on_its_bounds()
     limit (+pi), where a central difference has no value past it; the result must still be
     on target, within the provable limits and clear at the clearance term's own samples (F's
     rate, acceleration and clearance terms zero) and collision-free on coal's dense check."""
-    problem = dataclasses.replace(load_problem(), attitude_tolerance_deg=1.0)
+    problem = dataclasses.replace(load_problem(PAPER_CONFIG), attitude_tolerance_deg=1.0)
     lower, upper = problem.final_joint_bounds
     start = problem.trajectory.neutral_shape()
     found = attitude_first(problem, start, problem.ik.joints, 1.0)
@@ -122,7 +122,7 @@ def test_an_interrupt_in_the_attitude_stage_keeps_the_refines_plan(monkeypatch, 
     import planner
     from planner.solve import attitude
 
-    problem = load_problem()
+    problem = load_problem(PAPER_CONFIG)
     refined = planner.solve_problem(problem, seed=0, generations=1, workers=1)
     assert refined.plan.refinement is not None and not refined.document["interrupted"]
 

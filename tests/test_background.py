@@ -90,9 +90,10 @@ def test_the_refine_is_the_same_with_its_paper_start_in_the_background():
     # equal the one computed in this process, field by field (a dropped evaluation count or
     # another start chosen would show)
     from planner.api import load_problem
+    from planner.config.files import PAPER_CONFIG
     from planner.solve.refine import paper_start, refine
 
-    problem = load_problem()
+    problem = load_problem(PAPER_CONFIG)
     shape, theta = problem.trajectory.neutral_shape(), problem.ik.joints
     here = refine(problem, shape, theta, np.inf)
     with BackgroundCall(lambda: paper_start(problem)) as call:
@@ -132,6 +133,7 @@ def test_a_signal_in_the_local_stages_keeps_the_search_plan():
     # what a Ctrl-C or SIGTERM during the refine does (the signal handler raises there): the
     # plan is the search's best, marked interrupted, so the command line saves it (130/143)
     from planner.api import load_problem
+    from planner.config.files import PAPER_CONFIG
     from planner.results.outcome import finish
     from planner.solve.plan import optimize
 
@@ -139,7 +141,7 @@ def test_a_signal_in_the_local_stages_keeps_the_search_plan():
         if name == "refine":
             raise KeyboardInterrupt
 
-    problem = load_problem()
+    problem = load_problem(PAPER_CONFIG)
     plan = optimize(problem, "pso", seed=0, generations=2, workers=2, stage_callback=stage)
     assert plan.interrupted and plan.optimization.status == "interrupted"
     assert plan.refinement is None and plan.theta_final is None

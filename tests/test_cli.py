@@ -25,7 +25,7 @@ import pytest
 import planner.core.io
 from planner.cli.solve import main
 from planner.config.assemble import build_problem
-from planner.config.files import load_settings
+from planner.config.files import PAPER_CONFIG, load_settings
 from planner.core.errors import (
     ConfigError,
     OutputError,
@@ -40,7 +40,7 @@ from planner.problem.task import Task
 from planner.results.document import TIMING_FIELDS
 from planner.solve.plan import evaluate_coefficients, optimize
 
-PAPER = load_settings()
+PAPER = load_settings(PAPER_CONFIG)
 PAPER_URDF = Path(PAPER.robot)
 #: Seconds a subprocess may take for work that normally takes well under one.
 SLACK = 60

@@ -3,11 +3,17 @@ whole saved motion, checked here independently: the trajectory family re-evaluat
 times (planner.export.formats.resample, not the saved samples) and coal distances through Pinocchio
 (planner.collision.geometry), not the swarm's proxy nor the planner's own check.
 
-One plan per case, shared by the tests of that case (module-scoped): the paper's case, the paper's
-case at t_f = 4 s (where the acceleration limit is active), ``--robot ur5`` and ``--robot panda``
-with their default configs, and the paper's case with the B-spline family
-(configs/paper_bspline.toml); the default 40 generations and the refine (measured: about 11-40 s
-per plan on the 2-core machine, depending on its load; docs/collision.md).
+One plan per case, shared by the tests of that case (module-scoped): the default plan (the
+paper's case, configs/default.toml), the paper's method at t_f = 4 s (where the acceleration limit
+is active), ``--robot ur5`` and ``--robot panda`` with their default configs, and the paper's case
+with the B-spline family (configs/paper_bspline.toml); the default 40 generations, the refine and,
+for the default plans, the attitude stage (measured: about 11-60 s per plan on the 2-core machine,
+depending on its load; docs/collision.md).
+
+The default plans (no flags, ``--robot ur5``, ``--robot panda``) restore the base: the final
+attitude is recomputed from the saved joint path by an independent integrator (scipy's DOP853 on
+Pinocchio's centroidal map, :func:`planner.dynamics.reference.reference_final_pose`), the end
+effector at that final state, and the limits by finite differences of the saved joints.
 """
 
 from __future__ import annotations
@@ -20,8 +26,10 @@ import pytest
 
 from planner.cli.solve import main
 from planner.collision.geometry import build_collision_model
-from planner.config.files import load_settings
-from planner.export.formats import resample
+from planner.config.files import PAPER_CONFIG, load_settings
+from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
+from planner.dynamics.reference import reference_final_pose
+from planner.export.formats import resample, trajectory_from_result
 from planner.model.robot import load_robot
 
 pytestmark = pytest.mark.slow  # full-budget plans of every shipped case
@@ -32,7 +40,7 @@ SAMPLES = 2001
 TOLERANCE = 1e-9
 #: configs/paper_bspline.toml: the paper's case with the B-spline family.
 PAPER_BSPLINE = Path(__file__).resolve().parents[1] / "configs" / "paper_bspline.toml"
-CASES = {"paper": [], "paper-4s": ["duration = 4.0"], "ur5": ["--robot", "ur5"],
+CASES = {"default": [], "paper-4s": ["duration = 4.0"], "ur5": ["--robot", "ur5"],
          "panda": ["--robot", "panda"], "paper-bspline": ["--config", str(PAPER_BSPLINE)]}
 
 
@@ -65,7 +73,8 @@ def satellite_pairs(collision) -> np.ndarray:
 def test_the_full_budget_was_planned(plan):
     case, doc, *_ = plan
     assert doc["generations"] == 40 and doc["refine"] is not None
-    assert doc["duration"] == (4.0 if case == "paper-4s" else 8.0)
+    # the UR5's own t_f (configs/ur5.toml: at 8 s its limits leave the attitude at 0.18 deg)
+    assert doc["duration"] == {"paper-4s": 4.0, "ur5": 16.0}.get(case, 8.0)
     assert doc["warnings"] == [] and doc["reached"] is True
 
 
@@ -126,6 +135,45 @@ def test_the_paper_bspline_plan_restores_the_base(plan):
     assert doc["terms"]["rate"] == doc["terms"]["acceleration"] == doc["terms"]["clearance"] == 0
 
 
+#: The default method's promises (configs/default.toml): final attitude [deg], end effector [m].
+ATTITUDE_TOLERANCE_DEG, EE_TOLERANCE = 0.001, 1e-6
+#: Relative tolerance of the finite-difference limit check (central differences of the dense
+#: samples: their error is O(h^2) of the next derivative, far below this at 2001 samples).
+DIFFERENCE_TOLERANCE = 1e-3
+
+
+@pytest.mark.parametrize("plan", ["default", "ur5", "panda"], indirect=True)
+def test_the_default_plans_restore_the_attitude_on_target_within_the_limits(plan):
+    """Issue 30: with no flags, ``--robot ur5`` and ``--robot panda`` the plan ends with the base
+    attitude within 0.001 deg and the end effector within 1e-6 m of the target, within the
+    limits, recomputed here from the saved joint path, not from result.json's own figures: the
+    base by scipy's DOP853 on Pinocchio's centroidal map (an independent integrator, not the
+    planner's Magnus rollout), the end effector by Pinocchio at that final base pose and the
+    saved last joints, the rates and accelerations by central differences of the joints."""
+    case, doc, robot, dense, _ = plan
+    assert doc["attitude_tolerance_deg"] == ATTITUDE_TOLERANCE_DEG
+    assert doc["trajectory_family"]["kind"] == "bspline" and doc["warnings"] == []
+    (segment,) = trajectory_from_result(doc)
+    traj = doc["trajectory"]
+    # the saved samples are this path
+    theta = segment.trajectory.evaluate(segment.shape[None], np.asarray(traj["t"]))[0][0]
+    np.testing.assert_allclose(theta, traj["joints"], rtol=0.0, atol=1e-12)
+    start = quaternion_wxyz_to_rotation(np.asarray(doc["base_initial"]["quaternion_wxyz"]))
+    rotation, position = reference_final_pose(robot, segment.trajectory, segment.shape[None],
+                                              start, doc["base_initial"]["position"])
+    turned = np.degrees(np.arccos(np.clip((np.trace(start.T @ rotation) - 1.0) / 2.0, -1, 1)))
+    assert turned <= ATTITUDE_TOLERANCE_DEG, turned
+    q = robot.configuration(position, rotation_to_quaternion_wxyz(rotation), traj["joints"][-1])
+    assert np.linalg.norm(robot.ee_position(q) - np.asarray(doc["ee_target"])) <= EE_TOLERANCE
+    h = dense.t[1] - dense.t[0]
+    rate = np.gradient(dense.positions, h, axis=0)[1:-1]
+    acc = (dense.positions[2:] - 2.0 * dense.positions[1:-1] + dense.positions[:-2]) / h ** 2
+    for found, limit in ((rate, doc["rate_limit"]), (acc, doc["acceleration_limit"])):
+        ratio = np.abs(found).max(axis=0) / np.asarray(limit)
+        assert np.all(ratio <= 1.0 + DIFFERENCE_TOLERANCE), ratio
+    assert doc["collision_free"] is True
+
+
 #: Beside the satellite, 0.15 m below its top face and 0.17 m outside its side: the paper arm
 #: (on the top face) reaches it only over the edge (docs/collision.md, "A target behind the
 #: satellite": picked from 20000 random collision-free states, the reachable points below the top
@@ -135,8 +183,8 @@ BEHIND = [2.169, -0.592, -1.246]
 
 def test_a_target_behind_the_satellite_is_planned_around_it_or_flagged(tmp_path, capsys):
     out = tmp_path / "out"
-    code = main(["--target", *map(str, BEHIND), "--generations", "10", "--workers", "2",
-                 "--out", str(out), "--quiet"])
+    code = main(["--config", str(PAPER_CONFIG), "--target", *map(str, BEHIND), "--generations",
+                 "10", "--workers", "2", "--out", str(out), "--quiet"])
     doc = json.loads((out / "result.json").read_text())
     robot = load_robot(doc["robot"])
     collision = build_collision_model(robot)

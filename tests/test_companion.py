@@ -6,15 +6,19 @@ import json
 import numpy as np
 import pytest
 
+import planner
 from planner import solve
-from planner.config.files import companion_config, load_settings
+from planner.config.files import PAPER_CONFIG, companion_config, load_settings
 from planner.core.errors import ConfigError
 
 
 @pytest.fixture(scope="module")
 def composed(tmp_path_factory):
+    """``--robot ur5`` evaluating its straight-line path (no search: the default method's
+    attitude stage takes minutes; the composed URDF and its config are written all the same)."""
     out = tmp_path_factory.mktemp("ur5")
-    args = ["--generations", "1", "--no-polish", "--workers", "1", "--quiet"]
+    line = planner.load_problem(robot="ur5").trajectory.neutral_shape()
+    args = ["--coefficients", *map(repr, line.tolist()), "--workers", "1", "--quiet"]
     assert solve.main(["--robot", "ur5", "--out", str(out / "OUT"), *args]) == 0
     return out, args
 
@@ -52,7 +56,7 @@ def test_an_explicit_config_wins_over_the_companion(composed, tmp_path):
     settings = load_settings(config, str(out / "OUT" / "ur5_on_satellite.urdf"))
     assert settings.task.duration == 5.0
     np.testing.assert_array_equal(settings.task.target_position,
-                                  load_settings().task.target_position)
+                                  load_settings(PAPER_CONFIG).task.target_position)
 
 
 def test_a_broken_companion_is_named(tmp_path):

@@ -19,7 +19,7 @@ import pytest
 import planner
 from planner.cli.solve import main
 from planner.config.assemble import run_from_settings
-from planner.config.files import load_settings
+from planner.config.files import PAPER_CONFIG, load_settings
 from planner.config.run import ConfiguredProblem, RunOptions
 from planner.core.errors import PlannerError, TaskError
 from planner.problem.problem import PlanningProblem
@@ -182,7 +182,7 @@ def test_plan_write_equals_the_command_line(robot, tmp_path):
 
 def test_a_plan_whose_f_is_not_finite_is_not_written(tmp_path):
     # the API refuses what the command line refuses: the write is the one both make
-    problem = planner.load_problem()
+    problem = planner.load_problem(PAPER_CONFIG)
     a = problem.trajectory.coefficients(np.full(problem.shape_dimension, 0.5))
     result = run_plan(problem, coefficients=a)
     diverged = dataclasses.replace(result, document=dict(result.document, fitness=float("nan")))

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import planner
+from planner.config.files import PAPER_CONFIG
 from planner.results import json_schema as js
 from planner.results.schema import RESULT_FIELDS, SCHEMA_VERSION
 from planner.solve.plan import evaluate_coefficients
@@ -61,7 +62,7 @@ def test_a_new_field_grows_the_schema_version():
 
 
 def test_the_schema_rejects_what_is_not_a_result(tmp_path):
-    plan = evaluate_coefficients(planner.load_problem(), np.zeros(12))
+    plan = evaluate_coefficients(planner.load_problem(PAPER_CONFIG), np.zeros(12))
     doc = json.loads(planner.write_plan(plan, tmp_path / "out").read_text())
     validate(doc)
     for broken in ({k: v for k, v in doc.items() if k != "fitness"},  # a field missing
@@ -74,7 +75,7 @@ def test_the_schema_rejects_what_is_not_a_result(tmp_path):
 
 
 def test_a_result_records_its_version_and_schema(tmp_path):
-    plan = evaluate_coefficients(planner.load_problem(), np.zeros(12))
+    plan = evaluate_coefficients(planner.load_problem(PAPER_CONFIG), np.zeros(12))
     doc = json.loads(planner.write_plan(plan, tmp_path / "out").read_text())
     assert doc["schema_version"] == SCHEMA_VERSION
     assert doc["ffplanner"] == planner.__version__
@@ -102,7 +103,7 @@ def test_a_sweep_points_result_matches_the_schema():
 
     grid = parse_grid("box:0.6,0.7,1.1,1.2,0.17,0.17:2")
     target = grid.targets[1]
-    result = point_result(load_settings(), target, point_seed(0, target), 1)
+    result = point_result(load_settings(PAPER_CONFIG), target, point_seed(0, target), 1)
     document = json.loads(json.dumps(result.document))
     validate(document)
     assert document["ee_target"] == pytest.approx(list(target))
@@ -112,7 +113,7 @@ def test_the_readers_refuse_a_newer_major_and_read_a_newer_minor(tmp_path, capsy
     from planner.export.formats import main as export
     from viz.result import ResultFileError, load_result
 
-    plan = evaluate_coefficients(planner.load_problem(), np.zeros(12))
+    plan = evaluate_coefficients(planner.load_problem(PAPER_CONFIG), np.zeros(12))
     doc = json.loads(planner.write_plan(plan, tmp_path / "out").read_text())
     major = int(SCHEMA_VERSION.split(".")[0])
     for version, readable in ((f"{major}.99", True), (f"{major + 1}.0", False)):

@@ -88,7 +88,8 @@ def _check_given_once(argv) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``python -m planner.solve``."""
     p = _Parser(prog="python -m planner.solve", description=__doc__.splitlines()[0])
-    p.add_argument("--config", metavar="FILE", help="TOML config layered over configs/paper.toml")
+    p.add_argument("--config", metavar="FILE", help="TOML config layered over configs/paper.toml "
+                   "(default: configs/default.toml over it)")
     p.add_argument("--robot", metavar="URDF|ur5|panda", help="robot URDF or standard arm")
     p.add_argument("--coefficients", nargs="+", metavar="A",
                    help="evaluate these 2n coefficients a_16 a_17 a_26 ... (t in s) "
@@ -188,7 +189,8 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     figure_options = _figure_options(args)
     out = Path(args.out)
     check_output_dir(args.out)
-    settings = load_settings(args.config, args.robot)
+    # the paper family's coefficients: without --config, the paper's method (no configs/default)
+    settings = load_settings(args.config, args.robot, default_method=args.coefficients is None)
     check_output_dir(out, _output_names(settings, args.plots, args.export is not None))
     if args.export is not None:  # a file or a folder of other files there is not a bag: refused
         check_bag_folder(out / EXPORT_NAMES["rosbag2"])

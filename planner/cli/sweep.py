@@ -64,7 +64,8 @@ class _Terminated(KeyboardInterrupt):
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``python -m planner.sweep``."""
     p = _Parser(prog="python -m planner.sweep", description=__doc__.splitlines()[0])
-    p.add_argument("--config", metavar="FILE", help="TOML config layered over configs/paper.toml")
+    p.add_argument("--config", metavar="FILE", help="TOML config layered over configs/paper.toml "
+                   "(default: configs/default.toml over it)")
     p.add_argument("--robot", metavar="URDF|ur5|panda", help="robot URDF or standard arm")
     p.add_argument("--grid", required=True, metavar="SPEC", help=f"targets: {GRID_SYNTAX}")
     p.add_argument("--out", required=True, metavar="DIR", help="sweep folder (resumed if it "

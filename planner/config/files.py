@@ -1,8 +1,10 @@
 """Planner settings from TOML files layered over the paper's case study (``configs/paper.toml``).
 
-A user config only needs the keys it changes. Giving ``target_joints`` replaces the default
-``target_position`` (and vice versa). Unknown sections or keys, wrong types and non-finite
-numbers are errors that name the key.
+Without a user config the default method (``configs/default.toml``: the B-spline family and the
+attitude stage) is layered over it; a user config is layered over the paper's case alone, so
+``configs/paper.toml`` is the paper's own method. A user config only needs the keys it changes.
+Giving ``target_joints`` replaces the default ``target_position`` (and vice versa). Unknown
+sections or keys, wrong types and non-finite numbers are errors that name the key.
 """
 
 from __future__ import annotations
@@ -48,8 +50,10 @@ else:  # pragma: no cover
 CONFIG_DIR = data_dir("configs")
 #: Folder of the shipped robots and their SRDFs.
 ROBOT_DIR = data_dir("robots")
-#: The paper's case study: defaults for every key.
+#: The paper's case study and method: defaults for every key.
 PAPER_CONFIG = CONFIG_DIR / "paper.toml"
+#: The default method, layered over :data:`PAPER_CONFIG` when no user config is given.
+DEFAULT_CONFIG = CONFIG_DIR / "default.toml"
 #: Names accepted for ``[robot] urdf`` / ``--robot`` besides URDF paths
 #: (:mod:`planner.model.arms`).
 STANDARD_ROBOTS = tuple(STANDARD_ARMS)
@@ -245,15 +249,17 @@ def companion_config_text(name: str, urdf_name: str) -> str:
 
 
 def load_settings(config=None, robot=None, overrides: dict | None = None,
-                  source: str = "overrides") -> Settings:
+                  source: str = "overrides", default_method: bool = True) -> Settings:
     """Layer ``config`` (a TOML path) over the paper's case study, then ``overrides``.
 
     Parameters
     ----------
     config : path, optional
-        User config; when omitted and ``robot`` is a standard arm, ``configs/<robot>.toml``;
-        when omitted and ``robot`` is a URDF path, its :func:`companion_config` if it exists
-        (``planner.cli.solve`` writes one beside every composed URDF).
+        User config, layered over ``configs/paper.toml`` alone. When omitted,
+        :data:`DEFAULT_CONFIG` (the default method) is layered over ``configs/paper.toml``, then,
+        when ``robot`` is a standard arm, ``configs/<robot>.toml``, and when ``robot`` is a URDF
+        path, its :func:`companion_config` if it exists (``planner.cli.solve`` writes one beside
+        every composed URDF).
     robot : str, optional
         A URDF path or standard arm name that replaces the config's ``[robot] urdf``.
     overrides : dict, optional
@@ -261,12 +267,17 @@ def load_settings(config=None, robot=None, overrides: dict | None = None,
         checks (a wrong section or key is a :class:`ConfigError` naming it, from ``source``); a
         relative ``[robot] urdf`` is relative to the working folder. Not a config file: not in
         ``Settings.sources``.
+    default_method : bool
+        False: no :data:`DEFAULT_CONFIG` layer without a config either (the paper's method, e.g.
+        for ``--coefficients``, the paper family's coefficients).
 
     ``[robot] srdf`` (a path relative to its config file) goes with the ``urdf`` of the same
     or an earlier layer: a later layer's (or ``robot``'s) other URDF drops it. A standard arm
     without one has its shipped :func:`shipped_srdf`.
     """
     layers = [PAPER_CONFIG]
+    if config is None and default_method:
+        layers.append(DEFAULT_CONFIG)
     if config is not None:
         layers.append(Path(config))
     elif robot in STANDARD_ROBOTS and (CONFIG_DIR / f"{robot}.toml").is_file():
