@@ -572,8 +572,8 @@ def test_failed_result_write_leaves_no_result(tmp_path, capfd, monkeypatch):
         return real_replace(src, dst)
 
     monkeypatch.setattr(planner.core.io.os, "replace", failing_replace)
-    code = main(["--generations", "1", "--workers", "1", "--optimizer", "pso",
-                 "--out", str(out), "--quiet"])
+    code = main(["--config", str(PAPER_CONFIG), "--generations", "1", "--workers", "1",
+                 "--optimizer", "pso", "--out", str(out), "--quiet"])
     err = capfd.readouterr().err
     assert code == 2
     assert err.splitlines() == [f"error: cannot write {out / 'result.json'}: Input/output error"]

@@ -25,13 +25,18 @@ import planner.solve.parallel
 import viz.plots
 from planner.cli.solve import main
 from planner.config.assemble import build_problem
+from planner.config.files import PAPER_CONFIG
 from planner.core.errors import OutputError
 from planner.core.io import MAX_INPUT_BYTES, read_bytes, staged_output
 from planner.dynamics.rollout import Discretization
 from planner.model.robot import load_robot
 from planner.solve.parallel import ParallelObjective, max_workers
 
+#: The swarm alone. The runs that plan add a --config (:data:`PAPER_ARGS` when they need none
+#: of their own): the default method's attitude stage would take minutes after one generation.
 FAST = ["--generations", "1", "--optimizer", "pso", "--workers", "1", "--no-polish"]
+#: The paper's method.
+PAPER_ARGS = ["--config", str(PAPER_CONFIG)]
 
 
 def _leftovers(folder: Path):
@@ -72,7 +77,7 @@ def test_read_bytes_reads_a_regular_file_whole(tmp_path):
 def test_empty_out_is_refused(tmp_path, capfd, monkeypatch):
     monkeypatch.chdir(tmp_path)
     before = _snapshot(tmp_path)
-    code = main([*FAST, "--out", "", "--quiet"])
+    code = main([*FAST, *PAPER_ARGS, "--out", "", "--quiet"])
     err = capfd.readouterr().err
     assert code == 2 and err.splitlines() == [err.strip()] and "empty" in err
     assert _snapshot(tmp_path) == before, "--out '' wrote into the current folder"
@@ -89,7 +94,7 @@ def test_dangling_symlink_out_is_refused(tmp_path, capfd):
 def test_names_over_255_bytes_are_refused(where, tmp_path, capfd):
     long = "é" * 128  # 256 bytes in UTF-8
     out = tmp_path / long if where == "folder" else tmp_path / long / "out"
-    code = main([*FAST, "--out", str(out), "--quiet"])
+    code = main([*FAST, *PAPER_ARGS, "--out", str(out), "--quiet"])
     err = capfd.readouterr().err
     assert code == 2 and err.splitlines() == [err.strip()]
     assert "256 bytes" in err and "Traceback" not in err
@@ -138,7 +143,7 @@ def test_a_figure_failure_leaves_the_old_output_intact(existing, tmp_path, capfd
         (out / "figures" / "fig3_fitness.png").write_bytes(b"old figure")
     before = _snapshot(out)
     monkeypatch.setattr(viz.plots, "write_figures", _failing_figures)
-    code = main([*FAST, "--plots", "--out", str(out), "--quiet"])
+    code = main([*FAST, *PAPER_ARGS, "--plots", "--out", str(out), "--quiet"])
     err = capfd.readouterr().err
     assert code == 2, err
     assert err.splitlines() == [err.strip()] and "No space left on device" in err
@@ -202,7 +207,8 @@ def test_successful_run_is_silent_and_stores_resolved_config(tmp_path, capfd, mo
 @pytest.fixture(scope="module")
 def paper_plan_coefficients(tmp_path_factory):
     out = tmp_path_factory.mktemp("plan") / "out"
-    assert main(["--generations", "5", "--workers", "1", "--out", str(out), "--quiet"]) == 0
+    assert main(["--config", str(PAPER_CONFIG), "--generations", "5", "--workers", "1", "--out",
+                 str(out), "--quiet"]) == 0
     return json.loads((out / "result.json").read_text())["coefficients"]
 
 
@@ -345,7 +351,7 @@ def test_sigint_while_saving_keeps_the_whole_output(tmp_path, capfd, monkeypatch
 
     monkeypatch.setattr(viz.plots, "write_figures", interrupted_figures)
     out = tmp_path / "out"
-    code = main([*FAST, "--plots", "--out", str(out), "--quiet"])
+    code = main([*FAST, *PAPER_ARGS, "--plots", "--out", str(out), "--quiet"])
     err = capfd.readouterr().err
     assert code == 130 and "Traceback" not in err
     assert err.splitlines() == [f"interrupted (SIGINT): the plan was complete and was saved "
@@ -389,7 +395,7 @@ def test_a_non_finite_plan_never_exits_0(tmp_path, capfd, monkeypatch):
     out = tmp_path / "out"
     out.mkdir()
     write(out / "result.json", "old\n")
-    code = main([*FAST, "--out", str(out), "--quiet"])
+    code = main([*FAST, *PAPER_ARGS, "--out", str(out), "--quiet"])
     err = capfd.readouterr().err
     assert code == 2 and err.splitlines() == [err.strip()] and "not finite" in err
     assert _snapshot(out) == {"result.json": b"old\n"}

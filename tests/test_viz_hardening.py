@@ -16,6 +16,7 @@ import pytest
 
 import viz.figures
 from planner.cli.solve import main as solve
+from planner.config.files import PAPER_CONFIG
 from planner.core.errors import OutputError
 from viz import figures, replay
 
@@ -26,7 +27,8 @@ PAPER_URDF = ROOT / "robots" / "paper_6dof.urdf"
 @pytest.fixture(scope="module")
 def result_path(tmp_path_factory):
     out = tmp_path_factory.mktemp("result") / "out"
-    code = solve(["--generations", "1", "--optimizer", "pso", "--workers", "1", "--no-polish",
+    code = solve(["--config", str(PAPER_CONFIG), "--generations", "1", "--optimizer", "pso",
+                  "--workers", "1", "--no-polish",
                   "--out", str(out), "--quiet"])
     assert code == 0
     return out / "result.json"
