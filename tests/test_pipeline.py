@@ -19,7 +19,7 @@ import pytest
 import planner
 from planner.cli.solve import main
 from planner.config.assemble import run_from_settings
-from planner.config.files import PAPER_CONFIG, load_settings
+from planner.config.files import CONFIG_DIR, PAPER_CONFIG, load_settings
 from planner.config.run import ConfiguredProblem, RunOptions
 from planner.core.errors import PlannerError, TaskError
 from planner.problem.problem import PlanningProblem
@@ -135,11 +135,13 @@ def test_callbacks_are_an_observer():
 
 
 def test_api_writes_the_command_lines_document_for_given_coefficients(tmp_path):
-    problem = planner.load_problem(robot="ur5")
-    a = [float(c) for c in problem.trajectory.coefficients(
-        np.full(problem.shape_dimension, 0.5))]
-    assert main(["--robot", "ur5", "--coefficients", *map(repr, a), "--out",
-                 str(tmp_path / "cli"), "--quiet"]) == 0
+    # the UR5's config named (the CLI's --coefficients has no default method; the API has none
+    # with a config): its family, the B-spline, from the straight line
+    ur5 = CONFIG_DIR / "ur5.toml"
+    problem = planner.load_problem(ur5, robot="ur5")
+    a = [float(c) for c in problem.trajectory.coefficients(problem.trajectory.neutral_shape())]
+    assert main(["--robot", "ur5", "--config", str(ur5), "--coefficients", *map(repr, a),
+                 "--out", str(tmp_path / "cli"), "--quiet"]) == 0
     result = run_plan(problem, problem.options, config_files=problem.config_files,
                       coefficients=a)
     result.write(tmp_path / "api")

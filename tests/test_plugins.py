@@ -12,6 +12,7 @@ import plugins
 import pytest
 
 import planner
+from planner.config.files import PAPER_CONFIG
 from planner.core.errors import PlannerError
 from planner.export.formats import resample
 from planner.problem.objective import TERMS
@@ -24,7 +25,7 @@ def config(tmp_path, text):
 
 
 def test_a_toy_term_joins_F_by_its_config_key(tmp_path):
-    plain = planner.load_problem(reach="paper")
+    plain = planner.load_problem(PAPER_CONFIG, reach="paper")
     x = np.zeros((1, plain.dimension))
     with plugins.register_toy_term() as term:
         problem = planner.load_problem(config(tmp_path, "[objective]\nK_travel = 0.5\n"),

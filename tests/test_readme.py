@@ -27,6 +27,7 @@ from pathlib import Path
 import pytest
 
 from planner import solve
+from planner.config.files import PAPER_CONFIG
 from planner.results.schema import FIGURE_FIELDS, REPLAY_FIELDS, RESULT_FIELDS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -161,7 +162,9 @@ def readme_fields() -> dict:
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
     out = tmp_path_factory.mktemp("fields")
-    assert solve.main(["--generations", "1", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    # the paper's method: the default method's attitude stage costs the fast tier ~15 s
+    assert solve.main(["--config", str(PAPER_CONFIG), "--generations", "1", "--workers", "1",
+                       "--quiet", "--out", str(out)]) == 0
     return json.loads((out / "result.json").read_text())
 
 

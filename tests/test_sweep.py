@@ -99,13 +99,13 @@ def test_row_builder_reads_fields_a_plan_may_not_have_yet():
 
 def test_rows_and_manifest_record_the_version():
     import planner
-    from planner.config.files import PAPER_CONFIG, load_settings
+    from planner.config.files import load_settings
     from planner.sweep.rows import COLUMNS, row_table, sweep_manifest, unreachable_row
 
     row = unreachable_row(point=0, target=(9, 9, 9), seed=1, wall_s=0.0, worker=None, error="x")
     assert row["ffplanner"] == planner.__version__ and set(row) == set(COLUMNS)
     assert row_table(row).column("ffplanner").to_pylist() == [planner.__version__]
-    manifest = sweep_manifest(parse_grid(BOX), load_settings(PAPER_CONFIG), 1, 0)
+    manifest = sweep_manifest(parse_grid(BOX), load_settings(), 1, 0)
     assert manifest["ffplanner"] == planner.__version__
 
 

@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from planner.cli.sweep import main as sweep_main
-from planner.config.files import PAPER_CONFIG, load_settings
+from planner.config.files import load_settings
 from planner.sweep.grid import parse_grid
 from planner.sweep.rows import SweepStore, sweep_manifest, unreachable_row
 from viz import map as viz_map
@@ -28,7 +28,7 @@ def folder(tmp_path):
     out = tmp_path / "sweep"
     grid = parse_grid(BOX)
     store = SweepStore(out)
-    settings = load_settings(PAPER_CONFIG)
+    settings = load_settings()
     manifest = sweep_manifest(grid, settings, 1, 0)
     manifest.update(urdf=settings.robot, joint_names=[f"joint{i}" for i in range(1, 7)])
     store.create(manifest)
