@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner.api import load_problem
+from planner.config.files import PAPER_CONFIG
 from planner.dynamics.grouped import GROUP_SIZE, grouped_model
 from planner.model.coupling import identity_base_configurations
 from planner.optimizers import OPTIMIZERS
@@ -60,7 +61,7 @@ def print_floor(problem, rounds: int, seed: int) -> None:
     """The issue's figure: the plan, on 1 and 2 workers, against the bare single-state floor."""
     problems = {"paper case as shipped (clearance 20 mm)": problem,
                 "the paper's objective, eq. (6.2) (`[task] clearance = 0`)":
-                    load_problem(reach="paper", clearance=0.0)}
+                    load_problem(PAPER_CONFIG, reach="paper", clearance=0.0)}
     runs = [(name, workers) for name in problems for workers in (1, 2)]
     walls, floors, results = {run: [] for run in runs}, [], {}
     for name, p in problems.items():  # build, load the kernels, fork once: not in the rounds
@@ -151,7 +152,7 @@ def print_objective(problem, rounds: int, seed: int, generations=None,
     """
     rng = np.random.default_rng(0)
     problems = {"as shipped": problem,
-                "the paper's objective": load_problem(reach="paper", clearance=0.0)}
+                "the paper's objective": load_problem(PAPER_CONFIG, reach="paper", clearance=0.0)}
     rows_of = {name: swarm_rows(p, seed, particles, generations) for name, p in problems.items()}
     nodes, ranking = problem.discretization.nodes, problem.ranking_problem.discretization.nodes
     robot = problem.robot

@@ -5,7 +5,8 @@ export's rate and interpolates between them. On a free-floating robot the joints
 the base (momentum conservation), so a joint path that differs between the samples moves the
 base elsewhere, and the end effector misses the target although the last sample is exact.
 
-For the default plan and the B-spline plan (``configs/paper_bspline.toml``), planned at the
+For the paper's method (``configs/paper.toml``) and the B-spline plan
+(``configs/paper_bspline.toml``), planned at the
 config's budget and seed (``--quick``: 2 generations), each row replays the export at one rate:
 the joints between the samples by linear interpolation of the positions (the velocity the
 constant slope) or by cubic Hermite interpolation of the positions and the velocity column,
@@ -25,6 +26,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from planner.api import load_problem, solve_problem
+from planner.config.files import PAPER_CONFIG
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from planner.export.formats import resample, trajectory_from_result
 from planner.model.coupling import base_twists
@@ -32,8 +34,8 @@ from planner.results.outcome import REACHED_TOLERANCE
 
 from .common import machine, table
 
-#: The plans: name, then ``load_problem``'s config.
-CASES = {"default": None,
+#: The plans: name, then ``load_problem``'s config (the paper's method and the B-spline family).
+CASES = {"paper": str(PAPER_CONFIG),
          "paper_bspline": str(Path(__file__).resolve().parent.parent / "configs"
                               / "paper_bspline.toml")}
 #: Export rates [Hz] replayed by linear interpolation (``--quick``: the first two).

@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from planner.api import load_problem, solve_problem
+from planner.config.files import CONFIG_DIR, PAPER_CONFIG
 from planner.dynamics.rollout import Discretization, rollout
 from planner.paths.retiming import IntervalTime, path_states
 from planner.solve.mintime import minimum_duration, time_optimal
@@ -27,7 +28,9 @@ from .common import attitude_error, machine, table
 
 
 def _row(label, robot, quick: bool):
-    problem = dataclasses.replace(load_problem(robot=robot), minimum_time="min")
+    # the arm's config over the paper's method (the paper family), as measured in docs/attitude.md
+    config = PAPER_CONFIG if robot is None else CONFIG_DIR / f"{robot}.toml"
+    problem = dataclasses.replace(load_problem(config, robot=robot), minimum_time="min")
     plan = solve_problem(problem, workers=1, **({"generations": 2, "seed": 1} if quick else {}))
     seg = plan.outcome.segments[0]
     task = problem.task

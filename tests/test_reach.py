@@ -16,6 +16,7 @@ import planner
 import planner.dynamics.reach
 import planner.model.ik
 from planner.cli.solve import main
+from planner.config.files import CONFIG_DIR
 from planner.dynamics.rollout import rollout
 from planner.optimizers import OPTIMIZERS
 from planner.optimizers.functions import sphere
@@ -165,8 +166,10 @@ def test_paper_case_exact_reach(paper_plan):
 @pytest.mark.parametrize("arm", ["ur5", "panda"])
 def test_standard_arms_end_on_the_target(arm, tmp_path):
     out = tmp_path / "out"
-    assert main(["--robot", arm, "--generations", "1", "--workers", "1", "--out", str(out),
-                 "--quiet"]) == 0
+    # the arm's config named: its task without the default method's attitude stage, whose
+    # tolerance one generation need not meet (the full plans: tests/test_collision_plans.py)
+    assert main(["--robot", arm, "--config", str(CONFIG_DIR / f"{arm}.toml"), "--generations",
+                 "1", "--workers", "1", "--out", str(out), "--quiet"]) == 0
     doc = json.loads((out / "result.json").read_text())
     robot = planner.load_problem(robot=arm).robot
     assert doc["reached"] is True and _saved_end_miss(doc, robot) <= 1e-6
