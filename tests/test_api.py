@@ -84,6 +84,21 @@ def test_the_default_method_is_layered_only_without_a_config(tmp_path):
     assert mine.trajectory.describe()["kind"] == "paper" and mine.attitude_tolerance_deg is None
 
 
+def test_coefficients_without_a_config_are_the_paper_familys(tmp_path):
+    """``--coefficients`` takes the paper family's a_i6, a_i7: without --config the default
+    method (a B-spline family of 24 control points) is not layered, and the plan is the one of
+    ``--config configs/paper.toml``."""
+    outs = {name: tmp_path / name for name in ("bare", "paper")}
+    for name, extra in (("bare", []), ("paper", ["--config", str(PAPER_CONFIG)])):
+        assert main([*extra, "--coefficients", *map(str, PAPER_A), "--out", str(outs[name]),
+                     "--quiet"]) == 0
+    bare, paper = (json.loads((out / "result.json").read_text()) for out in outs.values())
+    assert bare["trajectory_family"] == {"kind": "paper"}
+    assert [Path(f).name for f in bare["config_files"]] == ["paper.toml"]
+    assert bare["attitude_tolerance_deg"] is None
+    assert bare["fitness"] == paper["fitness"] and bare["coefficients"] == paper["coefficients"]
+
+
 def test_load_problem_takes_every_section_as_overrides():
     from planner.core.errors import ConfigError
 
