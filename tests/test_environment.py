@@ -82,9 +82,9 @@ target_frame = "client/handle"
 
 def test_capture_config_targets_the_handle_pose():
     task = load_settings(CAPTURE).task
-    yaw = np.radians(50.0)
-    expected = independent_frame([-0.058, 1.786, 0.17], [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)],
-                                 "handle")
+    expected = independent_frame([1.013, 1.5975, -0.6516],
+                                 [0.6583734806552112, -0.49447440252335745, -0.5426538763389035,
+                                  0.16603070714019474], "handle")
     assert task.target_position == pytest.approx(expected.translation, abs=1e-12)
     assert quaternion_wxyz_to_rotation(task.target_orientation_wxyz) == pytest.approx(
         expected.rotation, abs=1e-12)
@@ -303,8 +303,16 @@ def test_capture_plans_the_grasp_clear_of_the_client_and_the_satellite(tmp_path,
     robot = load_robot(result["robot"])
     q = robot.configuration(motion.base_position[-1], motion.base_quaternion_wxyz[-1],
                             motion.positions[-1])
-    handle = load_settings(CAPTURE).task.target_position
-    assert np.linalg.norm(robot.ee_position(q) - handle) < 1e-6
+    task = load_settings(CAPTURE).task
+    assert np.linalg.norm(robot.ee_position(q) - task.target_position) < 1e-6
+    # and in the handle's orientation (Pinocchio's frame, from the saved base pose and joints)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    turn = data.oMf[robot.ee_frame_id].rotation.T @ quaternion_wxyz_to_rotation(
+        task.target_orientation_wxyz)
+    assert np.linalg.norm(pin.log3(turn)) < 1e-6
+    # the base attitude restored as the default plan restores it
+    assert result["base_error"]["attitude_deg"] <= 0.001
 
 
 @pytest.mark.slow
