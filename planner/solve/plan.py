@@ -21,6 +21,7 @@ from planner.optimizers import OPTIMIZERS, OptimizeResult, minimize
 from planner.paths.retiming import Retiming
 from planner.problem.problem import PlanningProblem
 from planner.solve.background import BackgroundCall
+from planner.solve.branches import BRANCH_STARTS, BranchSearch, branch_stage
 from planner.solve.mintime import retime
 from planner.solve.observer import Callbacks, Observer
 from planner.solve.parallel import ParallelObjective, max_workers
@@ -52,6 +53,9 @@ class Plan:
     retiming : Retiming or None
         ``[task] duration = "min"``: the time-optimal law along the planned path
         (:func:`planner.solve.mintime.retime`); the problem keeps the nominal duration.
+    branches : BranchSearch or None
+        Exact reach with the refine: what the branch-wise starts did
+        (:func:`planner.solve.branches.branch_stage`); None if they did not run.
 
     What the plan does when executed is :func:`planner.results.outcome.finish` of it; the
     plan with its outcome and result document is :class:`planner.results.pipeline.PlanResult`.
@@ -73,6 +77,7 @@ class Plan:
     theta_final: np.ndarray | None = None
     refinement: Refinement | None = None
     retiming: Retiming | None = None
+    branches: BranchSearch | None = None
 
     @property
     def coefficients(self) -> np.ndarray:
@@ -88,7 +93,8 @@ class Plan:
 def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
              generations: int | None = None, workers: int = 1, callback=None,
              polish_evaluations: int | None = None, refine: bool = True,
-             polish_callback=None, stage_callback=None, observer: Observer | None = None) -> Plan:
+             polish_callback=None, stage_callback=None, observer: Observer | None = None,
+             branch_starts: int = BRANCH_STARTS) -> Plan:
     """Search the decision vector minimizing F, then refine it (exact reach).
 
     Parameters
@@ -119,7 +125,12 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     observer : Observer, optional
         Told of every stage, generation and polish step (:mod:`planner.solve.observer`); in
         place of the three callbacks, which make one if it is not given.
+    branch_starts : int
+        With exact reach and the refine: the IK branch classes other than the refined plan's
+        whose best point also starts the refine's SLSQP (:mod:`planner.solve.branches`, part
+        of the ``"refine"`` stage); 0 for none.
     """
+    branch_starts = _count("branch_starts", branch_starts, 0)
     spec, params = _run_params(optimizer, generations, polish_evaluations,
                                problem.exact_reach)
     _check_run(seed, workers)
@@ -156,7 +167,8 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
         finished = _Finished(x)
         try:
             problem, x, theta, refinement, retiming = _local_stages(
-                problem, finished, result, refine, workers, observer, background)
+                problem, finished, result, refine, workers, observer, background,
+                branch_starts)
         except KeyboardInterrupt:  # a signal in the local stages: the last finished plan is kept
             x, theta, refinement = finished.x, finished.theta, finished.refinement
             message = ("interrupted after the search, in its local stages: the plan is the "
@@ -166,7 +178,7 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
             result = dataclasses.replace(result, status="interrupted", message=message)
     return Plan(problem=problem, x=x, optimizer=optimizer, seed=seed, optimization=result,
                 wall_time_s=time.perf_counter() - start, theta_final=theta,
-                refinement=refinement, retiming=retiming)
+                refinement=refinement, retiming=retiming, branches=finished.branches)
 
 
 @dataclasses.dataclass
@@ -181,14 +193,17 @@ class _Finished:
     theta: np.ndarray | None = None
     refinement: Refinement | None = None
     stage: str = "search"
+    branches: BranchSearch | None = None
 
 
 def _local_stages(problem, finished: _Finished, result, refine: bool, workers: int,
-                  observer: Observer, background=None):
+                  observer: Observer, background=None, branch_starts: int = BRANCH_STARTS):
     """After the search: the refine (exact reach), the attitude stage, the retiming.
 
     ``finished`` starts with the search's decision vector and is updated as each stage ends.
     ``background``: the :class:`BackgroundCall` computing the refine's paper start, if any.
+    ``branch_starts``: classes of the branch-wise starts after the refine (0: none); their
+    record goes to ``finished.branches``.
     Returns the (possibly retimed) problem, the decision vector, Theta_d (None: the decision
     vector's own), the local stage's record and the time law (``duration = "min"``) or None.
     """
@@ -200,6 +215,9 @@ def _local_stages(problem, finished: _Finished, result, refine: bool, workers: i
             refinement = refine_plan(problem, x[:problem.shape_dimension], ev.theta_final[0],
                                      float(ev.fitness[0]), values,
                                      paper=None if background is None else background.result)
+            if branch_starts:
+                refinement, finished.branches = branch_stage(problem, refinement,
+                                                             branch_starts, values)
         theta = refinement.theta_final
         x = np.concatenate([refinement.shape, theta])
         finished.x, finished.theta, finished.refinement, finished.stage = (
