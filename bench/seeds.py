@@ -21,6 +21,7 @@ seed counts as a success when its F is within 0.1 % of the best plan anything he
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -143,7 +144,7 @@ def main(argv=None) -> int:
     """Run the variants over the seeds, print the table and the summary."""
     parser = argparse.ArgumentParser(prog="python -m bench.seeds", description=__doc__)
     parser.add_argument("--config", default=DEFAULT_CONFIG,
-                        help=f"config file of the plans ({DEFAULT_CONFIG})")
+                        help="config file of the plans (configs/paper_bspline.toml)")
     parser.add_argument("--attitude-tolerance", type=float, default=DEFAULT_TOLERANCE,
                         help=f"[objective] attitude_tolerance_deg ({DEFAULT_TOLERANCE:g})")
     parser.add_argument("--seeds", type=int, default=10, help="seeds per variant (10)")
@@ -186,7 +187,7 @@ def main(argv=None) -> int:
                      f"{r['peak']:.2f}", " ".join(f"{v:+d}" for v in r["branch"]),
                      "-" if r["visited"] is None else r["visited"], f"{r['wall']:.1f}",
                      stages])
-    print(f"\n## {len(seeds)} seeds, {args.config}, attitude_tolerance_deg = "
+    print(f"\n## {len(seeds)} seeds, {os.path.basename(args.config)}, attitude_tolerance_deg = "
           f"{args.attitude_tolerance:g}, {args.workers} workers\n")
     print(table(["variant", "seed", "final F", "above reference [%]", "final attitude [deg]",
                  "peak attitude [deg]", "branch (q1 s2 q3 q4)", "branches visited",

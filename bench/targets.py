@@ -21,12 +21,14 @@ One line per target is printed as it finishes, so a partial run still gives a co
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from collections import Counter
 
 import numpy as np
 
 from planner.api import load_problem, solve_problem
+from planner.core.data import CONFIG_DIR
 from planner.core.errors import PlannerError
 from planner.model.kinematics import arm_kinematics
 
@@ -35,7 +37,8 @@ from .common import machine, table
 #: The end effector's promise in the saved motion [m].
 TARGET_TOLERANCE = 1e-6
 #: The default plan's settings (issue 30): the B-spline family, the attitude stage at 0.001 deg.
-DEFAULT_CONFIG, DEFAULT_TOLERANCE = "configs/paper_bspline.toml", 0.001
+#: (the shipped config file, found from any working folder).
+DEFAULT_CONFIG, DEFAULT_TOLERANCE = str(CONFIG_DIR / "paper_bspline.toml"), 0.001
 
 
 def draw_targets(problem, count: int, rng: np.random.Generator, batch: int = 64) -> np.ndarray:
@@ -109,7 +112,7 @@ def main(argv=None) -> int:
     """Draw the targets, plan each, print one line per target, the summary and the tables."""
     parser = argparse.ArgumentParser(prog="python -m bench.targets", description=__doc__)
     parser.add_argument("--config", default=DEFAULT_CONFIG,
-                        help=f"config file of the plans ({DEFAULT_CONFIG})")
+                        help="config file of the plans (configs/paper_bspline.toml)")
     parser.add_argument("--attitude-tolerance", type=float, default=DEFAULT_TOLERANCE,
                         help=f"[objective] attitude_tolerance_deg ({DEFAULT_TOLERANCE:g})")
     parser.add_argument("--targets", type=int, default=50, help="random targets (50)")
@@ -143,7 +146,8 @@ def main(argv=None) -> int:
     silent = sum(r["exit"] == 0 and bool(r["broken"]) for r in results)
     unexplained = sum(r["exit"] != 0 and not r["warnings"] for r in results)
     print(f"\n## {len(results)} random reachable targets (draw seed {args.draw_seed}), "
-          f"{args.config}, attitude_tolerance_deg = {args.attitude_tolerance:g}\n")
+          f"{os.path.basename(args.config)}, "
+          f"attitude_tolerance_deg = {args.attitude_tolerance:g}\n")
     print(table(["#", "target [m]", "exit", "attitude [deg]", "EE miss [m]", "F",
                  "promises broken", "wall [s]", "warnings"], rows, align="lllrrrlrl") + "\n")
     print(f"Planned at exit 0 with every promise kept: {ok} of {len(results)} "

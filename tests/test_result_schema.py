@@ -16,10 +16,11 @@ from planner.solve.plan import evaluate_coefficients
 
 #: A digest of the fields (and keys of object fields) of each schema version: adding a field
 #: without growing SCHEMA_VERSION's MINOR fails test_a_new_field_grows_the_schema_version.
-#: 1.1 added retiming and segments[k].retiming; 1.2 added collision_checked.
+#: 1.1 added retiming and segments[k].retiming; 1.2 added collision_checked; 1.3 added branches.
 PINNED = {"1.0": "5abd5672344d454d1cd5c7b5182fecb8f6da8753cfef91e7f710c99ec43b3b73",
           "1.1": "48e4f1c9ce57f622c60cfb8f5d7a031579fccc238682128500ce4f91d93355ed",
-          "1.2": "16a611d81f00a89573dcc165d2df00137c59b6006c34cf69f0d88698f614549b"}
+          "1.2": "16a611d81f00a89573dcc165d2df00137c59b6006c34cf69f0d88698f614549b",
+          "1.3": "3976ef2d1817f7e05aff532c1e40b5ed906ed42cf5ead1bd5779a51d94cc392d"}
 
 
 def layout() -> str:

@@ -54,6 +54,7 @@ def _search(plan: Plan) -> dict:
                                    else plan.refinement.start_fitness),
             "fitness": plan.refinement.fitness,
             "evaluations": plan.refinement.evaluations, "start": plan.refinement.start},
+        "branches": None if plan.branches is None else plan.branches.as_dict(),
     }
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 #: written before the field existed have none; read them as ``"1.0"`` without these two fields.
 #: tests/test_result_schema.py pins the fields of each version: adding one fails it until this
 #: grows.
-SCHEMA_VERSION = "1.2"
+SCHEMA_VERSION = "1.3"
 
 #: Every top-level field of result.json, grouped as docs/results.md lists them.
 RESULT_FIELDS = (
@@ -37,7 +37,7 @@ RESULT_FIELDS = (
     # the search
     "search_bound", "attitude_tolerance_deg", "minimum_time", "retiming", "rollout", "evaluations",
     "generations", "status", "wall_time_s", "workers",
-    "history", "swarm_names", "polish", "refine", "interrupted",
+    "history", "swarm_names", "polish", "refine", "branches", "interrupted",
     # the end effector
     "ee_target", "ee_final", "ee_final_error", "ee_corrected", "ee_error", "ee_miss",
     "correction",

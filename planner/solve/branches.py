@@ -13,8 +13,10 @@ enumerates the branches at the target and starts the local stage from the best p
 2. :func:`class_starts`: per class, the member whose plan with the given path shape has the
    least F (each member the seed of the plan's exact reach, so its Theta_d is on the target
    with the base as the rollout moves it), classes ranked by that F.
-3. :func:`branch_stage`: the local stage from the plan and from the best starts of the classes
-   other than the plan's own; the best result is kept (the given plan if none beats it).
+3. :func:`branch_stage`: the refine's SLSQP from the best starts of the classes other than the
+   plan's own that beat the plan as they stand; the best result is kept (the given plan if
+   none beats it). The scoring costs one batch of rollouts; the SLSQP starts run only where a
+   branch is already better, so a plan in the best branch is left as it is.
 """
 
 from __future__ import annotations
@@ -139,7 +141,10 @@ def branch_stage(problem, refinement, starts: int = BRANCH_STARTS, values=None) 
         The refine stage's plan (:func:`planner.solve.refine.refine`).
     starts : int
         Classes to start from at most: those, other than the plan's own, whose best member
-        under the plan's path shape has the least F (:func:`class_starts`).
+        under the plan's path shape already has a lower F than the plan (:func:`class_starts`),
+        the least F first. A class that does not beat the plan as it stands is not started
+        from: measured on the paper case, SLSQP from the best other classes ends back at the
+        plan's F (docs/benchmarks.md, "The search in exact reach"), at the cost of the refine.
     values : callable, optional
         ``problem.ranking_problem.path_values`` evaluated elsewhere (a worker pool).
 
@@ -151,7 +156,7 @@ def branch_stage(problem, refinement, starts: int = BRANCH_STARTS, values=None) 
     """
     own = branch_key(refinement.theta_final)
     scored = class_starts(problem, ik_branches(problem), refinement.shape)
-    chosen = [s for s in scored if s[1] != own][:starts]
+    chosen = [s for s in scored if s[1] != own and s[0] < refinement.fitness][:starts]
     best, rows = refinement, 0
     for _, _, theta in chosen:
         found = slsqp_start(problem, "branch", np.concatenate([refinement.shape, theta]),
