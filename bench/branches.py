@@ -5,8 +5,8 @@ limits, 20 mm clearance), for a plan ending within 1 deg of base attitude and 25
 position. This benchmark searches the paper family for one beyond the default pipeline's local
 stage. Kinematic IK with the base held (:func:`planner.model.ik.fixed_base_ik`) runs from uniform
 seeds in the joint box; the solutions are sorted into branch classes by the quadrants of
-joints 1, 3 and 4 and the sign of joint 2. From each class the neutral path (shape 0) to the
-member with the least F (its Theta_d put on the target by the plan's own reach iteration)
+joints 1, 3 and 4 and the sign of joint 2 (:func:`planner.solve.branches.ik_branches`). From
+each class the neutral path (shape 0) to the member with the least F (its Theta_d put on the target by the plan's own reach iteration)
 starts the attitude stage's least-attitude phase (:func:`planner.solve.attitude.least_attitude`:
 reach, limits and clearance as constraints, no F).
 
@@ -21,15 +21,13 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections import defaultdict
 
 import numpy as np
 
 from planner.api import load_problem
-from planner.model.ik import fixed_base_ik
-from planner.model.kinematics import arm_kinematics
 from planner.problem.objective import attitude_degrees
 from planner.solve.attitude import least_attitude
+from planner.solve.branches import ik_branches
 
 from .common import machine, table
 
@@ -39,20 +37,7 @@ ATTITUDE_DEG, POSITION = 1.0, 0.025
 
 def branch_classes(problem, seeds: int, rng: np.random.Generator) -> dict:
     """``{class: IK solutions (k, n)}`` from ``seeds`` uniform seeds, base held at its start."""
-    lower, upper = problem.final_joint_bounds
-    task = problem.task
-    theta = fixed_base_ik(problem.robot, task.target_position, problem.initial_rotation,
-                          task.base_position, rng.uniform(lower, upper, (seeds, lower.size)),
-                          lower, upper)
-    ee = task.base_position + arm_kinematics(problem.robot, theta, with_base=False,
-                                             with_com=False).ee @ problem.initial_rotation.T
-    on = np.linalg.norm(ee - task.target_position, axis=1) < 1e-8
-    quarter = np.round(theta / (np.pi / 2)).astype(int)
-    classes = defaultdict(list)
-    for i in np.flatnonzero(on):
-        key = (quarter[i, 0], int(np.sign(theta[i, 1])), quarter[i, 2], quarter[i, 3])
-        classes[key].append(theta[i])
-    return {k: np.array(v) for k, v in classes.items()}
+    return ik_branches(problem, seeds, rng)
 
 
 def _start(problem, members: np.ndarray):
