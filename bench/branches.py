@@ -6,9 +6,10 @@ position. This benchmark searches the paper family for one beyond the default pi
 stage. Kinematic IK with the base held (:func:`planner.model.ik.fixed_base_ik`) runs from uniform
 seeds in the joint box; the solutions are sorted into branch classes by the quadrants of
 joints 1, 3 and 4 and the sign of joint 2 (:func:`planner.solve.branches.ik_branches`). From
-each class the neutral path (shape 0) to the member with the least F (its Theta_d put on the target by the plan's own reach iteration)
-starts the attitude stage's least-attitude phase (:func:`planner.solve.attitude.least_attitude`:
-reach, limits and clearance as constraints, no F).
+each class the neutral path (shape 0) to the member with the least F (its Theta_d put on the
+target by the plan's own reach iteration) starts the attitude stage's least-attitude phase
+(:func:`planner.solve.attitude.least_attitude`: reach, limits and clearance as constraints,
+no F).
 
 Per class, the start's F and the phase's end are printed: attitude, base position, F, whether
 it is admissible (on target to 1e-6 m, F's rate, acceleration and clearance terms zero, and
