@@ -34,7 +34,7 @@ from planner.solve.observer import Observer
 from planner.solve.plan import optimize
 
 from .common import machine, table
-from .targets import DEFAULT_CONFIG, DEFAULT_TOLERANCE
+from .targets import plan_options
 
 #: A seed succeeds when its final F is within this share of the reference.
 SHARE = 1e-3
@@ -143,10 +143,7 @@ def _plan_of(problem, refinement):
 def main(argv=None) -> int:
     """Run the variants over the seeds, print the table and the summary."""
     parser = argparse.ArgumentParser(prog="python -m bench.seeds", description=__doc__)
-    parser.add_argument("--config", default=DEFAULT_CONFIG,
-                        help="config file of the plans (configs/paper_bspline.toml)")
-    parser.add_argument("--attitude-tolerance", type=float, default=DEFAULT_TOLERANCE,
-                        help=f"[objective] attitude_tolerance_deg ({DEFAULT_TOLERANCE:g})")
+    plan_options(parser)
     parser.add_argument("--seeds", type=int, default=10, help="seeds per variant (10)")
     parser.add_argument("--variants", default="default,nobranch,cma",
                         help=f"comma-separated, of {', '.join(VARIANTS)} (default,nobranch,cma)")

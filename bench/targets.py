@@ -108,13 +108,18 @@ def plan_target(config, tolerance, target, seed, workers, generations) -> dict:
             "F": doc["fitness"]}
 
 
-def main(argv=None) -> int:
-    """Draw the targets, plan each, print one line per target, the summary and the tables."""
-    parser = argparse.ArgumentParser(prog="python -m bench.targets", description=__doc__)
+def plan_options(parser: argparse.ArgumentParser) -> None:
+    """The options of the plan's settings: ``--config``, ``--attitude-tolerance``."""
     parser.add_argument("--config", default=DEFAULT_CONFIG,
                         help="config file of the plans (configs/paper_bspline.toml)")
     parser.add_argument("--attitude-tolerance", type=float, default=DEFAULT_TOLERANCE,
                         help=f"[objective] attitude_tolerance_deg ({DEFAULT_TOLERANCE:g})")
+
+
+def main(argv=None) -> int:
+    """Draw the targets, plan each, print one line per target, the summary and the tables."""
+    parser = argparse.ArgumentParser(prog="python -m bench.targets", description=__doc__)
+    plan_options(parser)
     parser.add_argument("--targets", type=int, default=50, help="random targets (50)")
     parser.add_argument("--draw-seed", type=int, default=0, help="seed of the targets (0)")
     parser.add_argument("--seed", type=int, default=0, help="seed of each plan's search (0)")
