@@ -166,7 +166,8 @@ def main(argv=None) -> int:
     for name in variants:
         for seed in seeds:
             r = results[name, seed] = run(problem, name, seed, args.workers, generations)
-            print(f"{name} seed {seed}: F {r['F']:.6f} att {r['att']:.2e} branch "
+            print(f"{name} seed {seed}: F {r['F']:.6f} att {r['att']:.2e} peak "
+                  f"{r['peak']:.2f} branch "
                   f"{r['branch']} visited {r['visited']} wall {r['wall']:.1f} "
                   f"stages {({k: round(v, 1) for k, v in r['stages'].items()})}", flush=True)
     reference, where = min((r["F"], "run") for r in results.values())
