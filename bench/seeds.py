@@ -42,9 +42,6 @@ SHARE = 1e-3
 VARIANTS = {
     "default": ("mspso", {}, 1),
     "nobranch": ("mspso", {"branch_starts": 0}, 1),
-    "branch1": ("mspso", {"branch_starts": 1}, 1),
-    "branch2": ("mspso", {"branch_starts": 2}, 1),
-    "branch4": ("mspso", {"branch_starts": 4}, 1),
     "cma": ("cma", {}, 1),
     "long": ("mspso", {}, 2),
 }
