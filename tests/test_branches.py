@@ -7,8 +7,13 @@ import pinocchio as pin
 import pytest
 
 from planner.api import load_problem
-from planner.solve.branches import (BranchSearch, branch_key, branch_stage, class_starts,
-                                    ik_branches)
+from planner.solve.branches import (
+    BranchSearch,
+    branch_key,
+    branch_stage,
+    class_starts,
+    ik_branches,
+)
 from planner.solve.refine import Refinement
 
 
