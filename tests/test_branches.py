@@ -71,7 +71,6 @@ def test_branch_stage_keeps_a_plan_no_branch_beats_and_counts_the_classes(proble
     assert record.as_dict()["kept"] == list(branch_key(theta))
 
 
-@pytest.mark.slow
 def test_branch_stage_moves_a_plan_to_a_better_branch(problem):
     classes = ik_branches(problem)
     shape = problem.trajectory.neutral_shape()
