@@ -37,7 +37,7 @@ RESULT_FIELDS = (
     # the search
     "search_bound", "attitude_tolerance_deg", "peak_attitude_deg", "minimum_time", "retiming",
     "rollout", "evaluations", "generations", "status", "wall_time_s", "workers",
-    "history", "swarm_names", "polish", "refine", "interrupted",
+    "history", "swarm_names", "polish", "refine", "branches", "interrupted",
     # the end effector
     "ee_target", "ee_final", "ee_final_error", "ee_corrected", "ee_error", "ee_miss",
     "ee_target_orientation_wxyz", "ee_orientation_error_deg", "ik_branches", "correction",
