@@ -82,13 +82,28 @@ target_frame = "client/handle"
 
 def test_capture_config_targets_the_handle_pose():
     task = load_settings(CAPTURE).task
-    expected = independent_frame([1.013, 1.5975, -0.6516],
-                                 [0.6583734806552112, -0.49447440252335745, -0.5426538763389035,
-                                  0.16603070714019474], "handle")
+    expected = independent_frame(
+        [1.0519, 1.8959, 0.7126],
+        [0.06235430723981904, 0.2095767245188899, 0.9352835066403236, 0.27827019084903], "handle")
     assert task.target_position == pytest.approx(expected.translation, abs=1e-12)
     assert quaternion_wxyz_to_rotation(task.target_orientation_wxyz) == pytest.approx(
         expected.rotation, abs=1e-12)
     assert [body.name for body in task.environment] == ["client"]
+
+
+def test_the_shipped_client_is_clear_of_the_satellite():
+    """The scene itself is possible: every client object at least 0.5 m from the satellite's
+    cylinder (coal, the URDF's base collision geometry placed at the base's start pose)."""
+    import coal
+
+    task = load_settings(CAPTURE).task
+    satellite = coal.Cylinder(2.0, 4.0)  # robots/paper_6dof.urdf, link base
+    at = coal.Transform3s(quaternion_wxyz_to_rotation(task.base_quaternion_wxyz),
+                          np.asarray(task.base_position, dtype=float))
+    for name, shape, placement in task.environment[0].placed_objects():
+        d = coal.distance(shape, coal.Transform3s(placement.rotation, placement.translation),
+                          satellite, at, coal.DistanceRequest(), coal.DistanceResult())
+        assert d > 0.5, f"{name} is {d:.3f} m from the satellite"
 
 
 def test_a_body_pickles_and_its_record_rebuilds_the_same_objects():
