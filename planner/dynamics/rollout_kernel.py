@@ -77,9 +77,9 @@ def _integrate(maps, rates, mass, padded, steps, order, h, pose0, record,
     pos = np.empty(3)
     pose = np.empty((3, 4))
     for p in range(out.shape[0]):
-        pose[:] = pose0
+        _copy_2d(pose0, pose)
         if record:
-            out[p, 0] = pose
+            _copy_2d(pose, out[p, 0])
         for k in range(steps):
             for j in range(m):
                 node = p * padded + k * m + j
@@ -91,9 +91,9 @@ def _integrate(maps, rates, mass, padded, steps, order, h, pose0, record,
             _exp_se3(omega, rot, pos)
             _compose(pose, rot, pos)
             if record:
-                out[p, k + 1] = pose
+                _copy_2d(pose, out[p, k + 1])
         if not record:
-            out[p, 0] = pose
+            _copy_2d(pose, out[p, 0])
 
 
 def integrate_momentum(maps: np.ndarray, rates: np.ndarray, padded: int, mass: float,
@@ -165,9 +165,9 @@ def _integrate_momentum(maps, rates, mass, padded, steps, order, h, pose0, momen
     body = np.empty(6)
     pose = np.empty((3, 4))
     for p in range(out.shape[0]):
-        pose[:] = pose0
+        _copy_2d(pose0, pose)
         if record:
-            out[p, 0] = pose
+            _copy_2d(pose, out[p, 0])
         for k in range(steps):
             # the start: the previous steps' stages, extrapolated linearly (an O(h^3) guess)
             for j in range(m):
@@ -215,14 +215,14 @@ def _integrate_momentum(maps, rates, mass, padded, steps, order, h, pose0, momen
                 omega[c] = h * acc
             if change > COLLOCATION_FAILED * scale:  # the iteration diverged: no pose
                 omega[:] = np.nan
-            before[:] = last
-            last[:] = stage
+            _copy_2d(last, before)
+            _copy_2d(stage, last)
             _exp_se3(omega, rot, pos)
             _compose(pose, rot, pos)
             if record:
-                out[p, k + 1] = pose
+                _copy_2d(pose, out[p, k + 1])
         if not record:
-            out[p, 0] = pose
+            _copy_2d(pose, out[p, 0])
 
 
 @numba.njit(cache=CACHE)
@@ -384,6 +384,19 @@ def _exp_se3(xi, rot, pos):  # pragma: no cover - compiled
     pos[0] = cth2 * v0 + (bw1 * v2 - bw2 * v1) + wv * w0
     pos[1] = cth2 * v1 + (bw2 * v0 - bw0 * v2) + wv * w1
     pos[2] = cth2 * v2 + (bw0 * v1 - bw1 * v0) + wv * w2
+
+
+@numba.njit(cache=CACHE)
+def _copy_2d(source, target):  # pragma: no cover - compiled
+    """``target[:] = source`` for two 2-D arrays of one shape, as a loop.
+
+    numba compiles an array-to-array assignment with its shape check, whose error message
+    brings in the whole of numba's string formatting: about as long to compile as the rest of
+    the kernel. A loop has no such check.
+    """
+    for i in range(source.shape[0]):
+        for j in range(source.shape[1]):
+            target[i, j] = source[i, j]
 
 
 @numba.njit(cache=CACHE)
