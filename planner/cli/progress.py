@@ -9,7 +9,9 @@ This is the thin outer layer: the planner reports to an observer
 (:class:`planner.solve.observer.Observer`: the start of each stage, a
 :class:`planner.optimizers.GenerationInfo` per generation, the polish's evaluation count) and
 never imports this module; :class:`Progress` is that observer. The stage that builds the result
-(with the paper's end-effector correction, if any) shows its time.
+(with the paper's end-effector correction, if any) shows its time, and so does the first run's
+compile of the numba kernels (:data:`COMPILE_LABEL`, before the search's bar: the first
+generation's rate and ETA are the search's, not the compiler's).
 """
 
 from __future__ import annotations
@@ -18,8 +20,10 @@ import sys
 
 from tqdm import tqdm
 
-from planner.solve.observer import Observer
+from planner.solve.observer import COMPILE_STAGE, Observer
 
+#: What the line of the compile stage says (the stage's time follows).
+COMPILE_LABEL = "compiling kernels (first run, once per install)"
 #: Seconds between two plain progress lines when stderr is not a terminal.
 LINE_INTERVAL = 5.0
 
@@ -86,7 +90,9 @@ class Progress(Observer):
 
     def on_stage(self, name: str, total: int | None = None) -> None:
         """Stage ``name`` starts: a bar of ``total`` generations, or (None) its time alone."""
-        if total is None:
+        if name == COMPILE_STAGE:
+            self.begin(COMPILE_LABEL)
+        elif total is None:
             self.begin(name)
         else:
             self.stage(name, total, "gen")
@@ -118,4 +124,4 @@ class Progress(Observer):
         self.close()
 
 
-__all__ = ["LINE_INTERVAL", "Progress"]
+__all__ = ["COMPILE_LABEL", "LINE_INTERVAL", "Progress"]

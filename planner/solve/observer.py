@@ -4,7 +4,9 @@ The planner reports progress through an :class:`Observer` and never prints: the 
 tqdm bars (:class:`planner.cli.progress.Progress`) are one, a notebook's or a benchmark's timer
 another. Subclass :class:`Observer` and override what you need; every method does nothing here.
 
-The stages of a run, in order: ``"search"`` (counted in generations), ``"polish"`` (reported
+The stages of a run, in order: ``"kernels"`` (:data:`COMPILE_STAGE`: only in a run that
+compiles the numba kernels, the first after an install; :mod:`planner.solve.kernels`),
+``"search"`` (counted in generations), ``"polish"`` (reported
 through :meth:`Observer.on_polish` only), ``"refine"`` and ``"attitude"`` (exact reach), then
 ``"correction"`` (the paper's end-effector correction) or ``"result"``: the plan exists and its
 result document is being built (:data:`DOCUMENT_STAGES`).
@@ -12,6 +14,9 @@ result document is being built (:data:`DOCUMENT_STAGES`).
 
 from __future__ import annotations
 
+#: The stage of a run that compiles the numba kernels before the search (the first run after an
+#: install; a run that loads them from numba's cache has none).
+COMPILE_STAGE = "kernels"
 #: The stages that start once the plan exists: what follows only builds its document.
 DOCUMENT_STAGES = ("correction", "result")
 
@@ -43,8 +48,8 @@ class Callbacks(Observer):
     polish : callable, optional
         ``polish(evaluations, budget)``.
     stage : callable, optional
-        ``stage(name)`` as each stage after the search starts (``"refine"``, ``"attitude"``,
-        ``"correction"``, ``"result"``).
+        ``stage(name)`` as each stage but the search starts (``"kernels"`` before it, on a first
+        run; ``"refine"``, ``"attitude"``, ``"correction"``, ``"result"`` after it).
     """
 
     def __init__(self, generation=None, polish=None, stage=None):

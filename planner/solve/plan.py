@@ -21,6 +21,7 @@ from planner.optimizers import OPTIMIZERS, OptimizeResult, minimize
 from planner.paths.retiming import Retiming
 from planner.problem.problem import PlanningProblem
 from planner.solve.background import BackgroundCall
+from planner.solve.kernels import compile_stage
 from planner.solve.mintime import retime
 from planner.solve.observer import Callbacks, Observer
 from planner.solve.parallel import ParallelObjective, max_workers
@@ -125,12 +126,14 @@ def optimize(problem: PlanningProblem, optimizer: str = "mspso", seed: int = 0,
     _check_run(seed, workers)
     if observer is None:
         observer = Callbacks(callback, polish_callback, stage_callback)
-    observer.on_stage("search", params.generations)
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
     result = None
-    if workers > 1:  # build (clearance model) and load (compiled kernels) once, then fork
+    # build (clearance model) and load or compile (the kernels) once, before the search's bar
+    # and before the workers fork (planner.solve.kernels)
+    with compile_stage(observer):
         problem.objective(0.5 * (problem.box_lower + problem.box_upper)[None])
+    observer.on_stage("search", params.generations)
     # the refine's start from the paper's plan needs nothing from the swarm: with cores to
     # share, it runs in the background meanwhile (planner.solve.background)
     background = (BackgroundCall(functools.partial(paper_start, problem))
