@@ -42,8 +42,10 @@ attitude_tolerance_deg = 0.001
 
 
 def run_plan(cache: Path, out: Path, config: Path, generations: int | None) -> tuple:
-    """Wall time [s] of one ``python -m planner.solve`` with ``cache`` as numba's cache, and
-    whether its progress showed the compile stage before the search."""
+    """``(wall [s], told)`` of one ``python -m planner.solve`` with numba's cache in ``cache``.
+
+    ``told``: its progress showed the compile stage's line before the search's bar.
+    """
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(ROOT))
     command = [sys.executable, "-m", "planner.solve", "--config", str(config), "--out", str(out)]
     if generations is not None:
