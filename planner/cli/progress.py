@@ -91,7 +91,8 @@ class Progress(Observer):
     def on_stage(self, name: str, total: int | None = None) -> None:
         """Stage ``name`` starts: a bar of ``total`` generations, or (None) its time alone."""
         if name == COMPILE_STAGE:
-            self.begin(COMPILE_LABEL)
+            if self.name != COMPILE_LABEL:  # one line, however many steps compile
+                self.begin(COMPILE_LABEL)
         elif total is None:
             self.begin(name)
         else:

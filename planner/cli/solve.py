@@ -43,6 +43,7 @@ from planner.model.mount import composed_urdf_name
 from planner.optimizers import OPTIMIZERS
 from planner.results.pipeline import run_plan
 from planner.results.summary import summary
+from planner.solve.kernels import compile_stage, precompile_in_background
 from planner.solve.observer import DOCUMENT_STAGES, Observer
 from planner.solve.parallel import max_workers, resolved_workers
 
@@ -199,7 +200,9 @@ def run(argv=None, interrupts: Interrupts | None = None) -> int:
     progress = Progress(enabled=not args.quiet)
     target = {} if args.target is None else {
         "target_position": [_float_arg("target", v) for v in args.target]}
-    problem = problem_from_settings(settings, **target)
+    precompile_in_background()  # first run: kernels compiled meanwhile (planner.solve.kernels)
+    with compile_stage(progress):  # the clearance model's and the IK's kernels, first run
+        problem = problem_from_settings(settings, **target)
     result = run_plan(problem, options, config_files=config_files(settings),
                       coefficients=coefficients, observer=_Watch(progress, interrupts))
     doc = result.document

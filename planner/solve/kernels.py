@@ -9,15 +9,36 @@ it forks its workers, which so inherit the kernels instead of each compiling the
 the stage :data:`planner.solve.observer.COMPILE_STAGE`, so the compile time shows as that
 stage's time and never as the first generation's (no ETA from a compiling generation). A run
 whose kernels are all cached has no such stage.
+
+Compiling is one core's work, and the kernels are independent: :func:`precompile_in_background`
+(the command line calls it before it loads the problem) forks a process that compiles the
+kinematics, rollout and quaternion kernels on tiny inputs of the plan's argument types while
+this process loads the problem, whose clearance model compiles the collision kernel meanwhile.
+numba looks in its cache at the moment it would compile, so this process then loads what the
+child wrote; a kernel it reaches before the child is done it compiles itself (the same code).
+The child is started only when one of those kernels has nothing in the cache: a warm run forks
+nothing.
 """
 
 from __future__ import annotations
 
 import contextlib
+import multiprocessing
+import os
 
+import numpy as np
 from numba.core import event
 
+from planner.core import lie
+from planner.dynamics import rollout_kernel
+from planner.model import kinematics_kernel
+from planner.model.chain import Chain
 from planner.solve.observer import COMPILE_STAGE, Observer
+from planner.solve.parallel import die_with_parent, release_in_child, signals_held
+
+#: The kernels the background process compiles, in the order a plan first needs them (the
+#: collision kernel, needed first, is this process's own).
+BACKGROUND_KERNELS = (kinematics_kernel._kinematics, rollout_kernel._integrate, lie._shepperd)
 
 
 class _FirstCompile(event.Listener):
@@ -49,4 +70,61 @@ def compile_stage(observer: Observer):
         yield listener
 
 
-__all__ = ["compile_stage"]
+def uncached(kernels=BACKGROUND_KERNELS) -> list:
+    """The ``kernels`` with no machine code in numba's cache (none when it cannot tell)."""
+    try:
+        return [k for k in kernels if not k._cache._cache_file._load_index()]
+    except (AttributeError, OSError):  # not a caching dispatcher (NUMBA_DISABLE_JIT), no folder
+        return []
+
+
+def _tiny_chain() -> Chain:
+    """A one-joint arm on the free flyer, in the dtypes of ``chain_arrays``."""
+    joints = 3
+    return Chain(parents=np.array([0, 0, 1], dtype=np.int64),
+                 q_index=np.zeros(joints, dtype=np.int64),
+                 prismatic=np.zeros(joints, dtype=np.int64),
+                 aligned=np.full(joints, 2, dtype=np.int64),
+                 axes=np.tile([0.0, 0.0, 1.0], (joints, 1)),
+                 fixed_rotation=np.tile(np.eye(3), (joints, 1, 1)),
+                 fixed_translation=np.zeros((joints, 3)), masses=np.ones(joints),
+                 levers=np.zeros((joints, 3)), carries=np.ones((joints, joints), dtype=np.bool_),
+                 ee_joint=2, ee_translation=np.zeros(3), total_mass=float(joints))
+
+
+def compile_kernels() -> None:
+    """Compile (or load) :data:`BACKGROUND_KERNELS` by calling their entries on tiny inputs."""
+    kinematics_kernel.kinematics(_tiny_chain(), np.zeros((1, 1)))
+    rollout_kernel.integrate(np.zeros((1, 6, 1, 7)), np.zeros((1, 1)), 1, 1.0, 0, 4, 0.1,
+                             np.zeros((3, 4)), False)
+    lie.rotation_to_quaternion_wxyz(np.eye(3))
+
+
+def _child(parent: int) -> None:
+    release_in_child()
+    die_with_parent(parent)
+    try:
+        compile_kernels()
+    finally:
+        os._exit(0)  # nothing of this process's exit handlers (the parent's, copied)
+
+
+def precompile_in_background():
+    """Start the process that compiles :data:`BACKGROUND_KERNELS`, if one is uncached.
+
+    Returns the process (a daemon: it ends with this one), or None (all cached, or no fork).
+    """
+    if os.name != "posix" or not uncached():
+        return None
+    ctx = multiprocessing.get_context("fork")
+    with signals_held():
+        proc = ctx.Process(target=_child, args=(os.getpid(),), daemon=True)
+        try:
+            proc.start()
+        except (OSError, AssertionError):  # no process (limits, a daemonic caller)
+            return None
+    return proc
+
+
+__all__ = ["BACKGROUND_KERNELS", "compile_kernels", "compile_stage", "precompile_in_background",
+           "uncached"]
