@@ -75,7 +75,7 @@ def test_first_plan_on_an_empty_cache_is_told_and_not_far_above_a_warm_one(tmp_p
     assert run.returncode == 0, run.stderr[-3000:]
     row = next(line for line in run.stdout.splitlines() if line.startswith("| 1 |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
-    assert cells[4] == "yes" and cells[5] == "no"  # the compile line on the cold run alone
+    assert cells[5] == "yes" and cells[6] == "no"  # the compile line on the cold run alone
     ratio = float(run.stdout.split("ratio ")[-1])
     # the quick plan is a fraction of the default one while the compile is the same: its bound
     # is looser than the full run's 2 (docs/benchmarks.md, "The first plan")

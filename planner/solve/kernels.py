@@ -15,7 +15,8 @@ Compiling is one core's work, and the kernels are independent: :func:`precompile
 kinematics, rollout and quaternion kernels on tiny inputs of the plan's argument types while
 this process loads the problem, whose clearance model compiles the collision kernel meanwhile.
 numba looks in its cache at the moment it would compile, so this process then loads what the
-child wrote; a kernel it reaches before the child is done it compiles itself (the same code).
+child wrote, and a kernel it reaches before the child is done waits for the child (compiling it
+a second time would take a core from the child).
 The child is started only when one of those kernels has nothing in the cache: a warm run forks
 nothing.
 """
@@ -123,7 +124,26 @@ def precompile_in_background():
             proc.start()
         except (OSError, AssertionError):  # no process (limits, a daemonic caller)
             return None
+    for kernel in BACKGROUND_KERNELS:
+        _wait_before_loading(kernel._cache, proc)
     return proc
+
+
+def _wait_before_loading(cache, proc) -> None:
+    """Make ``cache``'s next look-up wait for ``proc``: load what it compiled, not compile it.
+
+    numba looks in a kernel's cache just before it would compile it; a look-up while the child
+    is still compiling that kernel would miss and compile it a second time, here, on a core the
+    child needs. Waiting instead costs at most the child's remaining compile.
+    """
+    load = cache.load_overload
+
+    def load_overload(*args, **kwargs):
+        proc.join()
+        cache.__dict__.pop("load_overload", None)  # once: numba's own method again
+        return load(*args, **kwargs)
+
+    cache.load_overload = load_overload
 
 
 __all__ = ["BACKGROUND_KERNELS", "compile_kernels", "compile_stage", "precompile_in_background",
