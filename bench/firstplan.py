@@ -114,22 +114,24 @@ print(json.dumps({"records": records, "loaded": loaded, "total": time.perf_count
 """
 
 
-def kernel_times(generations: int) -> dict:
+def kernel_times(generations: int, root: Path = ROOT) -> dict:
     """``--kernels``: the compile events of one cold plan (a subprocess, a new cache)."""
     with tempfile.TemporaryDirectory(prefix="firstplan-") as folder:
         folder = Path(folder)
         config = folder / "default.toml"
         config.write_text(CONFIG)
-        env = dict(os.environ, NUMBA_CACHE_DIR=str(folder / "cache"), PYTHONPATH=str(ROOT))
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(folder / "cache"), PYTHONPATH=str(root),
+                   PYTHONDONTWRITEBYTECODE="1")
         run = subprocess.run([sys.executable, "-c", KERNELS_SCRIPT, str(config),
                               str(generations)], capture_output=True, text=True, env=env,
                              cwd=folder, check=True)
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
-def print_kernel_times(generations: int) -> None:
+def print_kernel_times(generations: int, root: Path = ROOT) -> None:
     """The ``--kernels`` table: planner kernels (top level, then the callees they compile)."""
-    found = kernel_times(generations)
+    found = kernel_times(generations, root)
+    print(f"\n{'this checkout' if root == ROOT else root}:\n")
     rows = [[name.removeprefix("planner."), "top" if depth == 0 else f"inside ({depth})",
              f"{seconds:.2f}"] for name, depth, seconds in found["records"]
             if name.startswith("planner.") or seconds >= 0.5]
@@ -153,7 +155,8 @@ def main(argv=None) -> int:
     rounds, generations = (1, 2) if args.quick else (args.rounds, None)
     if args.kernels:
         print(machine())
-        print_kernel_times(generations or 40)
+        for root in (ROOT,) if args.baseline is None else (args.baseline.resolve(), ROOT):
+            print_kernel_times(generations or 40, root)
         return 0
     roots = (ROOT,) if args.baseline is None else (ROOT, args.baseline.resolve())
     results = measure(rounds, generations, roots)
@@ -167,7 +170,12 @@ def main(argv=None) -> int:
                  "cold: compile line", "warm: compile line"], rows, align="llrrrll"))
     for root in roots[1:]:
         base = statistics.median(cold / warm for cold, warm, _, _ in results[root])
-        print(f"\nbaseline {root}: median cold / warm {base:.2f}")
+        # the compile's own cost, cold - warm, against the baseline's in the same round: the
+        # load on a shared machine moves both walls of a round, less this quotient
+        overhead = statistics.median((c - w) / (bc - bw) for (c, w, _, _), (bc, bw, _, _)
+                                     in zip(results[ROOT], results[root]))
+        print(f"\nbaseline {root}: median cold / warm {base:.2f}; this checkout's cold - warm "
+              f"over the baseline's, same round: median {overhead:.2f}")
     ratio = statistics.median(cold / warm for cold, warm, _, _ in results[ROOT])
     print(f"\nmedian cold / warm: {ratio:.2f}")
     print(f"ratio {ratio:.4f}")
