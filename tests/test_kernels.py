@@ -80,3 +80,25 @@ def test_first_plan_on_an_empty_cache_is_told_and_not_far_above_a_warm_one(tmp_p
     # the quick plan is a fraction of the default one while the compile is the same: its bound
     # is looser than the full run's 2 (docs/benchmarks.md, "The first plan")
     assert ratio <= 3.0, run.stdout
+
+
+def test_background_compile_uses_the_plans_own_signatures():
+    # the background process is useful only if its tiny inputs have the types a plan passes:
+    # after a plan's evaluation and compile_kernels, each kernel has one specialization
+    import planner
+    from planner.solve.kernels import BACKGROUND_KERNELS, compile_kernels
+
+    problem = planner.load_problem(reach="exact")
+    problem.objective(0.5 * (problem.box_lower + problem.box_upper)[None])
+    compile_kernels()
+    for kernel in BACKGROUND_KERNELS:
+        assert len(kernel.signatures) == 1, (kernel.py_func.__name__, kernel.signatures)
+
+
+def test_uncached_sees_an_empty_cache(tmp_path, monkeypatch):
+    from planner.solve.kernels import BACKGROUND_KERNELS, uncached
+
+    assert uncached([]) == []
+    kernel = BACKGROUND_KERNELS[1]
+    monkeypatch.setattr(kernel._cache._cache_file, "_index_path", str(tmp_path / "none.nbi"))
+    assert kernel in uncached()
