@@ -136,7 +136,9 @@ def test_the_still_arm_drifts_as_a_torque_free_rigid_body(robot):
     task = start.task
     problem = _problem(robot=robot, base_twist=TWIST,
                        target_joints=np.asarray(task.joint_initial).tolist())
-    plan = evaluate_coefficients(problem, np.zeros(problem.shape_dimension))
+    # the family's neutral shape: the straight joint line, Theta_0 to Theta_0 (zeros are that for
+    # the paper family, not for a B-spline's control points)
+    plan = evaluate_coefficients(problem, problem.trajectory.neutral_shape())
     out = finish(plan)
     s = out.samples
     q0 = problem.robot.configuration(task.base_position, task.base_quaternion_wxyz,
@@ -168,7 +170,8 @@ FD_TOLERANCE = 2e-4
 def test_the_saved_motion_keeps_pinocchios_centroidal_momentum(robot, scale):
     # (the UR5's target is out of reach from where TWIST drifts its base in 8 s: a quarter)
     twist = (scale * np.asarray(TWIST)).tolist()
-    configured = planner.load_problem(robot=robot, base_twist=twist)
+    # at the paper's t_f (the UR5's own 16 s drifts its base twice as far, out of reach)
+    configured = planner.load_problem(robot=robot, base_twist=twist, duration=8.0)
     result = planner.solve_problem(configured, generations=1, workers=1, refine=False)
     doc = result.document
     problem = configured
