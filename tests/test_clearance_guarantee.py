@@ -175,14 +175,24 @@ def independent_distances(robot, joints) -> tuple:
     return np.array(out), names
 
 
-def ur5_plan(tmp_path, capsys, clearance=None):
+#: The UR5's start before configs/ur5.toml moved it: base_link and upper_arm_link 16.28 mm apart
+#: (hulls), at a crest of the faceted hulls' distance over the shoulder joints, from which no
+#: motion to the target keeps it (docs/collision.md, "The UR5's start").
+CREST_START = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]
+
+
+def ur5_plan(tmp_path, capsys, clearance=None, joint_initial=None):
     """A small-budget UR5 plan: (exit code, result.json, robot, stderr)."""
     args = ["--robot", "ur5", "--generations", "2", "--out", str(tmp_path / "out"), "--quiet"]
-    if clearance is not None:  # configs/ur5.toml with another clearance
+    lines = ([] if clearance is None else [f"clearance = {clearance}"]) + (
+        [] if joint_initial is None else [f"joint_initial = {list(joint_initial)}"])
+    if lines:  # configs/ur5.toml with another clearance or start
         shipped = CONFIG_DIR / "ur5.toml"
         text = shipped.read_text().replace('"../robots/', f'"{shipped.parent.parent}/robots/')
+        text = "\n".join(line for line in text.splitlines()
+                         if not line.startswith("joint_initial") or joint_initial is None)
         config = tmp_path / "c.toml"
-        config.write_text(text.replace("[task]\n", f"[task]\nclearance = {clearance}\n", 1))
+        config.write_text(text.replace("[task]\n", "[task]\n" + "\n".join(lines) + "\n", 1))
         args = ["--config", str(config), *args[2:]]
     code = main(args)
     err = capsys.readouterr().err
@@ -215,10 +225,8 @@ def test_a_ur5_plan_at_exit_0_keeps_the_clearance_everywhere(tmp_path, capsys):
 @pytest.mark.slow
 def test_a_ur5_plan_that_cannot_keep_it_exits_3_naming_pair_distance_and_time(tmp_path,
                                                                                 capsys):
-    # the default UR5 case: base_link and upper_arm_link start 16.28 mm apart (hulls), at a
-    # crest of the faceted hulls' distance over the shoulder joints: no motion to the target
-    # keeps it (docs/collision.md)
-    code, doc, robot, err = ur5_plan(tmp_path, capsys)
+    # the UR5's task from its old start, at a crest of base_link - upper_arm_link (16.28 mm)
+    code, doc, robot, err = ur5_plan(tmp_path, capsys, joint_initial=CREST_START)
     lines = [s for s in err.splitlines() if s.startswith("warning: clearance")]
     assert code == 3 and len(lines) == 1 and doc["clearance_kept"] is False
     t, distances, names, thresholds = recheck(doc, robot)

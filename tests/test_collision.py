@@ -10,6 +10,7 @@ from conftest import PAPER_URDF
 
 from planner.collision.distances import primitive_distances
 from planner.collision.geometry import (
+    DEFAULT_CLEARANCE,
     SATELLITE_JOINT,
     CollisionModelError,
     build_collision_model,
@@ -23,7 +24,7 @@ from planner.model.robot import load_robot
 
 #: Default initial joint angles of configs/ur5.toml and configs/panda.toml.
 INITIAL = {"paper": np.zeros(6),
-           "ur5": np.array([0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]),
+           "ur5": np.array([-0.228, -1.2782, 1.5708, -1.6182, -0.157, 0.0]),
            "panda": np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])}
 
 
@@ -100,6 +101,25 @@ def test_initial_poses_are_collision_free(collision):
     name, model, _ = collision
     check = model.check(INITIAL[name][None, :])
     assert check.min_distance[0] > 0.01, (name, check.pair_names[0])
+
+
+#: The UR5's pairs under the 20 mm clearance in every state (hulls: 11.5-16.9 mm and
+#: 13.3-15.5 mm wherever they do not intersect): the start's distance is their threshold.
+ALWAYS_CLOSE = {("base_link", "upper_arm_link"), ("forearm_link", "wrist_2_link")}
+
+
+def test_the_start_keeps_the_clearance_but_where_no_state_can(collision):
+    # and the UR5's start puts those pairs at a local least distance, so a motion can keep
+    # them (the old start sat on a crest of base_link - upper_arm_link: every motion to the
+    # target came closer, docs/collision.md "The UR5's start")
+    name, model, _ = collision
+    start = model.distances(INITIAL[name])[0]
+    close = {model.pair_names[k] for k in np.flatnonzero(start < DEFAULT_CLEARANCE)}
+    assert close == (ALWAYS_CLOSE if name == "ur5" else set()), close
+    rng = np.random.default_rng(0)
+    near = INITIAL[name] + rng.uniform(-0.1, 0.1, (40, INITIAL[name].size))
+    for k in np.flatnonzero(start < DEFAULT_CLEARANCE):
+        assert model.pair_distances(near, k).min() >= start[k] - 1e-6, model.pair_names[k]
 
 
 def test_distances_do_not_depend_on_the_base_pose(paper_collision):

@@ -43,7 +43,7 @@ PAPER_BSPLINE = Path(__file__).resolve().parents[1] / "configs" / "paper_bspline
 CASES = {"default": [], "paper-4s": ["duration = 4.0"], "ur5": ["--robot", "ur5"],
          "panda": ["--robot", "panda"], "paper-bspline": ["--config", str(PAPER_BSPLINE)]}
 #: The exit code of each case (3: written, flagged).
-EXIT = {"paper": 0, "paper-4s": 0, "ur5": 3, "panda": 0, "paper-bspline": 0}
+EXIT = {"paper": 0, "paper-4s": 0, "ur5": 0, "panda": 0, "paper-bspline": 0}
 
 
 @pytest.fixture(scope="module", params=list(CASES))
@@ -58,8 +58,8 @@ def plan(request, tmp_path_factory):
     out = folder / "out"
     code = main([*args, "--workers", "2", "--out", str(out), "--quiet"])
     doc = json.loads((out / "result.json").read_text())
-    # exit 0 but for the UR5, which cannot keep base_link - upper_arm_link at its start
-    # distance (docs/collision.md): written, flagged by the clearance alone
+    # exit 0 (a flagged case would be flagged by the clearance alone; the UR5 keeps it from
+    # its configs/ur5.toml start, docs/collision.md)
     assert code == EXIT[request.param], doc["warnings"]
     assert doc["clearance_kept"] is (code == 0)
     assert all(w.startswith("clearance ") for w in doc["warnings"])
