@@ -5,7 +5,8 @@ The swarm and the local stages see the clearance through the capsule proxy
 that starts closer than the clearance, only asks that the *proxy* come no closer than at the
 start, and the proxy's start distance sits millimetres below the meshes'. So a plan can keep
 every proxy constraint and still bring two meshes closer than ``[task] clearance`` or than they
-started (the UR5's base_link and upper_arm_link: 16.28 mm at the start, 13.59 mm in the plan).
+started (the UR5's base_link and upper_arm_link from a start at shoulder lift -pi/2: 16.28 mm
+at the start, 13.59 mm in the plan).
 :func:`path_constraints` are those proxy constraints, as both local stages use them.
 
 :func:`keep_clearance` closes that gap after a local stage, in at most :data:`ROUNDS` rounds:
