@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 from planner.cli.solve import main
+from planner.collision.clearance import KEPT_TOLERANCE
 from planner.collision.geometry import build_collision_model
 from planner.config.files import PAPER_CONFIG, load_settings
 from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
@@ -99,6 +100,19 @@ def test_no_arm_point_inside_the_satellite_and_no_self_collision(plan):
     assert doc["collision_free"] is True
     # the plan's own check (2001 samples) finds the closest approach this one does
     assert doc["collision"]["min_distance"] == pytest.approx(distances.min(), abs=2e-3)
+
+
+def test_every_pair_keeps_the_clearance_or_its_start_distance(plan):
+    # issue 29: exit 0 promises every checked pair >= min(clearance, start distance) at every
+    # instant, recomputed with coal on the re-evaluated path (the UR5's two pairs that are
+    # under 20 mm in every state keep their start distance: docs/collision.md)
+    case, doc, robot, dense, collision = plan
+    distances = collision.distances(dense.positions)
+    start = collision.distances(np.asarray(doc["joint_initial"]))[0]
+    thresholds = np.minimum(doc["clearance"], start)
+    shortfall = (thresholds - distances).max(axis=0)
+    worst = int(np.argmax(shortfall))
+    assert shortfall[worst] <= KEPT_TOLERANCE, (collision.pair_names[worst], shortfall[worst])
 
 
 def test_peak_rates_and_accelerations_are_within_the_per_joint_limits(plan):
