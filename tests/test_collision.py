@@ -103,8 +103,8 @@ def test_initial_poses_are_collision_free(collision):
     assert check.min_distance[0] > 0.01, (name, check.pair_names[0])
 
 
-#: The UR5's pairs under the 20 mm clearance in every state (hulls: 11.5-16.9 mm and
-#: 13.3-15.5 mm wherever they do not intersect): the start's distance is their threshold.
+#: The UR5's pairs under the 20 mm clearance in every state (hulls at most 16.9 and 15.5 mm
+#: apart; they intersect in some states): the start's distance is their threshold.
 ALWAYS_CLOSE = {("base_link", "upper_arm_link"), ("forearm_link", "wrist_2_link")}
 
 
