@@ -44,7 +44,7 @@ PAPER_BSPLINE = Path(__file__).resolve().parents[1] / "configs" / "paper_bspline
 CASES = {"default": [], "paper-4s": ["duration = 4.0"], "ur5": ["--robot", "ur5"],
          "panda": ["--robot", "panda"], "paper-bspline": ["--config", str(PAPER_BSPLINE)]}
 #: The exit code of each case (3: written, flagged).
-EXIT = {"paper": 0, "paper-4s": 0, "ur5": 0, "panda": 0, "paper-bspline": 0}
+EXIT = {"default": 0, "paper-4s": 0, "ur5": 0, "panda": 0, "paper-bspline": 0}
 
 
 @pytest.fixture(scope="module", params=list(CASES))
