@@ -64,7 +64,7 @@ def build_problem(robot: FreeFlyingRobot, task: Task, weights: Weights = Weights
     else:
         # the base where it is expected at t_f: the initial pose, or where momentum drifts it
         rot, pos = drift_final_pose(robot, task) if task.moving else (None, task.base_position)
-        ik = solve_ik(robot, task.target_position, pos,
+        ik = solve_ik(robot, task.reach_position, pos,
                       task.base_quaternion_wxyz if rot is None
                       else rotation_to_quaternion_wxyz(rot), task.joint_initial,
                       target_orientation_wxyz=task.target_orientation_wxyz)

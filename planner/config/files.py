@@ -45,6 +45,7 @@ from planner.problem.objective import Weights
 from planner.problem.task import (
     DEFAULT_DURATION,
     DESIRED_BASE_MODES,
+    MAX_APPROACH_DISTANCE,
     MINIMUM_TIME,
     TIME_OPTIMAL,
     Task,
@@ -78,6 +79,15 @@ def _clearance(key, v):
     return check_range(key, _nonnegative(key, v), CLEARANCE_RANGE, ConfigError, " m")
 
 
+def _approach(key, v):
+    """``[task] approach_distance`` [m]: 0 (off) or in (0, MAX_APPROACH_DISTANCE]."""
+    d = _number(key, v)
+    if not (d == 0 or 0 < d <= MAX_APPROACH_DISTANCE):
+        raise ConfigError(f"{key} must be 0 (off) or a distance in (0, "
+                          f"{MAX_APPROACH_DISTANCE:g}] m, got {v!r}")
+    return d
+
+
 def _twist(key, v):
     """``[task] base_twist``: 6 finite numbers within the bounds of planner.core.ranges."""
     return checked_twist(_vector(6)(key, v), ConfigError, key).tolist()
@@ -103,7 +113,7 @@ SCHEMA = {
         "desired_base_position": _vector(3), "desired_base_quaternion_wxyz": _vector(4),
         "target_ik": _string, "reach": _string, "target_frame": _string,
         "base_twist": _twist, "desired_base": _desired_base,
-        "target_orientation_wxyz": _vector(4),
+        "target_orientation_wxyz": _vector(4), "approach_distance": _approach,
     },
     # [[environment]]: a list of tables, one per body (planner.collision.environment)
     "environment": {key: None for key in ENVIRONMENT_KEYS},

@@ -161,7 +161,7 @@ def trajectory_from_result(doc: dict) -> list:
         motions = []
         for seg in segments:
             family = family_from_description(
-                doc.get("trajectory_family"),
+                seg.get("trajectory_family", doc.get("trajectory_family")),
                 np.asarray(_field(seg, "joint_initial"), dtype=float),
                 np.asarray(_field(seg, "joint_final"), dtype=float),
                 lower, upper, float(_field(seg, "duration")))

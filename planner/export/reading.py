@@ -40,7 +40,7 @@ FIELDS = ("joint_names", "joint_lower", "joint_upper", "robot", "ee_frame", "bas
           "rollout", "trajectory_family", "segments")
 #: The fields of one ``segments`` entry the export reads.
 SEGMENT_FIELDS = ("joint_initial", "joint_final", "duration", "start_time",
-                  "coefficients_normalized", "kind", "retiming")
+                  "coefficients_normalized", "kind", "retiming", "trajectory_family")
 
 
 class ExportError(PlannerError):

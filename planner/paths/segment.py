@@ -21,6 +21,9 @@ from planner.paths.retiming import Retiming, path_states
 PLAN = "plan"
 #: :attr:`Segment.kind` of the paper's end-effector correction.
 CORRECTION = "correction"
+#: :attr:`Segment.kind` of the straight approach onto a pose target (``approach_distance``,
+#: :mod:`planner.solve.approach`): a B-spline member whatever the plan's family.
+APPROACH = "approach"
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,7 +42,7 @@ class Segment:
     start_time : float
         When the segment starts [s].
     kind : str
-        ``"plan"`` or ``"correction"``.
+        ``"plan"``, ``"correction"`` or ``"approach"``.
     retiming : Retiming or None
         The time law along the path (``[task] duration = "min"``,
         :mod:`planner.paths.retiming`): the joint state at time t is the member's path at

@@ -441,7 +441,7 @@ class PlanningProblem:
         coarse = self.coarse_discretization
         return reach_target(
             self.robot, lambda rows, theta: self.final_pose(shape[rows], theta),
-            self.task.target_position, x[:, self.shape_dimension:], lower, upper,
+            self.task.reach_position, x[:, self.shape_dimension:], lower, upper,
             self.predicted_base, tol=self.reach_tolerance,
             coarse_pose=None if coarse is None else
             (lambda rows, theta: self.final_pose(shape[rows], theta, coarse)),
@@ -518,10 +518,10 @@ class PlanningProblem:
         """
         if self.target_rotation is None:
             return ee_residual(rotation, position, self.ee_in_base(theta),
-                               self.task.target_position)
+                               self.task.reach_position)
         kin = arm_kinematics(self.robot, theta, with_base=False, with_com=False,
                              with_orientation=True)
-        return pose_residual(rotation, position, kin, self.task.target_position,
+        return pose_residual(rotation, position, kin, self.task.reach_position,
                              self.target_rotation)
 
     @functools.cached_property
@@ -537,7 +537,7 @@ class PlanningProblem:
         if self.target_rotation is None or not self.exact_reach:
             return None
         task = self.task
-        branches = ik_branches(self.robot, task.target_position, task.target_orientation_wxyz,
+        branches = ik_branches(self.robot, task.reach_position, task.target_orientation_wxyz,
                                task.base_position, task.base_quaternion_wxyz)
         branches.flags.writeable = False
         return branches

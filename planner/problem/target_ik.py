@@ -45,7 +45,7 @@ def solve_ik_min_base_offset(robot: FreeFlyingRobot, task: Task, nearest: IKSolu
     -------
     IKSolution
     """
-    target = np.asarray(task.target_position, dtype=float)
+    target = np.asarray(task.reach_position, dtype=float)
     base = (task.desired_base_position, task.desired_base_quaternion_wxyz)
     goal = expected_final_com(robot, task)
     lo, hi = inner_limits(robot)

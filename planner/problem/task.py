@@ -26,7 +26,7 @@ import numpy as np
 from planner.collision.environment import EnvironmentBody
 from planner.collision.geometry import DEFAULT_CLEARANCE
 from planner.core.errors import TaskError
-from planner.core.lie import rotation_to_quaternion_wxyz
+from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion_wxyz
 from planner.core.ranges import (
     CLEARANCE_RANGE,
     DURATION_RANGE,
@@ -128,6 +128,10 @@ def _unit_quaternion(name, value):
     return quat
 
 
+#: Largest ``approach_distance`` [m] (a straight final approach, not a second plan).
+MAX_APPROACH_DISTANCE = 1.0
+
+
 @dataclass(frozen=True, eq=False)
 class Task:
     """A point-to-point task of the free-floating manipulator.
@@ -182,6 +186,11 @@ class Task:
     environment : tuple of EnvironmentBody
         Bodies fixed in the inertial frame that every arm link keeps ``clearance`` from
         (``[[environment]]``, :mod:`planner.collision.environment`).
+    approach_distance : float
+        ``d`` [m], 0 (off) or in (0, 1]: the planned motion ends at the pre-grasp pose, the
+        target pose moved by ``-d`` along the target frame's z axis (:attr:`reach_position`),
+        and a straight approach segment (:mod:`planner.solve.approach`) then moves the end
+        effector onto the target along that axis. Needs ``target_orientation_wxyz``.
     """
 
     base_position: np.ndarray
@@ -201,6 +210,7 @@ class Task:
     desired_base: str = "initial"
     target_orientation_wxyz: np.ndarray | None = None
     environment: tuple = ()
+    approach_distance: float = 0.0
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -263,9 +273,44 @@ class Task:
             raise TaskError(f"reach must be one of {', '.join(REACH_MODES)}, got {self.reach!r}")
         if self.target_orientation_wxyz is not None:
             self._check_orientation(set_)
+        self._check_approach(set_)
         if self.target_joints is not None and self.target_ik != "nearest":
             raise TaskError(f"target_ik = '{self.target_ik}' chooses theta_d for a "
                             "target_position; with target_joints theta_d is given")
+
+    @property
+    def reach_position(self) -> np.ndarray | None:
+        """Where the planned motion puts the end effector [m] (the exact reach's target).
+
+        The target position, or with ``approach_distance`` d the pre-grasp point
+        ``target - d z_t`` (z_t the target frame's z axis in the inertial frame), from which the
+        approach segment moves onto the target.
+        """
+        if not self.approach_distance:
+            return self.target_position
+        return self.target_position - self.approach_distance * self.approach_axis
+
+    @property
+    def approach_axis(self) -> np.ndarray | None:
+        """The target frame's z axis in the inertial frame (unit), with an approach; else None."""
+        if not self.approach_distance:
+            return None
+        return quaternion_wxyz_to_rotation(self.target_orientation_wxyz)[:, 2].copy()
+
+    def _check_approach(self, set_) -> None:
+        """Check ``approach_distance``: 0, or in (0, 1] m with a target orientation."""
+        d = self.approach_distance
+        if (isinstance(d, bool) or not isinstance(d, (int, float, np.floating))
+                or not np.isfinite(d) or not (d == 0 or 0 < d <= MAX_APPROACH_DISTANCE)):
+            raise TaskError(f"approach_distance must be 0 (off) or a distance in (0, "
+                            f"{MAX_APPROACH_DISTANCE:g}] m, got {d!r}")
+        set_("approach_distance", float(d))
+        if d and self.target_orientation_wxyz is None:
+            raise TaskError("approach_distance moves the end effector along the target frame's "
+                            "z axis: give target_orientation_wxyz (or target_frame) with it")
+        if d and self.moving:
+            raise TaskError("approach_distance needs the system at rest (no base_twist): the "
+                            "approach segment's path assumes zero momentum")
 
     @property
     def moving(self) -> bool:

@@ -14,6 +14,7 @@ import numpy as np
 from planner.core.ranges import resolution_warning
 from planner.core.version import package_version
 from planner.model.momentum import base_offset
+from planner.paths.segment import APPROACH
 from planner.problem.objective import TERMS
 from planner.results.outcome import (
     REACHED_ORIENTATION_TOLERANCE,
@@ -147,6 +148,7 @@ def _executed(out, ee_end, problem_orientation=None) -> dict:
         "ee_orientation_error_deg": out.ee_orientation_error_deg,
         "ik_branches": out.ik_branches,
         "correction": out.correction,
+        "approach": out.approach,
         "collision": None if out.collision is None else out.collision.as_dict(),
         "collision_free": out.collision_free,
         "collision_checked": out.collision is not None,
@@ -163,6 +165,8 @@ def _segment(seg) -> dict:
              "coefficients_normalized": _list(seg.shape)}
     if seg.retiming is not None:
         entry["retiming"] = seg.retiming.as_dict()
+    if seg.kind == APPROACH:  # its own family (planner.solve.approach), not the plan's
+        entry["trajectory_family"] = seg.trajectory.describe()
     return entry
 
 

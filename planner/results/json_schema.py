@@ -55,10 +55,11 @@ def mapping(values: dict) -> dict:
 
 POSE = record({"position": VECTOR3, "quaternion_wxyz": QUATERNION})
 TERMS = mapping(NUMBER)
-SEGMENT = record({"kind": {"enum": ["plan", "correction"]}, "start_time": NUMBER,
+SEGMENT = record({"kind": {"enum": ["plan", "correction", "approach"]}, "start_time": NUMBER,
                   "duration": NUMBER, "joint_initial": VECTOR, "joint_final": VECTOR,
                   "coefficients_normalized": VECTOR},
-                 {"retiming": record({"method": STRING, "s": VECTOR, "sdot": VECTOR})})
+                 {"retiming": record({"method": STRING, "s": VECTOR, "sdot": VECTOR}),
+                  "trajectory_family": record({"kind": STRING})})
 
 #: The JSON type of every field of RESULT_FIELDS (tests/test_result_schema.py checks the keys).
 FIELD_TYPES = {
@@ -135,6 +136,11 @@ FIELD_TYPES = {
                                     "final_base": nullable(INTEGER), "kept": nullable(INTEGER),
                                     "redundancy": INTEGER})),
     "correction": nullable({"type": "object"}),
+    "approach": nullable(record({}, {
+        "distance": NUMBER, "start_time": NUMBER, "duration": NUMBER,
+        "checked_instants": INTEGER, "max_axis_deviation": NUMBER,
+        "max_orientation_deviation_deg": NUMBER, "start_miss": NUMBER, "axis": VECTOR3,
+        "pregrasp_position": VECTOR3, "iterations": INTEGER, "failed": STRING})),
     "segments": {"type": "array", "items": SEGMENT, "minItems": 1},
     "warnings": NAMES,
     "config_files": NAMES,

@@ -28,10 +28,11 @@ from planner.dynamics.rollout import (
     rollout,
 )
 from planner.model.ik import ik_branches, same_branch
-from planner.paths.segment import CORRECTION, PLAN, Segment
+from planner.paths.segment import APPROACH, CORRECTION, PLAN, Segment
 from planner.problem.limits import check_limits
 from planner.problem.objective import attitude_degrees, combine, quaternion_error
 from planner.problem.problem import drift_discretization
+from planner.solve.approach import approach_record, approach_segment
 from planner.solve.correction import correct_end_effector
 from planner.solve.mintime import time_optimal
 
@@ -88,6 +89,10 @@ class Outcome:
         target frame [rad] (Pinocchio, from the sampled final base pose and joints); else None.
     ik_branches : dict or None
         With a target orientation, the pose's IK branches (:func:`ik_branch_record`).
+    approach : dict or None
+        With ``[task] approach_distance``: the approach segment checked densely
+        (:func:`planner.solve.approach.approach_record`, plus its fixed point's
+        ``iterations``), or ``{"failed": reason}``; None when off.
     """
 
     segments: tuple
@@ -108,6 +113,7 @@ class Outcome:
     final_steps: tuple = ()
     ee_orientation_error: float | None = None
     ik_branches: dict | None = None
+    approach: dict | None = None
 
     @property
     def collision_free(self) -> bool | None:
@@ -201,6 +207,8 @@ def plan_segments(plan, ev=None) -> tuple:
     ev = plan.evaluation() if ev is None else ev
     theta_d = np.array(ev.theta_final[0])
     first = Segment(problem.trajectory, shape, theta_d, 0.0, PLAN, plan.retiming)
+    if problem.exact_reach and task.approach_distance:
+        return _with_approach(problem, first)
     if problem.exact_reach or task.moving:
         # with momentum the paper's correction (zero momentum, eqs. (6.8)-(6.9)) does not apply:
         # a joint target is the planned motion alone
@@ -216,6 +224,31 @@ def plan_segments(plan, ev=None) -> tuple:
         move, move.neutral_shape(), task.rate_limit, task.acceleration_limit, corr.joints)
     second = Segment(move, move.neutral_shape(), corr.joints, first.duration, CORRECTION, law)
     return (first, second), {"joints": corr.joints.tolist(), "iterations": corr.iterations}
+
+
+def _with_approach(problem, first) -> tuple:
+    """The planned segment to the pre-grasp pose and the approach onto the target after it.
+
+    The record (in the correction's slot of :func:`plan_segments`; :func:`finish` moves it to
+    :attr:`Outcome.approach`) is ``{"iterations": ...}`` of the approach's fixed point, or
+    ``{"failed": reason}`` with the planned segment alone if no approach was found.
+    """
+    start = converged_poses(problem, (first,))[0]
+    try:
+        found = approach_segment(problem, first.theta_final, start.rotation, start.position,
+                                 first.duration)
+    except (UnreachableTargetError, TaskError) as exc:
+        return (first,), {"failed": str(exc)}
+    return (first, found.segment), {"iterations": found.iterations}
+
+
+def _approach_record(problem, segments, poses, record) -> dict | None:
+    """:attr:`Outcome.approach`: the dense check of the approach segment, or None (off)."""
+    if record is None or "failed" in record:
+        return record
+    k = next(i for i, seg in enumerate(segments) if seg.kind == APPROACH)
+    start = poses[k - 1]
+    return {**approach_record(problem, segments[k], start.rotation, start.position), **record}
 
 
 def _target(problem, theta_d) -> np.ndarray:
@@ -342,7 +375,7 @@ def ik_branch_record(problem, base_final: dict, theta_d) -> dict | None:
     record = {"initial_base": None, "final_base": None, "kept": None, "redundancy": redundancy}
     if redundancy != 0:
         return record
-    found = ik_branches(robot, task.target_position, task.target_orientation_wxyz,
+    found = ik_branches(robot, task.reach_position, task.target_orientation_wxyz,
                         base_final["position"], base_final["quaternion_wxyz"])
     kept = next((i for i, b in enumerate(found) if same_branch(robot, theta_d, b)), None)
     branches = problem.pose_branches
@@ -487,6 +520,9 @@ def finish(plan) -> Outcome:
     ev = plan.evaluation()
     target = _target(problem, ev.theta_final[0])
     segments, correction = plan_segments(plan, ev)
+    approach = None
+    if task.approach_distance:  # the record of the approach, not a correction
+        approach, correction = correction, None
     samples = sample_segments(problem, segments)
     limits = check_limits(segments, task.rate_limit, task.acceleration_limit)
     # the reported end: the converged rollout of the saved motion, not the search's own
@@ -514,6 +550,7 @@ def finish(plan) -> Outcome:
                    limits=limits, ee_final=ee_final,
                    final_steps=tuple(pose.steps for pose in poses),
                    peak=dense_base_peak(problem, segments, samples, poses),
+                   approach=_approach_record(problem, segments, poses, approach),
                    ee_orientation_error=orientation_error(problem, quat_f, pos_f,
                                                           segments[-1].theta_final),
                    ik_branches=ik_branch_record(problem, {"position": pos_f,

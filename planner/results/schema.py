@@ -41,6 +41,7 @@ RESULT_FIELDS = (
     # the end effector
     "ee_target", "ee_final", "ee_final_error", "ee_corrected", "ee_error", "ee_miss",
     "ee_target_orientation_wxyz", "ee_orientation_error_deg", "ik_branches", "correction",
+    "approach",
     # the motion
     "segments", "warnings", "config_files", "trajectory",
 )
