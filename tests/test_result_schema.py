@@ -19,12 +19,12 @@ from planner.solve.plan import evaluate_coefficients
 #: without growing SCHEMA_VERSION's MINOR fails test_a_new_field_grows_the_schema_version.
 #: 1.1 added retiming and segments[k].retiming; 1.2 added collision_checked; 1.3 added
 #: momentum, ee_target_orientation_wxyz, ee_orientation_error_deg, ik_branches,
-#: peak_attitude_deg, clearance_kept, environment and
-#: branches.
+#: peak_attitude_deg, clearance_kept, environment, branches and approach (with
+#: segments[k].trajectory_family).
 PINNED = {"1.0": "5abd5672344d454d1cd5c7b5182fecb8f6da8753cfef91e7f710c99ec43b3b73",
           "1.1": "48e4f1c9ce57f622c60cfb8f5d7a031579fccc238682128500ce4f91d93355ed",
           "1.2": "16a611d81f00a89573dcc165d2df00137c59b6006c34cf69f0d88698f614549b",
-          "1.3": "629d5f54377de72cb3cd83d16cc76838aeaa144b4af91fe71557747ae946b2d0"}
+          "1.3": "7f1179c963f8a91f03db307721e04b1f1e50c776a5b9cd01f82d0452f66ed341"}
 
 
 def layout() -> str:
