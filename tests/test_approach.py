@@ -192,3 +192,12 @@ def test_approach_moves_straight_onto_the_target(paper, tmp_path, capfd):
     _, rate, acc = approach.evaluate(t)
     assert np.all(np.abs(rate) <= np.asarray(doc["rate_limit"]))
     assert np.all(np.abs(acc) <= np.asarray(doc["acceleration_limit"]))
+
+
+def test_summary_line_names_the_deviation_or_the_failure():
+    from planner.results.summary import approach_line
+
+    line = approach_line({"distance": 0.05, "duration": 0.5, "max_axis_deviation": 5.5e-10,
+                          "max_orientation_deviation_deg": 1.4e-8, "checked_instants": 2001})
+    assert "50 mm" in line and "5.5e-10 m" in line and "2001 instants" in line
+    assert "NOT planned: no IK" in approach_line({"failed": "no IK"})

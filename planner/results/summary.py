@@ -73,6 +73,9 @@ def summary(doc: dict) -> str:
         why = ("[task] clearance = 0 turns it off" if not doc.get("clearance")
                else "no collision geometry to check")
         lines.append(f"collision NOT checked ({why})")
+    approach = doc.get("approach")
+    if approach:
+        lines.append(approach_line(approach))
     if doc["reach"] == "paper" and doc.get("first_motion"):
         first = doc["first_motion"]
         lines.append(f"  before the correction: {first['ee_miss'] * 1e3:.2f} mm from the target, "
@@ -90,6 +93,16 @@ def summary(doc: dict) -> str:
     lines.append(f"{doc['evaluations']} evaluations, {doc['generations']} generations, "
                  f"{doc['wall_time_s']:.2f} s ({doc['status']})")
     return "\n".join(lines)
+
+
+def approach_line(approach: dict) -> str:
+    """The straight approach ([task] approach_distance): its length, time and deviations."""
+    if "failed" in approach:
+        return f"approach NOT planned: {approach['failed']}"
+    return (f"approach {approach['distance'] * 1e3:g} mm along the target's z axis in "
+            f"{approach['duration']:.3f} s: within {approach['max_axis_deviation']:.2g} m of "
+            f"the axis and {approach['max_orientation_deviation_deg']:.2g} deg of the "
+            f"orientation at {approach['checked_instants']} instants")
 
 
 def _clearance_verdict(doc: dict) -> str:
