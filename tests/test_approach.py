@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -23,6 +24,7 @@ from planner.core.lie import quaternion_wxyz_to_rotation, rotation_to_quaternion
 from planner.export.formats import trajectory_from_result
 from planner.model.ik import solve_ik
 from planner.problem.task import Task
+from planner.results.json_schema import shipped_schema
 
 ROOT = Path(__file__).resolve().parent.parent
 DISTANCE = 0.05
@@ -146,6 +148,7 @@ def test_approach_moves_straight_onto_the_target(paper, tmp_path, capfd):
                  "--out", str(out), "--quiet", "--workers", "1", "--generations", "2"])
     assert code == 0, capfd.readouterr().err
     doc = json.loads((out / "result.json").read_text())
+    jsonschema.validate(doc, shipped_schema(), cls=jsonschema.Draft202012Validator)
     record = doc["approach"]
     kinds = [s["kind"] for s in doc["segments"]]
     assert kinds == ["plan", "approach"] and record["checked_instants"] >= 2001
