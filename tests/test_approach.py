@@ -204,3 +204,25 @@ def test_summary_line_names_the_deviation_or_the_failure():
                           "max_orientation_deviation_deg": 1.4e-8, "checked_instants": 2001})
     assert "50 mm" in line and "5.5e-10 m" in line and "2001 instants" in line
     assert "NOT planned: no IK" in approach_line({"failed": "no IK"})
+
+
+def test_an_approach_that_fails_leaves_the_plan_at_the_pre_grasp_pose(paper, monkeypatch):
+    """No approach found: {"failed"} in the record, the plan ends d from the target (not
+    reached), and no segment is added."""
+    import planner.results.outcome as outcome
+    from planner.api import load_problem
+    from planner.config.files import PAPER_CONFIG
+    from planner.core.errors import UnreachableTargetError
+    from planner.solve.plan import evaluate_coefficients
+
+    def no_approach(*args, **kwargs):
+        raise UnreachableTargetError("no IK on the line", 1.0)
+
+    monkeypatch.setattr(outcome, "approach_segment", no_approach)
+    problem = load_problem(PAPER_CONFIG, target_orientation_wxyz=list(paper[2]),
+                           approach_distance=DISTANCE, clearance=0.0)
+    problem = getattr(problem, "problem", problem)
+    plan = evaluate_coefficients(problem, np.zeros(problem.shape_dimension))
+    out = outcome.finish(plan)
+    assert out.approach == {"failed": "no IK on the line"} and len(out.segments) == 1
+    assert out.ee_miss == pytest.approx(DISTANCE, abs=1e-6) and not out.reached
