@@ -107,8 +107,9 @@ def test_the_readme_has_command_blocks():
     assert any("ur5_on_satellite.urdf" in line for line in lines)
     # both test tiers, and the exact command CI runs (.ci/run)
     assert any(line.startswith('python -m pytest -m "not slow"') for line in lines)
-    assert "python -m pytest" in lines
-    assert re.search(r"^python -m pytest$", (ROOT / ".ci" / "run").read_text(), flags=re.M)
+    assert "python -m pytest -n 2 --dist loadfile" in lines
+    assert re.search(r"^python -m pytest -n 2 --dist loadfile$",
+                     (ROOT / ".ci" / "run").read_text(), flags=re.M)
 
 
 @pytest.mark.parametrize("page", ["README.md"] + sorted(
