@@ -92,8 +92,11 @@ def test_double_sigint_20_ms_apart_keeps_the_plan(tmp_path):
     _, stderr = _finish(proc)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "before a plan existed" not in stderr
-    assert stderr.splitlines() == [f"interrupted (SIGINT): the best plan so far in "
-                                   f"{out / 'result.json'}"]
+    # one line for the interrupt; the saved plan's own flags (e.g. the attitude stage's
+    # tolerance, not reached by an interrupted search) as warning lines before it
+    lines = stderr.splitlines()
+    assert lines[-1] == f"interrupted (SIGINT): the best plan so far in {out / 'result.json'}"
+    assert all(line.startswith("warning: ") for line in lines[:-1]), stderr
     _saved_plan(out)
     time.sleep(0.5)
     assert not [pid for pid in workers if _alive(pid)]
