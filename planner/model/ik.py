@@ -268,42 +268,14 @@ def fixed_base_ik(robot: FreeFlyingRobot, target, rotation, position, seeds, low
     measures the miss. With ``target_rotation`` (3, 3) the end-effector frame's attitude is
     asked too: six residuals (:func:`planner.model.kinematics.pose_residual`).
     """
-    if target_rotation is not None:
-        return _fixed_base_pose_ik(robot, target, target_rotation, rotation, position, seeds,
-                                   lower, upper, iterations, tol)
     theta = np.clip(np.atleast_2d(np.asarray(seeds, dtype=float)), lower, upper)
     target = np.asarray(target, dtype=float)
-    damping = np.full(theta.shape[0], 1e-2)
-    kin = arm_kinematics(robot, theta, with_base=False, with_com=False)
-    residual = ee_residual(rotation, position, kin.ee, target)
-    norm = np.linalg.norm(residual, axis=1)
-    jac = rotation @ kin.ee_jacobian
-    for _ in range(iterations):
-        active = np.flatnonzero((norm > tol) & (damping < 1e6))
-        if active.size == 0:
-            break
-        step = damped_step(jac[active], residual[active], damping[active])
-        trial = np.clip(theta[active] + limit_step(step), lower, upper)
-        new = arm_kinematics(robot, trial, with_base=False, with_com=False)
-        new_res = ee_residual(rotation, position, new.ee, target)
-        new_norm = np.linalg.norm(new_res, axis=1)
-        better = new_norm < norm[active]
-        take = active[better]
-        theta[take], residual[take], norm[take] = trial[better], new_res[better], new_norm[better]
-        jac[take] = rotation @ new.ee_jacobian[better]
-        damping[take] = np.maximum(damping[take] / 3.0, 1e-6)
-        damping[active[~better]] *= 4.0
-    return theta
-
-
-def _fixed_base_pose_ik(robot, target, target_rotation, rotation, position, seeds, lower, upper,
-                        iterations, tol) -> np.ndarray:
-    """:func:`fixed_base_ik` on the six residuals of a pose (the same iteration)."""
-    theta = np.clip(np.atleast_2d(np.asarray(seeds, dtype=float)), lower, upper)
-    target = np.asarray(target, dtype=float)
-    damping = np.full(theta.shape[0], 1e-2)
 
     def state(rows_theta):
+        """``(residual, Jacobian)`` of the rows: the position's 3, or a pose's 6."""
+        if target_rotation is None:
+            kin = arm_kinematics(robot, rows_theta, with_base=False, with_com=False)
+            return ee_residual(rotation, position, kin.ee, target), rotation @ kin.ee_jacobian
         kin = arm_kinematics(robot, rows_theta, with_base=False, with_com=False,
                              with_orientation=True)
         res = pose_residual(rotation, position, kin, target, target_rotation)
@@ -311,6 +283,7 @@ def _fixed_base_pose_ik(robot, target, target_rotation, rotation, position, seed
             res[:, 3:], rotation @ kin.ee_angular_jacobian)], axis=1)
         return res, jac
 
+    damping = np.full(theta.shape[0], 1e-2)
     residual, jac = state(theta)
     norm = np.linalg.norm(residual, axis=1)
     for _ in range(iterations):
